@@ -1,0 +1,84 @@
+//! Message types: named, versioned plain data that flows between operators.
+
+use crate::codec;
+use crate::error::CodecError;
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+use std::any::{Any, TypeId};
+use std::fmt;
+use std::sync::Arc;
+
+/// A message that flows on a channel. `NAME` and `VERSION` go into every encoded message, so a
+/// recording or a peer in another language knows what it holds (see `docs/messages.md`).
+pub trait Message: Serialize + DeserializeOwned + Send + Sync + 'static {
+    const NAME: &'static str;
+    const VERSION: u16;
+}
+
+/// A message in flight inside one process: shared by reference, never deep-copied.
+pub type AnyMessage = Arc<dyn Any + Send + Sync>;
+
+/// The run-time description of a [`Message`] type, used to type-check graph wiring and to
+/// encode or decode type-erased messages (for transports and recordings).
+#[derive(Clone, Copy)]
+pub struct MessageType {
+    pub name: &'static str,
+    pub version: u16,
+    type_id: fn() -> TypeId,
+    encode: fn(&AnyMessage) -> Result<Vec<u8>, CodecError>,
+    decode: fn(&[u8]) -> Result<AnyMessage, CodecError>,
+}
+
+impl MessageType {
+    pub fn of<T: Message>() -> Self {
+        Self {
+            name: T::NAME,
+            version: T::VERSION,
+            type_id: TypeId::of::<T>,
+            encode: encode_erased::<T>,
+            decode: decode_erased::<T>,
+        }
+    }
+
+    /// Whether a message of this type can feed a port of `other` type.
+    pub fn same_as(&self, other: &MessageType) -> bool {
+        (self.type_id)() == (other.type_id)()
+    }
+
+    pub fn holds(&self, message: &AnyMessage) -> bool {
+        (**message).type_id() == (self.type_id)()
+    }
+
+    pub fn encode(&self, message: &AnyMessage) -> Result<Vec<u8>, CodecError> {
+        (self.encode)(message)
+    }
+
+    pub fn decode(&self, bytes: &[u8]) -> Result<AnyMessage, CodecError> {
+        (self.decode)(bytes)
+    }
+}
+
+impl fmt::Debug for MessageType {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}@v{}", self.name, self.version)
+    }
+}
+
+impl fmt::Display for MessageType {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name)
+    }
+}
+
+fn encode_erased<T: Message>(message: &AnyMessage) -> Result<Vec<u8>, CodecError> {
+    let typed = message.downcast_ref::<T>().ok_or(CodecError::WrongType {
+        expected: T::NAME,
+        found: "another Rust type".to_string(),
+    })?;
+    codec::encode(typed)
+}
+
+fn decode_erased<T: Message>(bytes: &[u8]) -> Result<AnyMessage, CodecError> {
+    let typed: T = codec::decode(bytes)?;
+    Ok(Arc::new(typed))
+}

@@ -1,0 +1,14 @@
+//! The message types of the CORE-3D pipeline, in pipeline order.
+
+mod frame;
+mod masks;
+mod object_map;
+mod segments;
+
+pub use frame::{CameraView, Frame, Intrinsics};
+pub use masks::{BBox2, EmbeddedMasks, Mask, MaskSet};
+pub use object_map::{MapObject, ObjectMap, ObjectView};
+pub use segments::{Segment3D, Segments3D};
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,207 @@
+//! Operator parameters: a serde struct per operator, checked field by field so that every
+//! problem names its param.
+
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+use serde_json::{Map, Value};
+
+/// An operator's params struct. Implementors derive `Serialize`, `Deserialize` and `Default`
+/// with `#[serde(default, deny_unknown_fields)]`; `Default` holds the paper's values.
+pub trait Params: Serialize + DeserializeOwned + Default + 'static {
+    /// One line of documentation per field: `(name, doc)`.
+    const DOCS: &'static [(&'static str, &'static str)];
+
+    /// Value checks that the types alone do not express (ranges, required fields).
+    fn check(&self) -> Vec<ParamProblem> {
+        Vec::new()
+    }
+}
+
+/// One problem with a node's params.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamProblem {
+    /// The param at fault, when there is one.
+    pub param: Option<String>,
+    pub message: String,
+}
+
+impl ParamProblem {
+    pub fn new(param: &str, message: impl Into<String>) -> Self {
+        Self {
+            param: Some(param.to_string()),
+            message: message.into(),
+        }
+    }
+}
+
+/// Documentation of one param: name, default value and meaning.
+#[derive(Clone, Debug)]
+pub struct ParamDoc {
+    pub name: String,
+    pub default: Value,
+    pub doc: String,
+}
+
+/// The params of `P` with their defaults, in declaration order of `P::DOCS`.
+pub fn param_docs<P: Params>() -> Vec<ParamDoc> {
+    let defaults = default_map::<P>();
+    let mut docs: Vec<ParamDoc> = P::DOCS
+        .iter()
+        .map(|(name, doc)| ParamDoc {
+            name: name.to_string(),
+            default: defaults.get(*name).cloned().unwrap_or(Value::Null),
+            doc: doc.to_string(),
+        })
+        .collect();
+    for (name, default) in &defaults {
+        if !P::DOCS.iter().any(|(documented, _)| documented == name) {
+            docs.push(ParamDoc {
+                name: name.clone(),
+                default: default.clone(),
+                doc: String::new(),
+            });
+        }
+    }
+    docs
+}
+
+fn default_map<P: Params>() -> Map<String, Value> {
+    match serde_json::to_value(P::default()) {
+        Ok(Value::Object(map)) => map,
+        _ => Map::new(),
+    }
+}
+
+/// Parses `given` into `P`, reporting every unknown param, every ill-typed value and every
+/// failed check at once.
+pub fn parse_params<P: Params>(given: &Map<String, Value>) -> Result<P, Vec<ParamProblem>> {
+    let defaults = default_map::<P>();
+    let mut problems = Vec::new();
+    for (name, value) in given {
+        if !defaults.contains_key(name) {
+            let mut valid: Vec<&str> = defaults.keys().map(String::as_str).collect();
+            valid.sort_unstable();
+            let listing = if valid.is_empty() {
+                "this operator takes no params".to_string()
+            } else {
+                format!("valid params: {}", valid.join(", "))
+            };
+            problems.push(ParamProblem::new(
+                name,
+                format!("unknown param `{name}`; {listing}"),
+            ));
+            continue;
+        }
+        let mut single = defaults.clone();
+        single.insert(name.clone(), value.clone());
+        if let Err(error) = serde_json::from_value::<P>(Value::Object(single)) {
+            problems.push(ParamProblem::new(
+                name,
+                format!("bad value for `{name}`: {error}"),
+            ));
+        }
+    }
+    if !problems.is_empty() {
+        return Err(problems);
+    }
+    let mut merged = defaults;
+    for (name, value) in given {
+        merged.insert(name.clone(), value.clone());
+    }
+    let params: P = serde_json::from_value(Value::Object(merged)).map_err(|error| {
+        vec![ParamProblem {
+            param: None,
+            message: error.to_string(),
+        }]
+    })?;
+    let problems = params.check();
+    if problems.is_empty() {
+        Ok(params)
+    } else {
+        Err(problems)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde::Deserialize;
+
+    #[derive(Debug, Serialize, Deserialize)]
+    #[serde(default, deny_unknown_fields)]
+    struct Demo {
+        eps: f32,
+        name: String,
+    }
+
+    impl Default for Demo {
+        fn default() -> Self {
+            Self {
+                eps: 0.5,
+                name: "x".into(),
+            }
+        }
+    }
+
+    impl Params for Demo {
+        const DOCS: &'static [(&'static str, &'static str)] =
+            &[("eps", "radius"), ("name", "label")];
+        fn check(&self) -> Vec<ParamProblem> {
+            if self.eps <= 0.0 {
+                vec![ParamProblem::new("eps", "eps must be positive")]
+            } else {
+                Vec::new()
+            }
+        }
+    }
+
+    fn map(json: Value) -> Map<String, Value> {
+        json.as_object().unwrap().clone()
+    }
+
+    #[test]
+    fn defaults_fill_missing_params() {
+        let demo: Demo = parse_params(&map(serde_json::json!({"name": "y"}))).unwrap();
+        assert_eq!(demo.eps, 0.5);
+        assert_eq!(demo.name, "y");
+    }
+
+    #[test]
+    fn every_problem_is_reported_with_its_param() {
+        let problems =
+            parse_params::<Demo>(&map(serde_json::json!({"epz": 1, "name": 3}))).unwrap_err();
+        assert_eq!(problems.len(), 2);
+        let unknown = problems
+            .iter()
+            .find(|p| p.param.as_deref() == Some("epz"))
+            .unwrap();
+        assert!(
+            unknown.message.contains("valid params: eps, name"),
+            "{}",
+            unknown.message
+        );
+        let bad = problems
+            .iter()
+            .find(|p| p.param.as_deref() == Some("name"))
+            .unwrap();
+        assert!(
+            bad.message.contains("bad value for `name`"),
+            "{}",
+            bad.message
+        );
+    }
+
+    #[test]
+    fn checks_run_after_parsing() {
+        let problems = parse_params::<Demo>(&map(serde_json::json!({"eps": -1.0}))).unwrap_err();
+        assert_eq!(problems[0].message, "eps must be positive");
+    }
+
+    #[test]
+    fn docs_list_defaults() {
+        let docs = param_docs::<Demo>();
+        assert_eq!(docs[0].name, "eps");
+        assert_eq!(docs[0].default, serde_json::json!(0.5));
+        assert_eq!(docs[1].doc, "label");
+    }
+}

@@ -1,0 +1,56 @@
+//! Frame sources: read an RGB-D recording in one of the common dataset layouts and emit
+//! [`Frame`]s in recording order.
+//!
+//! Each layout (`replica`, `scannet`, `threedmatch`) only lists the files of its frames and
+//! reads its intrinsics; loading, checking and the bad-frame policy are shared here.
+
+mod blank;
+mod dataset;
+mod files;
+mod replica;
+mod scannet;
+mod threedmatch;
+
+pub use blank::BlankParams;
+pub use dataset::{FrameFiles, OnBadFrame, SourceParams};
+
+use core3d_api::{Frame, OperatorDescriptor, PortSpec};
+
+/// Output port name of every frame source.
+pub const FRAMES: &str = "frames";
+
+fn frames_port() -> PortSpec {
+    PortSpec::of::<Frame>(FRAMES, "RGB-D frames in recording order")
+}
+
+pub fn descriptors() -> Vec<OperatorDescriptor> {
+    vec![
+        OperatorDescriptor::new::<SourceParams, _>(
+            "frame_source/replica",
+            "Replica in the NICE-SLAM layout: results/frameNNNNNN.jpg, results/depthNNNNNN.png, traj.txt, cam_params.json",
+            |params, _| dataset::build(params, replica::layout),
+        )
+        .output(frames_port())
+        .frame_source("path"),
+        OperatorDescriptor::new::<SourceParams, _>(
+            "frame_source/scannet",
+            "ScanNet export layout: color/N.jpg, depth/N.png (mm), pose/N.txt, intrinsic/intrinsic_depth.txt; colour resized to depth size; frames with an invalid pose are skipped",
+            |params, _| dataset::build(params, scannet::layout),
+        )
+        .output(frames_port())
+        .frame_source("path"),
+        OperatorDescriptor::new::<SourceParams, _>(
+            "frame_source/3dmatch",
+            "3DMatch / 7-Scenes layout: seq-XX/frame-NNNNNN.{color.png,depth.png,pose.txt}, camera-intrinsics.txt",
+            |params, _| dataset::build(params, threedmatch::layout),
+        )
+        .output(frames_port())
+        .frame_source("path"),
+        OperatorDescriptor::new::<BlankParams, _>(
+            "frame_source/blank",
+            "Uniform frames of a given size (flat grey, constant depth, fixed pose), for benchmarks and smoke tests",
+            |params, _| Ok(blank::build(params)),
+        )
+        .output(frames_port()),
+    ]
+}

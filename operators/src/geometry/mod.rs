@@ -1,0 +1,5 @@
+//! Geometry shared by several operators: voxel keys, union-find, DBSCAN.
+
+pub mod dbscan;
+pub mod union_find;
+pub mod voxel;

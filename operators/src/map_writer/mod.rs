@@ -1,0 +1,169 @@
+//! The map writer: writes the object map as `map.ply` (one colour per object), `objects.json`
+//! (a summary per object) and `map.c3d` (the whole map in the core3d codec, for queries).
+//! Each file is written to a temporary name and renamed, so a reader never sees half a file.
+
+pub mod ply;
+
+use core3d_api::{
+    codec, BuildContext, Input, MapObject, NodeInstance, ObjectMap, Operator, OperatorDescriptor,
+    OperatorError, Outputs, Params, PortSpec,
+};
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+pub const MAP_PLY: &str = "map.ply";
+pub const OBJECTS_JSON: &str = "objects.json";
+pub const MAP_FILE: &str = "map.c3d";
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MapWriterParams {
+    pub subdir: String,
+}
+
+impl Params for MapWriterParams {
+    const DOCS: &'static [(&'static str, &'static str)] = &[(
+        "subdir",
+        "folder under the run's --out folder to write into (empty: --out itself)",
+    )];
+}
+
+pub fn descriptors() -> Vec<OperatorDescriptor> {
+    vec![OperatorDescriptor::new::<MapWriterParams, _>(
+        "map_writer",
+        "Writes map.ply, objects.json and map.c3d into the run's output folder",
+        |params, context: &BuildContext| {
+            Ok(NodeInstance::Operator(Box::new(MapWriter {
+                dir: context.out_dir.join(&params.subdir),
+            })))
+        },
+    )
+    .input(PortSpec::of::<ObjectMap>("map", "the object map"))]
+}
+
+struct MapWriter {
+    dir: PathBuf,
+}
+
+/// The colour of object `id` in `map.ply`: evenly spread hues, bright and saturated.
+pub fn object_color(id: u32) -> [u8; 3] {
+    let hue = (id as f32 * 0.618_034).fract() * 6.0;
+    let sector = hue.floor() as u32 % 6;
+    let f = hue.fract();
+    let (v, p) = (230.0, 40.0);
+    let q = v - (v - p) * f;
+    let t = p + (v - p) * f;
+    let (r, g, b) = match sector {
+        0 => (v, t, p),
+        1 => (q, v, p),
+        2 => (p, v, t),
+        3 => (p, q, v),
+        4 => (t, p, v),
+        _ => (v, p, q),
+    };
+    [r as u8, g as u8, b as u8]
+}
+
+#[derive(Serialize)]
+struct ObjectSummary<'a> {
+    id: u32,
+    n_points: usize,
+    n_views: usize,
+    bbox_min: [f32; 3],
+    bbox_max: [f32; 3],
+    centroid: [f32; 3],
+    #[serde(skip_serializing_if = "Option::is_none")]
+    label: Option<&'a str>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    score: Option<f32>,
+}
+
+#[derive(Serialize)]
+struct ObjectsFile<'a> {
+    format: &'static str,
+    version: u16,
+    voxel_size: f32,
+    n_frames: usize,
+    objects: Vec<ObjectSummary<'a>>,
+}
+
+fn summary(object: &MapObject) -> ObjectSummary<'_> {
+    ObjectSummary {
+        id: object.id,
+        n_points: object.point_count(),
+        n_views: object.view_count(),
+        bbox_min: object.bbox_min,
+        bbox_max: object.bbox_max,
+        centroid: object.centroid,
+        label: object.label.as_deref(),
+        score: object.score,
+    }
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same folder.
+fn write_atomically(
+    path: &Path,
+    write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> Result<(), OperatorError> {
+    let temporary = path.with_extension("partial");
+    let result = (|| {
+        let file = std::fs::File::create(&temporary)?;
+        let mut buffered = std::io::BufWriter::new(file);
+        write(&mut buffered)?;
+        buffered.flush()?;
+        std::fs::rename(&temporary, path)
+    })();
+    result.map_err(|e| OperatorError::write(path, e))
+}
+
+/// Writes all three files of `map` into `dir`.
+pub fn write_map(dir: &Path, map: &ObjectMap) -> Result<(), OperatorError> {
+    std::fs::create_dir_all(dir).map_err(|e| OperatorError::write(dir, e))?;
+    let total: usize = map.objects.iter().map(|o| o.points.len()).sum();
+    let mut points = Vec::with_capacity(total);
+    let mut colors = Vec::with_capacity(total);
+    for object in &map.objects {
+        points.extend_from_slice(&object.points.0);
+        let color = object_color(object.id);
+        for _ in 0..object.point_count() {
+            colors.extend_from_slice(&color);
+        }
+    }
+    write_atomically(&dir.join(MAP_PLY), |w| {
+        ply::write_points(w, &points, &colors)
+    })?;
+    let objects = ObjectsFile {
+        format: "core3d.objects",
+        version: 1,
+        voxel_size: map.voxel_size,
+        n_frames: map.cameras.len(),
+        objects: map.objects.iter().map(summary).collect(),
+    };
+    write_atomically(&dir.join(OBJECTS_JSON), |w| {
+        serde_json::to_writer_pretty(&mut *w, &objects).map_err(std::io::Error::other)?;
+        w.write_all(b"\n")
+    })?;
+    let encoded = codec::encode(map)?;
+    write_atomically(&dir.join(MAP_FILE), |w| w.write_all(&encoded))
+}
+
+/// Reads a map written by [`write_map`] (`path` is the `map.c3d` file or its folder).
+pub fn read_map(path: &Path) -> Result<ObjectMap, OperatorError> {
+    let file = if path.is_dir() {
+        path.join(MAP_FILE)
+    } else {
+        path.to_path_buf()
+    };
+    let bytes = std::fs::read(&file).map_err(|e| OperatorError::file(&file, e))?;
+    codec::decode(&bytes).map_err(|e| OperatorError::file(&file, e))
+}
+
+impl Operator for MapWriter {
+    fn process(&mut self, input: &Input, _outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
+        let map = input.get::<ObjectMap>()?;
+        write_map(&self.dir, &map)?;
+        tracing::info!(dir = %self.dir.display(), objects = map.objects.len(), "map written");
+        Ok(())
+    }
+}

@@ -1,0 +1,154 @@
+use super::*;
+use core3d_api::{F32Array, Intrinsics, Mask, Segment3D};
+
+fn camera(frame_index: u64) -> CameraView {
+    CameraView {
+        frame_index,
+        width: 10,
+        height: 10,
+        intrinsics: Intrinsics {
+            fx: 1.0,
+            fy: 1.0,
+            cx: 0.0,
+            cy: 0.0,
+        },
+        camera_to_world: [
+            1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0,
+        ],
+        source: String::new(),
+    }
+}
+
+/// A segment whose points fill the box [x0, x1) x [0, y) x [0, z) on a 1 cm grid offset by
+/// half a centimetre (so points never sit on voxel boundaries).
+fn slab(x: (f32, f32), y: f32, z: f32, embedding: Option<Vec<f32>>, pixels: u32) -> Segment3D {
+    let mut points = Vec::new();
+    let steps = |from: f32, to: f32| {
+        let n = ((to - from) / 0.01).round() as i32;
+        (0..n).map(move |i| from + 0.005 + i as f32 * 0.01)
+    };
+    for px in steps(x.0, x.1) {
+        for py in steps(0.0, y) {
+            for pz in steps(0.0, z) {
+                points.extend_from_slice(&[px, py, pz]);
+            }
+        }
+    }
+    let colors = vec![100; points.len()];
+    Segment3D {
+        mask: Mask::from_pixels(&[(0, 0)], 1.0, 0).unwrap(),
+        points: F32Array(points),
+        colors,
+        pixel_count: pixels,
+        mean_depth_m: 2.0,
+        embedding: embedding.map(F32Array),
+        semantic_weight: 1.0,
+    }
+}
+
+fn frame(index: u64, segments: Vec<Segment3D>) -> Arc<Segments3D> {
+    Arc::new(Segments3D {
+        camera: camera(index),
+        segments,
+    })
+}
+
+fn merger() -> Merger {
+    Merger::new(MergerParams {
+        voxel_size: 0.1,
+        min_points: 1,
+        ..MergerParams::default()
+    })
+}
+
+#[test]
+fn partial_views_chain_into_one_object() {
+    // A bar 3 m long seen in three views: [0, 1.6), [0.7, 2.3), [1.4, 3.0) metres in x.
+    // A and C share only [1.4, 1.6): IoV 0.125 each, below gamma, yet B links them.
+    let mut merger = merger();
+    merger.add(frame(0, vec![slab((0.0, 1.6), 0.2, 0.2, None, 100)]));
+    merger.add(frame(1, vec![slab((0.7, 2.3), 0.2, 0.2, None, 100)]));
+    merger.add(frame(2, vec![slab((1.4, 3.0), 0.2, 0.2, None, 100)]));
+    let map = merger.map();
+    assert_eq!(map.objects.len(), 1);
+    let bar = &map.objects[0];
+    assert_eq!(bar.view_count(), 3);
+    assert!((bar.bbox_min[0] - 0.005).abs() < 1e-4);
+    assert!((bar.bbox_max[0] - 2.995).abs() < 1e-4);
+    // Duplicate points from overlapping views are averaged away: 300 x 20 x 20 grid points.
+    assert_eq!(bar.point_count(), 300 * 20 * 20);
+    assert_eq!(map.cameras.len(), 3);
+}
+
+#[test]
+fn cushion_on_a_couch_stays_separate() {
+    // Couch: 2.0 x 0.9 x 0.8 m. Cushion: 0.4 x 0.4 x 0.2 m inside the couch's top voxels.
+    let mut merger = merger();
+    merger.add(frame(0, vec![slab((0.0, 2.0), 0.9, 0.8, None, 1000)]));
+    let mut cushion = slab((0.6, 1.0), 0.4, 0.2, None, 100);
+    for p in cushion.points.0.chunks_exact_mut(3) {
+        p[2] += 0.6;
+    }
+    merger.add(frame(1, vec![cushion]));
+    let map = merger.map();
+    assert_eq!(map.objects.len(), 2);
+}
+
+#[test]
+fn disjoint_segments_stay_apart_and_small_objects_are_filtered() {
+    let mut merger = Merger::new(MergerParams {
+        voxel_size: 0.1,
+        min_points: 500,
+        ..MergerParams::default()
+    });
+    merger.add(frame(
+        0,
+        vec![
+            slab((0.0, 0.5), 0.2, 0.2, None, 10),
+            slab((5.0, 5.05), 0.05, 0.05, None, 10),
+        ],
+    ));
+    let map = merger.map();
+    // The second slab has 5 x 5 x 5 = 125 points, under min_points.
+    assert_eq!(map.objects.len(), 1);
+    assert_eq!(map.objects[0].id, 0);
+    assert_eq!(map.objects[0].point_count(), 50 * 20 * 20);
+}
+
+#[test]
+fn embeddings_average_with_the_view_weights() {
+    // Same slab twice; weights are w_d(2 m) = 1 times w_s = 1 times pixels: 300 and 100.
+    // (300 * [1, 0] + 100 * [0, 1]) / 400 = [0.75, 0.25], normalised to [0.9487, 0.3162].
+    let mut merger = merger();
+    merger.add(frame(
+        0,
+        vec![slab((0.0, 1.0), 0.2, 0.2, Some(vec![1.0, 0.0]), 300)],
+    ));
+    merger.add(frame(
+        1,
+        vec![slab((0.0, 1.0), 0.2, 0.2, Some(vec![0.0, 1.0]), 100)],
+    ));
+    let map = merger.map();
+    assert_eq!(map.objects.len(), 1);
+    let embedding = map.objects[0].embedding.as_ref().unwrap();
+    assert!((embedding.0[0] - 0.948_683_3).abs() < 1e-5, "{embedding:?}");
+    assert!((embedding.0[1] - 0.316_227_8).abs() < 1e-5);
+    let weights: Vec<f32> = map.objects[0].views.iter().map(|v| v.weight).collect();
+    assert_eq!(weights, vec![300.0, 100.0]);
+}
+
+#[test]
+fn min_views_counts_distinct_frames() {
+    let mut merger = Merger::new(MergerParams {
+        voxel_size: 0.1,
+        min_points: 1,
+        min_views: 2,
+        ..MergerParams::default()
+    });
+    merger.add(frame(0, vec![slab((0.0, 1.0), 0.2, 0.2, None, 1)]));
+    merger.add(frame(0, vec![slab((3.0, 4.0), 0.2, 0.2, None, 1)]));
+    merger.add(frame(1, vec![slab((3.0, 4.0), 0.2, 0.2, None, 1)]));
+    let map = merger.map();
+    assert_eq!(map.objects.len(), 1);
+    assert!(map.objects[0].bbox_min[0] > 2.9);
+}

@@ -1,0 +1,291 @@
+//! The `core3d` command line: parses arguments, calls the library, reports errors.
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use core3d::graph::{self, GraphError, GraphSpec};
+use core3d::runtime::{format_table, RunError, RunOptions, StopHandle};
+use core3d::Registry;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "core3d",
+    version,
+    about = "Turn RGB-D video into an open-vocabulary 3D object map (CORE-3D), as a YAML graph of operators.",
+    long_about = "Turn RGB-D video into an open-vocabulary 3D object map (CORE-3D).\n\n\
+A pipeline is a YAML graph of operators (frame source, mask generator, back-projector, merger, \
+map writer, ...) wired over typed channels. Start with:\n\n  \
+core3d run graphs/geometric.yaml --out out/\n\n\
+which fuses the bundled Replica frames into out/map.ply, out/objects.json and out/map.c3d. \
+`core3d operators` lists every operator with its ports and params.",
+    after_help = "Logging: -v for progress details, -vv for per-frame tracing; RUST_LOG overrides."
+)]
+struct Cli {
+    /// More log output (-v info, -vv debug).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    verbose: u8,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a graph to the end of its input.
+    Run {
+        /// The graph file (YAML).
+        file: PathBuf,
+        /// Points the graph's frame source at this recording folder.
+        #[arg(long, value_name = "PATH")]
+        input: Option<String>,
+        /// Overrides a param: NODE.PARAM=VALUE (repeatable; VALUE is read as YAML).
+        #[arg(long = "set", value_name = "NODE.PARAM=VALUE")]
+        sets: Vec<String>,
+        /// Output folder for map files.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Print a table of per-node statistics at the end.
+        #[arg(long)]
+        stats: bool,
+        /// Overrides the graph's channel capacity (messages per queue).
+        #[arg(long, value_name = "N")]
+        capacity: Option<usize>,
+        /// No progress line.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Check a graph file and report every problem with its line.
+    Validate {
+        file: PathBuf,
+        /// Overrides a param before checking: NODE.PARAM=VALUE.
+        #[arg(long = "set", value_name = "NODE.PARAM=VALUE")]
+        sets: Vec<String>,
+    },
+    /// List every operator kind with its ports and params.
+    Operators {
+        /// Show only kinds whose name contains this text.
+        filter: Option<String>,
+    },
+    /// Print a graph's nodes and connections.
+    Graph {
+        file: PathBuf,
+        /// Graphviz DOT output (render with `dot -Tsvg`).
+        #[arg(long)]
+        dot: bool,
+    },
+    /// Run the built-in benchmarks and print ratios against their baselines.
+    Bench {
+        /// Which benchmark: pipeline, merger or all.
+        #[arg(default_value = "all")]
+        which: String,
+        /// Frames for the pipeline benchmark.
+        #[arg(long, default_value_t = 2000)]
+        frames: u64,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    init_logging(cli.verbose);
+    install_panic_hook();
+    match execute(cli.command) {
+        Ok(code) => code,
+        Err(error) => {
+            eprintln!("error: {error:#}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn init_logging(verbose: u8) {
+    let default = match verbose {
+        0 => "warn",
+        1 => "info",
+        _ => "debug",
+    };
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .init();
+}
+
+/// Operator panics are caught and reported by the runtime; anything else is a bug.
+fn install_panic_hook() {
+    std::panic::set_hook(Box::new(|info| {
+        let in_operator = std::thread::current()
+            .name()
+            .is_some_and(|name| name.starts_with("core3d-node"));
+        if !in_operator {
+            eprintln!("core3d: internal error: {info}");
+        }
+    }));
+}
+
+fn load(
+    file: &Path,
+    registry: &Registry,
+    sets: &[String],
+    input: Option<&str>,
+) -> Result<graph::Graph, GraphError> {
+    let mut spec: GraphSpec = graph::parse_graph_file(file)?;
+    let mut problems = Vec::new();
+    let mut overrides = Vec::new();
+    for text in sets {
+        match graph::parse_set(text) {
+            Ok(o) => overrides.push(o),
+            Err(message) => problems.push(core3d::Diagnostic {
+                file: file.to_path_buf(),
+                location: Default::default(),
+                node: None,
+                message,
+            }),
+        }
+    }
+    if let Err(mut found) = graph::apply_set(&mut spec, &overrides) {
+        problems.append(&mut found);
+    }
+    if let Some(path) = input {
+        if let Err(found) = graph::apply_input_path(&mut spec, registry, path) {
+            problems.push(found);
+        }
+    }
+    match graph::validate(&spec, registry) {
+        Ok(graph) if problems.is_empty() => Ok(graph),
+        Ok(_) => Err(GraphError::Invalid(problems)),
+        Err(GraphError::Invalid(mut found)) => {
+            problems.append(&mut found);
+            Err(GraphError::Invalid(problems))
+        }
+        Err(other) => Err(other),
+    }
+}
+
+fn report_graph_error(error: &GraphError) -> ExitCode {
+    eprintln!("error: {error}");
+    ExitCode::from(2)
+}
+
+fn execute(command: Command) -> Result<ExitCode> {
+    let registry = Registry::builtin();
+    match command {
+        Command::Validate { file, sets } => match load(&file, &registry, &sets, None) {
+            Ok(graph) => {
+                println!(
+                    "{}: ok ({} nodes, {} connections)",
+                    file.display(),
+                    graph.nodes.len(),
+                    graph.edges.len()
+                );
+                Ok(ExitCode::SUCCESS)
+            }
+            Err(error) => Ok(report_graph_error(&error)),
+        },
+        Command::Operators { filter } => {
+            print!(
+                "{}",
+                core3d::registry::describe(&registry, filter.as_deref())
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Graph { file, dot } => match load(&file, &registry, &[], None) {
+            Ok(graph) => {
+                if dot {
+                    print!("{}", graph::to_dot(&graph));
+                } else {
+                    print!("{}", core3d::registry::describe_graph(&graph));
+                }
+                Ok(ExitCode::SUCCESS)
+            }
+            Err(error) => Ok(report_graph_error(&error)),
+        },
+        Command::Run {
+            file,
+            input,
+            sets,
+            out,
+            stats,
+            capacity,
+            quiet,
+        } => {
+            let graph = match load(&file, &registry, &sets, input.as_deref()) {
+                Ok(graph) => graph,
+                Err(error) => return Ok(report_graph_error(&error)),
+            };
+            if capacity == Some(0) {
+                bail!("--capacity must be at least 1");
+            }
+            let stop = StopHandle::new();
+            install_interrupt_handler(stop.clone())?;
+            let options = RunOptions {
+                out_dir: out.clone(),
+                channel_capacity: capacity,
+                progress: !quiet,
+                stop,
+            };
+            match core3d::run(&graph, &options) {
+                Ok(report) => {
+                    if stats {
+                        print!("{}", format_table(&report.nodes, report.elapsed));
+                    }
+                    if report.stopped_early {
+                        eprintln!(
+                            "interrupted after {} frames; what was produced is in {}",
+                            report.frames,
+                            out.display()
+                        );
+                        return Ok(ExitCode::from(130));
+                    }
+                    eprintln!(
+                        "done: {} frames in {:.2} s; outputs in {}",
+                        report.frames,
+                        report.elapsed.as_secs_f64(),
+                        out.display()
+                    );
+                    Ok(ExitCode::SUCCESS)
+                }
+                Err(RunError::NodeFailed { failure, report }) => {
+                    if stats {
+                        print!("{}", format_table(&report.nodes, report.elapsed));
+                    }
+                    eprintln!(
+                        "error: node `{}` ({}) failed {}: {}",
+                        failure.node,
+                        failure.kind,
+                        failure
+                            .seq
+                            .map_or("at end of stream".to_string(), |s| format!("at frame {s}")),
+                        failure.message
+                    );
+                    eprintln!(
+                        "the run stopped after {} frames; what was produced before the failure is in {}",
+                        report.frames,
+                        out.display()
+                    );
+                    Ok(ExitCode::from(1))
+                }
+                Err(error) => Err(error).context(format!("cannot run {}", file.display())),
+            }
+        }
+        Command::Bench { which, frames } => {
+            let text = core3d::bench::run_named(&which, frames)?;
+            print!("{text}");
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}
+
+/// First Ctrl-C: stop gracefully (sinks flush). Second: exit at once.
+fn install_interrupt_handler(stop: StopHandle) -> Result<()> {
+    ctrlc::set_handler(move || {
+        if stop.is_stop_requested() {
+            eprintln!("\nsecond interrupt: exiting without flushing");
+            std::process::exit(130);
+        }
+        eprintln!("\ninterrupt: stopping after the frames in flight (Ctrl-C again to abort)");
+        stop.request_stop();
+    })
+    .context("cannot install the Ctrl-C handler")
+}

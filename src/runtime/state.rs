@@ -1,0 +1,59 @@
+//! What all node threads of a run share: the stop request and the first failure.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+
+/// Asks a run to stop gracefully: sources stop reading, every node finishes what is in flight,
+/// sinks flush. Clone it into a Ctrl-C handler.
+#[derive(Clone, Debug, Default)]
+pub struct StopHandle(Arc<AtomicBool>);
+
+impl StopHandle {
+    pub fn new() -> Self {
+        Self::default()
+    }
+    pub fn request_stop(&self) {
+        self.0.store(true, Ordering::SeqCst);
+    }
+    pub fn is_stop_requested(&self) -> bool {
+        self.0.load(Ordering::SeqCst)
+    }
+}
+
+/// The first operator failure of a run.
+#[derive(Clone, Debug)]
+pub struct NodeFailure {
+    pub node: String,
+    pub kind: String,
+    /// Stream position of the message being processed, `None` at end of stream.
+    pub seq: Option<u64>,
+    pub message: String,
+}
+
+#[derive(Default)]
+pub(crate) struct RunState {
+    pub(crate) stop: StopHandle,
+    failure: Mutex<Option<NodeFailure>>,
+}
+
+impl RunState {
+    pub(crate) fn new(stop: StopHandle) -> Self {
+        Self {
+            stop,
+            failure: Mutex::new(None),
+        }
+    }
+
+    /// Records a failure (the first one wins) and stops the sources.
+    pub(crate) fn fail(&self, failure: NodeFailure) {
+        tracing::error!(node = %failure.node, kind = %failure.kind, seq = ?failure.seq, "{}", failure.message);
+        if let Ok(mut slot) = self.failure.lock() {
+            slot.get_or_insert(failure);
+        }
+        self.stop.request_stop();
+    }
+
+    pub(crate) fn take_failure(&self) -> Option<NodeFailure> {
+        self.failure.lock().ok().and_then(|mut slot| slot.take())
+    }
+}

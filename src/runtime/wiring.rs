@@ -1,0 +1,76 @@
+//! Channels between nodes: one bounded inbound queue per node, and a fan-out per output port
+//! that hands the same `Arc` to every consumer.
+
+use core3d_api::{AnyMessage, OutputSink};
+use crossbeam_channel::Sender;
+use std::time::{Duration, Instant};
+
+/// A message on its way into a node.
+pub(crate) struct Delivery {
+    /// Input port index of the receiving node.
+    pub(crate) port: usize,
+    pub(crate) seq: u64,
+    pub(crate) data: AnyMessage,
+}
+
+struct Target {
+    sender: Sender<Delivery>,
+    port: usize,
+    open: bool,
+}
+
+/// The outputs of one node: for each output port, the inbound queues it feeds.
+pub(crate) struct Fanout {
+    ports: Vec<Vec<Target>>,
+    pub(crate) blocked: Duration,
+}
+
+impl Fanout {
+    pub(crate) fn new(port_count: usize) -> Self {
+        Self {
+            ports: (0..port_count).map(|_| Vec::new()).collect(),
+            blocked: Duration::ZERO,
+        }
+    }
+
+    pub(crate) fn connect(&mut self, port: usize, sender: Sender<Delivery>, to_port: usize) {
+        self.ports[port].push(Target {
+            sender,
+            port: to_port,
+            open: true,
+        });
+    }
+
+    fn has_consumers(&self) -> bool {
+        self.ports.iter().flatten().next().is_some()
+    }
+
+    fn any_open(&self) -> bool {
+        self.ports.iter().flatten().any(|t| t.open)
+    }
+}
+
+impl OutputSink for Fanout {
+    fn send(&mut self, port: usize, seq: u64, data: AnyMessage) -> Result<(), ()> {
+        let started = Instant::now();
+        if let Some(targets) = self.ports.get_mut(port) {
+            for target in targets.iter_mut().filter(|t| t.open) {
+                let delivery = Delivery {
+                    port: target.port,
+                    seq,
+                    data: data.clone(),
+                };
+                if target.sender.send(delivery).is_err() {
+                    // That consumer stopped; the others still get the stream.
+                    target.open = false;
+                }
+            }
+        }
+        self.blocked += started.elapsed();
+        if self.has_consumers() && !self.any_open() {
+            Err(())
+        } else {
+            Ok(())
+        }
+    }
+}
