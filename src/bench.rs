@@ -1,4 +1,290 @@
-//! Benchmarks (filled in below).
-pub fn run_named(_which: &str, _frames: u64) -> anyhow::Result<String> {
-    Ok(String::new())
+//! `core3d bench`: measured speed, each number beside a baseline measured in the same run.
+//!
+//! - `pipeline`: a 5-node pass-through graph moving 1200x680 RGB-D frames, against raw
+//!   crossbeam threads handing the same `Arc`s on (the floor) and against threads that copy
+//!   each frame at every hop (what hand-off by reference avoids).
+//! - `merger`: the merger on a synthetic scene with 1x and 10x as many objects; near-linear
+//!   cost means a ratio near 10.
+
+use crate::graph::{validate, GraphSpec, NodeSpec};
+use crate::registry::Registry;
+use crate::runtime::{run, RunOptions};
+use anyhow::{bail, Result};
+use core3d_api::{CameraView, F32Array, Frame, Intrinsics, Mask, Segment3D, Segments3D};
+use core3d_operators::merger::{Merger, MergerParams};
+use crossbeam_channel::bounded;
+use std::fmt::Write;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+const WIDTH: u32 = 1200;
+const HEIGHT: u32 = 680;
+const STAGES: usize = 5;
+
+/// Runs the named benchmark (`pipeline`, `merger` or `all`) and returns its report.
+pub fn run_named(which: &str, frames: u64) -> Result<String> {
+    let mut report = String::new();
+    match which {
+        "pipeline" => report.push_str(&pipeline(frames)?),
+        "merger" => report.push_str(&merger_scaling()),
+        "all" => {
+            report.push_str(&pipeline(frames)?);
+            report.push('\n');
+            report.push_str(&merger_scaling());
+        }
+        other => bail!("unknown benchmark `{other}`; choose pipeline, merger or all"),
+    }
+    Ok(report)
+}
+
+fn machine() -> String {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    format!(
+        "{cores} cores, {} build",
+        if cfg!(debug_assertions) {
+            "debug"
+        } else {
+            "release"
+        }
+    )
+}
+
+/// Frames per second of the core3d pass-through graph.
+fn core3d_pipeline(frames: u64) -> Result<f64> {
+    let mut spec = GraphSpec::new("bench-pipeline").node(
+        NodeSpec::new("source", "frame_source/blank")
+            .param("count", frames)
+            .param("width", WIDTH)
+            .param("height", HEIGHT),
+    );
+    let mut previous = "source".to_string();
+    for stage in 1..STAGES - 1 {
+        let id = format!("relay{stage}");
+        spec = spec.node(
+            NodeSpec::new(&id, "util/relay_frames").input("frames", &format!("{previous}/frames")),
+        );
+        previous = id;
+    }
+    spec = spec.node(
+        NodeSpec::new("sink", "util/discard_frames").input("frames", &format!("{previous}/frames")),
+    );
+    let graph = validate(&spec, &Registry::builtin())?;
+    let report = run(&graph, &RunOptions::default())?;
+    Ok(report.frames as f64 / report.elapsed.as_secs_f64())
+}
+
+fn blank_frame() -> Frame {
+    let pixels = (WIDTH * HEIGHT) as usize;
+    Frame {
+        index: 0,
+        timestamp_s: 0.0,
+        width: WIDTH,
+        height: HEIGHT,
+        rgb: vec![128; pixels * 3],
+        depth_m: F32Array(vec![2.0; pixels]),
+        camera_to_world: [
+            1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0,
+        ],
+        intrinsics: Intrinsics {
+            fx: 600.0,
+            fy: 600.0,
+            cx: 599.5,
+            cy: 339.5,
+        },
+        source: "bench".into(),
+    }
+}
+
+/// Frames per second of `STAGES` raw threads over bounded channels; `copy` deep-copies the
+/// frame at every hop.
+fn raw_threads(frames: u64, copy: bool) -> f64 {
+    let template = Arc::new(blank_frame());
+    let started = Instant::now();
+    let (first_sender, mut receiver) = bounded::<Arc<Frame>>(4);
+    let mut handles = Vec::new();
+    for _ in 1..STAGES - 1 {
+        let (sender, next) = bounded::<Arc<Frame>>(4);
+        let input = receiver;
+        handles.push(std::thread::spawn(move || {
+            for frame in input {
+                let frame = if copy {
+                    Arc::new((*frame).clone())
+                } else {
+                    frame
+                };
+                if sender.send(frame).is_err() {
+                    break;
+                }
+            }
+        }));
+        receiver = next;
+    }
+    let sink = std::thread::spawn(move || receiver.iter().count());
+    for _ in 0..frames {
+        let frame = if copy {
+            Arc::new((*template).clone())
+        } else {
+            template.clone()
+        };
+        if first_sender.send(frame).is_err() {
+            break;
+        }
+    }
+    drop(first_sender);
+    for handle in handles {
+        let _ = handle.join();
+    }
+    let received = sink.join().unwrap_or(0);
+    received as f64 / started.elapsed().as_secs_f64()
+}
+
+fn pipeline(frames: u64) -> Result<String> {
+    let frames = frames.max(10);
+    let copied_frames = (frames / 10).max(10);
+    let core3d = core3d_pipeline(frames)?;
+    let raw = raw_threads(frames, false);
+    let copied = raw_threads(copied_frames, true);
+    let mut text = String::new();
+    let _ = writeln!(
+        text,
+        "pipeline: {STAGES} nodes passing {WIDTH}x{HEIGHT} RGB-D frames ({frames} frames, {})",
+        machine()
+    );
+    let _ = writeln!(
+        text,
+        "  core3d graph (Arc hand-off)     {core3d:>10.0} frames/s"
+    );
+    let _ = writeln!(
+        text,
+        "  baseline: raw crossbeam threads  {raw:>10.0} frames/s   core3d/raw = {:.2}",
+        core3d / raw
+    );
+    let _ = writeln!(
+        text,
+        "  baseline: copy at every hop      {copied:>10.0} frames/s   core3d/copy = {:.1}x",
+        core3d / copied
+    );
+    let _ = writeln!(
+        text,
+        "  target >= 1000 frames/s: {}",
+        if core3d >= 1000.0 { "met" } else { "NOT met" }
+    );
+    Ok(text)
+}
+
+/// A tiny deterministic generator (64-bit LCG), so every run measures the same scene.
+struct Lcg(u64);
+
+impl Lcg {
+    fn unit(&mut self) -> f32 {
+        self.0 = self
+            .0
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (self.0 >> 40) as f32 / (1u64 << 24) as f32
+    }
+}
+
+/// `views` frames, each holding one partial view (a jittered 0.3 m slab of its surface) of
+/// every one of `objects` cubes laid out on a 1 m grid.
+fn synthetic_views(objects: usize, views: usize) -> Vec<Arc<Segments3D>> {
+    let mut random = Lcg(objects as u64 * 7919 + views as u64);
+    let side = (objects as f32).sqrt().ceil() as usize;
+    let mask = Mask::from_pixels(&[(0, 0)], 1.0, 0).unwrap_or(Mask {
+        bbox: Default::default(),
+        bits: Vec::new(),
+        area: 0,
+        score: 1.0,
+        level: 0,
+    });
+    (0..views)
+        .map(|view| {
+            let segments = (0..objects)
+                .map(|object| {
+                    let (ox, oy) = ((object % side) as f32, (object / side) as f32);
+                    let (jx, jy) = (random.unit() * 0.04, random.unit() * 0.04);
+                    let start = 0.05 * (view % 3) as f32;
+                    let mut points = Vec::new();
+                    for i in 0..30 {
+                        for j in 0..30 {
+                            for k in 0..3 {
+                                points.extend_from_slice(&[
+                                    ox + jx + start + i as f32 * 0.01,
+                                    oy + jy + j as f32 * 0.01,
+                                    k as f32 * 0.01,
+                                ]);
+                            }
+                        }
+                    }
+                    Segment3D {
+                        mask: mask.clone(),
+                        colors: vec![128; points.len()],
+                        points: F32Array(points),
+                        pixel_count: 2700,
+                        mean_depth_m: 2.0,
+                        embedding: Some(F32Array(vec![1.0; 16])),
+                        semantic_weight: 1.0,
+                    }
+                })
+                .collect();
+            Arc::new(Segments3D {
+                camera: CameraView {
+                    frame_index: view as u64,
+                    width: WIDTH,
+                    height: HEIGHT,
+                    intrinsics: blank_frame().intrinsics,
+                    camera_to_world: blank_frame().camera_to_world,
+                    source: String::new(),
+                },
+                segments,
+            })
+        })
+        .collect()
+}
+
+/// Best of three: seconds to merge the views, and the objects found.
+fn time_merger(views: &[Arc<Segments3D>]) -> (Duration, usize) {
+    let mut best = Duration::MAX;
+    let mut objects = 0;
+    for _ in 0..3 {
+        let started = Instant::now();
+        let mut merger = Merger::new(MergerParams::default());
+        for view in views {
+            merger.add(view.clone());
+        }
+        objects = merger.map().objects.len();
+        best = best.min(started.elapsed());
+    }
+    (best, objects)
+}
+
+fn merger_scaling() -> String {
+    let views = 8;
+    let base = 40;
+    let (small_time, small_objects) = time_merger(&synthetic_views(base, views));
+    let (large_time, large_objects) = time_merger(&synthetic_views(base * 10, views));
+    let ratio = large_time.as_secs_f64() / small_time.as_secs_f64();
+    let mut text = String::new();
+    let _ = writeln!(
+        text,
+        "merger: {views} views per object, 2700 points per view ({})",
+        machine()
+    );
+    let _ = writeln!(
+        text,
+        "  baseline 1x:  {base:>4} objects -> {small_objects:>4} merged in {:>8.1} ms",
+        small_time.as_secs_f64() * 1e3
+    );
+    let _ = writeln!(
+        text,
+        "  10x:         {:>4} objects -> {large_objects:>4} merged in {:>8.1} ms",
+        base * 10,
+        large_time.as_secs_f64() * 1e3
+    );
+    let _ = writeln!(
+        text,
+        "  time ratio 10x/1x = {ratio:.2} (target <= 12: {})",
+        if ratio <= 12.0 { "met" } else { "NOT met" }
+    );
+    text
 }

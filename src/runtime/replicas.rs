@@ -7,7 +7,7 @@ use super::stats::NodeStats;
 use super::wiring::Delivery;
 use super::worker::{run_operator, thread_name, NodeLabel, TimedSink};
 use super::NodeRun;
-use core3d_api::{AnyMessage, NodeInstance, OutputSink};
+use core3d_api::{AnyMessage, Disconnected, NodeInstance, OutputSink};
 use crossbeam_channel::{bounded, Receiver, Sender};
 use std::sync::Arc;
 use std::thread::JoinHandle;
@@ -29,12 +29,12 @@ struct WorkerSink {
 }
 
 impl OutputSink for WorkerSink {
-    fn send(&mut self, port: usize, seq: u64, data: AnyMessage) -> Result<(), ()> {
+    fn send(&mut self, port: usize, seq: u64, data: AnyMessage) -> Result<(), Disconnected> {
         let started = Instant::now();
         let sent = self
             .outbox
             .send(WorkerOutput::Message { port, seq, data })
-            .map_err(|_| ());
+            .map_err(|_| Disconnected);
         self.blocked += started.elapsed();
         sent
     }
@@ -44,8 +44,10 @@ impl TimedSink for WorkerSink {
     fn blocked(&self) -> Duration {
         self.blocked
     }
-    fn input_done(&mut self) -> Result<(), ()> {
-        self.outbox.send(WorkerOutput::InputDone).map_err(|_| ())
+    fn input_done(&mut self) -> Result<(), Disconnected> {
+        self.outbox
+            .send(WorkerOutput::InputDone)
+            .map_err(|_| Disconnected)
     }
 }
 

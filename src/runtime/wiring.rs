@@ -1,7 +1,7 @@
 //! Channels between nodes: one bounded inbound queue per node, and a fan-out per output port
 //! that hands the same `Arc` to every consumer.
 
-use core3d_api::{AnyMessage, OutputSink};
+use core3d_api::{AnyMessage, Disconnected, OutputSink};
 use crossbeam_channel::Sender;
 use std::time::{Duration, Instant};
 
@@ -51,7 +51,7 @@ impl Fanout {
 }
 
 impl OutputSink for Fanout {
-    fn send(&mut self, port: usize, seq: u64, data: AnyMessage) -> Result<(), ()> {
+    fn send(&mut self, port: usize, seq: u64, data: AnyMessage) -> Result<(), Disconnected> {
         let started = Instant::now();
         if let Some(targets) = self.ports.get_mut(port) {
             for target in targets.iter_mut().filter(|t| t.open) {
@@ -68,7 +68,7 @@ impl OutputSink for Fanout {
         }
         self.blocked += started.elapsed();
         if self.has_consumers() && !self.any_open() {
-            Err(())
+            Err(Disconnected)
         } else {
             Ok(())
         }

@@ -6,8 +6,8 @@ use super::stats::NodeStats;
 use super::wiring::{Delivery, Fanout};
 use super::NodeRun;
 use core3d_api::{
-    Input, NodeInstance, Operator, OperatorError, OutputSink, Outputs, PortSpec, Source,
-    SourceStatus,
+    Disconnected, Input, NodeInstance, Operator, OperatorError, OutputSink, Outputs, PortSpec,
+    Source, SourceStatus,
 };
 use crossbeam_channel::Receiver;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -20,7 +20,7 @@ use std::time::{Duration, Instant};
 pub(crate) trait TimedSink: OutputSink {
     fn blocked(&self) -> Duration;
     /// Called after each input has been processed (replica workers mark it for reordering).
-    fn input_done(&mut self) -> Result<(), ()> {
+    fn input_done(&mut self) -> Result<(), Disconnected> {
         Ok(())
     }
 }

@@ -19,5 +19,7 @@ pub use descriptor::{BuildContext, BuildError, OperatorDescriptor, PortSpec};
 pub use error::{CodecError, OperatorError};
 pub use message::{AnyMessage, Message, MessageType};
 pub use messages::*;
-pub use operator::{Input, NodeInstance, Operator, OutputSink, Outputs, Source, SourceStatus};
-pub use params::{ParamDoc, ParamProblem, Params};
+pub use operator::{
+    Disconnected, Input, NodeInstance, Operator, OutputSink, Outputs, Source, SourceStatus,
+};
+pub use params::{require_non_negative, require_positive, ParamDoc, ParamProblem, Params};

@@ -28,11 +28,15 @@ impl Input {
     }
 }
 
+/// Every consumer of an output has gone away.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Disconnected;
+
 /// Where the runtime receives what an operator sends. Implemented by the runtime, not by
 /// operators.
 pub trait OutputSink {
-    /// Sends on output port number `port`. Returns `Err(())` when no consumer is left.
-    fn send(&mut self, port: usize, seq: u64, data: AnyMessage) -> Result<(), ()>;
+    /// Sends on output port number `port`; `Err(Disconnected)` when no consumer is left.
+    fn send(&mut self, port: usize, seq: u64, data: AnyMessage) -> Result<(), Disconnected>;
 }
 
 /// The outputs of one node, checked against its declared ports.
@@ -68,7 +72,7 @@ impl<'a> Outputs<'a> {
         let data: Arc<T> = message.into();
         self.sink
             .send(index, seq, data)
-            .map_err(|()| OperatorError::OutputsClosed)
+            .map_err(|Disconnected| OperatorError::OutputsClosed)
     }
 }
 

@@ -34,6 +34,20 @@ impl ParamProblem {
     }
 }
 
+/// Adds a problem unless `value` is a finite number above 0 (NaN fails).
+pub fn require_positive(problems: &mut Vec<ParamProblem>, name: &str, value: f64) {
+    if !value.is_finite() || value <= 0.0 {
+        problems.push(ParamProblem::new(name, format!("{name} must be positive")));
+    }
+}
+
+/// Adds a problem unless `value` is a finite number at or above 0 (NaN fails).
+pub fn require_non_negative(problems: &mut Vec<ParamProblem>, name: &str, value: f64) {
+    if !value.is_finite() || value < 0.0 {
+        problems.push(ParamProblem::new(name, format!("{name} must be >= 0")));
+    }
+}
+
 /// Documentation of one param: name, default value and meaning.
 #[derive(Clone, Debug)]
 pub struct ParamDoc {

@@ -5,9 +5,9 @@
 
 use crate::geometry::{dbscan::dbscan, voxel};
 use core3d_api::{
-    EmbeddedMasks, F32Array, Frame, Input, Mask, MaskSet, NodeInstance, Operator,
-    OperatorDescriptor, OperatorError, Outputs, ParamProblem, Params, PortSpec, Segment3D,
-    Segments3D,
+    require_non_negative, require_positive, EmbeddedMasks, F32Array, Frame, Input, Mask, MaskSet,
+    NodeInstance, Operator, OperatorDescriptor, OperatorError, Outputs, ParamProblem, Params,
+    PortSpec, Segment3D, Segments3D,
 };
 use serde::{Deserialize, Serialize};
 
@@ -50,15 +50,8 @@ impl Params for BackProjectorParams {
 
     fn check(&self) -> Vec<ParamProblem> {
         let mut problems = Vec::new();
-        if !(self.voxel_size >= 0.0) {
-            problems.push(ParamProblem::new("voxel_size", "voxel_size must be >= 0"));
-        }
-        if !(self.dbscan_eps > 0.0) {
-            problems.push(ParamProblem::new(
-                "dbscan_eps",
-                "dbscan_eps must be positive",
-            ));
-        }
+        require_non_negative(&mut problems, "voxel_size", self.voxel_size as f64);
+        require_positive(&mut problems, "dbscan_eps", self.dbscan_eps as f64);
         if self.dbscan_min_points == 0 {
             problems.push(ParamProblem::new(
                 "dbscan_min_points",

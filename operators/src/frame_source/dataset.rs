@@ -3,8 +3,8 @@
 use super::files::{self, rigid_pose_problem};
 use super::FRAMES;
 use core3d_api::{
-    F32Array, Frame, Intrinsics, NodeInstance, OperatorError, Outputs, ParamProblem, Params,
-    Source, SourceStatus,
+    require_non_negative, require_positive, F32Array, Frame, Intrinsics, NodeInstance,
+    OperatorError, Outputs, ParamProblem, Params, Source, SourceStatus,
 };
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -69,19 +69,10 @@ impl Params for SourceParams {
             problems.push(ParamProblem::new("stride", "stride must be at least 1"));
         }
         if let Some(scale) = self.depth_scale {
-            if !(scale.is_finite() && scale > 0.0) {
-                problems.push(ParamProblem::new(
-                    "depth_scale",
-                    "depth_scale must be positive",
-                ));
-            }
+            require_positive(&mut problems, "depth_scale", scale);
         }
-        if !(self.depth_trunc.is_finite() && self.depth_trunc >= 0.0) {
-            problems.push(ParamProblem::new("depth_trunc", "depth_trunc must be >= 0"));
-        }
-        if !(self.fps.is_finite() && self.fps > 0.0) {
-            problems.push(ParamProblem::new("fps", "fps must be positive"));
-        }
+        require_non_negative(&mut problems, "depth_trunc", self.depth_trunc);
+        require_positive(&mut problems, "fps", self.fps);
         problems
     }
 }

@@ -66,8 +66,8 @@ pub fn downsample(points_xyz: &[f32], colors: &[u8], size: f32) -> (Vec<f32>, Ve
             (sums.len() - 1) as u32
         });
         let sum = &mut sums[slot as usize];
-        for axis in 0..3 {
-            sum[axis] += p[axis] as f64;
+        for (axis, &coordinate) in p.iter().enumerate() {
+            sum[axis] += coordinate as f64;
             sum[3 + axis] += colors.get(3 * i + axis).copied().unwrap_or(0) as f64;
         }
         counts[slot as usize] += 1;
@@ -77,12 +77,8 @@ pub fn downsample(points_xyz: &[f32], colors: &[u8], size: f32) -> (Vec<f32>, Ve
     let mut out_colors = Vec::with_capacity(sums.len() * 3);
     for (sum, &count) in sums.iter().zip(&counts) {
         let n = count as f64;
-        for axis in 0..3 {
-            points.push((sum[axis] / n) as f32);
-        }
-        for axis in 0..3 {
-            out_colors.push((sum[3 + axis] / n).round() as u8);
-        }
+        points.extend(sum[..3].iter().map(|s| (s / n) as f32));
+        out_colors.extend(sum[3..].iter().map(|s| (s / n).round() as u8));
     }
     (points, out_colors, assignment)
 }

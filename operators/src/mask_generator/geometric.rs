@@ -5,8 +5,8 @@
 
 use super::felzenszwalb::{segment, Edge};
 use core3d_api::{
-    Frame, Input, Mask, MaskSet, NodeInstance, Operator, OperatorError, Outputs, ParamProblem,
-    Params,
+    require_non_negative, require_positive, Frame, Input, Mask, MaskSet, NodeInstance, Operator,
+    OperatorError, Outputs, ParamProblem, Params,
 };
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -56,23 +56,14 @@ impl Params for GeometricParams {
         if self.stride == 0 {
             problems.push(ParamProblem::new("stride", "stride must be at least 1"));
         }
-        if !(self.k > 0.0) {
-            problems.push(ParamProblem::new("k", "k must be positive"));
-        }
-        if !(self.depth_jump > 0.0) {
-            problems.push(ParamProblem::new(
-                "depth_jump",
-                "depth_jump must be positive",
-            ));
-        }
+        require_positive(&mut problems, "k", self.k as f64);
+        require_positive(&mut problems, "depth_jump", self.depth_jump as f64);
         for (name, weight) in [
             ("color_weight", self.color_weight),
             ("normal_weight", self.normal_weight),
             ("depth_weight", self.depth_weight),
         ] {
-            if !(weight >= 0.0) {
-                problems.push(ParamProblem::new(name, format!("{name} must be >= 0")));
-            }
+            require_non_negative(&mut problems, name, weight as f64);
         }
         problems
     }

@@ -16,8 +16,8 @@ pub use weights::{view_weight, DepthWeight};
 
 use crate::geometry::{union_find::UnionFind, voxel};
 use core3d_api::{
-    CameraView, Input, NodeInstance, ObjectMap, Operator, OperatorDescriptor, OperatorError,
-    Outputs, ParamProblem, Params, PortSpec, Segments3D,
+    require_non_negative, require_positive, CameraView, Input, NodeInstance, ObjectMap, Operator,
+    OperatorDescriptor, OperatorError, Outputs, ParamProblem, Params, PortSpec, Segments3D,
 };
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -68,20 +68,19 @@ impl Params for MergerParams {
 
     fn check(&self) -> Vec<ParamProblem> {
         let mut problems = Vec::new();
-        for (name, value) in [
-            ("voxel_size", self.voxel_size),
-            ("point_voxel_size", self.point_voxel_size),
-        ] {
-            if !(value > 0.0) {
-                problems.push(ParamProblem::new(name, format!("{name} must be positive")));
-            }
-        }
+        require_positive(&mut problems, "voxel_size", self.voxel_size as f64);
+        require_positive(
+            &mut problems,
+            "point_voxel_size",
+            self.point_voxel_size as f64,
+        );
         for (name, value) in [("gamma", self.gamma), ("delta", self.delta)] {
             if !(0.0..=1.0).contains(&value) {
                 problems.push(ParamProblem::new(name, format!("{name} must be in [0, 1]")));
             }
         }
-        if !(self.depth_near <= self.depth_far) {
+        require_non_negative(&mut problems, "depth_alpha", self.depth_alpha as f64);
+        if self.depth_near.is_nan() || self.depth_far.is_nan() || self.depth_near > self.depth_far {
             problems.push(ParamProblem::new(
                 "depth_near",
                 "depth_near must not exceed depth_far",
