@@ -73,6 +73,24 @@ enum Command {
         #[arg(long)]
         dot: bool,
     },
+    /// Answer a natural-language query over a map written by `run` (map.c3d or its folder).
+    Query {
+        map: PathBuf,
+        /// The query, e.g. "the chair closest to the table".
+        text: String,
+        /// Print the answer and the trace as JSON.
+        #[arg(long)]
+        json: bool,
+        /// Resolver settings (YAML, the query_resolver params).
+        #[arg(long, value_name = "FILE")]
+        config: Option<PathBuf>,
+        /// Overrides a resolver setting: PARAM=VALUE (e.g. llm.base_url=http://127.0.0.1:8080/v1).
+        #[arg(long = "set", value_name = "PARAM=VALUE")]
+        sets: Vec<String>,
+    },
+    /// Evaluate against a benchmark's ground truth.
+    #[command(subcommand)]
+    Eval(EvalCommand),
     /// Run the built-in benchmarks and print ratios against their baselines.
     Bench {
         /// Which benchmark: pipeline, merger or all.
@@ -81,6 +99,38 @@ enum Command {
         /// Frames for the pipeline benchmark.
         #[arg(long, default_value_t = 2000)]
         frames: u64,
+    },
+}
+
+#[derive(Subcommand)]
+enum EvalCommand {
+    /// Sr3D+ retrieval accuracy (the BBQ protocol): A@0.1 and A@0.25 overall, by subset and
+    /// by relation.
+    Sr3d {
+        /// Folder of sceneXXXX_XX_annotation.json files.
+        #[arg(long, value_name = "DIR")]
+        queries: PathBuf,
+        /// Folder of sceneXXXX_XX_scene_description_unaligned.json files.
+        #[arg(long, value_name = "DIR")]
+        scenes: PathBuf,
+        /// Folder with one map folder per scene (DIR/sceneXXXX_XX/map.c3d).
+        #[arg(long, value_name = "DIR", conflicts_with = "oracle")]
+        map: Option<PathBuf>,
+        /// Use the ground-truth objects as the map (measures the resolver alone).
+        #[arg(long)]
+        oracle: bool,
+        /// Also write the report as JSON.
+        #[arg(long, value_name = "FILE")]
+        json: Option<PathBuf>,
+        /// Write one JSON line per query (scene, utterance, target, chosen, IoU, relation).
+        #[arg(long, value_name = "FILE")]
+        details: Option<PathBuf>,
+        /// Resolver settings (YAML).
+        #[arg(long, value_name = "FILE")]
+        config: Option<PathBuf>,
+        /// Overrides a resolver setting: PARAM=VALUE.
+        #[arg(long = "set", value_name = "PARAM=VALUE")]
+        sets: Vec<String>,
     },
 }
 
@@ -269,12 +319,121 @@ fn execute(command: Command) -> Result<ExitCode> {
                 Err(error) => Err(error).context(format!("cannot run {}", file.display())),
             }
         }
+        Command::Query {
+            map,
+            text,
+            json,
+            config,
+            sets,
+        } => {
+            let resolver =
+                core3d_operators::query::Resolver::new(resolver_config(config.as_deref(), &sets)?);
+            let map = core3d_operators::map_writer::read_map(&map)?;
+            let answer = resolver.resolve(&map, &text)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&answer)?);
+            } else {
+                print!("{}", core3d::eval::query_text::format_answer(&answer));
+            }
+            Ok(if answer.object.is_some() {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            })
+        }
+        Command::Eval(EvalCommand::Sr3d {
+            queries,
+            scenes,
+            map,
+            oracle,
+            json,
+            details,
+            config,
+            sets,
+        }) => {
+            let source = match (map, oracle) {
+                (Some(dir), false) => core3d::eval::sr3d::MapSource::Dir(dir),
+                (None, true) => core3d::eval::sr3d::MapSource::Oracle,
+                _ => bail!("give either --map DIR or --oracle"),
+            };
+            let resolver =
+                core3d_operators::query::Resolver::new(resolver_config(config.as_deref(), &sets)?);
+            let report =
+                core3d::eval::sr3d::evaluate(&queries, &scenes, &source, &resolver, |scene, n| {
+                    eprintln!("{scene}: {n} queries");
+                })?;
+            print!("{}", core3d::eval::sr3d::format_report(&report));
+            if let Some(path) = json {
+                let text = serde_json::to_string_pretty(&report)?;
+                std::fs::write(&path, text + "\n")
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+            }
+            if let Some(path) = details {
+                let mut lines = String::new();
+                for outcome in &report.queries {
+                    lines.push_str(&serde_json::to_string(outcome)?);
+                    lines.push('\n');
+                }
+                std::fs::write(&path, lines)
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+            }
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Bench { which, frames } => {
             let text = core3d::bench::run_named(&which, frames)?;
             print!("{text}");
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// Resolver settings from an optional YAML file and `--set` overrides, checked like params.
+fn resolver_config(
+    file: Option<&Path>,
+    sets: &[String],
+) -> Result<core3d_operators::query::ResolverConfig> {
+    let mut settings = serde_json::Map::new();
+    if let Some(file) = file {
+        let text = std::fs::read_to_string(file)
+            .with_context(|| format!("cannot read {}", file.display()))?;
+        let value: serde_json::Value = serde_saphyr::from_str(&text)
+            .with_context(|| format!("{}: malformed YAML", file.display()))?;
+        match value {
+            serde_json::Value::Object(map) => settings = map,
+            serde_json::Value::Null => {}
+            _ => bail!(
+                "{}: expected a mapping of resolver settings",
+                file.display()
+            ),
+        }
+    }
+    for text in sets {
+        let (key, value) = text
+            .split_once('=')
+            .with_context(|| format!("--set `{text}`: expected PARAM=VALUE"))?;
+        let value: serde_json::Value = serde_saphyr::from_str(value)
+            .unwrap_or_else(|_| serde_json::Value::String(value.to_string()));
+        let mut slot = &mut settings;
+        let mut parts: Vec<&str> = key.split('.').collect();
+        let last = parts.pop().unwrap_or_default();
+        for part in parts {
+            let entry = slot
+                .entry(part.to_string())
+                .or_insert_with(|| serde_json::Value::Object(Default::default()));
+            if !entry.is_object() {
+                *entry = serde_json::Value::Object(Default::default());
+            }
+            let serde_json::Value::Object(inner) = entry else {
+                bail!("--set `{text}`: `{part}` is not a group of settings");
+            };
+            slot = inner;
+        }
+        slot.insert(last.to_string(), value);
+    }
+    core3d_api::params::parse_params(&settings).map_err(|problems| {
+        let messages: Vec<String> = problems.into_iter().map(|p| p.message).collect();
+        anyhow::anyhow!("resolver settings: {}", messages.join("; "))
+    })
 }
 
 /// First Ctrl-C: stop gracefully (sinks flush). Second: exit at once.

@@ -48,7 +48,7 @@ fn every_problem_is_reported_with_its_line_and_node() {
     assert!(duplicate.2.contains("first declared at line 8"));
     let unknown = find(&found, "unknown operator `mask_generator/nope`");
     assert_eq!(unknown.0, 15);
-    assert!(unknown.2.contains("known kinds: back_projector,"));
+    assert!(unknown.2.contains("known kinds: ") && unknown.2.contains("back_projector,"));
     assert!(unknown.2.contains("mask_generator/geometric"));
     let mismatch = find(&found, "type mismatch");
     assert_eq!(mismatch.0, 19);

@@ -19,6 +19,7 @@ pub fn builtin() -> Vec<OperatorDescriptor> {
     all.extend(back_projector::descriptors());
     all.extend(merger::descriptors());
     all.extend(map_writer::descriptors());
+    all.extend(query::operator::descriptors());
     all.extend(util::descriptors());
     all
 }
@@ -34,3 +35,4 @@ mod tests {
         assert_eq!(kinds.len(), count);
     }
 }
+pub mod query;

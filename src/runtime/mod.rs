@@ -52,7 +52,8 @@ impl Default for RunOptions {
 #[derive(Clone, Debug)]
 pub struct RunReport {
     pub nodes: Vec<NodeStats>,
-    /// Messages produced by the sources.
+    /// Frames produced by the frame sources (every source's messages when no source is
+    /// marked as a frame source).
     pub frames: u64,
     pub elapsed: Duration,
     /// Whether the run was stopped by a [`StopHandle`] before the sources were exhausted.
@@ -89,6 +90,8 @@ pub(crate) struct NodeRun {
     pub(crate) input_names: Vec<&'static str>,
     pub(crate) outputs: Vec<core3d_api::PortSpec>,
     pub(crate) instances: Vec<NodeInstance>,
+    /// Whether this node's messages count as frames (see `OperatorDescriptor::counts_frames`).
+    pub(crate) counts_frames: bool,
     pub(crate) inbound: Option<Receiver<Delivery>>,
     pub(crate) fanout: Fanout,
 }
@@ -120,8 +123,15 @@ pub fn run(graph: &Graph, options: &RunOptions) -> Result<RunReport, RunError> {
     // Only fan-outs hold senders now: when every upstream ends, a node's queue disconnects.
     drop(senders);
 
+    // Progress counts the frame sources, or every source when none is marked as one.
+    if !nodes.iter().any(|n| n.counts_frames) {
+        for node in nodes.iter_mut().filter(|n| n.input_names.is_empty()) {
+            node.counts_frames = true;
+        }
+    }
     let expected = nodes
         .iter()
+        .filter(|n| n.counts_frames)
         .flat_map(|n| n.instances.iter())
         .filter_map(|instance| match instance {
             NodeInstance::Source(source) => source.expected_len(),
@@ -187,6 +197,7 @@ fn build_nodes(graph: &Graph, options: &RunOptions) -> Result<Vec<NodeRun>, RunE
                 input_names: descriptor.inputs.iter().map(|p| p.name).collect(),
                 outputs: descriptor.outputs.clone(),
                 instances,
+                counts_frames: descriptor.counts_frames,
                 inbound: None,
                 fanout: Fanout::new(descriptor.outputs.len()),
             })

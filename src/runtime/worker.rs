@@ -95,6 +95,11 @@ pub(crate) fn spawn(
         return NodeHandle::Replicated(replicas::spawn(node, label, state, capacity));
     }
     let instance = node.instances.pop();
+    let frames = if node.counts_frames {
+        frames
+    } else {
+        Arc::new(AtomicU64::new(0))
+    };
     let builder = std::thread::Builder::new().name(thread_name(&node.id));
     let thread_state = state.clone();
     let spawned = builder.spawn(move || {

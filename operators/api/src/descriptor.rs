@@ -82,6 +82,8 @@ pub struct OperatorDescriptor {
     pub replicable: bool,
     /// For frame sources: the param that `core3d run --input` sets.
     pub input_path_param: Option<&'static str>,
+    /// Whether this source's messages are the frames that progress and reports count.
+    pub counts_frames: bool,
     pub params: Vec<ParamDoc>,
     check: Arc<CheckFn>,
     build: Arc<BuildFn>,
@@ -102,6 +104,7 @@ impl OperatorDescriptor {
             exactly_one_of: Vec::new(),
             replicable: false,
             input_path_param: None,
+            counts_frames: false,
             params: param_docs::<P>(),
             check: Arc::new(|given| parse_params::<P>(given).err().unwrap_or_default()),
             build: Arc::new(move |given, context| {
@@ -131,8 +134,16 @@ impl OperatorDescriptor {
         self
     }
 
+    /// Marks a source that reads recordings from `path_param` (what `--input` sets).
     pub fn frame_source(mut self, path_param: &'static str) -> Self {
         self.input_path_param = Some(path_param);
+        self.counts_frames = true;
+        self
+    }
+
+    /// Marks a source whose messages count as frames in progress and reports.
+    pub fn counts_frames(mut self) -> Self {
+        self.counts_frames = true;
         self
     }
 

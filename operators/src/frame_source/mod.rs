@@ -51,6 +51,7 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
             "Uniform frames of a given size (flat grey, constant depth, fixed pose), for benchmarks and smoke tests",
             |params, _| Ok(blank::build(params)),
         )
-        .output(frames_port()),
+        .output(frames_port())
+        .counts_frames(),
     ]
 }

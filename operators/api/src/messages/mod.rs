@@ -3,11 +3,13 @@
 mod frame;
 mod masks;
 mod object_map;
+mod query;
 mod segments;
 
 pub use frame::{CameraView, Frame, Intrinsics};
 pub use masks::{BBox2, EmbeddedMasks, Mask, MaskSet};
 pub use object_map::{MapObject, ObjectMap, ObjectView};
+pub use query::{Query, QueryAnswer};
 pub use segments::{Segment3D, Segments3D};
 
 #[cfg(test)]

@@ -1,0 +1,175 @@
+//! A client for OpenAI-compatible chat-completion endpoints (llama.cpp server, vLLM, Ollama,
+//! hosted APIs): one user message of text and optional images, the reply's text back.
+
+use serde::{Deserialize, Serialize};
+use serde_json::{json, Value};
+use std::time::Duration;
+
+/// Where and how to reach a chat model.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ChatConfig {
+    /// Endpoint root, e.g. `http://127.0.0.1:8080/v1`; `/chat/completions` is appended.
+    pub base_url: String,
+    pub model: String,
+    /// Name of the environment variable holding the API key (sent as a bearer token).
+    pub api_key_env: String,
+    /// Seconds before a request is abandoned (0: 60).
+    pub timeout_s: f64,
+}
+
+/// Why a chat request produced no usable reply.
+#[derive(Debug, thiserror::Error)]
+pub enum ChatError {
+    #[error("cannot reach {url}: {message}")]
+    Transport { url: String, message: String },
+    #[error("{url} answered HTTP {status}: {body}")]
+    Status {
+        url: String,
+        status: u16,
+        body: String,
+    },
+    #[error("{url} sent a reply that is not a chat completion: {message}")]
+    Malformed { url: String, message: String },
+    #[error("https endpoints need core3d built with `--features https` ({url})")]
+    NoTls { url: String },
+}
+
+pub struct ChatClient {
+    config: ChatConfig,
+    agent: ureq::Agent,
+}
+
+/// A PNG image for a chat message.
+pub struct ImagePart {
+    pub png: Vec<u8>,
+}
+
+impl ChatClient {
+    pub fn new(config: ChatConfig) -> Self {
+        let timeout = if config.timeout_s > 0.0 {
+            config.timeout_s
+        } else {
+            60.0
+        };
+        let agent = ureq::Agent::config_builder()
+            .timeout_global(Some(Duration::from_secs_f64(timeout)))
+            .http_status_as_error(false)
+            .build()
+            .into();
+        Self { config, agent }
+    }
+
+    pub fn config(&self) -> &ChatConfig {
+        &self.config
+    }
+
+    fn url(&self) -> String {
+        format!(
+            "{}/chat/completions",
+            self.config.base_url.trim_end_matches('/')
+        )
+    }
+
+    /// Sends `text` (and `images`, as PNG data URLs) and returns the reply's content.
+    pub fn ask(&self, text: &str, images: &[ImagePart]) -> Result<String, ChatError> {
+        let url = self.url();
+        if url.starts_with("https://") && !cfg!(feature = "https") {
+            return Err(ChatError::NoTls { url });
+        }
+        let content = if images.is_empty() {
+            json!(text)
+        } else {
+            let mut parts = vec![json!({"type": "text", "text": text})];
+            for image in images {
+                parts.push(json!({
+                    "type": "image_url",
+                    "image_url": {"url": format!("data:image/png;base64,{}", base64(&image.png))}
+                }));
+            }
+            Value::Array(parts)
+        };
+        let body = json!({
+            "model": self.config.model,
+            "messages": [{"role": "user", "content": content}],
+            "temperature": 0,
+        });
+        let mut request = self
+            .agent
+            .post(&url)
+            .header("Content-Type", "application/json");
+        if !self.config.api_key_env.is_empty() {
+            if let Ok(key) = std::env::var(&self.config.api_key_env) {
+                request = request.header("Authorization", format!("Bearer {key}"));
+            }
+        }
+        let mut response = request
+            .send(body.to_string())
+            .map_err(|e| ChatError::Transport {
+                url: url.clone(),
+                message: e.to_string(),
+            })?;
+        let status = response.status().as_u16();
+        let text = response
+            .body_mut()
+            .read_to_string()
+            .map_err(|e| ChatError::Transport {
+                url: url.clone(),
+                message: e.to_string(),
+            })?;
+        if !(200..300).contains(&status) {
+            let body: String = text.chars().take(200).collect();
+            return Err(ChatError::Status { url, status, body });
+        }
+        let reply: Value = serde_json::from_str(&text).map_err(|e| ChatError::Malformed {
+            url: url.clone(),
+            message: e.to_string(),
+        })?;
+        reply["choices"][0]["message"]["content"]
+            .as_str()
+            .map(str::to_string)
+            .ok_or(ChatError::Malformed {
+                url,
+                message: "no choices[0].message.content".into(),
+            })
+    }
+}
+
+/// Standard base64 with padding.
+pub fn base64(bytes: &[u8]) -> String {
+    const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
+    for chunk in bytes.chunks(3) {
+        let b = [
+            chunk[0],
+            *chunk.get(1).unwrap_or(&0),
+            *chunk.get(2).unwrap_or(&0),
+        ];
+        let n = ((b[0] as u32) << 16) | ((b[1] as u32) << 8) | b[2] as u32;
+        out.push(ALPHABET[(n >> 18) as usize & 63] as char);
+        out.push(ALPHABET[(n >> 12) as usize & 63] as char);
+        out.push(if chunk.len() > 1 {
+            ALPHABET[(n >> 6) as usize & 63] as char
+        } else {
+            '='
+        });
+        out.push(if chunk.len() > 2 {
+            ALPHABET[n as usize & 63] as char
+        } else {
+            '='
+        });
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn base64_of_known_strings() {
+        assert_eq!(super::base64(b""), "");
+        assert_eq!(super::base64(b"f"), "Zg==");
+        assert_eq!(super::base64(b"fo"), "Zm8=");
+        assert_eq!(super::base64(b"foo"), "Zm9v");
+        assert_eq!(super::base64(b"foobar"), "Zm9vYmFy");
+    }
+}

@@ -1,0 +1,163 @@
+//! Where an object's front is, without a VLM: the geometric default.
+//!
+//! Furniture stands with its back to a wall, so the front is taken as the horizontal axis
+//! direction (+x, -x, +y, -y) opposite the nearest wall behind the object. Walls are the
+//! objects labelled `wall` when the map has any; otherwise every other object that is not
+//! the floor or the ceiling counts as an obstacle. When nothing stands beside the object, its
+//! front faces the centre of the scene.
+
+use super::scene::{normalise_label, Scene, SceneObject};
+
+const DIRECTIONS: [[f32; 2]; 4] = [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]];
+
+fn is_structure(object: &SceneObject, name: &str) -> bool {
+    object
+        .label
+        .as_deref()
+        .is_some_and(|label| normalise_label(label).split(' ').any(|word| word == name))
+}
+
+/// Gap from `anchor`'s box to `obstacle`'s box along `direction`, when the obstacle lies that
+/// way and the two overlap across it; `None` otherwise.
+fn gap_towards(anchor: &SceneObject, obstacle: &SceneObject, direction: [f32; 2]) -> Option<f32> {
+    let (along, across) = if direction[0] != 0.0 { (0, 1) } else { (1, 0) };
+    let overlap_across =
+        anchor.max[across].min(obstacle.max[across]) - anchor.min[across].max(obstacle.min[across]);
+    let overlap_up = anchor.max[2].min(obstacle.max[2]) - anchor.min[2].max(obstacle.min[2]);
+    if overlap_across <= 0.0 || overlap_up <= 0.0 {
+        return None;
+    }
+    let sign = if direction[along] > 0.0 { 1.0 } else { -1.0 };
+    if sign * (obstacle.centroid[along] - anchor.centroid[along]) <= 0.0 {
+        return None;
+    }
+    let gap = if sign > 0.0 {
+        obstacle.min[along] - anchor.max[along]
+    } else {
+        anchor.min[along] - obstacle.max[along]
+    };
+    Some(gap)
+}
+
+fn contains_footprint(outer: &SceneObject, inner: &SceneObject) -> bool {
+    (0..2).all(|axis| {
+        outer.min[axis] <= inner.centroid[axis] && inner.centroid[axis] <= outer.max[axis]
+    })
+}
+
+/// Unit horizontal vector out of `anchor`'s front.
+pub fn geometric_front(anchor: &SceneObject, scene: &Scene) -> [f32; 2] {
+    let walls: Vec<&SceneObject> = scene
+        .objects
+        .iter()
+        .filter(|o| o.id != anchor.id && is_structure(o, "wall"))
+        .collect();
+    let obstacles: Vec<&SceneObject> = if walls.is_empty() {
+        scene
+            .objects
+            .iter()
+            .filter(|o| {
+                o.id != anchor.id
+                    && !is_structure(o, "floor")
+                    && !is_structure(o, "ceiling")
+                    && !contains_footprint(o, anchor)
+            })
+            .collect()
+    } else {
+        walls
+    };
+    let nearest_behind = DIRECTIONS
+        .iter()
+        .filter_map(|&direction| {
+            obstacles
+                .iter()
+                .filter_map(|o| gap_towards(anchor, o, direction))
+                .min_by(f32::total_cmp)
+                .map(|gap| (gap, direction))
+        })
+        .min_by(|a, b| a.0.total_cmp(&b.0));
+    if let Some((_, back)) = nearest_behind {
+        return [-back[0], -back[1]];
+    }
+    towards_centre(anchor, scene)
+}
+
+fn towards_centre(anchor: &SceneObject, scene: &Scene) -> [f32; 2] {
+    let count = scene.objects.len().max(1) as f32;
+    let centre = scene.objects.iter().fold([0.0f32; 2], |sum, o| {
+        [
+            sum[0] + o.centroid[0] / count,
+            sum[1] + o.centroid[1] / count,
+        ]
+    });
+    let offset = [
+        centre[0] - anchor.centroid[0],
+        centre[1] - anchor.centroid[1],
+    ];
+    snap(offset)
+}
+
+/// The axis direction closest to `v` (+x when `v` is zero).
+pub fn snap(v: [f32; 2]) -> [f32; 2] {
+    if v[0].abs() >= v[1].abs() {
+        [if v[0] >= 0.0 { 1.0 } else { -1.0 }, 0.0]
+    } else {
+        [0.0, if v[1] >= 0.0 { 1.0 } else { -1.0 }]
+    }
+}
+
+/// Yaw in degrees (counter-clockwise from +x) of a horizontal direction.
+pub fn yaw_degrees(direction: [f32; 2]) -> f32 {
+    direction[1].atan2(direction[0]).to_degrees()
+}
+
+/// The horizontal direction of a yaw in degrees.
+pub fn direction_of_yaw(yaw_degrees: f32) -> [f32; 2] {
+    let radians = yaw_degrees.to_radians();
+    [radians.cos(), radians.sin()]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::query::scene::box_object;
+
+    #[test]
+    fn the_front_faces_away_from_the_wall_behind() {
+        // A bed against a wall at y = 3 (its headboard side), another wall far away at x = -5.
+        let scene = Scene {
+            objects: vec![
+                box_object(0, "bed", [0.0, 2.0, 0.3], [1.6, 2.0, 0.6]),
+                box_object(1, "wall", [0.0, 3.1, 1.2], [8.0, 0.2, 2.4]),
+                box_object(2, "wall", [-5.0, 0.0, 1.2], [0.2, 8.0, 2.4]),
+            ],
+        };
+        assert_eq!(geometric_front(&scene.objects[0], &scene), [0.0, -1.0]);
+    }
+
+    #[test]
+    fn without_walls_the_nearest_object_is_behind() {
+        let scene = Scene {
+            objects: vec![
+                box_object(0, "toilet", [0.0, 0.0, 0.4], [0.4, 0.7, 0.8]),
+                box_object(1, "cabinet", [0.6, 0.0, 1.0], [0.3, 2.0, 2.0]),
+                box_object(2, "floor", [0.0, 0.0, 0.0], [10.0, 10.0, 0.1]),
+            ],
+        };
+        assert_eq!(geometric_front(&scene.objects[0], &scene), [-1.0, 0.0]);
+    }
+
+    #[test]
+    fn alone_it_faces_the_scene_centre() {
+        let scene = Scene {
+            objects: vec![
+                box_object(0, "chair", [0.0, 0.0, 0.5], [0.5, 0.5, 1.0]),
+                box_object(1, "lamp", [0.0, 6.0, 5.0], [0.2, 0.2, 0.2]),
+            ],
+        };
+        assert_eq!(geometric_front(&scene.objects[0], &scene), [0.0, 1.0]);
+        assert_eq!(yaw_degrees([0.0, 1.0]), 90.0);
+        let d = direction_of_yaw(180.0);
+        assert!((d[0] + 1.0).abs() < 1e-6 && d[1].abs() < 1e-6);
+    }
+}

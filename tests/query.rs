@@ -1,0 +1,342 @@
+//! Retrieval: the Sr3D+ protocol with the oracle map, `core3d query` on a fused map, and bad
+//! input of every kind.
+
+mod common;
+
+use core3d::eval::sr3d::{evaluate, read_scene_objects, MapSource};
+use core3d_operators::query::scene::normalise_label;
+use core3d_operators::query::{parse, Resolver, ResolverConfig};
+use std::path::Path;
+use std::process::Command;
+
+fn sr3d() -> std::path::PathBuf {
+    common::root().join("tests/data/sr3d-plus")
+}
+
+fn core3d(args: &[&str]) -> (i32, String, String) {
+    let output = Command::new(env!("CARGO_BIN_EXE_core3d"))
+        .args(args)
+        .current_dir(common::root())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    (output.status.code().unwrap_or(-1), stdout, stderr)
+}
+
+#[test]
+fn the_parser_reads_every_shared_sr3d_query() {
+    let mut count = 0;
+    for entry in std::fs::read_dir(sr3d().join("queries")).unwrap() {
+        let path = entry.unwrap().path();
+        let scene = path
+            .file_name()
+            .unwrap()
+            .to_string_lossy()
+            .replace("_annotation.json", "");
+        let objects = read_scene_objects(
+            &sr3d()
+                .join("scenes")
+                .join(format!("{scene}_scene_description_unaligned.json")),
+        )
+        .unwrap();
+        let queries: Vec<serde_json::Value> =
+            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        for query in queries {
+            let utterance = query["utterance"].as_str().unwrap();
+            let parsed = parse::parse(utterance).unwrap_or_else(|e| panic!("{e}"));
+            let target = objects
+                .iter()
+                .find(|o| o.id as u64 == query["target_id"].as_u64().unwrap())
+                .unwrap();
+            assert_eq!(
+                parsed.target.name,
+                normalise_label(&target.object_tag),
+                "{utterance}"
+            );
+            assert!(!parsed.anchors.is_empty(), "{utterance}");
+            count += 1;
+        }
+    }
+    assert_eq!(count, 239);
+}
+
+#[test]
+fn oracle_sr3d_accuracy_is_at_least_95_percent() {
+    let resolver = Resolver::new(ResolverConfig::default());
+    let report = evaluate(
+        &sr3d().join("queries"),
+        &sr3d().join("scenes"),
+        &MapSource::Oracle,
+        &resolver,
+        |_, _| {},
+    )
+    .unwrap();
+    println!("{}", core3d::eval::sr3d::format_report(&report));
+    assert_eq!(report.overall.n, 239);
+    assert_eq!(report.easy.n + report.hard.n, 239);
+    assert_eq!(report.view_dep.n + report.view_indep.n, 239);
+    assert!(
+        report.overall.a_025 >= 95.0,
+        "A@0.25 = {}",
+        report.overall.a_025
+    );
+    assert!(report.overall.a_01 >= report.overall.a_025);
+    for relation in [
+        "closest",
+        "farthest",
+        "between",
+        "above",
+        "below",
+        "left",
+        "right",
+        "front",
+        "back",
+        "supporting",
+    ] {
+        assert!(report.by_relation.contains_key(relation), "{relation}");
+    }
+}
+
+#[test]
+fn eval_writes_the_fixed_json_shape() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("sr3d.json");
+    let queries = sr3d().join("queries");
+    let scenes = sr3d().join("scenes");
+    let (code, stdout, stderr) = core3d(&[
+        "eval",
+        "sr3d",
+        "--queries",
+        queries.to_str().unwrap(),
+        "--scenes",
+        scenes.to_str().unwrap(),
+        "--oracle",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains("overall") && stdout.contains("view-dependent"),
+        "{stdout}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    for key in ["overall", "easy", "hard", "view_dep", "view_indep"] {
+        let subset = &report[key];
+        assert!(
+            subset["n"].is_u64() && subset["A@0.1"].is_f64() && subset["A@0.25"].is_f64(),
+            "{key}: {subset}"
+        );
+    }
+    assert_eq!(report["overall"]["n"], 239);
+    assert!(report["by_relation"]["closest"]["A@0.25"].as_f64().unwrap() <= 100.0);
+}
+
+#[test]
+fn query_answers_on_the_fused_geometric_map() {
+    let out = tempfile::tempdir().unwrap();
+    let (code, _, stderr) = core3d(&[
+        "run",
+        "graphs/geometric.yaml",
+        "-q",
+        "--out",
+        out.path().to_str().unwrap(),
+        "--set",
+        "masks.stride=4",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let (code, stdout, stderr) = core3d(&[
+        "query",
+        out.path().to_str().unwrap(),
+        "the chair that is closest to the table",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.starts_with("answer: object "), "{stdout}");
+    assert!(
+        stdout.contains("parse (deterministic): target `chair`, relation closest, anchors [table]"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("candidates for `chair`"));
+    assert!(stdout.contains("every object is a candidate"), "{stdout}");
+    let (code, stdout, _) = core3d(&[
+        "query",
+        out.path().to_str().unwrap(),
+        "the chair that is closest to the table",
+        "--json",
+    ]);
+    assert_eq!(code, 0);
+    let answer: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert!(answer["object"]["id"].is_u64());
+    assert_eq!(answer["trace"]["parse"]["source"], "deterministic");
+    assert!(
+        answer["trace"]["choice"]["ranking"]
+            .as_array()
+            .unwrap()
+            .len()
+            > 1
+    );
+}
+
+#[test]
+fn the_query_graph_writes_answers() {
+    let out = tempfile::tempdir().unwrap();
+    let (code, _, stderr) = core3d(&[
+        "run",
+        "graphs/query.yaml",
+        "-q",
+        "--out",
+        out.path().to_str().unwrap(),
+        "--set",
+        "masks.stride=4",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stderr.contains("done: 4 frames"), "{stderr}");
+    let answers = std::fs::read_to_string(out.path().join("answers.jsonl")).unwrap();
+    let lines: Vec<serde_json::Value> = answers
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 2);
+    assert!(lines[0]["object_id"].is_u64());
+    assert_eq!(lines[0]["trace"]["parse"]["parsed"]["relation"], "closest");
+}
+
+fn copy_sr3d(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
+    common::copy_tree(&sr3d(), &dir.join("sr3d"));
+    (dir.join("sr3d/queries"), dir.join("sr3d/scenes"))
+}
+
+fn eval(queries: &Path, scenes: &Path, extra: &[&str]) -> (i32, String) {
+    let mut args = vec![
+        "eval",
+        "sr3d",
+        "--queries",
+        queries.to_str().unwrap(),
+        "--scenes",
+        scenes.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let (code, _, stderr) = core3d(&args);
+    (code, stderr)
+}
+
+#[test]
+fn eval_bad_input_is_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let (queries, scenes) = copy_sr3d(dir.path());
+
+    let (code, stderr) = eval(&dir.path().join("missing"), &scenes, &["--oracle"]);
+    assert_eq!(code, 1);
+    assert!(stderr.contains("missing: No such file"), "{stderr}");
+
+    let (code, stderr) = eval(&queries, &scenes, &[]);
+    assert_eq!(code, 1);
+    assert!(
+        stderr.contains("give either --map DIR or --oracle"),
+        "{stderr}"
+    );
+
+    std::fs::write(
+        scenes.join("scene0030_00_scene_description_unaligned.json"),
+        "[{\"id\": 1,",
+    )
+    .unwrap();
+    let (code, stderr) = eval(&queries, &scenes, &["--oracle"]);
+    assert_eq!(code, 1);
+    assert!(
+        stderr.contains("scene0030_00_scene_description_unaligned.json: malformed JSON"),
+        "{stderr}"
+    );
+
+    std::fs::write(
+        scenes.join("scene0030_00_scene_description_unaligned.json"),
+        "[{\"id\": 1, \"bbox_center\": [0,0,0], \"bbox_extent\": [1,1,1], \"object_tag\": \" \"}]",
+    )
+    .unwrap();
+    let (code, stderr) = eval(&queries, &scenes, &["--oracle"]);
+    assert_eq!(code, 1);
+    assert!(
+        stderr.contains("object 1 has an empty object_tag"),
+        "{stderr}"
+    );
+
+    std::fs::write(
+        scenes.join("scene0030_00_scene_description_unaligned.json"),
+        "[{\"id\": 1, \"bbox_center\": [0,0,0], \"bbox_extent\": [1,1,1], \"object_tag\": \"chair\"}]",
+    )
+    .unwrap();
+    let (code, stderr) = eval(&queries, &scenes, &["--oracle"]);
+    assert_eq!(code, 1);
+    assert!(
+        stderr.contains("scene0030_00_annotation.json: query 0 targets object"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn query_bad_input_is_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let (code, _, stderr) = core3d(&["query", dir.path().to_str().unwrap(), "the chair"]);
+    assert_eq!(code, 1);
+    assert!(stderr.contains("map.c3d"), "{stderr}");
+
+    std::fs::write(dir.path().join("map.c3d"), b"garbage").unwrap();
+    let (code, _, stderr) = core3d(&["query", dir.path().to_str().unwrap(), "the chair"]);
+    assert_eq!(code, 1);
+    assert!(stderr.contains("not a core3d message"), "{stderr}");
+
+    core3d_operators::map_writer::write_map(dir.path(), &core3d_api::ObjectMap::default()).unwrap();
+    let (code, _, stderr) = core3d(&["query", dir.path().to_str().unwrap(), "the chair"]);
+    assert_eq!(code, 1);
+    assert!(stderr.contains("the map has no objects"), "{stderr}");
+
+    let (code, _, stderr) = core3d(&[
+        "query",
+        dir.path().to_str().unwrap(),
+        "the chair",
+        "--set",
+        "top_k=0",
+    ]);
+    assert_eq!(code, 1);
+    assert!(stderr.contains("top_k must be at least 1"), "{stderr}");
+    let (code, _, stderr) = core3d(&[
+        "query",
+        dir.path().to_str().unwrap(),
+        "the chair",
+        "--set",
+        "parser=llm",
+    ]);
+    assert_eq!(code, 1);
+    assert!(stderr.contains("needs llm.base_url"), "{stderr}");
+}
+
+#[test]
+fn an_unknown_object_tag_gives_no_answer_with_a_reason() {
+    use core3d_operators::query::scene::{box_object, map_from_boxes};
+    let dir = tempfile::tempdir().unwrap();
+    let map = map_from_boxes(&[
+        box_object(0, "table", [0.0, 0.0, 0.4], [1.0, 1.0, 0.8]),
+        box_object(1, "chair", [1.0, 0.0, 0.5], [0.5, 0.5, 1.0]),
+    ]);
+    core3d_operators::map_writer::write_map(dir.path(), &map).unwrap();
+    let (code, stdout, _) = core3d(&[
+        "query",
+        dir.path().to_str().unwrap(),
+        "the sofa that is near the table",
+    ]);
+    assert_eq!(code, 1);
+    assert!(stdout.starts_with("answer: none"), "{stdout}");
+    assert!(stdout.contains("no object matches `sofa`"), "{stdout}");
+    let (code, stdout, _) = core3d(&[
+        "query",
+        dir.path().to_str().unwrap(),
+        "the chair that is near the lamp",
+    ]);
+    assert_eq!(code, 0);
+    assert!(
+        stdout.contains("no object matches anchor `lamp`"),
+        "{stdout}"
+    );
+}
