@@ -224,6 +224,8 @@ fn synthetic_views(objects: usize, views: usize) -> Vec<Arc<Segments3D>> {
                         mean_depth_m: 2.0,
                         embedding: Some(F32Array(vec![1.0; 16])),
                         semantic_weight: 1.0,
+                        source_mask: object as u32,
+                        touching: Vec::new(),
                     }
                 })
                 .collect();

@@ -10,6 +10,7 @@ pub mod eval;
 pub mod graph;
 pub mod registry;
 pub mod runtime;
+pub mod synth;
 
 pub use core3d_api as api;
 pub use graph::{Diagnostic, Graph, GraphError};

@@ -88,6 +88,24 @@ enum Command {
         #[arg(long = "set", value_name = "PARAM=VALUE")]
         sets: Vec<String>,
     },
+    /// Write a synthetic Replica-layout recording of a procedural room with exact ground truth
+    /// (instance and class images, labelled points, Sr3D+ objects and queries).
+    Synth {
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Scene seed: the same seed gives the same bytes.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Number of frames on the camera's circle.
+        #[arg(long, default_value_t = 60)]
+        frames: u32,
+        /// Image width and height.
+        #[arg(long, default_value_t = 320)]
+        width: u32,
+        #[arg(long, default_value_t = 240)]
+        height: u32,
+    },
     /// Evaluate against a benchmark's ground truth.
     #[command(subcommand)]
     Eval(EvalCommand),
@@ -104,6 +122,50 @@ enum Command {
 
 #[derive(Subcommand)]
 enum EvalCommand {
+    /// 3D semantic segmentation: mAcc, mIoU, fmIoU over the classes of the ground truth
+    /// (ConceptGraphs protocol: each map point matched to its nearest ground-truth point).
+    Semseg {
+        /// Map folder written by `run` (map.c3d).
+        #[arg(long, value_name = "DIR")]
+        map: PathBuf,
+        /// Ground truth: a `core3d synth` folder, a Replica scene (mesh_semantic.ply +
+        /// info_semantic.json) or a ScanNet scene (*_vh_clean_2.labels.ply).
+        #[arg(long, value_name = "DIR")]
+        gt: PathBuf,
+        /// Class table (JSON {"classes": [{"id", "name"}]} or `id name` lines).
+        #[arg(long, value_name = "FILE")]
+        classes: Option<PathBuf>,
+        /// Classes to leave out, comma-separated (e.g. wall,floor,ceiling).
+        #[arg(long, value_delimiter = ',')]
+        exclude: Vec<String>,
+        /// `predicted`: the objects' own labels (ConceptGraphs); `nearest-instance`: each object
+        /// takes the class of the ground-truth instance nearest its centroid (the paper's
+        /// appendix reading).
+        #[arg(long, default_value = "predicted")]
+        labels: String,
+        #[arg(long, value_name = "FILE")]
+        json: Option<PathBuf>,
+    },
+    /// Instance precision, recall and F1 at IoU 0.25 and 0.5, with over- and
+    /// under-segmentation counts.
+    Instances {
+        #[arg(long, value_name = "DIR")]
+        map: PathBuf,
+        #[arg(long, value_name = "DIR")]
+        gt: PathBuf,
+        #[arg(long, value_name = "FILE")]
+        classes: Option<PathBuf>,
+        #[arg(long, value_delimiter = ',')]
+        exclude: Vec<String>,
+        /// A map point farther than this (m) from every ground-truth point belongs to no instance.
+        #[arg(long, default_value_t = 0.05)]
+        max_distance: f32,
+        /// Instances with fewer reconstructed points were not seen and are not counted.
+        #[arg(long, default_value_t = 50)]
+        min_points: usize,
+        #[arg(long, value_name = "FILE")]
+        json: Option<PathBuf>,
+    },
     /// Sr3D+ retrieval accuracy (the BBQ protocol): A@0.1 and A@0.25 overall, by subset and
     /// by relation.
     Sr3d {
@@ -379,12 +441,101 @@ fn execute(command: Command) -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
+        Command::Synth {
+            out,
+            seed,
+            frames,
+            width,
+            height,
+        } => {
+            let options = core3d::synth::SynthOptions {
+                seed,
+                frames,
+                width,
+                height,
+                ..Default::default()
+            };
+            let summary = core3d::synth::generate(&out, &options, |done, total| {
+                if done % 10 == 0 || done == total {
+                    eprintln!("rendered {done}/{total} frames");
+                }
+            })?;
+            eprintln!(
+                "{}: {} frames, {} instances, {} ground-truth points, {} queries in {}",
+                summary.scene,
+                summary.frames,
+                summary.instances,
+                summary.gt_points,
+                summary.queries,
+                out.display()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Eval(EvalCommand::Semseg {
+            map,
+            gt,
+            classes,
+            exclude,
+            labels,
+            json,
+        }) => {
+            let transfer = match labels.as_str() {
+                "predicted" => core3d::eval::semseg::LabelTransfer::Predicted,
+                "nearest-instance" => core3d::eval::semseg::LabelTransfer::NearestInstance,
+                other => bail!("--labels `{other}`: choose predicted or nearest-instance"),
+            };
+            let map = core3d_operators::map_writer::read_map(&map)?;
+            let truth = core3d_operators::ground_truth::read_ground_truth(&gt, classes.as_deref())?;
+            let scores = core3d::eval::semseg::evaluate(&map, &truth, &exclude, transfer);
+            println!(
+                "mAcc {:.4}  mIoU {:.4}  fmIoU {:.4}",
+                scores.m_acc, scores.m_iou, scores.fm_iou
+            );
+            for (class, s) in &scores.per_class {
+                println!(
+                    "  {class:<16} acc {:.3}  IoU {:.3}  points {}",
+                    s.acc, s.iou, s.points
+                );
+            }
+            write_json_report(json.as_deref(), &scores)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Eval(EvalCommand::Instances {
+            map,
+            gt,
+            classes,
+            exclude,
+            max_distance,
+            min_points,
+            json,
+        }) => {
+            let map = core3d_operators::map_writer::read_map(&map)?;
+            let truth = core3d_operators::ground_truth::read_ground_truth(&gt, classes.as_deref())?;
+            let s =
+                core3d::eval::instances::evaluate(&map, &truth, &exclude, max_distance, min_points);
+            println!(
+                "objects {} vs instances {}: P/R/F1 @0.5 {:.3}/{:.3}/{:.3}  @0.25 {:.3}/{:.3}/{:.3}  over-segmented {}  under-segmented {}",
+                s.n_predicted, s.n_ground_truth, s.precision_50, s.recall_50, s.f1_50, s.precision_25, s.recall_25, s.f1_25,
+                s.over_segmented, s.under_segmented
+            );
+            write_json_report(json.as_deref(), &s)?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Bench { which, frames } => {
             let text = core3d::bench::run_named(&which, frames)?;
             print!("{text}");
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+fn write_json_report(path: Option<&Path>, value: &impl serde::Serialize) -> Result<()> {
+    if let Some(path) = path {
+        let text = serde_json::to_string_pretty(value)?;
+        std::fs::write(path, text + "\n")
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    Ok(())
 }
 
 /// Resolver settings from an optional YAML file and `--set` overrides, checked like params.

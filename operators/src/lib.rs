@@ -7,6 +7,7 @@ pub mod geometry;
 pub mod map_writer;
 pub mod mask_generator;
 pub mod merger;
+pub mod oracle;
 pub mod util;
 
 use core3d_api::OperatorDescriptor;
@@ -19,6 +20,7 @@ pub fn builtin() -> Vec<OperatorDescriptor> {
     all.extend(back_projector::descriptors());
     all.extend(merger::descriptors());
     all.extend(map_writer::descriptors());
+    all.extend(oracle::descriptors());
     all.extend(query::operator::descriptors());
     all.extend(util::descriptors());
     all
@@ -35,4 +37,5 @@ mod tests {
         assert_eq!(kinds.len(), count);
     }
 }
+pub mod ground_truth;
 pub mod query;

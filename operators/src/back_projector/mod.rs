@@ -24,7 +24,7 @@ impl Default for BackProjectorParams {
     fn default() -> Self {
         Self {
             voxel_size: 0.01,
-            dbscan_eps: 0.05,
+            dbscan_eps: 0.1,
             dbscan_min_points: 10,
             min_segment_points: 50,
         }
@@ -37,7 +37,10 @@ impl Params for BackProjectorParams {
             "voxel_size",
             "voxel edge (m) for downsampling each mask's points before DBSCAN; 0 keeps every pixel",
         ),
-        ("dbscan_eps", "DBSCAN neighbourhood radius (m)"),
+        (
+            "dbscan_eps",
+            "DBSCAN neighbourhood radius (m); ConceptGraphs' value",
+        ),
         (
             "dbscan_min_points",
             "DBSCAN core-point threshold, the point itself included",
@@ -136,6 +139,7 @@ impl BackProjector {
         );
         let cluster_count = labels.iter().flatten().max().map_or(0, |&m| m as usize + 1);
         let mut segments = Vec::new();
+        let mut kept_clusters: Vec<u32> = Vec::new();
         for cluster in 0..cluster_count as u32 {
             let members: Vec<usize> = (0..labels.len())
                 .filter(|&i| labels[i] == Some(cluster))
@@ -168,7 +172,40 @@ impl BackProjector {
                 mean_depth_m: (depth_sum / pixels.len() as f64) as f32,
                 embedding: None,
                 semantic_weight: 1.0,
+                source_mask: 0,
+                touching: Vec::new(),
             });
+            kept_clusters.push(cluster);
+        }
+        // Which kept clusters touch in the image (4-neighbours): those were split by depth.
+        let mut cluster_of_pixel: std::collections::HashMap<(u32, u32), u32> =
+            std::collections::HashMap::new();
+        for (p, &slot) in assignment.iter().enumerate() {
+            if let Some(cluster) = labels[slot as usize] {
+                cluster_of_pixel.insert(lifted.pixels[p], cluster);
+            }
+        }
+        let position = |cluster: u32| kept_clusters.iter().position(|&c| c == cluster);
+        let mut touching: Vec<Vec<u32>> = vec![Vec::new(); segments.len()];
+        for (&(x, y), &cluster) in &cluster_of_pixel {
+            for neighbour in [(x + 1, y), (x, y + 1)] {
+                let Some(&other) = cluster_of_pixel.get(&neighbour) else {
+                    continue;
+                };
+                if other == cluster {
+                    continue;
+                }
+                if let (Some(a), Some(b)) = (position(cluster), position(other)) {
+                    touching[a].push(b as u32);
+                    touching[b].push(a as u32);
+                }
+            }
+        }
+        for (segment, mut list) in segments.iter_mut().zip(touching) {
+            list.sort_unstable();
+            list.dedup();
+            // Local indices for now; `process` turns them into frame-wide indices.
+            segment.touching = list;
         }
         segments
     }
@@ -198,7 +235,12 @@ impl Operator for BackProjector {
         for (index, mask) in mask_set.masks.iter().enumerate() {
             mask.check(frame.width, frame.height)
                 .map_err(OperatorError::invalid)?;
+            let first = segments.len() as u32;
             for mut segment in self.split(frame, mask) {
+                segment.source_mask = index as u32;
+                for local in &mut segment.touching {
+                    *local += first;
+                }
                 if let Some(embedded) = &embedded {
                     segment.embedding = Some(embedded.embeddings[index].clone());
                     segment.semantic_weight =

@@ -1,5 +1,6 @@
 //! Geometry shared by several operators: voxel keys, union-find, DBSCAN.
 
 pub mod dbscan;
+pub mod kdtree;
 pub mod union_find;
 pub mod voxel;

@@ -32,6 +32,12 @@ pub struct PlyData {
     pub vertices: Vec<[f32; 3]>,
     pub colors: Vec<[u8; 3]>,
     pub triangles: Vec<[u32; 3]>,
+    /// Each face's vertex indices, as written.
+    pub faces: Vec<Vec<u32>>,
+    /// Requested extra scalar vertex properties, by name.
+    pub vertex_properties: std::collections::HashMap<String, Vec<f64>>,
+    /// Every scalar face property, by name.
+    pub face_properties: std::collections::HashMap<String, Vec<f64>>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -108,6 +114,11 @@ struct Element {
 
 /// Reads the vertices, vertex colours and faces of a PLY file.
 pub fn read_ply(path: &Path) -> Result<PlyData, PlyError> {
+    read_ply_with(path, &[])
+}
+
+/// Like [`read_ply`], also keeping the named scalar vertex properties.
+pub fn read_ply_with(path: &Path, vertex_extras: &[&str]) -> Result<PlyData, PlyError> {
     let fail = |message: String| PlyError {
         path: path.display().to_string(),
         message,
@@ -211,6 +222,18 @@ pub fn read_ply(path: &Path) -> Result<PlyData, PlyError> {
                             }
                             "green" => rgb[1] = value as u8,
                             "blue" => rgb[2] = value as u8,
+                            other if element.name == "vertex" && vertex_extras.contains(&other) => {
+                                data.vertex_properties
+                                    .entry(other.to_string())
+                                    .or_default()
+                                    .push(value);
+                            }
+                            other if element.name == "face" => {
+                                data.face_properties
+                                    .entry(other.to_string())
+                                    .or_default()
+                                    .push(value);
+                            }
                             _ => {}
                         }
                     }
@@ -234,6 +257,7 @@ pub fn read_ply(path: &Path) -> Result<PlyData, PlyError> {
                             for k in 1..items.len().saturating_sub(1) {
                                 data.triangles.push([items[0], items[k], items[k + 1]]);
                             }
+                            data.faces.push(items);
                         }
                     }
                 }

@@ -6,6 +6,21 @@
 //! object chain together although each partial view covers only part of it. Comparing a new
 //! segment with the accumulated object instead would reject most partial views, since a
 //! growing object makes the ratios ever more asymmetric.
+//!
+//! One refinement follows: a view that saw only part of an object through an occlusion (a
+//! strip of wall between two cabinets, a headboard behind a chair) is a strict subset of the
+//! other views, so the symmetric criterion rightly refuses to pair it with any of them and it
+//! would stay an object of its own. After the union-find, an object whose voxels lie almost
+//! entirely (`absorb_ratio`) inside a larger object's voxels is absorbed into it. A cushion on
+//! a couch shares only its contact layer with the couch, and a picture on a wall hides the
+//! wall behind it, so it shares only its border voxels: both stay apart.
+//!
+//! And a mask whose object is cut in two by an occluder (the floor seen between a table's
+//! legs and beyond it) is split by DBSCAN into pieces that never overlap. Pieces of one mask
+//! whose pixels do not touch were cut apart by something in front of them; pieces whose
+//! pixels touch were split by depth (a vase in front of a couch). Objects that hold
+//! non-touching pieces of one mask in at least `sibling_ratio` of the frames that see both
+//! are joined; touching pieces are never evidence.
 
 mod iov;
 mod objects;
@@ -35,6 +50,8 @@ pub struct MergerParams {
     pub depth_far: f32,
     pub min_points: usize,
     pub min_views: usize,
+    pub absorb_ratio: f32,
+    pub sibling_ratio: f32,
 }
 
 impl Default for MergerParams {
@@ -49,6 +66,8 @@ impl Default for MergerParams {
             depth_far: DepthWeight::PAPER.far_m,
             min_points: 100,
             min_views: 1,
+            absorb_ratio: 0.8,
+            sibling_ratio: 0.5,
         }
     }
 }
@@ -64,6 +83,8 @@ impl Params for MergerParams {
         ("depth_far", "w_d is 1 up to this mean depth (appendix: 2.5 m)"),
         ("min_points", "objects with fewer points are dropped"),
         ("min_views", "objects seen in fewer frames are dropped"),
+        ("absorb_ratio", "an object with at least this fraction of its voxels inside a larger object joins it (1.0 disables)"),
+        ("sibling_ratio", "objects holding pieces of one 2D mask cut apart by an occluder, in at least this fraction of the frames seeing both, are joined (0 disables)"),
     ];
 
     fn check(&self) -> Vec<ParamProblem> {
@@ -74,7 +95,12 @@ impl Params for MergerParams {
             "point_voxel_size",
             self.point_voxel_size as f64,
         );
-        for (name, value) in [("gamma", self.gamma), ("delta", self.delta)] {
+        for (name, value) in [
+            ("gamma", self.gamma),
+            ("delta", self.delta),
+            ("absorb_ratio", self.absorb_ratio),
+            ("sibling_ratio", self.sibling_ratio),
+        ] {
             if !(0.0..=1.0).contains(&value) {
                 problems.push(ParamProblem::new(name, format!("{name} must be in [0, 1]")));
             }
@@ -102,6 +128,8 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
 
 /// One stored view segment.
 pub(crate) struct StoredSegment {
+    /// Position of its frame among the frames added.
+    pub(crate) frame_number: usize,
     pub(crate) frame: Arc<Segments3D>,
     pub(crate) index: usize,
     pub(crate) voxels: Vec<u64>,
@@ -177,6 +205,7 @@ impl Merger {
                 segment.pixel_count,
             );
             self.segments.push(StoredSegment {
+                frame_number: self.cameras.len() - 1,
                 frame: frame.clone(),
                 index,
                 voxels,
@@ -197,6 +226,8 @@ impl Merger {
             });
             members[slot].push(segment);
         }
+        let members = join_siblings(members, &self.segments, self.params.sibling_ratio);
+        let members = absorb_contained(members, &self.segments, self.params.absorb_ratio);
         let mut objects = Vec::new();
         for group in &members {
             let object = objects::build_object(
@@ -220,6 +251,140 @@ impl Merger {
     pub fn segment_count(&self) -> usize {
         self.segments.len()
     }
+}
+
+/// Joins groups that hold occlusion-separated pieces of one 2D mask in at least `ratio` of
+/// the frames in which both groups have segments.
+fn join_siblings(
+    groups: Vec<Vec<usize>>,
+    segments: &[StoredSegment],
+    ratio: f32,
+) -> Vec<Vec<usize>> {
+    if ratio <= 0.0 || groups.len() < 2 {
+        return groups;
+    }
+    // Per frame: (group, segment index in its frame) of each segment.
+    let mut by_frame: HashMap<usize, Vec<(usize, usize)>> = HashMap::new();
+    for (group, members) in groups.iter().enumerate() {
+        for &s in members {
+            let segment = &segments[s];
+            by_frame
+                .entry(segment.frame_number)
+                .or_default()
+                .push((group, s));
+        }
+    }
+    // Two stored segments are occlusion siblings: one frame, one mask, pixels apart.
+    let cut_by_occluder = |a: usize, b: usize| {
+        let (sa, sb) = (&segments[a], &segments[b]);
+        let (pa, pb) = (&sa.frame.segments[sa.index], &sb.frame.segments[sb.index]);
+        pa.source_mask == pb.source_mask && !pa.touching.contains(&(sb.index as u32))
+    };
+    // (a, b) with a < b -> (frames seeing both, frames where both came from one mask).
+    let mut pairs: HashMap<(usize, usize), (u32, u32)> = HashMap::new();
+    for entries in by_frame.values() {
+        let mut groups_here: Vec<usize> = entries.iter().map(|e| e.0).collect();
+        groups_here.sort_unstable();
+        groups_here.dedup();
+        for (i, &a) in groups_here.iter().enumerate() {
+            for &b in &groups_here[i + 1..] {
+                let shared_mask = entries.iter().filter(|e| e.0 == a).any(|ea| {
+                    entries
+                        .iter()
+                        .any(|eb| eb.0 == b && cut_by_occluder(ea.1, eb.1))
+                });
+                let counts = pairs.entry((a, b)).or_default();
+                counts.0 += 1;
+                counts.1 += shared_mask as u32;
+            }
+        }
+    }
+    let mut joined = UnionFind::new(groups.len());
+    let mut keys: Vec<&(usize, usize)> = pairs.keys().collect();
+    keys.sort_unstable();
+    for key in keys {
+        let (both, siblings) = pairs[key];
+        if siblings >= 1 && siblings as f32 >= ratio * both as f32 {
+            joined.union(key.0, key.1);
+        }
+    }
+    regroup(groups, &mut joined)
+}
+
+/// Concatenates the groups that `joined` put together, in order of first appearance.
+fn regroup(groups: Vec<Vec<usize>>, joined: &mut UnionFind) -> Vec<Vec<usize>> {
+    let mut merged: Vec<Vec<usize>> = Vec::new();
+    let mut slot_of_root: HashMap<usize, usize> = HashMap::new();
+    for (index, group) in groups.into_iter().enumerate() {
+        let root = joined.find(index);
+        let slot = *slot_of_root.entry(root).or_insert_with(|| {
+            merged.push(Vec::new());
+            merged.len() - 1
+        });
+        merged[slot].extend(group);
+    }
+    for group in &mut merged {
+        group.sort_unstable();
+    }
+    merged
+}
+
+/// Joins each group whose voxels lie inside a larger group's voxels by at least `ratio` into
+/// that group (the one sharing most voxels), smallest groups first. Groups keep their order.
+fn absorb_contained(
+    groups: Vec<Vec<usize>>,
+    segments: &[StoredSegment],
+    ratio: f32,
+) -> Vec<Vec<usize>> {
+    if ratio >= 1.0 || groups.len() < 2 {
+        return groups;
+    }
+    let voxels: Vec<Vec<u64>> = groups
+        .iter()
+        .map(|group| {
+            let mut keys: Vec<u64> = group
+                .iter()
+                .flat_map(|&s| segments[s].voxels.iter().copied())
+                .collect();
+            keys.sort_unstable();
+            keys.dedup();
+            keys
+        })
+        .collect();
+    let mut owners: HashMap<u64, Vec<u32>> = HashMap::new();
+    for (group, keys) in voxels.iter().enumerate() {
+        for key in keys {
+            owners.entry(*key).or_default().push(group as u32);
+        }
+    }
+    let larger = |a: usize, b: usize| {
+        (voxels[a].len(), std::cmp::Reverse(a)) > (voxels[b].len(), std::cmp::Reverse(b))
+    };
+    let mut order: Vec<usize> = (0..groups.len()).collect();
+    order.sort_by_key(|&g| (voxels[g].len(), g));
+    let mut joined = UnionFind::new(groups.len());
+    for &small in &order {
+        if voxels[small].is_empty() {
+            continue;
+        }
+        let mut shared: HashMap<u32, usize> = HashMap::new();
+        for key in &voxels[small] {
+            for &other in &owners[key] {
+                if larger(other as usize, small) {
+                    *shared.entry(other).or_default() += 1;
+                }
+            }
+        }
+        let best = shared
+            .into_iter()
+            .max_by(|a, b| a.1.cmp(&b.1).then(b.0.cmp(&a.0)));
+        if let Some((host, count)) = best {
+            if count as f32 >= ratio * voxels[small].len() as f32 {
+                joined.union(host as usize, small);
+            }
+        }
+    }
+    regroup(groups, &mut joined)
 }
 
 impl Operator for Merger {

@@ -43,6 +43,8 @@ fn slab(x: (f32, f32), y: f32, z: f32, embedding: Option<Vec<f32>>, pixels: u32)
         mean_depth_m: 2.0,
         embedding: embedding.map(F32Array),
         semantic_weight: 1.0,
+        source_mask: 0,
+        touching: Vec::new(),
     }
 }
 
@@ -82,16 +84,70 @@ fn partial_views_chain_into_one_object() {
 
 #[test]
 fn cushion_on_a_couch_stays_separate() {
-    // Couch: 2.0 x 0.9 x 0.8 m. Cushion: 0.4 x 0.4 x 0.2 m inside the couch's top voxels.
+    // Couch: 2.0 x 0.9 x 0.8 m. Cushion: 0.4 x 0.4 x 0.2 m lying on its seat (z from 0.8).
     let mut merger = merger();
     merger.add(frame(0, vec![slab((0.0, 2.0), 0.9, 0.8, None, 1000)]));
     let mut cushion = slab((0.6, 1.0), 0.4, 0.2, None, 100);
     for p in cushion.points.0.chunks_exact_mut(3) {
-        p[2] += 0.6;
+        p[2] += 0.8;
     }
     merger.add(frame(1, vec![cushion]));
     let map = merger.map();
     assert_eq!(map.objects.len(), 2);
+}
+
+#[test]
+fn a_picture_on_a_wall_is_not_absorbed() {
+    // A 0.6 x 0.4 m picture 3 cm in front of a wall, inside the wall's 10 cm voxel layer. The
+    // wall behind the picture is hidden, so the wall's views have a hole there.
+    let mut wall = slab((0.0, 3.0), 0.02, 2.0, None, 1000);
+    let hidden = |p: &[f32]| p[0] > 1.0 && p[0] < 1.6 && p[2] > 1.2 && p[2] < 1.6;
+    let kept: Vec<f32> = wall
+        .points
+        .0
+        .chunks_exact(3)
+        .filter(|p| !hidden(p))
+        .flatten()
+        .copied()
+        .collect();
+    wall.colors.truncate(kept.len());
+    wall.points = F32Array(kept);
+    let mut picture = slab((1.0, 1.6), 0.02, 0.4, None, 100);
+    for p in picture.points.0.chunks_exact_mut(3) {
+        p[1] += 0.03;
+        p[2] += 1.2;
+    }
+    let mut merger = merger();
+    merger.add(frame(0, vec![wall.clone()]));
+    merger.add(frame(1, vec![wall]));
+    merger.add(frame(2, vec![picture]));
+    assert_eq!(merger.map().objects.len(), 2);
+}
+
+#[test]
+fn an_occluded_partial_view_is_absorbed_by_its_object() {
+    // Two full views of a wall, and one view that saw only a strip of it between two
+    // cabinets: the strip is inside the wall, too small to pass the symmetric criterion with
+    // either full view, and joins the wall as a contained object.
+    let wall = || slab((0.0, 3.0), 0.1, 2.0, None, 1000);
+    let mut merger = merger();
+    merger.add(frame(0, vec![wall()]));
+    merger.add(frame(1, vec![wall()]));
+    merger.add(frame(2, vec![slab((1.2, 1.5), 0.1, 2.0, None, 100)]));
+    let map = merger.map();
+    assert_eq!(map.objects.len(), 1);
+    assert_eq!(map.objects[0].view_count(), 3);
+    // With absorption disabled the strip stays an object of its own.
+    let mut strict = Merger::new(MergerParams {
+        voxel_size: 0.1,
+        min_points: 1,
+        absorb_ratio: 1.0,
+        ..MergerParams::default()
+    });
+    strict.add(frame(0, vec![wall()]));
+    strict.add(frame(1, vec![wall()]));
+    strict.add(frame(2, vec![slab((1.2, 1.5), 0.1, 2.0, None, 100)]));
+    assert_eq!(strict.map().objects.len(), 2);
 }
 
 #[test]
@@ -105,7 +161,10 @@ fn disjoint_segments_stay_apart_and_small_objects_are_filtered() {
         0,
         vec![
             slab((0.0, 0.5), 0.2, 0.2, None, 10),
-            slab((5.0, 5.05), 0.05, 0.05, None, 10),
+            Segment3D {
+                source_mask: 1,
+                ..slab((5.0, 5.05), 0.05, 0.05, None, 10)
+            },
         ],
     ));
     let map = merger.map();

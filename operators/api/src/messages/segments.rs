@@ -21,6 +21,11 @@ pub struct Segment3D {
     pub embedding: Option<F32Array>,
     /// Weight term w_s; 1.0 when there are no embeddings.
     pub semantic_weight: f32,
+    /// Index of the 2D mask this segment was split from, within its frame's mask set.
+    pub source_mask: u32,
+    /// Segments of this frame (indices into `Segments3D::segments`) split from the same mask
+    /// whose pixels touch this one's: pieces apart in depth, not cut apart by an occluder.
+    pub touching: Vec<u32>,
 }
 
 impl Segment3D {

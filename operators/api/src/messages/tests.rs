@@ -72,6 +72,8 @@ fn segments_and_map_round_trip() {
             mean_depth_m: 1.75,
             embedding: None,
             semantic_weight: 1.0,
+            source_mask: 0,
+            touching: vec![],
         }],
     };
     let back: Segments3D = codec::decode(&codec::encode(&segments).unwrap()).unwrap();

@@ -1,0 +1,262 @@
+//! Synthetic ground truth: deterministic scenes, the oracle graph's accuracy through the eval
+//! commands, Sr3D on synthetic queries, and bad input.
+
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+
+fn core3d(args: &[&str]) -> (i32, String, String) {
+    let output = Command::new(env!("CARGO_BIN_EXE_core3d"))
+        .args(args)
+        .current_dir(common::root())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    (output.status.code().unwrap_or(-1), stdout, stderr)
+}
+
+fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut found = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(folder) = stack.pop() {
+        for entry in std::fs::read_dir(&folder).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                stack.push(path);
+            } else {
+                let name = path.strip_prefix(dir).unwrap().display().to_string();
+                found.push((name, std::fs::read(&path).unwrap()));
+            }
+        }
+    }
+    found.sort();
+    found
+}
+
+fn synth(out: &Path, seed: &str, frames: &str, size: Option<(&str, &str)>) {
+    let mut args = vec![
+        "synth",
+        "--out",
+        out.to_str().unwrap(),
+        "--seed",
+        seed,
+        "--frames",
+        frames,
+    ];
+    if let Some((w, h)) = size {
+        args.extend_from_slice(&["--width", w, "--height", h]);
+    }
+    let (code, _, stderr) = core3d(&args);
+    assert_eq!(code, 0, "{stderr}");
+}
+
+#[test]
+fn the_same_seed_gives_the_same_bytes() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b, c) = (
+        dir.path().join("a"),
+        dir.path().join("b"),
+        dir.path().join("c"),
+    );
+    synth(&a, "5", "3", Some(("64", "48")));
+    synth(&b, "5", "3", Some(("64", "48")));
+    synth(&c, "6", "3", Some(("64", "48")));
+    let (fa, fb, fc) = (files(&a), files(&b), files(&c));
+    let names: Vec<&str> = fa.iter().map(|(n, _)| n.as_str()).collect();
+    for expected in [
+        "results/frame000002.jpg",
+        "results/depth000002.png",
+        "labels/instance000002.png",
+        "labels/semantic000002.png",
+        "traj.txt",
+        "cam_params.json",
+        "gt/points.ply",
+        "gt/classes.json",
+        "gt/instances.json",
+        "sr3d/queries/synth0005_00_annotation.json",
+        "sr3d/scenes/synth0005_00_scene_description_unaligned.json",
+    ] {
+        assert!(names.contains(&expected), "missing {expected}: {names:?}");
+    }
+    assert_eq!(fa, fb);
+    assert_ne!(
+        fa.iter().find(|f| f.0 == "gt/instances.json"),
+        fc.iter().find(|f| f.0 == "gt/instances.json")
+    );
+}
+
+#[test]
+fn the_oracle_graph_recovers_instances_and_classes() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("scene");
+    let out = dir.path().join("out");
+    synth(&scene, "8", "30", None);
+    let (code, _, stderr) = core3d(&[
+        "run",
+        "graphs/synthetic-oracle.yaml",
+        "-q",
+        "--input",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+
+    let instances_json = dir.path().join("instances.json");
+    let (code, stdout, stderr) = core3d(&[
+        "eval",
+        "instances",
+        "--map",
+        out.to_str().unwrap(),
+        "--gt",
+        scene.to_str().unwrap(),
+        "--json",
+        instances_json.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    println!("{stdout}");
+    let instances: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&instances_json).unwrap()).unwrap();
+    for key in [
+        "precision@0.5",
+        "recall@0.5",
+        "f1@0.5",
+        "precision@0.25",
+        "recall@0.25",
+        "f1@0.25",
+    ] {
+        assert!(instances[key].is_f64(), "{key}: {instances}");
+    }
+    assert!(instances["f1@0.5"].as_f64().unwrap() >= 0.9, "{instances}");
+
+    let semseg_json = dir.path().join("semseg.json");
+    let (code, stdout, stderr) = core3d(&[
+        "eval",
+        "semseg",
+        "--map",
+        out.to_str().unwrap(),
+        "--gt",
+        scene.to_str().unwrap(),
+        "--json",
+        semseg_json.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    println!("{stdout}");
+    let semseg: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&semseg_json).unwrap()).unwrap();
+    assert!(semseg["mIoU"].as_f64().unwrap() >= 0.9, "{semseg}");
+    assert!(semseg["mAcc"].is_f64() && semseg["fmIoU"].is_f64());
+    assert!(
+        semseg["per_class"]["chair"]["iou"].as_f64().unwrap() > 0.9,
+        "{semseg}"
+    );
+
+    let (code, stdout, _) = core3d(&[
+        "eval",
+        "semseg",
+        "--map",
+        out.to_str().unwrap(),
+        "--gt",
+        scene.to_str().unwrap(),
+        "--exclude",
+        "wall,floor,ceiling",
+    ]);
+    assert_eq!(code, 0);
+    assert!(
+        !stdout.contains("wall ") && !stdout.contains("floor "),
+        "{stdout}"
+    );
+    let (code, stdout, _) = core3d(&[
+        "eval",
+        "semseg",
+        "--map",
+        out.to_str().unwrap(),
+        "--gt",
+        scene.to_str().unwrap(),
+        "--labels",
+        "nearest-instance",
+    ]);
+    assert_eq!(code, 0);
+    assert!(stdout.starts_with("mAcc "), "{stdout}");
+
+    // The synthetic queries read unchanged by the Sr3D protocol.
+    let (code, stdout, stderr) = core3d(&[
+        "eval",
+        "sr3d",
+        "--queries",
+        scene.join("sr3d/queries").to_str().unwrap(),
+        "--scenes",
+        scene.join("sr3d/scenes").to_str().unwrap(),
+        "--oracle",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let overall: Vec<&str> = stdout.lines().nth(1).unwrap().split_whitespace().collect();
+    assert_eq!(overall[0], "overall");
+    assert!(overall[1].parse::<usize>().unwrap() > 20, "{stdout}");
+    assert!(overall[3].parse::<f64>().unwrap() >= 80.0, "{stdout}");
+}
+
+#[test]
+fn bad_input_is_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let (code, _, stderr) = core3d(&[
+        "synth",
+        "--out",
+        dir.path().join("s").to_str().unwrap(),
+        "--frames",
+        "0",
+    ]);
+    assert_eq!(code, 1);
+    assert!(stderr.contains("--frames must be at least 1"), "{stderr}");
+
+    let missing = dir.path().join("nothing");
+    std::fs::create_dir_all(&missing).unwrap();
+    core3d_operators::map_writer::write_map(&missing, &core3d_api::ObjectMap::default()).unwrap();
+    let (code, _, stderr) = core3d(&[
+        "eval",
+        "semseg",
+        "--map",
+        missing.to_str().unwrap(),
+        "--gt",
+        missing.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1);
+    assert!(stderr.contains("no ground truth found"), "{stderr}");
+    let (code, _, stderr) = core3d(&[
+        "eval",
+        "semseg",
+        "--map",
+        missing.to_str().unwrap(),
+        "--gt",
+        missing.to_str().unwrap(),
+        "--labels",
+        "magic",
+    ]);
+    assert_eq!(code, 1);
+    assert!(
+        stderr.contains("choose predicted or nearest-instance"),
+        "{stderr}"
+    );
+
+    // Oracle masks need the label images next to the frames.
+    let scene = dir.path().join("scene");
+    synth(&scene, "2", "2", Some(("64", "48")));
+    std::fs::remove_file(scene.join("labels/instance000001.png")).unwrap();
+    let (code, _, stderr) = core3d(&[
+        "run",
+        "graphs/synthetic-oracle.yaml",
+        "-q",
+        "--input",
+        scene.to_str().unwrap(),
+        "--out",
+        dir.path().join("o").to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1);
+    assert!(
+        stderr.contains("instance000001.png: cannot read instance labels"),
+        "{stderr}"
+    );
+}
