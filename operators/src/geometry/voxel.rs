@@ -34,8 +34,8 @@ pub fn voxel_keys(points_xyz: &[f32], size: f32) -> Vec<u64> {
     keys
 }
 
-/// Size of the intersection of two sorted key lists.
-pub fn intersection_count(a: &[u64], b: &[u64]) -> usize {
+/// Size of the intersection of two sorted, de-duplicated lists.
+pub fn intersection_count<T: Ord>(a: &[T], b: &[T]) -> usize {
     let (mut i, mut j, mut count) = (0, 0, 0);
     while i < a.len() && j < b.len() {
         match a[i].cmp(&b[j]) {

@@ -263,48 +263,51 @@ fn join_siblings(
     if ratio <= 0.0 || groups.len() < 2 {
         return groups;
     }
-    // Per frame: (group, segment index in its frame) of each segment.
-    let mut by_frame: HashMap<usize, Vec<(usize, usize)>> = HashMap::new();
-    for (group, members) in groups.iter().enumerate() {
-        for &s in members {
-            let segment = &segments[s];
-            by_frame
-                .entry(segment.frame_number)
-                .or_default()
-                .push((group, s));
-        }
-    }
     // Two stored segments are occlusion siblings: one frame, one mask, pixels apart.
     let cut_by_occluder = |a: usize, b: usize| {
         let (sa, sb) = (&segments[a], &segments[b]);
         let (pa, pb) = (&sa.frame.segments[sa.index], &sb.frame.segments[sb.index]);
         pa.source_mask == pb.source_mask && !pa.touching.contains(&(sb.index as u32))
     };
-    // (a, b) with a < b -> (frames seeing both, frames where both came from one mask).
-    let mut pairs: HashMap<(usize, usize), (u32, u32)> = HashMap::new();
-    for entries in by_frame.values() {
-        let mut groups_here: Vec<usize> = entries.iter().map(|e| e.0).collect();
-        groups_here.sort_unstable();
-        groups_here.dedup();
-        for (i, &a) in groups_here.iter().enumerate() {
-            for &b in &groups_here[i + 1..] {
-                let shared_mask = entries.iter().filter(|e| e.0 == a).any(|ea| {
-                    entries
-                        .iter()
-                        .any(|eb| eb.0 == b && cut_by_occluder(ea.1, eb.1))
-                });
-                let counts = pairs.entry((a, b)).or_default();
-                counts.0 += 1;
-                counts.1 += shared_mask as u32;
+    // The frames of each group, and the pieces of each (frame, mask).
+    let mut frames_of: Vec<Vec<usize>> = vec![Vec::new(); groups.len()];
+    let mut pieces: HashMap<(usize, u32), Vec<(usize, usize)>> = HashMap::new();
+    for (group, members) in groups.iter().enumerate() {
+        for &s in members {
+            let segment = &segments[s];
+            frames_of[group].push(segment.frame_number);
+            let mask = segment.frame.segments[segment.index].source_mask;
+            pieces
+                .entry((segment.frame_number, mask))
+                .or_default()
+                .push((group, s));
+        }
+    }
+    for frames in &mut frames_of {
+        frames.sort_unstable();
+        frames.dedup();
+    }
+    // (a, b) with a < b -> frames in which they hold occlusion siblings.
+    let mut evidence: HashMap<(usize, usize), Vec<usize>> = HashMap::new();
+    for (&(frame, _), entries) in &pieces {
+        for (i, &(group_a, segment_a)) in entries.iter().enumerate() {
+            for &(group_b, segment_b) in &entries[i + 1..] {
+                if group_a != group_b && cut_by_occluder(segment_a, segment_b) {
+                    let key = (group_a.min(group_b), group_a.max(group_b));
+                    evidence.entry(key).or_default().push(frame);
+                }
             }
         }
     }
     let mut joined = UnionFind::new(groups.len());
-    let mut keys: Vec<&(usize, usize)> = pairs.keys().collect();
+    let mut keys: Vec<(usize, usize)> = evidence.keys().copied().collect();
     keys.sort_unstable();
     for key in keys {
-        let (both, siblings) = pairs[key];
-        if siblings >= 1 && siblings as f32 >= ratio * both as f32 {
+        let mut frames = evidence[&key].clone();
+        frames.sort_unstable();
+        frames.dedup();
+        let both = voxel::intersection_count(&frames_of[key.0], &frames_of[key.1]);
+        if frames.len() as f32 >= ratio * both as f32 {
             joined.union(key.0, key.1);
         }
     }
