@@ -120,24 +120,45 @@ enum Command {
     },
 }
 
+/// A map and the ground truth it is scored against.
+#[derive(clap::Args)]
+struct TruthArgs {
+    /// Map folder written by `run` (map.c3d).
+    #[arg(long, value_name = "DIR")]
+    map: PathBuf,
+    /// Ground truth: a `core3d synth` folder, a Replica scene (mesh_semantic.ply +
+    /// info_semantic.json) or a ScanNet scene (*_vh_clean_2.labels.ply).
+    #[arg(long, value_name = "DIR")]
+    gt: PathBuf,
+    /// Class table (JSON {"classes": [{"id", "name"}]} or `id name` lines).
+    #[arg(long, value_name = "FILE")]
+    classes: Option<PathBuf>,
+    /// Classes to leave out, comma-separated (e.g. wall,floor,ceiling).
+    #[arg(long, value_delimiter = ',')]
+    exclude: Vec<String>,
+}
+
+impl TruthArgs {
+    fn load(
+        &self,
+    ) -> Result<(
+        core3d_api::ObjectMap,
+        core3d_operators::ground_truth::GroundTruth,
+    )> {
+        let map = core3d_operators::map_writer::read_map(&self.map)?;
+        let truth =
+            core3d_operators::ground_truth::read_ground_truth(&self.gt, self.classes.as_deref())?;
+        Ok((map, truth))
+    }
+}
+
 #[derive(Subcommand)]
 enum EvalCommand {
     /// 3D semantic segmentation: mAcc, mIoU, fmIoU over the classes of the ground truth
     /// (ConceptGraphs protocol: each map point matched to its nearest ground-truth point).
     Semseg {
-        /// Map folder written by `run` (map.c3d).
-        #[arg(long, value_name = "DIR")]
-        map: PathBuf,
-        /// Ground truth: a `core3d synth` folder, a Replica scene (mesh_semantic.ply +
-        /// info_semantic.json) or a ScanNet scene (*_vh_clean_2.labels.ply).
-        #[arg(long, value_name = "DIR")]
-        gt: PathBuf,
-        /// Class table (JSON {"classes": [{"id", "name"}]} or `id name` lines).
-        #[arg(long, value_name = "FILE")]
-        classes: Option<PathBuf>,
-        /// Classes to leave out, comma-separated (e.g. wall,floor,ceiling).
-        #[arg(long, value_delimiter = ',')]
-        exclude: Vec<String>,
+        #[command(flatten)]
+        truth: TruthArgs,
         /// `predicted`: the objects' own labels (ConceptGraphs); `nearest-instance`: each object
         /// takes the class of the ground-truth instance nearest its centroid (the paper's
         /// appendix reading).
@@ -149,14 +170,8 @@ enum EvalCommand {
     /// Instance precision, recall and F1 at IoU 0.25 and 0.5, with over- and
     /// under-segmentation counts.
     Instances {
-        #[arg(long, value_name = "DIR")]
-        map: PathBuf,
-        #[arg(long, value_name = "DIR")]
-        gt: PathBuf,
-        #[arg(long, value_name = "FILE")]
-        classes: Option<PathBuf>,
-        #[arg(long, value_delimiter = ',')]
-        exclude: Vec<String>,
+        #[command(flatten)]
+        truth: TruthArgs,
         /// A map point farther than this (m) from every ground-truth point belongs to no instance.
         #[arg(long, default_value_t = 0.05)]
         max_distance: f32,
@@ -472,10 +487,7 @@ fn execute(command: Command) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Eval(EvalCommand::Semseg {
-            map,
-            gt,
-            classes,
-            exclude,
+            truth,
             labels,
             json,
         }) => {
@@ -484,9 +496,8 @@ fn execute(command: Command) -> Result<ExitCode> {
                 "nearest-instance" => core3d::eval::semseg::LabelTransfer::NearestInstance,
                 other => bail!("--labels `{other}`: choose predicted or nearest-instance"),
             };
-            let map = core3d_operators::map_writer::read_map(&map)?;
-            let truth = core3d_operators::ground_truth::read_ground_truth(&gt, classes.as_deref())?;
-            let scores = core3d::eval::semseg::evaluate(&map, &truth, &exclude, transfer);
+            let (map, gt) = truth.load()?;
+            let scores = core3d::eval::semseg::evaluate(&map, &gt, &truth.exclude, transfer);
             println!(
                 "mAcc {:.4}  mIoU {:.4}  fmIoU {:.4}",
                 scores.m_acc, scores.m_iou, scores.fm_iou
@@ -501,18 +512,19 @@ fn execute(command: Command) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Eval(EvalCommand::Instances {
-            map,
-            gt,
-            classes,
-            exclude,
+            truth,
             max_distance,
             min_points,
             json,
         }) => {
-            let map = core3d_operators::map_writer::read_map(&map)?;
-            let truth = core3d_operators::ground_truth::read_ground_truth(&gt, classes.as_deref())?;
-            let s =
-                core3d::eval::instances::evaluate(&map, &truth, &exclude, max_distance, min_points);
+            let (map, gt) = truth.load()?;
+            let s = core3d::eval::instances::evaluate(
+                &map,
+                &gt,
+                &truth.exclude,
+                max_distance,
+                min_points,
+            );
             println!(
                 "objects {} vs instances {}: P/R/F1 @0.5 {:.3}/{:.3}/{:.3}  @0.25 {:.3}/{:.3}/{:.3}  over-segmented {}  under-segmented {}",
                 s.n_predicted, s.n_ground_truth, s.precision_50, s.recall_50, s.f1_50, s.precision_25, s.recall_25, s.f1_25,

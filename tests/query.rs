@@ -7,22 +7,13 @@ use core3d::eval::sr3d::{evaluate, read_scene_objects, MapSource};
 use core3d_operators::query::scene::normalise_label;
 use core3d_operators::query::{parse, Resolver, ResolverConfig};
 use std::path::Path;
-use std::process::Command;
 
 fn sr3d() -> std::path::PathBuf {
     common::root().join("tests/data/sr3d-plus")
 }
 
 fn core3d(args: &[&str]) -> (i32, String, String) {
-    let output = Command::new(env!("CARGO_BIN_EXE_core3d"))
-        .args(args)
-        .current_dir(common::root())
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
-    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
-    assert!(!stderr.contains("panicked"), "{stderr}");
-    (output.status.code().unwrap_or(-1), stdout, stderr)
+    common::run_core3d(args)
 }
 
 #[test]

@@ -4,18 +4,9 @@
 mod common;
 
 use std::path::Path;
-use std::process::Command;
 
 fn core3d(args: &[&str]) -> (i32, String, String) {
-    let output = Command::new(env!("CARGO_BIN_EXE_core3d"))
-        .args(args)
-        .current_dir(common::root())
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
-    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
-    assert!(!stderr.contains("panicked"), "{stderr}");
-    (output.status.code().unwrap_or(-1), stdout, stderr)
+    common::run_core3d(args)
 }
 
 fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {

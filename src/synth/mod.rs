@@ -11,6 +11,7 @@ mod scene;
 pub use scene::CLASSES;
 
 use anyhow::{Context, Result};
+use core3d_operators::frame_source::replica::{CamParams, CamParamsFile};
 use core3d_operators::ground_truth::{instance_label_path, semantic_label_path};
 use raycast::{look_at, render};
 use scene::{build_room, Room};
@@ -74,22 +75,6 @@ fn camera_for(room: &Room, index: u32, frames: u32, width: u32, height: u32) -> 
         0.7,
     ];
     look_at(position, target, width, height, 0.8 * width as f64)
-}
-
-#[derive(Serialize)]
-struct CameraFile {
-    camera: CameraParams,
-}
-
-#[derive(Serialize)]
-struct CameraParams {
-    w: u32,
-    h: u32,
-    fx: f64,
-    fy: f64,
-    cx: f64,
-    cy: f64,
-    scale: f64,
 }
 
 #[derive(Serialize)]
@@ -245,8 +230,8 @@ pub fn generate(
     if let Some((fx, fy, cx, cy)) = intrinsics {
         write_json(
             &out.join("cam_params.json"),
-            &CameraFile {
-                camera: CameraParams {
+            &CamParamsFile {
+                camera: CamParams {
                     w: options.width,
                     h: options.height,
                     fx,

@@ -5,6 +5,7 @@
 //! to the resolver).
 
 use super::scene::{Instance, CLASSES};
+use core3d_operators::query::relations::point_segment_distance;
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -38,18 +39,6 @@ fn footprint_overlap(a: &Instance, b: &Instance) -> f32 {
     let o = |axis: usize| (a.max[axis].min(b.max[axis]) - a.min[axis].max(b.min[axis])).max(0.0);
     let area = |i: &Instance| (i.max[0] - i.min[0]) * (i.max[1] - i.min[1]);
     o(0) * o(1) / area(a).min(area(b)).max(1e-6)
-}
-
-fn segment_distance(p: [f32; 3], a: [f32; 3], b: [f32; 3]) -> f32 {
-    let ab = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-    let ap = [p[0] - a[0], p[1] - a[1], p[2] - a[2]];
-    let length = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
-    let t = if length > 0.0 {
-        ((ap[0] * ab[0] + ap[1] * ab[1] + ap[2] * ab[2]) / length).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    distance(p, [a[0] + t * ab[0], a[1] + t * ab[1], a[2] + t * ab[2]])
 }
 
 const VERBS: [&str; 4] = ["find", "select", "choose", "pick"];
@@ -202,7 +191,7 @@ pub fn generate(instances: &[Instance]) -> Vec<GeneratedQuery> {
                 }
                 let mut scored: Vec<(f32, &Instance)> = targets
                     .iter()
-                    .map(|t| (segment_distance(centre(t), centre(a), centre(b)), *t))
+                    .map(|t| (point_segment_distance(centre(t), centre(a), centre(b)), *t))
                     .collect();
                 scored.sort_by(|x, y| x.0.total_cmp(&y.0));
                 if scored[0].0 < 0.5 && scored[0].0 < 0.5 * scored[1].0 {

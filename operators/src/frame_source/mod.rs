@@ -7,7 +7,7 @@
 mod blank;
 mod dataset;
 mod files;
-mod replica;
+pub mod replica;
 mod scannet;
 mod threedmatch;
 

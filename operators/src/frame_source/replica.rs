@@ -3,23 +3,25 @@
 use super::dataset::{FrameFiles, Layout, PoseSource};
 use super::files;
 use core3d_api::{Intrinsics, OperatorError};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-#[derive(Deserialize)]
-struct CamParamsFile {
-    camera: CamParams,
+/// `cam_params.json` of the NICE-SLAM Replica layout.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CamParamsFile {
+    pub camera: CamParams,
 }
 
-#[derive(Deserialize)]
-struct CamParams {
-    w: u32,
-    h: u32,
-    fx: f64,
-    fy: f64,
-    cx: f64,
-    cy: f64,
-    scale: f64,
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CamParams {
+    pub w: u32,
+    pub h: u32,
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+    /// Raw depth units per metre.
+    pub scale: f64,
 }
 
 pub fn layout(root: &Path) -> Result<Layout, OperatorError> {
