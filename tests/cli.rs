@@ -418,3 +418,25 @@ fn scannet_skips_invalid_poses_and_resizes_colour() {
     assert_eq!(map.cameras.len(), 1);
     assert_eq!((map.cameras[0].width, map.cameras[0].height), (40, 30));
 }
+
+#[test]
+fn ctrl_c_stops_the_run_gracefully() {
+    let child = Command::new(env!("CARGO_BIN_EXE_core3d"))
+        .args(["run", "tests/graphs/endless.yaml", "-q", "--stats", "--out"])
+        .arg(tempfile::tempdir().unwrap().path())
+        .current_dir(common::root())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let status = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(status.success());
+    let output = child.wait_with_output().unwrap();
+    let (stdout, stderr) = text(&output);
+    assert_eq!(output.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("interrupt: stopping after the frames in flight"), "{stderr}");
+    assert!(stderr.contains("interrupted after"), "{stderr}");
+    // Every node finished and reported.
+    assert!(stdout.contains("sink") && stdout.contains("util/discard_frames"), "{stdout}");
+}
