@@ -55,6 +55,15 @@ fn format_default(value: &serde_json::Value) -> String {
     match value {
         serde_json::Value::String(text) if text.is_empty() => "\"\"".to_string(),
         serde_json::Value::String(text) => text.clone(),
+        // Params are mostly f32: print the shortest form that reads back as the same f32.
+        serde_json::Value::Number(number) if number.is_f64() => {
+            let value = number.as_f64().unwrap_or_default();
+            if (value as f32) as f64 == value {
+                format!("{}", value as f32)
+            } else {
+                value.to_string()
+            }
+        }
         other => other.to_string(),
     }
 }

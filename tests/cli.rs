@@ -430,13 +430,22 @@ fn ctrl_c_stops_the_run_gracefully() {
         .spawn()
         .unwrap();
     std::thread::sleep(std::time::Duration::from_millis(1500));
-    let status = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
     assert!(status.success());
     let output = child.wait_with_output().unwrap();
     let (stdout, stderr) = text(&output);
     assert_eq!(output.status.code(), Some(130), "{stderr}");
-    assert!(stderr.contains("interrupt: stopping after the frames in flight"), "{stderr}");
+    assert!(
+        stderr.contains("interrupt: stopping after the frames in flight"),
+        "{stderr}"
+    );
     assert!(stderr.contains("interrupted after"), "{stderr}");
     // Every node finished and reported.
-    assert!(stdout.contains("sink") && stdout.contains("util/discard_frames"), "{stdout}");
+    assert!(
+        stdout.contains("sink") && stdout.contains("util/discard_frames"),
+        "{stdout}"
+    );
 }
