@@ -231,15 +231,6 @@ fn orbit(dir: &std::path::Path) -> ObjectMap {
             .save(&path)
             .unwrap();
         let (c, s) = (yaw.to_radians().cos(), yaw.to_radians().sin());
-        let position = [3.0 * c, 3.0 * s, 0.5];
-        // Camera axes: z forward (towards the origin), x right, y down (world -z).
-        let forward = [-c, -s, 0.0];
-        let down = [0.0, 0.0, -1.0];
-        let right = [
-            down[1] * forward[2] - down[2] * forward[1],
-            down[2] * forward[0] - down[0] * forward[2],
-            down[0] * forward[1] - down[1] * forward[0],
-        ];
         cameras.push(CameraView {
             frame_index: index as u64,
             width: 64,
@@ -250,24 +241,7 @@ fn orbit(dir: &std::path::Path) -> ObjectMap {
                 cx: 31.5,
                 cy: 23.5,
             },
-            camera_to_world: [
-                right[0],
-                down[0],
-                forward[0],
-                position[0],
-                right[1],
-                down[1],
-                forward[1],
-                position[1],
-                right[2],
-                down[2],
-                forward[2],
-                position[2],
-                0.0,
-                0.0,
-                0.0,
-                1.0,
-            ],
+            camera_to_world: core3d_api::look_at([3.0 * c, 3.0 * s, 0.5], [0.0, 0.0, 0.5]),
             source: path.display().to_string(),
         });
     }
@@ -301,6 +275,16 @@ fn orbit(dir: &std::path::Path) -> ObjectMap {
     map
 }
 
+fn vlm_orientation(server: &StubServer) -> Resolver {
+    Resolver::new(ResolverConfig {
+        orientation: OrientationKind::Vlm,
+        vlm: chat(server, 5.0),
+        ..ResolverConfig::default()
+    })
+}
+
+const BEHIND_THE_BED: &str = "facing the front of the bed, choose the chair that is behind it";
+
 #[test]
 fn vlm_orientation_chooses_a_view_from_the_grid() {
     let dir = tempfile::tempdir().unwrap();
@@ -308,17 +292,8 @@ fn vlm_orientation_chooses_a_view_from_the_grid() {
     // The views are tiled in yaw order 0, 90, 180, 270; the VLM says the front is view 1:
     // the bed's front faces +y (yaw 90).
     let server = StubServer::start(vec![Reply::Content("1".into())]);
-    let resolver = Resolver::new(ResolverConfig {
-        orientation: OrientationKind::Vlm,
-        vlm: chat(&server, 5.0),
-        ..ResolverConfig::default()
-    });
-    let answer = resolver
-        .resolve(
-            &map,
-            "facing the front of the bed, choose the chair that is behind it",
-        )
-        .unwrap();
+    let resolver = vlm_orientation(&server);
+    let answer = resolver.resolve(&map, BEHIND_THE_BED).unwrap();
     let orientation = answer.trace.orientation.clone().unwrap();
     assert_eq!(orientation.source, "vlm");
     assert_eq!(orientation.yaw_deg, 90.0);
@@ -333,17 +308,8 @@ fn a_bad_orientation_reply_keeps_the_geometric_default() {
     let dir = tempfile::tempdir().unwrap();
     let map = orbit(dir.path());
     let server = StubServer::start(vec![Reply::Content("the second one".into())]);
-    let resolver = Resolver::new(ResolverConfig {
-        orientation: OrientationKind::Vlm,
-        vlm: chat(&server, 5.0),
-        ..ResolverConfig::default()
-    });
-    let answer = resolver
-        .resolve(
-            &map,
-            "facing the front of the bed, choose the chair that is behind it",
-        )
-        .unwrap();
+    let resolver = vlm_orientation(&server);
+    let answer = resolver.resolve(&map, BEHIND_THE_BED).unwrap();
     let orientation = answer.trace.orientation.unwrap();
     assert!(
         orientation

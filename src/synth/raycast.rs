@@ -140,24 +140,6 @@ pub fn render(room: &Room, camera: &Camera) -> Render {
 
 /// A camera at `position` looking at `target`, z up, OpenCV axes.
 pub fn look_at(position: [f64; 3], target: [f64; 3], width: u32, height: u32, fx: f64) -> Camera {
-    let normalise = |v: [f64; 3]| {
-        let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-        [v[0] / n, v[1] / n, v[2] / n]
-    };
-    let cross = |a: [f64; 3], b: [f64; 3]| {
-        [
-            a[1] * b[2] - a[2] * b[1],
-            a[2] * b[0] - a[0] * b[2],
-            a[0] * b[1] - a[1] * b[0],
-        ]
-    };
-    let forward = normalise([
-        target[0] - position[0],
-        target[1] - position[1],
-        target[2] - position[2],
-    ]);
-    let right = normalise(cross(forward, [0.0, 0.0, 1.0]));
-    let down = cross(forward, right);
     Camera {
         width,
         height,
@@ -165,24 +147,7 @@ pub fn look_at(position: [f64; 3], target: [f64; 3], width: u32, height: u32, fx
         fy: fx,
         cx: (width as f64 - 1.0) / 2.0,
         cy: (height as f64 - 1.0) / 2.0,
-        camera_to_world: [
-            right[0],
-            down[0],
-            forward[0],
-            position[0],
-            right[1],
-            down[1],
-            forward[1],
-            position[1],
-            right[2],
-            down[2],
-            forward[2],
-            position[2],
-            0.0,
-            0.0,
-            0.0,
-            1.0,
-        ],
+        camera_to_world: core3d_api::look_at(position, target),
     }
 }
 

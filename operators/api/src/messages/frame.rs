@@ -129,6 +129,22 @@ impl Frame {
     }
 }
 
+/// Row-major camera-to-world pose of a camera at `position` looking at `target`, world z up,
+/// OpenCV camera axes (x right, y down, z forward). `target` must not lie straight above or
+/// below `position`.
+pub fn look_at(position: [f64; 3], target: [f64; 3]) -> [f64; 16] {
+    let position = Vector3::from(position);
+    let forward = (Vector3::from(target) - position).normalize();
+    let right = forward.cross(&Vector3::z()).normalize();
+    let down = forward.cross(&right);
+    [
+        right.x, down.x, forward.x, position.x, //
+        right.y, down.y, forward.y, position.y, //
+        right.z, down.z, forward.z, position.z, //
+        0.0, 0.0, 0.0, 1.0,
+    ]
+}
+
 /// Where a camera was for one frame: enough to project map points into that frame later.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CameraView {
