@@ -64,6 +64,8 @@ pub(crate) enum Ending {
 pub(crate) enum NodeHandle {
     Single(JoinHandle<NodeStats>, NodeStats),
     Replicated(replicas::ReplicaHandles),
+    /// The thread could not be started (the failure is already recorded).
+    NotStarted(NodeStats),
 }
 
 impl NodeHandle {
@@ -71,6 +73,7 @@ impl NodeHandle {
         match self {
             NodeHandle::Single(handle, fallback) => handle.join().unwrap_or(fallback),
             NodeHandle::Replicated(handles) => handles.join(),
+            NodeHandle::NotStarted(stats) => stats,
         }
     }
 }
@@ -147,13 +150,7 @@ pub(crate) fn spawn(
                 seq: None,
                 message: format!("cannot start thread: {error}"),
             });
-            NodeHandle::Single(
-                std::thread::spawn({
-                    let fallback = fallback.clone();
-                    move || fallback
-                }),
-                fallback,
-            )
+            NodeHandle::NotStarted(fallback)
         }
     }
 }

@@ -5,7 +5,9 @@ use super::chat::{ChatClient, ChatConfig};
 use super::model::{ParsedQuery, Side};
 use super::orientation::{direction_of_yaw, geometric_front, yaw_degrees};
 use super::relations::{rank, Anchors, Scored};
-use super::scene::{deduplicate, mine, Candidate, MiningMode, Scene, SceneObject, TextEmbedder};
+use super::scene::{
+    deduplicate, mine, normalise_label, Candidate, MiningMode, Scene, SceneObject, TextEmbedder,
+};
 use super::{llm, parse, views};
 use core3d_api::ObjectMap;
 use serde::{Deserialize, Serialize};
@@ -397,19 +399,21 @@ impl Resolver {
         anchor: &SceneObject,
         parsed: &ParsedQuery,
     ) -> ([f32; 2], String) {
+        let anchor_name = normalise_label(anchor.label.as_deref().unwrap_or(""));
         let side = parsed
             .orientation
             .iter()
-            .find(|o| {
-                super::scene::normalise_label(&o.object)
-                    == super::scene::normalise_label(anchor.label.as_deref().unwrap_or(""))
-            })
+            .find(|o| normalise_label(&o.object) == anchor_name)
             .or(parsed.orientation.first())
             .map_or(Side::Front, |o| o.side);
-        let (front, source) = match (&self.vlm, self.config.orientation) {
-            (Some(vlm), super::resolver::OrientationKind::Vlm) => {
+        match (&self.vlm, self.config.orientation) {
+            // The VLM picks the view of the requested side; the front follows from it.
+            (Some(vlm), OrientationKind::Vlm) => {
                 match views::ground_orientation(vlm, map, anchor, side) {
-                    Ok(yaw) => (direction_of_yaw(yaw), "vlm".to_string()),
+                    Ok(yaw) => (
+                        rotate_to_front(direction_of_yaw(yaw), side),
+                        "vlm".to_string(),
+                    ),
                     Err(problem) => (
                         geometric_front(anchor, scene),
                         format!("geometric (VLM orientation failed: {problem})"),
@@ -417,15 +421,7 @@ impl Resolver {
                 }
             }
             _ => (geometric_front(anchor, scene), "geometric".to_string()),
-        };
-        // The VLM is asked for the view of the requested side directly; the geometric
-        // default gives the front, which other sides turn.
-        let front = if source == "vlm" {
-            rotate_to_front(front, side)
-        } else {
-            front
-        };
-        (front, source)
+        }
     }
 }
 
