@@ -53,6 +53,8 @@ enum Command {
         /// No progress line.
         #[arg(long, short)]
         quiet: bool,
+        #[command(flatten)]
+        record: core3d::recording::RecordArgs,
     },
     /// Check a graph file and report every problem with its line.
     Validate {
@@ -109,6 +111,9 @@ enum Command {
     /// Evaluate against a benchmark's ground truth.
     #[command(subcommand)]
     Eval(EvalCommand),
+    /// MCAP recordings: inspect what `run --record` (or another tool) wrote.
+    #[command(subcommand)]
+    Mcap(core3d::recording::McapCommand),
     /// Run the built-in benchmarks and print ratios against their baselines.
     Bench {
         /// Which benchmark: pipeline, merger or all.
@@ -336,6 +341,7 @@ fn execute(command: Command) -> Result<ExitCode> {
             stats,
             capacity,
             quiet,
+            record,
         } => {
             let graph = match load(&file, &registry, &sets, input.as_deref()) {
                 Ok(graph) => graph,
@@ -346,13 +352,20 @@ fn execute(command: Command) -> Result<ExitCode> {
             }
             let stop = StopHandle::new();
             install_interrupt_handler(stop.clone())?;
+            let recording = record.start(&graph)?;
             let options = RunOptions {
                 out_dir: out.clone(),
                 channel_capacity: capacity,
                 progress: !quiet,
                 stop,
+                tap: recording.as_ref().map(|r| r.taps.clone()),
             };
-            match core3d::run(&graph, &options) {
+            let result = core3d::run(&graph, &options);
+            drop(options);
+            if let Some(recording) = recording {
+                recording.finish()?;
+            }
+            match result {
                 Ok(report) => {
                     if stats {
                         print!("{}", format_table(&report.nodes, report.elapsed));
@@ -533,6 +546,7 @@ fn execute(command: Command) -> Result<ExitCode> {
             write_json_report(json.as_deref(), &s)?;
             Ok(ExitCode::SUCCESS)
         }
+        Command::Mcap(command) => command.execute(),
         Command::Bench { which, frames } => {
             let text = core3d::bench::run_named(&which, frames)?;
             print!("{text}");

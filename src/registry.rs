@@ -26,6 +26,10 @@ impl Registry {
             // Built-in kind names are unique by construction (tested in core3d_operators).
             registry.kinds.insert(descriptor.kind.clone(), descriptor);
         }
+        // MCAP replay and foreign-recording frame sources (`core3d-recording`).
+        for descriptor in core3d_recording::descriptors() {
+            registry.kinds.insert(descriptor.kind.clone(), descriptor);
+        }
         registry
     }
 

@@ -9,11 +9,13 @@ mod progress;
 mod replicas;
 mod state;
 mod stats;
+mod tap;
 mod wiring;
 mod worker;
 
 pub use state::{NodeFailure, StopHandle};
 pub use stats::{format_table, quantile, NodeStats};
+pub use tap::{EdgeTap, TapProbe, Taps};
 
 use crate::graph::Graph;
 use core3d_api::{BuildContext, NodeInstance};
@@ -35,6 +37,8 @@ pub struct RunOptions {
     pub progress: bool,
     /// Lets another thread (a Ctrl-C handler) stop the run gracefully.
     pub stop: StopHandle,
+    /// Sees the messages of chosen output ports (`--record`, `--live`).
+    pub tap: Option<Taps>,
 }
 
 impl Default for RunOptions {
@@ -44,6 +48,7 @@ impl Default for RunOptions {
             channel_capacity: None,
             progress: false,
             stop: StopHandle::new(),
+            tap: None,
         }
     }
 }
@@ -103,6 +108,15 @@ pub fn run(graph: &Graph, options: &RunOptions) -> Result<RunReport, RunError> {
         .unwrap_or(graph.channel_capacity)
         .max(1);
     let mut nodes = build_nodes(graph, options)?;
+    if let Some(Taps(tap)) = &options.tap {
+        for node in &mut nodes {
+            for (index, port) in node.outputs.iter().enumerate() {
+                if let Some(probe) = tap.tap(&node.id, port.name, port.message) {
+                    node.fanout.set_tap(index, probe);
+                }
+            }
+        }
+    }
     let mut senders: Vec<Option<Sender<Delivery>>> = Vec::with_capacity(nodes.len());
     for node in &mut nodes {
         if node.input_names.is_empty() {

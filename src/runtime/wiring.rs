@@ -1,6 +1,7 @@
 //! Channels between nodes: one bounded inbound queue per node, and a fan-out per output port
 //! that hands the same `Arc` to every consumer.
 
+use super::tap::TapProbe;
 use core3d_api::{AnyMessage, Disconnected, OutputSink};
 use crossbeam_channel::Sender;
 use std::time::{Duration, Instant};
@@ -22,6 +23,8 @@ struct Target {
 /// The outputs of one node: for each output port, the inbound queues it feeds.
 pub(crate) struct Fanout {
     ports: Vec<Vec<Target>>,
+    /// Per output port, what sees its messages besides the consumers (a recorder).
+    taps: Vec<Option<TapProbe>>,
     pub(crate) blocked: Duration,
 }
 
@@ -29,6 +32,7 @@ impl Fanout {
     pub(crate) fn new(port_count: usize) -> Self {
         Self {
             ports: (0..port_count).map(|_| Vec::new()).collect(),
+            taps: (0..port_count).map(|_| None).collect(),
             blocked: Duration::ZERO,
         }
     }
@@ -39,6 +43,12 @@ impl Fanout {
             port: to_port,
             open: true,
         });
+    }
+
+    pub(crate) fn set_tap(&mut self, port: usize, probe: TapProbe) {
+        if let Some(slot) = self.taps.get_mut(port) {
+            *slot = Some(probe);
+        }
     }
 
     fn has_consumers(&self) -> bool {
@@ -53,6 +63,9 @@ impl Fanout {
 impl OutputSink for Fanout {
     fn send(&mut self, port: usize, seq: u64, data: AnyMessage) -> Result<(), Disconnected> {
         let started = Instant::now();
+        if let Some(Some(probe)) = self.taps.get_mut(port) {
+            probe(seq, &data);
+        }
         if let Some(targets) = self.ports.get_mut(port) {
             for target in targets.iter_mut().filter(|t| t.open) {
                 let delivery = Delivery {

@@ -1,0 +1,362 @@
+//! Foxglove's well-known schemas (protobuf encoding) for the visualisation channels: the camera
+//! image, the depth image, a mask overlay, the camera pose, the calibration, the map as a point
+//! cloud coloured by object and the objects as labelled boxes. The schema data is each
+//! message's FileDescriptorSet, taken from the published `foxglove-schemas-protobuf` package
+//! (`schemas/make_foxglove_descriptors.py`).
+//!
+//! Encoded by hand rather than through the `foxglove` crate: that crate's MCAP and WebSocket
+//! layers pull in prost, tokio and a TLS-capable WebSocket stack for six flat messages whose
+//! wire format is a few dozen lines here.
+
+use crate::protobuf::ProtoWriter;
+use core3d_api::{Frame, MaskSet, ObjectMap};
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
+
+/// A Foxglove schema: its name and FileDescriptorSet.
+#[derive(Clone, Copy, Debug)]
+pub struct FoxgloveSchema {
+    pub name: &'static str,
+    pub descriptor_set: &'static [u8],
+}
+
+pub const RAW_IMAGE: FoxgloveSchema = FoxgloveSchema {
+    name: "foxglove.RawImage",
+    descriptor_set: include_bytes!("../schemas/foxglove.RawImage.bin"),
+};
+pub const CAMERA_CALIBRATION: FoxgloveSchema = FoxgloveSchema {
+    name: "foxglove.CameraCalibration",
+    descriptor_set: include_bytes!("../schemas/foxglove.CameraCalibration.bin"),
+};
+pub const FRAME_TRANSFORM: FoxgloveSchema = FoxgloveSchema {
+    name: "foxglove.FrameTransform",
+    descriptor_set: include_bytes!("../schemas/foxglove.FrameTransform.bin"),
+};
+pub const POINT_CLOUD: FoxgloveSchema = FoxgloveSchema {
+    name: "foxglove.PointCloud",
+    descriptor_set: include_bytes!("../schemas/foxglove.PointCloud.bin"),
+};
+pub const SCENE_UPDATE: FoxgloveSchema = FoxgloveSchema {
+    name: "foxglove.SceneUpdate",
+    descriptor_set: include_bytes!("../schemas/foxglove.SceneUpdate.bin"),
+};
+
+/// The frame ids the channels use: poses and points stay in the map's own world frame.
+pub const WORLD_FRAME: &str = "world";
+pub const CAMERA_FRAME: &str = "camera";
+
+/// One visualisation message: the topic suffix (after the edge's topic), its schema and bytes.
+pub struct VizMessage {
+    pub suffix: &'static str,
+    pub schema: FoxgloveSchema,
+    pub data: Vec<u8>,
+}
+
+fn timestamp(writer: &mut ProtoWriter, field: u32, time_ns: u64) {
+    writer.with(field, |t| {
+        t.uint(1, time_ns / 1_000_000_000);
+        t.uint(2, time_ns % 1_000_000_000);
+    });
+}
+
+fn vector3(writer: &mut ProtoWriter, field: u32, v: [f64; 3]) {
+    writer.with(field, |w| {
+        w.double(1, v[0]);
+        w.double(2, v[1]);
+        w.double(3, v[2]);
+    });
+}
+
+fn quaternion(writer: &mut ProtoWriter, field: u32, q: [f64; 4]) {
+    writer.with(field, |w| {
+        w.double(1, q[0]);
+        w.double(2, q[1]);
+        w.double(3, q[2]);
+        w.double(4, q[3]);
+    });
+}
+
+fn identity_pose(writer: &mut ProtoWriter, field: u32, position: [f64; 3]) {
+    writer.with(field, |pose| {
+        vector3(pose, 1, position);
+        quaternion(pose, 2, [0.0, 0.0, 0.0, 1.0]);
+    });
+}
+
+fn raw_image(
+    time_ns: u64,
+    width: u32,
+    height: u32,
+    encoding: &str,
+    step: u32,
+    data: &[u8],
+) -> Vec<u8> {
+    let mut w = ProtoWriter::new();
+    timestamp(&mut w, 1, time_ns);
+    w.fixed32(2, width);
+    w.fixed32(3, height);
+    w.string(4, encoding);
+    w.fixed32(5, step);
+    w.bytes(6, data);
+    w.string(7, CAMERA_FRAME);
+    w.bytes
+}
+
+/// Rotation of a row-major 4x4 rigid transform as a unit quaternion (x, y, z, w).
+pub fn rotation_quaternion(matrix: &[f64; 16]) -> [f64; 4] {
+    let rotation = Matrix3::new(
+        matrix[0], matrix[1], matrix[2], matrix[4], matrix[5], matrix[6], matrix[8], matrix[9],
+        matrix[10],
+    );
+    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(rotation));
+    [q.i, q.j, q.k, q.w]
+}
+
+/// The camera image, the depth image (32FC1, metres), the pose and the calibration of a frame.
+pub fn frame_messages(frame: &Frame, time_ns: u64) -> Vec<VizMessage> {
+    let mut messages = vec![VizMessage {
+        suffix: "image",
+        schema: RAW_IMAGE,
+        data: raw_image(
+            time_ns,
+            frame.width,
+            frame.height,
+            "rgb8",
+            3 * frame.width,
+            &frame.rgb,
+        ),
+    }];
+    let depth: Vec<u8> = frame
+        .depth_m
+        .0
+        .iter()
+        .flat_map(|d| d.to_le_bytes())
+        .collect();
+    messages.push(VizMessage {
+        suffix: "depth",
+        schema: RAW_IMAGE,
+        data: raw_image(
+            time_ns,
+            frame.width,
+            frame.height,
+            "32FC1",
+            4 * frame.width,
+            &depth,
+        ),
+    });
+    let pose = &frame.camera_to_world;
+    let mut transform = ProtoWriter::new();
+    timestamp(&mut transform, 1, time_ns);
+    transform.string(2, WORLD_FRAME);
+    transform.string(3, CAMERA_FRAME);
+    vector3(&mut transform, 4, [pose[3], pose[7], pose[11]]);
+    quaternion(&mut transform, 5, rotation_quaternion(pose));
+    messages.push(VizMessage {
+        suffix: "pose",
+        schema: FRAME_TRANSFORM,
+        data: transform.bytes,
+    });
+    let k = &frame.intrinsics;
+    let mut calibration = ProtoWriter::new();
+    timestamp(&mut calibration, 1, time_ns);
+    calibration.fixed32(2, frame.width);
+    calibration.fixed32(3, frame.height);
+    calibration.string(4, "plumb_bob");
+    calibration.doubles(5, &[0.0; 5]);
+    calibration.doubles(6, &[k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0]);
+    calibration.doubles(7, &[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]);
+    calibration.doubles(
+        8,
+        &[
+            k.fx, 0.0, k.cx, 0.0, 0.0, k.fy, k.cy, 0.0, 0.0, 0.0, 1.0, 0.0,
+        ],
+    );
+    calibration.string(9, CAMERA_FRAME);
+    messages.push(VizMessage {
+        suffix: "calibration",
+        schema: CAMERA_CALIBRATION,
+        data: calibration.bytes,
+    });
+    messages
+}
+
+/// A distinct, stable colour per object id (golden-ratio hue steps).
+pub fn object_color(id: u32) -> [u8; 3] {
+    let hue = (id as f64 * 0.618_033_988_75).fract() * 6.0;
+    let (saturation, value) = (0.75, 0.95);
+    let c = value * saturation;
+    let x = c * (1.0 - ((hue % 2.0) - 1.0).abs());
+    let m = value - c;
+    let (r, g, b) = match hue as u32 {
+        0 => (c, x, 0.0),
+        1 => (x, c, 0.0),
+        2 => (0.0, c, x),
+        3 => (0.0, x, c),
+        4 => (x, 0.0, c),
+        _ => (c, 0.0, x),
+    };
+    [r, g, b].map(|v| ((v + m) * 255.0).round() as u8)
+}
+
+/// The frame with each mask tinted in its own colour, half transparent.
+pub fn mask_overlay(masks: &MaskSet, time_ns: u64) -> VizMessage {
+    let frame = &masks.frame;
+    let mut rgb = frame.rgb.clone();
+    for (index, mask) in masks.masks.iter().enumerate() {
+        let color = object_color(index as u32);
+        for (x, y) in mask.pixels() {
+            let offset = 3 * (y as usize * frame.width as usize + x as usize);
+            if let Some(pixel) = rgb.get_mut(offset..offset + 3) {
+                for (channel, tint) in pixel.iter_mut().zip(color) {
+                    *channel = ((*channel as u16 + tint as u16) / 2) as u8;
+                }
+            }
+        }
+    }
+    VizMessage {
+        suffix: "overlay",
+        schema: RAW_IMAGE,
+        data: raw_image(
+            time_ns,
+            frame.width,
+            frame.height,
+            "rgb8",
+            3 * frame.width,
+            &rgb,
+        ),
+    }
+}
+
+/// Bytes per point of the map cloud: x y z as f32, then red green blue alpha as u8.
+pub const POINT_STRIDE: u32 = 16;
+
+/// The map as one point cloud coloured by object, and its objects as boxes with labels.
+pub fn map_messages(map: &ObjectMap, time_ns: u64) -> Vec<VizMessage> {
+    let mut points = Vec::new();
+    for object in &map.objects {
+        let [r, g, b] = object_color(object.id);
+        for point in object.points.0.chunks_exact(3) {
+            for coordinate in point {
+                points.extend_from_slice(&coordinate.to_le_bytes());
+            }
+            points.extend_from_slice(&[r, g, b, 255]);
+        }
+    }
+    let mut cloud = ProtoWriter::new();
+    timestamp(&mut cloud, 1, time_ns);
+    cloud.string(2, WORLD_FRAME);
+    identity_pose(&mut cloud, 3, [0.0; 3]);
+    cloud.fixed32(4, POINT_STRIDE);
+    // PackedElementField.type: FLOAT32 = 7, UINT8 = 1.
+    let fields = [
+        ("x", 0, 7),
+        ("y", 4, 7),
+        ("z", 8, 7),
+        ("red", 12, 1),
+        ("green", 13, 1),
+        ("blue", 14, 1),
+        ("alpha", 15, 1),
+    ];
+    for (name, offset, numeric_type) in fields {
+        cloud.with(5, |field| {
+            field.string(1, name);
+            field.fixed32(2, offset);
+            field.uint(3, numeric_type);
+        });
+    }
+    cloud.bytes(6, &points);
+
+    let mut scene = ProtoWriter::new();
+    for object in &map.objects {
+        let [r, g, b] = object_color(object.id).map(|c| c as f64 / 255.0);
+        let center: [f64; 3] =
+            std::array::from_fn(|i| (object.bbox_min[i] as f64 + object.bbox_max[i] as f64) / 2.0);
+        let size: [f64; 3] =
+            std::array::from_fn(|i| (object.bbox_max[i] - object.bbox_min[i]) as f64);
+        let label = match &object.label {
+            Some(label) => format!("{} {label}", object.id),
+            None => format!("object {}", object.id),
+        };
+        scene.with(2, |entity| {
+            timestamp(entity, 1, time_ns);
+            entity.string(2, WORLD_FRAME);
+            entity.string(3, &format!("object-{}", object.id));
+            entity.with(8, |cube| {
+                identity_pose(cube, 1, center);
+                vector3(cube, 2, size);
+                cube.with(3, |color| {
+                    color.double(1, r);
+                    color.double(2, g);
+                    color.double(3, b);
+                    color.double(4, 0.3);
+                });
+            });
+            entity.with(13, |text| {
+                identity_pose(text, 1, [center[0], center[1], object.bbox_max[2] as f64]);
+                text.bool(2, true);
+                text.double(3, 14.0);
+                text.bool(4, true);
+                text.with(5, |color| {
+                    color.double(1, 1.0);
+                    color.double(2, 1.0);
+                    color.double(3, 1.0);
+                    color.double(4, 1.0);
+                });
+                text.string(6, &label);
+            });
+        });
+    }
+    vec![
+        VizMessage {
+            suffix: "points",
+            schema: POINT_CLOUD,
+            data: cloud.bytes,
+        },
+        VizMessage {
+            suffix: "objects",
+            schema: SCENE_UPDATE,
+            data: scene.bytes,
+        },
+    ]
+}
+
+/// The visualisation messages for one core3d message, if its type has any.
+pub fn viz_messages(message: &core3d_api::AnyMessage, time_ns: u64) -> Vec<VizMessage> {
+    if let Some(frame) = message.downcast_ref::<Frame>() {
+        frame_messages(frame, time_ns)
+    } else if let Some(masks) = message.downcast_ref::<MaskSet>() {
+        vec![mask_overlay(masks, time_ns)]
+    } else if let Some(map) = message.downcast_ref::<ObjectMap>() {
+        map_messages(map, time_ns)
+    } else {
+        Vec::new()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quaternion_of_a_quarter_turn_about_z() {
+        // Rz(90°): x -> y. q = (0, 0, sin 45°, cos 45°).
+        let pose = [
+            0.0, -1.0, 0.0, 1.0, //
+            1.0, 0.0, 0.0, 2.0, //
+            0.0, 0.0, 1.0, 3.0, //
+            0.0, 0.0, 0.0, 1.0,
+        ];
+        let q = rotation_quaternion(&pose);
+        let half = std::f64::consts::FRAC_1_SQRT_2;
+        assert!(
+            (q[2] - half).abs() < 1e-12 && (q[3] - half).abs() < 1e-12,
+            "{q:?}"
+        );
+        assert!(q[0].abs() < 1e-12 && q[1].abs() < 1e-12);
+    }
+
+    #[test]
+    fn object_colours_differ_for_neighbours() {
+        assert_eq!(object_color(0), [242, 61, 61]);
+        assert_ne!(object_color(1), object_color(2));
+    }
+}

@@ -1,0 +1,164 @@
+//! The MCAP file of a run: one channel per recorded edge (`/NODE/PORT`, schema named by the
+//! message type, each message the codec's full envelope) plus the Foxglove channels.
+//!
+//! Chunks are zstd-compressed and written as they fill, so a file cut short by a crash still
+//! holds every chunk written before (`core3d mcap info` and the replay read those).
+
+use crate::error::RecordingError;
+use crate::foxglove::FoxgloveSchema;
+use std::collections::{BTreeMap, HashMap};
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+/// Schema encoding of core3d's own channels: the schema data is a text naming the message type
+/// and its version; the layout is in `docs/messages.md`.
+pub const CORE3D_SCHEMA_ENCODING: &str = "core3d";
+/// Message encoding of core3d's own channels: the codec's MessagePack envelope.
+pub const CORE3D_MESSAGE_ENCODING: &str = "msgpack";
+/// Channel metadata key holding the message type's version.
+pub const VERSION_KEY: &str = "core3d.version";
+
+/// Chunk size: large enough to compress well, small enough that little is lost on a crash.
+const CHUNK_BYTES: u64 = 4 << 20;
+
+pub struct McapRecorder {
+    path: PathBuf,
+    writer: Option<mcap::Writer<BufWriter<File>>>,
+    schemas: HashMap<String, u16>,
+    channels: HashMap<String, u16>,
+    sequences: HashMap<u16, u32>,
+}
+
+impl McapRecorder {
+    pub fn create(path: &Path) -> Result<Self, RecordingError> {
+        let file = File::create(path).map_err(|e| RecordingError::io(path, e))?;
+        let writer = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_level(1)
+            .chunk_size(Some(CHUNK_BYTES))
+            .profile("")
+            .library(concat!("core3d ", env!("CARGO_PKG_VERSION")))
+            .create(BufWriter::new(file))
+            .map_err(|e| RecordingError::mcap(path, e))?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            writer: Some(writer),
+            schemas: HashMap::new(),
+            channels: HashMap::new(),
+            sequences: HashMap::new(),
+        })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    fn writer(&mut self) -> Result<&mut mcap::Writer<BufWriter<File>>, RecordingError> {
+        let path = &self.path;
+        self.writer
+            .as_mut()
+            .ok_or_else(|| RecordingError::content(path, "recording already finished"))
+    }
+
+    fn schema(&mut self, name: &str, encoding: &str, data: &[u8]) -> Result<u16, RecordingError> {
+        if let Some(&id) = self.schemas.get(name) {
+            return Ok(id);
+        }
+        let path = self.path.clone();
+        let id = self
+            .writer()?
+            .add_schema(name, encoding, data)
+            .map_err(|e| RecordingError::mcap(&path, e))?;
+        self.schemas.insert(name.to_string(), id);
+        Ok(id)
+    }
+
+    fn channel(
+        &mut self,
+        topic: &str,
+        schema: u16,
+        encoding: &str,
+        metadata: BTreeMap<String, String>,
+    ) -> Result<u16, RecordingError> {
+        if let Some(&id) = self.channels.get(topic) {
+            return Ok(id);
+        }
+        let path = self.path.clone();
+        let id = self
+            .writer()?
+            .add_channel(schema, topic, encoding, &metadata)
+            .map_err(|e| RecordingError::mcap(&path, e))?;
+        self.channels.insert(topic.to_string(), id);
+        Ok(id)
+    }
+
+    /// The channel of a core3d edge carrying `type_name` at `version`.
+    pub fn core3d_channel(
+        &mut self,
+        topic: &str,
+        type_name: &str,
+        version: u16,
+    ) -> Result<u16, RecordingError> {
+        let description = format!(
+            "{type_name} version {version}: core3d codec envelope (MessagePack), see docs/messages.md"
+        );
+        let schema = self.schema(type_name, CORE3D_SCHEMA_ENCODING, description.as_bytes())?;
+        let metadata = BTreeMap::from([(VERSION_KEY.to_string(), version.to_string())]);
+        self.channel(topic, schema, CORE3D_MESSAGE_ENCODING, metadata)
+    }
+
+    /// The channel of a Foxglove well-known schema (protobuf).
+    pub fn foxglove_channel(
+        &mut self,
+        topic: &str,
+        schema: FoxgloveSchema,
+    ) -> Result<u16, RecordingError> {
+        let schema = self.schema(schema.name, "protobuf", schema.descriptor_set)?;
+        self.channel(topic, schema, "protobuf", BTreeMap::new())
+    }
+
+    pub fn write(
+        &mut self,
+        channel: u16,
+        log_time_ns: u64,
+        data: &[u8],
+    ) -> Result<(), RecordingError> {
+        let sequence = self.sequences.entry(channel).or_insert(0);
+        *sequence += 1;
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: *sequence,
+            log_time: log_time_ns,
+            publish_time: log_time_ns,
+        };
+        let path = self.path.clone();
+        self.writer()?
+            .write_to_known_channel(&header, data)
+            .map_err(|e| RecordingError::mcap(&path, e))
+    }
+
+    /// Writes the last chunk and the summary (index, statistics). Idempotent.
+    pub fn finish(&mut self) -> Result<(), RecordingError> {
+        if let Some(mut writer) = self.writer.take() {
+            writer
+                .finish()
+                .map_err(|e| RecordingError::mcap(&self.path, e))?;
+            writer
+                .into_inner()
+                .into_inner()
+                .map_err(|e| RecordingError::io(&self.path, e.into_error()))?
+                .sync_all()
+                .map_err(|e| RecordingError::io(&self.path, e))?;
+        }
+        Ok(())
+    }
+}
+
+impl Drop for McapRecorder {
+    fn drop(&mut self) {
+        if let Err(error) = self.finish() {
+            tracing::warn!("{error}");
+        }
+    }
+}
