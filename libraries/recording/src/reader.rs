@@ -15,8 +15,24 @@ pub struct MessageIter {
     failed: bool,
 }
 
-/// Opens `path` for a linear read of its messages.
+/// The 8 bytes every MCAP file starts with.
+pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+
+/// Opens `path` for a linear read of its messages; a file that does not start like an MCAP
+/// file is an error here, before any message.
 pub fn messages(path: &Path) -> Result<MessageIter, RecordingError> {
+    use std::io::Read;
+    let mut start = [0u8; 8];
+    let mut file = File::open(path).map_err(|e| RecordingError::io(path, e))?;
+    let read = file
+        .read(&mut start)
+        .map_err(|e| RecordingError::io(path, e))?;
+    if read < start.len() || &start != MAGIC {
+        return Err(RecordingError::content(
+            path,
+            "not an MCAP file (it does not start with the MCAP magic bytes)",
+        ));
+    }
     let file = File::open(path).map_err(|e| RecordingError::io(path, e))?;
     Ok(MessageIter {
         path: path.to_path_buf(),

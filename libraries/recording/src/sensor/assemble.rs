@@ -4,7 +4,9 @@
 //! (interpolated along the transform chain). The second pass streams the file again and
 //! decodes only the images of those frames, holding just the ones not yet used.
 
-use super::decode::{self, CameraInfoMessage, ImagePixels, SensorMessage, TransformMessage};
+use super::decode::{
+    self, CameraInfoMessage, ImagePixels, SchemaKind, SensorMessage, TransformMessage,
+};
 use super::images;
 use super::tf::{TfProblem, TfTree};
 use crate::reader::{self, ChannelSummary, MessageIter};
@@ -13,6 +15,9 @@ use nalgebra::Matrix4;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
+
+/// Read beside a TF `pose_topic` when the file has it: ROS's topic for the fixed links.
+pub const STATIC_TF_TOPIC: &str = "/tf_static";
 
 /// How the camera frame's axes are laid out.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -78,12 +83,13 @@ fn topic_list(channels: &[ChannelSummary]) -> String {
     }
 }
 
-/// Checks that `topic` exists and has a schema the decoders read.
+/// Checks that `topic` exists and has a schema the decoders read, of the kind its param needs.
 fn check_topic(
     path: &Path,
     channels: &[ChannelSummary],
     param: &str,
     topic: &str,
+    kind: SchemaKind,
 ) -> Result<(), OperatorError> {
     let Some(channel) = channels.iter().find(|c| c.topic == topic) else {
         return Err(err(
@@ -91,18 +97,23 @@ fn check_topic(
             format!("{param}: no topic `{topic}`; {}", topic_list(channels)),
         ));
     };
-    let known = decode::decode(&channel.schema, &channel.message_encoding, &[]);
-    // An empty message is malformed for every supported schema, and `Ok(None)` for the rest.
-    if matches!(known, Ok(None)) {
-        return Err(err(
+    match decode::schema_kind(&channel.schema, &channel.message_encoding) {
+        Some(found) if found == kind => Ok(()),
+        Some(found) => Err(err(
+            path,
+            format!(
+                "{param}: topic `{topic}` carries `{}` ({found:?}), not the {kind:?} messages this param needs",
+                channel.schema
+            ),
+        )),
+        None => Err(err(
             path,
             format!(
                 "{param}: topic `{topic}` has schema `{}` in `{}` encoding, which frame_source/mcap does not read; supported: {}",
                 channel.schema, channel.message_encoding, decode::SUPPORTED
             ),
-        ));
+        )),
     }
-    Ok(())
 }
 
 /// Row-major 4x4 of the rotation taking optical axes into body axes: optical x (right) is
@@ -121,10 +132,43 @@ fn row_major(matrix: &Matrix4<f64>) -> [f64; 16] {
 /// The first pass.
 pub fn plan(path: &Path, topics: SensorTopics) -> Result<FramePlan, OperatorError> {
     let channels = reader::channels(path).map_err(|e| OperatorError::invalid(e.to_string()))?;
-    check_topic(path, &channels, "color_topic", &topics.color)?;
-    check_topic(path, &channels, "depth_topic", &topics.depth)?;
-    check_topic(path, &channels, "camera_info_topic", &topics.camera_info)?;
-    check_topic(path, &channels, "pose_topic", &topics.pose)?;
+    check_topic(
+        path,
+        &channels,
+        "color_topic",
+        &topics.color,
+        SchemaKind::Image,
+    )?;
+    check_topic(
+        path,
+        &channels,
+        "depth_topic",
+        &topics.depth,
+        SchemaKind::Image,
+    )?;
+    check_topic(
+        path,
+        &channels,
+        "camera_info_topic",
+        &topics.camera_info,
+        SchemaKind::Calibration,
+    )?;
+    check_topic(
+        path,
+        &channels,
+        "pose_topic",
+        &topics.pose,
+        SchemaKind::Transform,
+    )?;
+    // ROS publishes the fixed links of the TF tree once, on their own topic.
+    let static_tf = channels
+        .iter()
+        .find(|c| {
+            c.topic == STATIC_TF_TOPIC
+                && c.schema == "tf2_msgs/msg/TFMessage"
+                && topics.pose != STATIC_TF_TOPIC
+        })
+        .map(|c| c.topic.clone());
 
     let mut color_stamps = Vec::new();
     let mut depth_stamps: Vec<(u64, String)> = Vec::new();
@@ -145,7 +189,8 @@ pub fn plan(path: &Path, topics: SensorTopics) -> Result<FramePlan, OperatorErro
             &topics.camera_info,
             &topics.pose,
         ];
-        if !interesting.iter().any(|t| t.as_str() == topic) {
+        let is_static_tf = static_tf.as_deref() == Some(topic);
+        if !is_static_tf && !interesting.iter().any(|t| t.as_str() == topic) {
             continue;
         }
         let schema = message
@@ -171,7 +216,7 @@ pub fn plan(path: &Path, topics: SensorTopics) -> Result<FramePlan, OperatorErro
             Some(SensorMessage::CameraInfo(info)) if topic == topics.camera_info => {
                 calibration.get_or_insert(info);
             }
-            Some(SensorMessage::Transforms(list)) if topic == topics.pose => {
+            Some(SensorMessage::Transforms(list)) if topic == topics.pose || is_static_tf => {
                 transforms.extend(list.into_iter().map(|mut t| {
                     t.stamp_ns = stamp_or_log(t.stamp_ns);
                     t

@@ -59,6 +59,30 @@ pub enum SensorMessage {
     Transforms(Vec<TransformMessage>),
 }
 
+/// What a schema holds, for checking that a topic suits its param.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SchemaKind {
+    Image,
+    Calibration,
+    Transform,
+}
+
+/// The kind of a schema this module reads, or `None`.
+pub fn schema_kind(schema: &str, encoding: &str) -> Option<SchemaKind> {
+    match (schema, encoding) {
+        ("sensor_msgs/msg/Image" | "sensor_msgs/msg/CompressedImage", "cdr")
+        | ("foxglove.RawImage" | "foxglove.CompressedImage", "protobuf") => Some(SchemaKind::Image),
+        ("sensor_msgs/msg/CameraInfo", "cdr") | ("foxglove.CameraCalibration", "protobuf") => {
+            Some(SchemaKind::Calibration)
+        }
+        ("tf2_msgs/msg/TFMessage" | "geometry_msgs/msg/PoseStamped", "cdr")
+        | ("foxglove.FrameTransform" | "foxglove.FrameTransforms", "protobuf") => {
+            Some(SchemaKind::Transform)
+        }
+        _ => None,
+    }
+}
+
 /// The schemas this module reads, for error messages.
 pub const SUPPORTED: &str = "sensor_msgs/msg/Image, sensor_msgs/msg/CompressedImage, sensor_msgs/msg/CameraInfo, tf2_msgs/msg/TFMessage, geometry_msgs/msg/PoseStamped (ROS 2 CDR); foxglove.RawImage, foxglove.CompressedImage, foxglove.CameraCalibration, foxglove.FrameTransform, foxglove.FrameTransforms (protobuf)";
 

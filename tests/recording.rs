@@ -1,0 +1,602 @@
+//! MCAP recording and replay: `--record` then replay gives the same map bytes; the file reads
+//! with the official Python `mcap` reader and its Foxglove channels decode with the published
+//! schemas; recordings written by independent writers (ROS 2 CDR through `mcap-ros2-support`,
+//! the Foxglove SDK) give `frame_source/replica`'s map; bad recordings give clear errors.
+
+mod common;
+
+use common::{copy_tree, replica_sample, root, run_core3d};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+/// The project venv's Python (from `scripts/setup`), or a failure saying how to get it.
+fn python() -> PathBuf {
+    let path = std::env::var_os("CORE3D_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root().join(".venv/bin/python"));
+    let ready = Command::new(&path)
+        .args([
+            "-c",
+            "import mcap, mcap_ros2, foxglove, foxglove_schemas_protobuf",
+        ])
+        .status()
+        .is_ok_and(|s| s.success());
+    assert!(
+        ready,
+        "{} lacks mcap / mcap-ros2-support / foxglove-sdk / foxglove-schemas-protobuf: run scripts/setup",
+        path.display()
+    );
+    path
+}
+
+fn run_python(args: &[&str]) -> String {
+    let output = Command::new(python())
+        .args(args)
+        .current_dir(root())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "python {args:?}: {stderr}");
+    String::from_utf8_lossy(&output.stdout).into_owned()
+}
+
+/// Writes a camera recording of the bundled Replica frames with an independent writer.
+fn write_recording(kind: &str, out: &Path, options: &[&str]) {
+    let script = root().join("tests/recording/write_recordings.py");
+    let replica = replica_sample();
+    let mut args = vec![
+        script.to_str().unwrap(),
+        kind,
+        replica.to_str().unwrap(),
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(options);
+    run_python(&args);
+}
+
+fn run_ok(args: &[&str]) -> String {
+    let (code, _, stderr) = run_core3d(args);
+    assert_eq!(code, 0, "core3d {args:?}: {stderr}");
+    stderr
+}
+
+/// One recorded run of the geometric graph, shared by the tests (it costs seconds).
+struct Recorded {
+    dir: tempfile::TempDir,
+}
+
+impl Recorded {
+    fn mcap(&self) -> PathBuf {
+        self.dir.path().join("run.mcap")
+    }
+    fn out(&self) -> PathBuf {
+        self.dir.path().join("out")
+    }
+}
+
+fn recorded() -> &'static Recorded {
+    static RECORDED: OnceLock<Recorded> = OnceLock::new();
+    RECORDED.get_or_init(|| {
+        let recorded = Recorded {
+            dir: tempfile::tempdir().unwrap(),
+        };
+        run_ok(&[
+            "run",
+            "graphs/geometric.yaml",
+            "-q",
+            "--out",
+            recorded.out().to_str().unwrap(),
+            "--record",
+            recorded.mcap().to_str().unwrap(),
+        ]);
+        recorded
+    })
+}
+
+const MAP_FILES: [&str; 3] = ["map.c3d", "map.ply", "objects.json"];
+
+fn assert_same_files(a: &Path, b: &Path, names: &[&str]) {
+    for name in names {
+        let left = std::fs::read(a.join(name)).unwrap();
+        let right = std::fs::read(b.join(name)).unwrap();
+        assert!(
+            left == right,
+            "{name} differs between {} and {}",
+            a.display(),
+            b.display()
+        );
+    }
+}
+
+/// A graph whose first node is `source` (YAML lines) feeding `input_port` of the rest of the
+/// geometric pipeline from `first_consumer` on.
+fn write_graph(dir: &Path, name: &str, source: &str, consumer_input: &str) -> PathBuf {
+    let mut text = format!("name: {name}\nnodes:\n{source}");
+    let stages = [
+        (
+            "masks",
+            "mask_generator/geometric",
+            "frames",
+            "frames/frames",
+        ),
+        ("segments", "back_projector", "masks", "masks/masks"),
+        ("merge", "merger", "segments", "segments/segments"),
+        ("write", "map_writer", "map", "merge/map"),
+    ];
+    let start = stages
+        .iter()
+        .position(|(_, _, port, _)| *port == consumer_input)
+        .unwrap();
+    for (index, (id, kind, port, from)) in stages.iter().enumerate().skip(start) {
+        let from = if index == start {
+            "replay/messages"
+        } else {
+            from
+        };
+        text.push_str(&format!(
+            "  - id: {id}\n    operator: {kind}\n    inputs:\n      {port}: {from}\n"
+        ));
+    }
+    let path = dir.join(format!("{name}.yaml"));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn record_then_replay_gives_a_byte_identical_map() {
+    let recorded = recorded();
+    let dir = tempfile::tempdir().unwrap();
+    let mcap = recorded.mcap();
+    // The recorded frames stand in for the Replica source.
+    let frames = dir.path().join("frames.yaml");
+    let text = std::fs::read_to_string(root().join("graphs/geometric.yaml"))
+        .unwrap()
+        .replace("frame_source/replica", "frame_source/mcap")
+        .replace("examples/data/replica-office0-4f", mcap.to_str().unwrap());
+    std::fs::write(&frames, text).unwrap();
+    let out_frames = dir.path().join("from-frames");
+    run_ok(&[
+        "run",
+        frames.to_str().unwrap(),
+        "-q",
+        "--out",
+        out_frames.to_str().unwrap(),
+    ]);
+    assert_same_files(&recorded.out(), &out_frames, &MAP_FILES);
+
+    // The recorded masks stand in for the mask generator: the later stages alone re-run.
+    let source = format!(
+        "  - id: replay\n    operator: replay/masks\n    params:\n      path: {}\n      topic: /masks/masks\n",
+        mcap.display()
+    );
+    let graph = write_graph(dir.path(), "from-masks", &source, "masks");
+    let out_masks = dir.path().join("from-masks");
+    run_ok(&[
+        "run",
+        graph.to_str().unwrap(),
+        "-q",
+        "--out",
+        out_masks.to_str().unwrap(),
+    ]);
+    assert_same_files(&recorded.out(), &out_masks, &MAP_FILES);
+}
+
+#[test]
+fn mcap_info_lists_channels_schemas_and_counts() {
+    let mcap = recorded().mcap();
+    let (code, stdout, stderr) = run_core3d(&["mcap", "info", mcap.to_str().unwrap(), "--json"]);
+    assert_eq!(code, 0, "{stderr}");
+    let info: Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(info["complete"], true);
+    let count = |topic: &str| {
+        info["channels"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["topic"] == topic)
+            .map(|c| {
+                (
+                    c["schema"].as_str().unwrap().to_string(),
+                    c["messages"].as_u64().unwrap(),
+                )
+            })
+    };
+    assert_eq!(count("/frames/frames"), Some(("core3d.Frame".into(), 4)));
+    assert_eq!(count("/masks/masks"), Some(("core3d.MaskSet".into(), 4)));
+    assert_eq!(
+        count("/segments/segments"),
+        Some(("core3d.Segments3D".into(), 4))
+    );
+    assert_eq!(count("/merge/map"), Some(("core3d.ObjectMap".into(), 1)));
+    // Log time is the frame's timestamp: 4 frames at 30 fps.
+    assert_eq!(info["start_ns"], 0);
+    assert_eq!(info["end_ns"], 100_000_000);
+}
+
+#[test]
+fn the_python_mcap_reader_reads_a_recording_and_its_foxglove_channels_decode() {
+    let mcap = recorded().mcap();
+    let script = root().join("tests/recording/read_recording.py");
+    let report: Value = serde_json::from_str(&run_python(&[
+        script.to_str().unwrap(),
+        mcap.to_str().unwrap(),
+    ]))
+    .unwrap();
+    let topics = &report["topics"];
+    let expect = [
+        ("/frames/frames", "core3d.Frame", "msgpack", 4),
+        ("/masks/masks", "core3d.MaskSet", "msgpack", 4),
+        ("/segments/segments", "core3d.Segments3D", "msgpack", 4),
+        ("/merge/map", "core3d.ObjectMap", "msgpack", 1),
+        ("/frames/frames/image", "foxglove.RawImage", "protobuf", 4),
+        ("/frames/frames/depth", "foxglove.RawImage", "protobuf", 4),
+        (
+            "/frames/frames/pose",
+            "foxglove.FrameTransform",
+            "protobuf",
+            4,
+        ),
+        (
+            "/frames/frames/calibration",
+            "foxglove.CameraCalibration",
+            "protobuf",
+            4,
+        ),
+        ("/masks/masks/overlay", "foxglove.RawImage", "protobuf", 4),
+        ("/merge/map/points", "foxglove.PointCloud", "protobuf", 1),
+        ("/merge/map/objects", "foxglove.SceneUpdate", "protobuf", 1),
+    ];
+    for (topic, schema, encoding, count) in expect {
+        let entry = &topics[topic];
+        assert_eq!(entry["schema"], schema, "{topic}: {entry}");
+        assert_eq!(entry["message_encoding"], encoding, "{topic}");
+        assert_eq!(entry["count"], count, "{topic}");
+    }
+    assert_eq!(topics.as_object().unwrap().len(), expect.len());
+    // Each core3d message is the full codec envelope.
+    let prefix = topics["/frames/frames"]["first"]["envelope_prefix"]
+        .as_str()
+        .unwrap();
+    assert!(prefix.contains(&hex("core3d.Frame")), "{prefix}");
+    // The Foxglove messages hold what the frames and the map hold.
+    let image = &topics["/frames/frames/image"]["first"];
+    assert_eq!(
+        (image["width"].as_u64(), image["height"].as_u64()),
+        (Some(1200), Some(680))
+    );
+    assert_eq!(image["encoding"], "rgb8");
+    assert_eq!(image["bytes"], 1200 * 680 * 3);
+    assert_eq!(topics["/frames/frames/depth"]["first"]["encoding"], "32FC1");
+    let k = &topics["/frames/frames/calibration"]["first"]["K"];
+    assert_eq!(k[0], 600.0);
+    assert_eq!(k[2], 599.5);
+    let pose = &topics["/frames/frames/pose"]["first"];
+    assert_eq!(
+        (pose["parent"].as_str(), pose["child"].as_str()),
+        (Some("world"), Some("camera"))
+    );
+    // traj.txt line 1, translation column.
+    let translation = pose["translation"].as_array().unwrap();
+    assert!((translation[0].as_f64().unwrap() + 0.356_915_921_456_454_2).abs() < 1e-12);
+    let map = core3d_operators::map_writer::read_map(&recorded().out()).unwrap();
+    let points: usize = map.objects.iter().map(|o| o.point_count()).sum();
+    let cloud = &topics["/merge/map/points"]["first"];
+    assert_eq!(cloud["points"].as_u64(), Some(points as u64));
+    assert_eq!(cloud["frame_id"], "world");
+    let scene = &topics["/merge/map/objects"]["first"];
+    assert_eq!(scene["entities"].as_u64(), Some(map.objects.len() as u64));
+}
+
+fn hex(text: &str) -> String {
+    text.bytes().map(|b| format!("{b:02x}")).collect()
+}
+
+#[test]
+fn a_truncated_recording_reports_what_is_readable_and_replays_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let whole = std::fs::read(recorded().mcap()).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &whole[..whole.len() * 2 / 3]).unwrap();
+    let (code, stdout, stderr) = run_core3d(&["mcap", "info", cut.to_str().unwrap(), "--json"]);
+    assert_eq!(code, 0, "{stderr}");
+    let info: Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(info["complete"], false);
+    assert!(
+        info["problem"].as_str().unwrap().contains("truncated"),
+        "{info}"
+    );
+    let messages = info["messages"].as_u64().unwrap();
+    assert!(
+        messages > 0 && messages < 35,
+        "{messages} readable messages"
+    );
+    let (_, text, _) = run_core3d(&["mcap", "info", cut.to_str().unwrap()]);
+    assert!(
+        text.contains("warning:") && text.contains("/frames/frames"),
+        "{text}"
+    );
+
+    // The frame replay takes what was recorded before the cut, with a warning.
+    let frames = info["channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["topic"] == "/frames/frames")
+        .map_or(0, |c| c["messages"].as_u64().unwrap());
+    assert!(frames >= 1);
+    let graph = dir.path().join("g.yaml");
+    std::fs::write(
+        &graph,
+        format!(
+            "nodes:\n  - id: frames\n    operator: frame_source/mcap\n    params:\n      path: {}\n  - id: sink\n    operator: util/discard_frames\n    inputs:\n      frames: frames/frames\n",
+            cut.display()
+        ),
+    )
+    .unwrap();
+    let stderr = run_ok(&[
+        "run",
+        graph.to_str().unwrap(),
+        "-q",
+        "--out",
+        dir.path().join("o").to_str().unwrap(),
+    ]);
+    assert!(stderr.contains("truncated"), "{stderr}");
+    assert!(
+        stderr.contains(&format!("done: {frames} frames")),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn a_failing_run_leaves_a_complete_recording_of_what_came_before() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("replica");
+    copy_tree(&replica_sample(), &data);
+    std::fs::write(data.join("results/depth000002.png"), b"not a png").unwrap();
+    let mcap = dir.path().join("failed.mcap");
+    let (code, _, stderr) = run_core3d(&[
+        "run",
+        "graphs/geometric.yaml",
+        "-q",
+        "--input",
+        data.to_str().unwrap(),
+        "--out",
+        dir.path().join("out").to_str().unwrap(),
+        "--record",
+        mcap.to_str().unwrap(),
+        "--record-edges",
+        "frames/frames,merge/map",
+    ]);
+    assert_eq!(code, 1, "{stderr}");
+    let (_, stdout, _) = run_core3d(&["mcap", "info", mcap.to_str().unwrap(), "--json"]);
+    let info: Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(info["complete"], true, "{info}");
+    let topics: Vec<(&str, u64)> = info["channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| {
+            (
+                c["topic"].as_str().unwrap(),
+                c["messages"].as_u64().unwrap(),
+            )
+        })
+        .filter(|(topic, _)| topic.matches('/').count() == 2)
+        .collect();
+    // Frames 0 and 1, and the map the merger emitted from them when the run stopped.
+    assert_eq!(topics, [("/frames/frames", 2), ("/merge/map", 1)], "{info}");
+}
+
+#[test]
+fn ctrl_c_leaves_a_readable_recording() {
+    let dir = tempfile::tempdir().unwrap();
+    let mcap = dir.path().join("interrupted.mcap");
+    let child = Command::new(env!("CARGO_BIN_EXE_core3d"))
+        .args(["run", "tests/graphs/endless.yaml", "-q", "--record"])
+        .arg(&mcap)
+        .arg("--out")
+        .arg(dir.path().join("out"))
+        .current_dir(root())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let output = child.wait_with_output().unwrap();
+    assert_eq!(output.status.code(), Some(130));
+    let (_, stdout, _) = run_core3d(&["mcap", "info", mcap.to_str().unwrap(), "--json"]);
+    let info: Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(info["complete"], true, "{info}");
+    let sent = |topic: &str| {
+        info["channels"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["topic"] == topic)
+            .map_or(0, |c| c["messages"].as_u64().unwrap())
+    };
+    assert!(sent("/source/frames") > 0, "{info}");
+    // Every frame the relay passed on was recorded too.
+    assert_eq!(sent("/relay/frames"), sent("/source/frames"), "{info}");
+}
+
+#[test]
+fn record_edges_names_an_unknown_edge() {
+    let dir = tempfile::tempdir().unwrap();
+    let (code, _, stderr) = run_core3d(&[
+        "run",
+        "graphs/geometric.yaml",
+        "-q",
+        "--out",
+        dir.path().to_str().unwrap(),
+        "--record",
+        dir.path().join("x.mcap").to_str().unwrap(),
+        "--record-edges",
+        "masks/frames",
+    ]);
+    assert_ne!(code, 0);
+    assert!(
+        stderr.contains("masks/frames") && stderr.contains("masks/masks"),
+        "{stderr}"
+    );
+}
+
+/// The map of a foreign recording (ROS 2 or Foxglove) against the Replica source's.
+fn assert_map_matches_replica(kind: &str, graph: &str, options: &[&str], sets: &[&str]) {
+    let dir = tempfile::tempdir().unwrap();
+    let mcap = dir.path().join(format!("{kind}.mcap"));
+    write_recording(kind, &mcap, options);
+    let out = dir.path().join("out");
+    let mut args = vec![
+        "run",
+        graph,
+        "-q",
+        "--input",
+        mcap.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    for set in sets {
+        args.extend_from_slice(&["--set", set]);
+    }
+    run_ok(&args);
+    let expected = core3d_operators::map_writer::read_map(&recorded().out()).unwrap();
+    let found = core3d_operators::map_writer::read_map(&out).unwrap();
+    assert_eq!(found.objects.len(), expected.objects.len(), "{kind}");
+    for (a, b) in found.objects.iter().zip(&expected.objects) {
+        assert_eq!(a.point_count(), b.point_count(), "{kind} object {}", a.id);
+        // Poses went through a quaternion and a two-link TF chain: equal to ~1e-12 m.
+        for (p, q) in a.points.0.iter().zip(&b.points.0) {
+            assert!((p - q).abs() < 1e-5, "{kind} object {}: {p} vs {q}", a.id);
+        }
+        assert_eq!(
+            a.colors, b.colors,
+            "{kind}: the same JPEG bytes decode alike"
+        );
+    }
+    assert_eq!(found.cameras.len(), 4);
+    // The recorded stamps: depth at 1 s + i * 100 ms.
+    let frames = found
+        .cameras
+        .iter()
+        .map(|c| c.frame_index)
+        .collect::<Vec<_>>();
+    assert_eq!(frames, [0, 1, 2, 3]);
+}
+
+#[test]
+fn a_ros2_recording_gives_the_replica_map() {
+    assert_map_matches_replica("ros2", "tests/graphs/ros2-replica.yaml", &[], &[]);
+}
+
+#[test]
+fn a_foxglove_sdk_recording_gives_the_replica_map() {
+    assert_map_matches_replica("foxglove", "tests/graphs/foxglove-replica.yaml", &[], &[]);
+}
+
+fn build_error(mcap: &Path, graph: &str, sets: &[&str]) -> String {
+    let dir = tempfile::tempdir().unwrap();
+    let mut args = vec![
+        "run",
+        graph,
+        "-q",
+        "--input",
+        mcap.to_str().unwrap(),
+        "--out",
+        dir.path().to_str().unwrap(),
+    ];
+    for set in sets {
+        args.extend_from_slice(&["--set", set]);
+    }
+    let (code, _, stderr) = run_core3d(&args);
+    assert_ne!(code, 0, "{stderr}");
+    assert!(
+        stderr.contains(mcap.to_str().unwrap()),
+        "names the file: {stderr}"
+    );
+    stderr
+}
+
+#[test]
+fn bad_recordings_give_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let graph = "tests/graphs/ros2-replica.yaml";
+    let good = dir.path().join("good.mcap");
+    write_recording("ros2", &good, &[]);
+
+    // A missing topic: the error lists the topics that exist.
+    let error = build_error(&good, graph, &["frames.depth_topic=/camera/depth"]);
+    assert!(error.contains("no topic `/camera/depth`"), "{error}");
+    assert!(
+        error.contains("/camera/depth/image_raw (sensor_msgs/msg/Image)"),
+        "{error}"
+    );
+
+    // A topic of a schema the source does not read.
+    let error = build_error(&good, graph, &["frames.pose_topic=/camera/camera_info"]);
+    assert!(
+        error.contains(
+            "pose_topic: topic `/camera/camera_info` carries `sensor_msgs/msg/CameraInfo`"
+        ),
+        "{error}"
+    );
+
+    // An unsupported pixel encoding.
+    let yuv = dir.path().join("yuv.mcap");
+    write_recording("ros2", &yuv, &["--color", "yuv422"]);
+    let error = build_error(&yuv, graph, &["frames.color_topic=/camera/color/image_raw"]);
+    assert!(
+        error.contains("unsupported colour encoding `yuv422`"),
+        "{error}"
+    );
+
+    // Colour without depth: no depth image has a colour image within the tolerance.
+    let late = dir.path().join("late.mcap");
+    write_recording("ros2", &late, &["--depth-offset-ms", "500"]);
+    let error = build_error(&late, graph, &[]);
+    assert!(error.contains("4 have no colour image"), "{error}");
+    assert!(error.contains("time_tolerance_ms"), "{error}");
+
+    // No transform chain between the two frames.
+    let other = dir.path().join("other.mcap");
+    write_recording("ros2", &other, &["--camera-frame", "other_frame"]);
+    let error = build_error(&other, graph, &[]);
+    assert!(
+        error.contains("no transform chain from `world` to `camera_optical`"),
+        "{error}"
+    );
+    assert!(error.contains("base_link, other_frame, world"), "{error}");
+
+    // A truncated file: the frames before the cut are used, with a warning.
+    let whole = std::fs::read(&good).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &whole[..whole.len() / 2]).unwrap();
+    let (code, _, stderr) = run_core3d(&["mcap", "info", cut.to_str().unwrap()]);
+    assert_eq!(code, 0);
+    let _ = stderr;
+    let dir_out = dir.path().join("cut-out");
+    let (code, _, stderr) = run_core3d(&[
+        "run",
+        graph,
+        "-q",
+        "--input",
+        cut.to_str().unwrap(),
+        "--out",
+        dir_out.to_str().unwrap(),
+    ]);
+    assert!(stderr.contains("truncated"), "{stderr}");
+    assert!(code == 0 && stderr.contains("done: "), "{stderr}");
+
+    // Not an MCAP file at all.
+    let junk = dir.path().join("junk.mcap");
+    std::fs::write(&junk, b"hello").unwrap();
+    let (code, _, stderr) = run_core3d(&["mcap", "info", junk.to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert!(stderr.contains("junk.mcap: not an MCAP file"), "{stderr}");
+}
