@@ -124,10 +124,10 @@ impl Params for McapSourceParams {
 
 enum Frames {
     Recorded {
-        stream: RecordedStream<Frame>,
+        stream: Box<RecordedStream<Frame>>,
         stride: u32,
     },
-    Sensor(FrameStream),
+    Sensor(Box<FrameStream>),
 }
 
 struct McapFrameSource {
@@ -197,7 +197,7 @@ fn build(params: McapSourceParams) -> Result<NodeInstance, OperatorError> {
         let stream = FrameStream::new(plan)?;
         McapFrameSource {
             expected: Some(stream.len() as u64),
-            frames: Frames::Sensor(stream),
+            frames: Frames::Sensor(Box::new(stream)),
             seq: 0,
         }
     } else {
@@ -208,7 +208,7 @@ fn build(params: McapSourceParams) -> Result<NodeInstance, OperatorError> {
             .map_err(|e| explain_foreign(path, e))?;
         McapFrameSource {
             frames: Frames::Recorded {
-                stream,
+                stream: Box::new(stream),
                 stride: params.stride,
             },
             expected: params.max_frames,

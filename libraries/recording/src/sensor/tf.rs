@@ -7,10 +7,13 @@ use super::decode::TransformMessage;
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use std::collections::{BTreeSet, HashMap, VecDeque};
 
+/// Samples of one link: (time in ns, child-to-parent transform), sorted by time.
+pub type LinkSamples = Vec<(u64, Isometry3<f64>)>;
+
 #[derive(Default)]
 pub struct TfTree {
-    /// (parent, child) -> samples sorted by time.
-    links: HashMap<(String, String), Vec<(u64, Isometry3<f64>)>>,
+    /// (parent, child) -> samples.
+    links: HashMap<(String, String), LinkSamples>,
 }
 
 pub fn isometry(translation: [f64; 3], rotation: [f64; 4]) -> Isometry3<f64> {
