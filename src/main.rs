@@ -116,7 +116,7 @@ enum Command {
     Mcap(core3d::recording::McapCommand),
     /// Run the built-in benchmarks and print ratios against their baselines.
     Bench {
-        /// Which benchmark: pipeline, merger or all.
+        /// Which benchmark: pipeline, merger, record or all.
         #[arg(default_value = "all")]
         which: String,
         /// Frames for the pipeline benchmark.

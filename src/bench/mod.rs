@@ -5,6 +5,9 @@
 //!   each frame at every hop (what hand-off by reference avoids).
 //! - `merger`: the merger on a synthetic scene with 1x and 10x as many objects; near-linear
 //!   cost means a ratio near 10.
+//! - `record`: the geometric graph with and without `--record` of every edge (`record.rs`).
+
+mod record;
 
 use crate::graph::{validate, GraphSpec, NodeSpec};
 use crate::registry::Registry;
@@ -27,12 +30,15 @@ pub fn run_named(which: &str, frames: u64) -> Result<String> {
     match which {
         "pipeline" => report.push_str(&pipeline(frames)?),
         "merger" => report.push_str(&merger_scaling()),
+        "record" => report.push_str(&record::record_overhead(5)?),
         "all" => {
             report.push_str(&pipeline(frames)?);
             report.push('\n');
             report.push_str(&merger_scaling());
+            report.push('\n');
+            report.push_str(&record::record_overhead(5)?);
         }
-        other => bail!("unknown benchmark `{other}`; choose pipeline, merger or all"),
+        other => bail!("unknown benchmark `{other}`; choose pipeline, merger, record or all"),
     }
     Ok(report)
 }

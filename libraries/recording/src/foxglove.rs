@@ -203,10 +203,26 @@ pub fn mask_overlay(masks: &MaskSet, time_ns: u64) -> VizMessage {
     let mut rgb = frame.rgb.clone();
     for (index, mask) in masks.masks.iter().enumerate() {
         let color = object_color(index as u32);
-        for (x, y) in mask.pixels() {
-            let offset = 3 * (y as usize * frame.width as usize + x as usize);
-            if let Some(pixel) = rgb.get_mut(offset..offset + 3) {
-                for (channel, tint) in pixel.iter_mut().zip(color) {
+        let (box_width, bbox) = (mask.bbox.width() as usize, mask.bbox);
+        // Walk the mask's bits directly: bit i is pixel (x0 + i % w, y0 + i / w).
+        for (byte_index, &byte) in mask.bits.iter().enumerate() {
+            if byte == 0 {
+                continue;
+            }
+            for bit in 0..8 {
+                if byte & (1 << bit) == 0 {
+                    continue;
+                }
+                let cell = byte_index * 8 + bit;
+                let (x, y) = (
+                    bbox.x0 as usize + cell % box_width,
+                    bbox.y0 as usize + cell / box_width,
+                );
+                if x >= frame.width as usize || y >= frame.height as usize {
+                    continue;
+                }
+                let offset = 3 * (y * frame.width as usize + x);
+                for (channel, tint) in rgb[offset..offset + 3].iter_mut().zip(color) {
                     *channel = ((*channel as u16 + tint as u16) / 2) as u8;
                 }
             }
@@ -352,6 +368,41 @@ mod tests {
             "{q:?}"
         );
         assert!(q[0].abs() < 1e-12 && q[1].abs() < 1e-12);
+    }
+
+    #[test]
+    fn overlay_tints_exactly_the_mask_pixels() {
+        use core3d_api::{F32Array, Frame, Intrinsics, Mask, MaskSet};
+        let frame = Frame {
+            index: 0,
+            timestamp_s: 0.0,
+            width: 3,
+            height: 2,
+            rgb: vec![0; 18],
+            depth_m: F32Array(vec![1.0; 6]),
+            camera_to_world: [
+                1.0, 0., 0., 0., 0., 1., 0., 0., 0., 0., 1., 0., 0., 0., 0., 1.,
+            ],
+            intrinsics: Intrinsics {
+                fx: 1.0,
+                fy: 1.0,
+                cx: 1.0,
+                cy: 1.0,
+            },
+            source: String::new(),
+        };
+        let mask = Mask::from_pixels(&[(1, 0), (2, 1)], 1.0, 0).unwrap();
+        let set = MaskSet {
+            frame: std::sync::Arc::new(frame),
+            masks: vec![mask],
+        };
+        let overlay = mask_overlay(&set, 0);
+        let fields = crate::protobuf::read_fields(&overlay.data).unwrap();
+        let pixels = fields.iter().find(|(f, _)| *f == 6).unwrap().1.as_bytes();
+        // Colour 0 is (242, 61, 61); halfway from black: (121, 30, 30) at (1,0) and (2,1) only.
+        let tinted: Vec<usize> = (0..6).filter(|p| pixels[3 * p] != 0).collect();
+        assert_eq!(tinted, [1, 5]);
+        assert_eq!(&pixels[3..6], &[121, 30, 30]);
     }
 
     #[test]

@@ -122,7 +122,7 @@ mod tests {
         let mut bytes = vec![
             0, 1, 0, 0, 7, 0, 0, 0, 5, 0, 0, 0, 3, 0, 0, 0, b'a', b'b', 0,
         ];
-        bytes.extend_from_slice(&[0; 5]); // body offset 15 -> 16 (8-aligned)
+        bytes.push(0); // body offset 15 -> 16 (8-aligned)
         bytes.extend_from_slice(&1.5f64.to_le_bytes());
         let mut reader = CdrReader::new(&bytes).unwrap();
         assert_eq!(reader.u8().unwrap(), 7);
