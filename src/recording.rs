@@ -106,31 +106,55 @@ pub struct RecordArgs {
     /// envelope), plus Foxglove channels (images, masks, pose, calibration, map, objects).
     #[arg(long, value_name = "FILE.mcap")]
     pub record: Option<PathBuf>,
-    /// Record only these edges (NODE/PORT, comma-separated; default: every output).
-    #[arg(
-        long,
-        value_delimiter = ',',
-        value_name = "NODE/PORT,...",
-        requires = "record"
-    )]
+    /// Record (and show live) only these edges (NODE/PORT, comma-separated; default: every
+    /// output).
+    #[arg(long, value_delimiter = ',', value_name = "NODE/PORT,...")]
     pub record_edges: Vec<String>,
     /// Leave the Foxglove visualisation channels out of the recording.
     #[arg(long, requires = "record")]
     pub no_foxglove: bool,
+    /// Serve the Foxglove channels over Foxglove's WebSocket protocol while the graph runs
+    /// (in Foxglove: Open connection, ws://ADDR); the map appears as the merger emits it.
+    #[arg(long)]
+    pub live: bool,
+    /// Address of the live view (loopback by default; another address exposes the run to
+    /// that network).
+    #[arg(
+        long,
+        value_name = "ADDR",
+        default_value = "127.0.0.1:8765",
+        requires = "live"
+    )]
+    pub live_addr: String,
 }
 
 impl RecordArgs {
-    /// Starts the recording these flags ask for, if any.
+    /// Starts the recording (and the live view) these flags ask for, if any.
     pub fn start(&self, graph: &Graph) -> anyhow::Result<Option<Recording>> {
-        let Some(path) = &self.record else {
+        if self.record.is_none() && !self.live {
+            if !self.record_edges.is_empty() {
+                anyhow::bail!("--record-edges needs --record or --live");
+            }
             return Ok(None);
-        };
+        }
         let edges = select_edges(graph, &self.record_edges).map_err(anyhow::Error::msg)?;
+        let observer: Option<Box<dyn Observer>> = if self.live {
+            let server = core3d_recording::live::LiveServer::start(&self.live_addr)
+                .map_err(|e| anyhow::anyhow!("--live-addr {}: {e}", self.live_addr))?;
+            let address = server.address();
+            if !address.ip().is_loopback() {
+                eprintln!("warning: the live view is reachable from the network at {address}");
+            }
+            eprintln!("live view: ws://{address} (Foxglove WebSocket)");
+            Some(Box::new(server))
+        } else {
+            None
+        };
         Ok(Some(Recording::start(
-            Some(path),
+            self.record.as_deref(),
             edges,
             !self.no_foxglove,
-            None,
+            observer,
         )?))
     }
 }

@@ -600,3 +600,55 @@ fn bad_recordings_give_clear_errors() {
     assert_eq!(code, 1);
     assert!(stderr.contains("junk.mcap: not an MCAP file"), "{stderr}");
 }
+
+#[test]
+fn the_live_view_serves_the_map_point_cloud_over_foxglove_websocket() {
+    // A free loopback port.
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let address = format!("127.0.0.1:{port}");
+    let dir = tempfile::tempdir().unwrap();
+    let run = Command::new(env!("CARGO_BIN_EXE_core3d"))
+        .args([
+            "run",
+            "graphs/geometric.yaml",
+            "-q",
+            "--live",
+            "--live-addr",
+            &address,
+            "--out",
+        ])
+        .arg(dir.path())
+        .current_dir(root())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let script = root().join("tests/recording/live_client.py");
+    let client = Command::new(python())
+        .args([script.to_str().unwrap(), &address, "/merge/map/points"])
+        .output()
+        .unwrap();
+    let run = run.wait_with_output().unwrap();
+    let run_stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(0), "{run_stderr}");
+    assert!(
+        run_stderr.contains(&format!("live view: ws://{address}")),
+        "{run_stderr}"
+    );
+    let client_stdout = String::from_utf8_lossy(&client.stdout);
+    assert!(
+        client.status.success(),
+        "{client_stdout}{}",
+        String::from_utf8_lossy(&client.stderr)
+    );
+    let cloud: Value = serde_json::from_str(client_stdout.lines().next().unwrap()).unwrap();
+    let map = core3d_operators::map_writer::read_map(dir.path()).unwrap();
+    let points: usize = map.objects.iter().map(|o| o.point_count()).sum();
+    assert_eq!(cloud["server"], "core3d");
+    assert_eq!(cloud["schema"], "foxglove.PointCloud");
+    assert_eq!(cloud["frame_id"], "world");
+    assert_eq!(cloud["points"].as_u64(), Some(points as u64));
+}

@@ -335,6 +335,21 @@ pub fn map_messages(map: &ObjectMap, time_ns: u64) -> Vec<VizMessage> {
     ]
 }
 
+/// The visualisation channels (topic suffix, schema) of an edge carrying `type_name`.
+pub fn viz_channels(type_name: &str) -> &'static [(&'static str, FoxgloveSchema)] {
+    match type_name {
+        "core3d.Frame" => &[
+            ("image", RAW_IMAGE),
+            ("depth", RAW_IMAGE),
+            ("pose", FRAME_TRANSFORM),
+            ("calibration", CAMERA_CALIBRATION),
+        ],
+        "core3d.MaskSet" => &[("overlay", RAW_IMAGE)],
+        "core3d.ObjectMap" => &[("points", POINT_CLOUD), ("objects", SCENE_UPDATE)],
+        _ => &[],
+    }
+}
+
 /// The visualisation messages for one core3d message, if its type has any.
 pub fn viz_messages(message: &core3d_api::AnyMessage, time_ns: u64) -> Vec<VizMessage> {
     if let Some(frame) = message.downcast_ref::<Frame>() {
@@ -409,5 +424,26 @@ mod tests {
     fn object_colours_differ_for_neighbours() {
         assert_eq!(object_color(0), [242, 61, 61]);
         assert_ne!(object_color(1), object_color(2));
+    }
+}
+
+#[cfg(test)]
+mod channel_tests {
+    use super::*;
+    use core3d_api::{AnyMessage, ObjectMap};
+    use std::sync::Arc;
+
+    #[test]
+    fn planned_channels_are_the_ones_published() {
+        let map: AnyMessage = Arc::new(ObjectMap::default());
+        let published: Vec<(&str, &str)> = viz_messages(&map, 0)
+            .iter()
+            .map(|m| (m.suffix, m.schema.name))
+            .collect();
+        let planned: Vec<(&str, &str)> = viz_channels("core3d.ObjectMap")
+            .iter()
+            .map(|(suffix, schema)| (*suffix, schema.name))
+            .collect();
+        assert_eq!(published, planned);
     }
 }

@@ -10,6 +10,7 @@ pub mod error;
 pub mod foxglove;
 pub mod frame_source;
 pub mod info;
+pub mod live;
 pub mod protobuf;
 pub mod reader;
 pub mod replay;

@@ -17,6 +17,8 @@ const QUEUE: usize = 64;
 
 /// Receives what the recorder writes besides the file (the live view).
 pub trait Observer: Send {
+    /// A Foxglove channel the run will publish (called for each before the first message).
+    fn plan(&mut self, topic: &str, schema: foxglove::FoxgloveSchema);
     /// A message on a Foxglove channel, as written to the file.
     fn foxglove(
         &mut self,
@@ -34,10 +36,14 @@ pub struct Edge {
     pub message_type: MessageType,
 }
 
-struct Job {
-    edge: usize,
-    seq: u64,
-    data: AnyMessage,
+enum Job {
+    /// A new edge: its Foxglove channels are announced to the observer.
+    Edge(usize),
+    Message {
+        edge: usize,
+        seq: u64,
+        data: AnyMessage,
+    },
 }
 
 /// The producer side of a recording: one `Edge` id per tapped port, `record` per message.
@@ -93,13 +99,15 @@ impl RecordingSession {
             topic,
             message_type,
         });
-        edges.len() - 1
+        let id = edges.len() - 1;
+        let _ = self.sender.send(Job::Edge(id));
+        id
     }
 
     /// Queues one message of `edge`. A recorder that has stopped (its error is reported by
     /// `finish`) no longer holds the pipeline up.
     pub fn record(&self, edge: usize, seq: u64, data: &AnyMessage) {
-        let _ = self.sender.send(Job {
+        let _ = self.sender.send(Job::Message {
             edge,
             seq,
             data: data.clone(),
@@ -164,7 +172,23 @@ fn record_loop(
     };
     let mut summary = RecordingSummary::default();
     let mut channel_of_edge: HashMap<usize, u16> = HashMap::new();
-    for Job { edge, seq, data } in receiver {
+    for job in receiver {
+        let (edge, seq, data) = match job {
+            Job::Edge(edge) => {
+                let spec = edges
+                    .lock()
+                    .unwrap_or_else(|p| p.into_inner())
+                    .get(edge)
+                    .cloned();
+                if let (Some(observer), Some(spec)) = (observer.as_mut(), spec) {
+                    for (suffix, schema) in foxglove::viz_channels(spec.message_type.name) {
+                        observer.plan(&format!("{}/{suffix}", spec.topic), *schema);
+                    }
+                }
+                continue;
+            }
+            Job::Message { edge, seq, data } => (edge, seq, data),
+        };
         let Some(edge_spec) = edges
             .lock()
             .unwrap_or_else(|p| p.into_inner())
