@@ -1,7 +1,7 @@
 //! Frame sources: read an RGB-D recording in one of the common dataset layouts and emit
 //! [`Frame`]s in recording order.
 //!
-//! Each layout (`replica`, `scannet`, `threedmatch`) only lists the files of its frames and
+//! Each layout (`replica`, `scannet`, `threedmatch`, `tum`) only lists the files of its frames and
 //! reads its intrinsics; loading, checking and the bad-frame policy are shared here.
 
 mod blank;
@@ -10,6 +10,7 @@ mod files;
 pub mod replica;
 mod scannet;
 mod threedmatch;
+pub mod tum;
 
 pub use blank::BlankParams;
 pub use dataset::{FrameFiles, OnBadFrame, SourceParams};
@@ -43,6 +44,13 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
             "frame_source/3dmatch",
             "3DMatch / 7-Scenes layout: seq-XX/frame-NNNNNN.{color.png,depth.png,pose.txt}, camera-intrinsics.txt",
             |params, _| dataset::build(params, threedmatch::layout),
+        )
+        .output(frames_port())
+        .frame_source("path"),
+        OperatorDescriptor::new::<SourceParams, _>(
+            "frame_source/tum",
+            "TUM RGB-D layout: rgb.txt, depth.txt (depth 1/5000 m), groundtruth.txt (quaternions), associated as TUM's associate.py does; intrinsics by freiburg1/2/3",
+            |params, _| dataset::build(params, tum::layout),
         )
         .output(frames_port())
         .frame_source("path"),
