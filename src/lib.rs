@@ -10,6 +10,7 @@ pub mod eval;
 pub mod graph;
 pub mod recording;
 pub mod registry;
+pub mod render;
 pub mod runtime;
 pub mod synth;
 

@@ -114,6 +114,9 @@ enum Command {
     /// MCAP recordings: inspect what `run --record` (or another tool) wrote.
     #[command(subcommand)]
     Mcap(core3d::recording::McapCommand),
+    /// Draw a map written by `run` as a PNG: an oblique and a top-down view, coloured by
+    /// object, with --labels the label (or id) at each object.
+    Render(core3d::render::RenderArgs),
     /// Run the built-in benchmarks and print ratios against their baselines.
     Bench {
         /// Which benchmark: pipeline, merger, record or all.
@@ -547,6 +550,10 @@ fn execute(command: Command) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Mcap(command) => command.execute(),
+        Command::Render(args) => {
+            args.execute()?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Bench { which, frames } => {
             let text = core3d::bench::run_named(&which, frames)?;
             print!("{text}");

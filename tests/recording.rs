@@ -652,3 +652,37 @@ fn the_live_view_serves_the_map_point_cloud_over_foxglove_websocket() {
     assert_eq!(cloud["frame_id"], "world");
     assert_eq!(cloud["points"].as_u64(), Some(points as u64));
 }
+
+#[test]
+fn render_draws_both_views_of_a_map_into_a_png() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("map.png");
+    let (code, _, stderr) = run_core3d(&[
+        "render",
+        recorded().out().to_str().unwrap(),
+        "--out",
+        png.to_str().unwrap(),
+        "--labels",
+        "--width",
+        "320",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let image = image::open(&png).unwrap().to_rgb8();
+    assert_eq!((image.width(), image.height()), (640, 240));
+    // Both panels hold map points (not just the background).
+    let background = image::Rgb([24, 24, 28]);
+    for (from, to) in [(0, 320), (320, 640)] {
+        let drawn = (from..to)
+            .flat_map(|x| (0..240).map(move |y| (x, y)))
+            .filter(|&(x, y)| *image.get_pixel(x, y) != background)
+            .count();
+        assert!(
+            drawn > 320 * 240 / 10,
+            "{drawn} pixels drawn in {from}..{to}"
+        );
+    }
+    let (code, _, stderr) =
+        run_core3d(&["render", "/nonexistent-map", "--out", png.to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert!(stderr.contains("/nonexistent-map"), "{stderr}");
+}
