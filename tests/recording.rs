@@ -686,3 +686,19 @@ fn render_draws_both_views_of_a_map_into_a_png() {
     assert_eq!(code, 1);
     assert!(stderr.contains("/nonexistent-map"), "{stderr}");
 }
+
+#[test]
+fn the_sensor_guide_graph_is_valid() {
+    let guide = std::fs::read_to_string(root().join("docs/sensors.md")).unwrap();
+    let yaml = guide
+        .split("```yaml\n")
+        .nth(1)
+        .and_then(|rest| rest.split("```").next())
+        .expect("docs/sensors.md has a YAML example");
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("realsense.yaml");
+    std::fs::write(&path, yaml).unwrap();
+    let (code, stdout, stderr) = run_core3d(&["validate", path.to_str().unwrap()]);
+    assert_eq!(code, 0, "{stdout}{stderr}");
+    assert!(stdout.contains("ok (5 nodes"), "{stdout}");
+}
