@@ -7,9 +7,10 @@
 # protobuf schemas, to decode the recorded Foxglove channels independently) and `websockets`
 # (an independent WebSocket client for the live-view test).
 set -euo pipefail
+# Optional (only a build-time saving), so a machine without apt access still provisions.
 if ! dpkg -s libzstd-dev >/dev/null 2>&1; then
-    say "installing libzstd-dev"
-    apt-get update -qq && apt-get install -y -qq libzstd-dev
+    say "installing libzstd-dev (optional)"
+    { apt-get update -qq && apt-get install -y -qq libzstd-dev; } || say "libzstd-dev not installed; zstd-sys will compile zstd"
 fi
 py="$CORE3D_VENV/bin/python"
 if ! "$py" -c 'import mcap, mcap_ros2, foxglove, foxglove_schemas_protobuf, websockets' >/dev/null 2>&1; then
