@@ -1,5 +1,5 @@
 //! The table from operator kind name to descriptor. Built-in kinds come from
-//! `core3d_operators`; user crates add their own with [`Registry::register`].
+//! `core3d_operators` and `core3d_models`; user crates add their own with [`Registry::register`].
 
 use core3d_api::OperatorDescriptor;
 use std::collections::BTreeMap;
@@ -22,7 +22,8 @@ impl Registry {
     /// Every built-in operator kind.
     pub fn builtin() -> Self {
         let mut registry = Self::new();
-        for descriptor in core3d_operators::builtin() {
+        let model_kinds = core3d_models::descriptors();
+        for descriptor in core3d_operators::builtin().into_iter().chain(model_kinds) {
             // Built-in kind names are unique by construction (tested in core3d_operators).
             registry.kinds.insert(descriptor.kind.clone(), descriptor);
         }
