@@ -5,6 +5,7 @@
 //! network and worker; [`runtime`] loads the onnxruntime shared library on first use only, so
 //! that graphs without model nodes never need it.
 
+pub mod clip;
 pub mod error;
 pub mod folder;
 pub mod manifest;
