@@ -261,6 +261,7 @@ fn orbit(dir: &std::path::Path) -> ObjectMap {
         embedding: None,
         label: Some("bed".into()),
         score: None,
+        top_labels: Vec::new(),
         bbox_min: [-0.2, -0.2, 0.3],
         bbox_max: [0.2, 0.2, 0.7],
         centroid: [0.0, 0.0, 0.5],

@@ -5,10 +5,13 @@
 //! network and worker; [`runtime`] loads the onnxruntime shared library on first use only, so
 //! that graphs without model nodes never need it.
 
+pub mod classes;
 pub mod clip;
 pub mod error;
 pub mod folder;
 pub mod manifest;
+pub mod messages;
+pub mod ops;
 pub mod runtime;
 pub mod session;
 
@@ -27,5 +30,5 @@ use core3d_api::OperatorDescriptor;
 
 /// Every model operator kind, for the registry.
 pub fn descriptors() -> Vec<OperatorDescriptor> {
-    Vec::new()
+    ops::descriptors()
 }

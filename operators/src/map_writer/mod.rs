@@ -77,6 +77,12 @@ struct ObjectSummary<'a> {
     label: Option<&'a str>,
     #[serde(skip_serializing_if = "Option::is_none")]
     score: Option<f32>,
+    /// `[[label, score], ...]`, best first, from a zero-shot labeler.
+    #[serde(skip_serializing_if = "<[_]>::is_empty")]
+    top_labels: &'a [(String, f32)],
+    /// Dimension of the object's embedding (the vector itself is in map.c3d).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    embedding_dim: Option<usize>,
 }
 
 #[derive(Serialize)]
@@ -98,6 +104,8 @@ fn summary(object: &MapObject) -> ObjectSummary<'_> {
         centroid: object.centroid,
         label: object.label.as_deref(),
         score: object.score,
+        top_labels: &object.top_labels,
+        embedding_dim: object.embedding.as_ref().map(|e| e.len()),
     }
 }
 

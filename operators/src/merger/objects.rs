@@ -49,6 +49,7 @@ pub(crate) fn build_object<'a>(
         embedding,
         label: None,
         score: None,
+        top_labels: Vec::new(),
         bbox_min,
         bbox_max,
         centroid,

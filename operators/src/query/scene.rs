@@ -293,6 +293,7 @@ pub fn map_from_boxes(objects: &[SceneObject]) -> ObjectMap {
                 embedding: None,
                 label: o.label.clone(),
                 score: Some(1.0),
+                top_labels: Vec::new(),
                 bbox_min: o.min,
                 bbox_max: o.max,
                 centroid: o.centroid,

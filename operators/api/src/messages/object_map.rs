@@ -32,6 +32,10 @@ pub struct MapObject {
     pub bbox_max: [f32; 3],
     pub centroid: [f32; 3],
     pub views: Vec<ObjectView>,
+    /// The best labels with their scores, best first (a zero-shot labeler's top-k); last, so
+    /// maps encoded before it existed still decode.
+    #[serde(default)]
+    pub top_labels: Vec<(String, f32)>,
 }
 
 impl MapObject {

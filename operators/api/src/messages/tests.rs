@@ -89,6 +89,7 @@ fn segments_and_map_round_trip() {
             embedding: Some(F32Array(vec![1.0])),
             label: Some("chair".into()),
             score: Some(0.7),
+            top_labels: Vec::new(),
             bbox_min: [0.0, 1.0, 2.0],
             bbox_max: [0.0, 1.0, 2.0],
             centroid: [0.0, 1.0, 2.0],

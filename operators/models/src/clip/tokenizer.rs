@@ -24,7 +24,9 @@ pub struct ClipTokenizer {
 
 impl std::fmt::Debug for ClipTokenizer {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("ClipTokenizer").field("vocab", &self.encoder.len()).finish()
+        f.debug_struct("ClipTokenizer")
+            .field("vocab", &self.encoder.len())
+            .finish()
     }
 }
 
@@ -52,7 +54,10 @@ fn bytes_to_unicode() -> ([char; 256], Vec<u8>) {
 impl ClipTokenizer {
     /// The tokenizer with the vocabulary shipped in core3d.
     pub fn shipped() -> Result<Self, ModelError> {
-        Self::from_gzip(SHIPPED_VOCAB, Path::new("<shipped bpe_simple_vocab_16e6.txt.gz>"))
+        Self::from_gzip(
+            SHIPPED_VOCAB,
+            Path::new("<shipped bpe_simple_vocab_16e6.txt.gz>"),
+        )
     }
 
     /// A tokenizer from a `bpe_simple_vocab_16e6.txt.gz`-format file.
@@ -65,7 +70,9 @@ impl ClipTokenizer {
         let mut text = String::new();
         flate2::read::GzDecoder::new(bytes)
             .read_to_string(&mut text)
-            .map_err(|e| ModelError::io(origin, format!("not a gzip-compressed BPE vocabulary: {e}")))?;
+            .map_err(|e| {
+                ModelError::io(origin, format!("not a gzip-compressed BPE vocabulary: {e}"))
+            })?;
         let merges: Vec<(String, String)> = text
             .split('\n')
             .skip(1)
@@ -78,17 +85,35 @@ impl ClipTokenizer {
         if merges.len() != MERGE_COUNT {
             return Err(ModelError::io(
                 origin,
-                format!("has {} merges, a CLIP vocabulary has {MERGE_COUNT}", merges.len()),
+                format!(
+                    "has {} merges, a CLIP vocabulary has {MERGE_COUNT}",
+                    merges.len()
+                ),
             ));
         }
         let (byte_chars, order) = bytes_to_unicode();
-        let mut vocab: Vec<String> = order.iter().map(|&b| byte_chars[b as usize].to_string()).collect();
-        vocab.extend(order.iter().map(|&b| format!("{}</w>", byte_chars[b as usize])));
+        let mut vocab: Vec<String> = order
+            .iter()
+            .map(|&b| byte_chars[b as usize].to_string())
+            .collect();
+        vocab.extend(
+            order
+                .iter()
+                .map(|&b| format!("{}</w>", byte_chars[b as usize])),
+        );
         vocab.extend(merges.iter().map(|(a, b)| format!("{a}{b}")));
         vocab.push(START.to_string());
         vocab.push(END.to_string());
-        let encoder: HashMap<String, i64> = vocab.into_iter().enumerate().map(|(i, t)| (t, i as i64)).collect();
-        let ranks = merges.into_iter().enumerate().map(|(i, pair)| (pair, i)).collect();
+        let encoder: HashMap<String, i64> = vocab
+            .into_iter()
+            .enumerate()
+            .map(|(i, t)| (t, i as i64))
+            .collect();
+        let ranks = merges
+            .into_iter()
+            .enumerate()
+            .map(|(i, pair)| (pair, i))
+            .collect();
         let pattern = regex::Regex::new(
             r"(?i)<\|startoftext\|>|<\|endoftext\|>|'s|'t|'re|'ve|'m|'ll|'d|\p{L}+|\p{N}|[^\s\p{L}\p{N}]+",
         )
@@ -121,7 +146,10 @@ impl ClipTokenizer {
                 ids.push(self.encoder[piece]);
                 continue;
             }
-            let mapped: Vec<String> = piece.bytes().map(|b| self.byte_chars[b as usize].to_string()).collect();
+            let mapped: Vec<String> = piece
+                .bytes()
+                .map(|b| self.byte_chars[b as usize].to_string())
+                .collect();
             for token in self.bpe(mapped) {
                 // Every merge result is in the vocabulary by construction.
                 if let Some(&id) = self.encoder.get(&token) {
@@ -157,7 +185,11 @@ impl ClipTokenizer {
             let best = word
                 .windows(2)
                 .enumerate()
-                .filter_map(|(i, pair)| self.ranks.get(&(pair[0].clone(), pair[1].clone())).map(|&rank| (rank, i)))
+                .filter_map(|(i, pair)| {
+                    self.ranks
+                        .get(&(pair[0].clone(), pair[1].clone()))
+                        .map(|&rank| (rank, i))
+                })
                 .min();
             let Some((_, first_at)) = best else { break };
             let (first, second) = (word[first_at].clone(), word[first_at + 1].clone());
@@ -210,8 +242,18 @@ fn fix_char(c: char) -> Vec<char> {
 /// HTML character references: the named ones text commonly carries, and numeric ones.
 fn unescape_html(text: &str) -> String {
     const NAMED: &[(&str, char)] = &[
-        ("amp", '&'), ("lt", '<'), ("gt", '>'), ("quot", '"'), ("apos", '\''), ("nbsp", '\u{a0}'),
-        ("copy", '©'), ("reg", '®'), ("deg", '°'), ("hellip", '…'), ("ndash", '–'), ("mdash", '—'),
+        ("amp", '&'),
+        ("lt", '<'),
+        ("gt", '>'),
+        ("quot", '"'),
+        ("apos", '\''),
+        ("nbsp", '\u{a0}'),
+        ("copy", '©'),
+        ("reg", '®'),
+        ("deg", '°'),
+        ("hellip", '…'),
+        ("ndash", '–'),
+        ("mdash", '—'),
     ];
     let mut out = String::with_capacity(text.len());
     let mut rest = text;
@@ -221,13 +263,16 @@ fn unescape_html(text: &str) -> String {
         let end = rest.find(';').filter(|&end| end <= 10);
         let decoded = end.and_then(|end| {
             let name = &rest[1..end];
-            let value = if let Some(number) = name.strip_prefix("#x").or_else(|| name.strip_prefix("#X")) {
-                u32::from_str_radix(number, 16).ok().and_then(char::from_u32)
-            } else if let Some(number) = name.strip_prefix('#') {
-                number.parse::<u32>().ok().and_then(char::from_u32)
-            } else {
-                NAMED.iter().find(|(n, _)| *n == name).map(|(_, c)| *c)
-            };
+            let value =
+                if let Some(number) = name.strip_prefix("#x").or_else(|| name.strip_prefix("#X")) {
+                    u32::from_str_radix(number, 16)
+                        .ok()
+                        .and_then(char::from_u32)
+                } else if let Some(number) = name.strip_prefix('#') {
+                    number.parse::<u32>().ok().and_then(char::from_u32)
+                } else {
+                    NAMED.iter().find(|(n, _)| *n == name).map(|(_, c)| *c)
+                };
             value.map(|c| (c, end + 1))
         });
         match decoded {
@@ -262,8 +307,10 @@ mod tests {
 
     #[test]
     fn ids_match_the_reference_implementation() {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/clip_token_reference.json");
-        let reference: Reference = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        let path =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/clip_token_reference.json");
+        let reference: Reference =
+            serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
         assert!(reference.cases.len() >= 10);
         let tokenizer = ClipTokenizer::shipped().unwrap();
         for case in &reference.cases {
@@ -291,14 +338,19 @@ mod tests {
         assert_eq!(ids.len(), 77);
         assert_eq!(ids[0], 49406);
         assert_eq!(ids[76], 49407);
-        assert!(ids[1..76].iter().all(|&id| id == tokenizer.encode("chair")[0]));
+        assert!(ids[1..76]
+            .iter()
+            .all(|&id| id == tokenizer.encode("chair")[0]));
     }
 
     #[test]
     fn clean_up_by_hand() {
         assert_eq!(clean("  a\t\tb \n c  "), "a b c");
         assert_eq!(clean("&amp;amp; &lt;3 &#65;&#x42;"), "& <3 AB");
-        assert_eq!(clean("\u{201c}hi\u{201d} \u{fb01}ne \u{ff21}"), "\"hi\" fine A");
+        assert_eq!(
+            clean("\u{201c}hi\u{201d} \u{fb01}ne \u{ff21}"),
+            "\"hi\" fine A"
+        );
     }
 
     #[test]

@@ -1,0 +1,79 @@
+//! Class lists for zero-shot labels and the semantic weight w_s.
+
+use crate::error::ModelError;
+use std::path::Path;
+
+/// The ScanNet200 class names, the default indoor list (the paper's appendix uses a list of
+/// about 200 indoor classes for w_s).
+pub const SCANNET200: &str = include_str!("../classes/scannet200.txt");
+
+/// Class names from a file's text: one per line, `#` comments and blank lines skipped.
+pub fn parse_classes(text: &str) -> Vec<String> {
+    text.lines()
+        .map(str::trim)
+        .filter(|line| !line.is_empty() && !line.starts_with('#'))
+        .map(str::to_string)
+        .collect()
+}
+
+/// The list in `file`, or the shipped ScanNet200 list when `file` is empty.
+pub fn load_classes(file: &str) -> Result<Vec<String>, ModelError> {
+    let classes = if file.is_empty() {
+        parse_classes(SCANNET200)
+    } else {
+        let text = std::fs::read_to_string(Path::new(file))
+            .map_err(|e| ModelError::io(file, format!("cannot read the class list: {e}")))?;
+        parse_classes(&text)
+    };
+    if classes.is_empty() {
+        return Err(ModelError::io(
+            file,
+            "the class list holds no class name (one per line)",
+        ));
+    }
+    Ok(classes)
+}
+
+/// `template` with `{}` replaced by `class`.
+pub fn prompt(template: &str, class: &str) -> String {
+    template.replacen("{}", class, 1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_list_has_the_200_scannet_classes() {
+        let classes = load_classes("").unwrap();
+        assert_eq!(classes.len(), 200);
+        assert_eq!(classes[0], "wall");
+        assert!(classes.contains(&"trash can".to_string()));
+    }
+
+    #[test]
+    fn file_list_skips_comments_and_blanks() {
+        assert_eq!(
+            parse_classes("# x\nchair\n\n  table \n"),
+            vec!["chair", "table"]
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("empty.txt");
+        std::fs::write(&path, "# nothing\n").unwrap();
+        let error = load_classes(path.to_str().unwrap()).unwrap_err();
+        assert!(
+            error.to_string().contains("empty.txt") && error.to_string().contains("no class"),
+            "{error}"
+        );
+        assert!(load_classes("/no/such/classes.txt")
+            .unwrap_err()
+            .to_string()
+            .contains("/no/such/classes.txt"));
+    }
+
+    #[test]
+    fn prompt_fills_the_template() {
+        assert_eq!(prompt("a photo of a {}", "chair"), "a photo of a chair");
+        assert_eq!(prompt("{}", "x"), "x");
+    }
+}

@@ -1,0 +1,276 @@
+//! The paper's context-aware embedding of a mask (section "Context-Aware CLIP Embedding"):
+//! five crops through the image encoder, `e = w_mask e_mask + w_bbox e_bbox + w_large e_large
+//! + w_huge e_huge - w_sur e_sur`, L2-normalised. The OvSeg-style ablation uses the mask crop
+//! alone.
+
+use super::crops::{check_mask, scale_box, Zeroing};
+use super::encoders::{l2_normalise, ClipImageEncoder};
+use crate::error::ModelError;
+use core3d_api::{BBox2, Mask};
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CropKind {
+    Mask,
+    Bbox,
+    Large,
+    Huge,
+    Sur,
+}
+
+impl CropKind {
+    pub const ALL: [CropKind; 5] = [
+        CropKind::Mask,
+        CropKind::Bbox,
+        CropKind::Large,
+        CropKind::Huge,
+        CropKind::Sur,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            CropKind::Mask => "mask",
+            CropKind::Bbox => "bbox",
+            CropKind::Large => "large",
+            CropKind::Huge => "huge",
+            CropKind::Sur => "sur",
+        }
+    }
+
+    fn zeroing(self) -> Zeroing {
+        match self {
+            CropKind::Mask => Zeroing::OutsideMask,
+            CropKind::Sur => Zeroing::InsideMask,
+            _ => Zeroing::None,
+        }
+    }
+}
+
+/// Crop scales and combination weights. Defaults: the paper's scales (2.5, 4, 3); weights
+/// with the tight box as the unit term, as in the appendix's form `E_s + a_h E_h + a_l E_l -
+/// a_o E_hide + a_m E_mask` (see docs/models.md for why these values).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ContextParams {
+    pub scale_large: f64,
+    pub scale_huge: f64,
+    pub scale_sur: f64,
+    pub w_mask: f32,
+    pub w_bbox: f32,
+    pub w_large: f32,
+    pub w_huge: f32,
+    pub w_sur: f32,
+}
+
+impl Default for ContextParams {
+    fn default() -> Self {
+        Self {
+            scale_large: 2.5,
+            scale_huge: 4.0,
+            scale_sur: 3.0,
+            w_mask: 1.0,
+            w_bbox: 1.0,
+            w_large: 0.75,
+            w_huge: 0.5,
+            w_sur: 0.25,
+        }
+    }
+}
+
+impl ContextParams {
+    /// The weight of each crop, by [`CropKind::ALL`] order (`sur` positive: it is subtracted).
+    pub fn weights(&self) -> [f32; 5] {
+        [
+            self.w_mask,
+            self.w_bbox,
+            self.w_large,
+            self.w_huge,
+            self.w_sur,
+        ]
+    }
+
+    /// The five crop boxes of a mask in a `width` x `height` frame.
+    pub fn boxes(&self, mask_box: BBox2, width: u32, height: u32) -> [BBox2; 5] {
+        [
+            mask_box,
+            mask_box,
+            scale_box(mask_box, self.scale_large, width, height),
+            scale_box(mask_box, self.scale_huge, width, height),
+            scale_box(mask_box, self.scale_sur, width, height),
+        ]
+    }
+}
+
+/// `sum_k w_k e_k` with the `sur` term subtracted, L2-normalised; `crop_embeddings` in
+/// [`CropKind::ALL`] order.
+pub fn combine(crop_embeddings: &[Vec<f32>], weights: [f32; 5]) -> Vec<f32> {
+    let dim = crop_embeddings.first().map_or(0, Vec::len);
+    let mut combined = vec![0.0f32; dim];
+    for (kind_index, embedding) in crop_embeddings.iter().enumerate() {
+        let sign = if CropKind::ALL[kind_index] == CropKind::Sur {
+            -1.0
+        } else {
+            1.0
+        };
+        let weight = sign * weights[kind_index];
+        for (sum, value) in combined.iter_mut().zip(embedding) {
+            *sum += weight * value;
+        }
+    }
+    l2_normalise(&mut combined);
+    combined
+}
+
+/// Which crops an embedder takes of each mask.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum CropSet {
+    /// The paper's five crops.
+    Context(ContextParams),
+    /// OvSeg-style: the masked tight box alone.
+    MaskOnly,
+}
+
+/// One mask's embedding with the crops it came from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MaskEmbedding {
+    pub crops: Vec<(CropKind, BBox2)>,
+    /// Unit vectors, one per crop.
+    pub crop_embeddings: Vec<Vec<f32>>,
+    /// The combined unit embedding.
+    pub embedding: Vec<f32>,
+}
+
+/// Embeds the masks of a frame with a CLIP image encoder.
+pub struct ContextEmbedder {
+    pub encoder: ClipImageEncoder,
+    pub crop_set: CropSet,
+}
+
+impl ContextEmbedder {
+    fn crops_of(&self, mask: &Mask, width: u32, height: u32) -> Vec<(CropKind, BBox2)> {
+        match self.crop_set {
+            CropSet::Context(params) => CropKind::ALL
+                .into_iter()
+                .zip(params.boxes(mask.bbox, width, height))
+                .collect(),
+            CropSet::MaskOnly => vec![(CropKind::Mask, mask.bbox)],
+        }
+    }
+
+    /// One embedding per mask of a row-major RGB frame; all crops of the frame go through the
+    /// encoder in batches.
+    pub fn embed(
+        &mut self,
+        rgb: &[u8],
+        width: u32,
+        height: u32,
+        masks: &[&Mask],
+    ) -> Result<Vec<MaskEmbedding>, ModelError> {
+        if rgb.len() != (width * height * 3) as usize {
+            return Err(ModelError::Input(format!(
+                "the image has {} bytes, expected {} for {width}x{height} RGB",
+                rgb.len(),
+                width * height * 3
+            )));
+        }
+        let crop_len = self.encoder.crop_len();
+        let mut boxes = Vec::with_capacity(masks.len());
+        let mut pixels = Vec::new();
+        for mask in masks {
+            check_mask(mask, width, height)?;
+            let crops = self.crops_of(mask, width, height);
+            for (kind, bbox) in &crops {
+                let start = pixels.len();
+                pixels.resize(start + crop_len, 0.0);
+                self.encoder.preprocess_region(
+                    rgb,
+                    width,
+                    *bbox,
+                    mask,
+                    kind.zeroing(),
+                    &mut pixels[start..],
+                );
+            }
+            boxes.push(crops);
+        }
+        let count = pixels.len() / crop_len.max(1);
+        let mut embeddings = self.encoder.embed_preprocessed(&pixels, count)?.into_iter();
+        let weights = match self.crop_set {
+            CropSet::Context(params) => params.weights(),
+            CropSet::MaskOnly => [1.0, 0.0, 0.0, 0.0, 0.0],
+        };
+        Ok(boxes
+            .into_iter()
+            .map(|crops| {
+                let crop_embeddings: Vec<Vec<f32>> =
+                    embeddings.by_ref().take(crops.len()).collect();
+                let embedding = combine(&crop_embeddings, weights);
+                MaskEmbedding {
+                    crops,
+                    crop_embeddings,
+                    embedding,
+                }
+            })
+            .collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn combination_by_hand() {
+        // Unit axes e0..e4 in R^5: e = 1 e0 + 2 e1 + 3 e2 + 4 e3 - 5 e4, norm sqrt(55).
+        let crops: Vec<Vec<f32>> = (0..5)
+            .map(|i| (0..5).map(|j| if i == j { 1.0 } else { 0.0 }).collect())
+            .collect();
+        let combined = combine(&crops, [1.0, 2.0, 3.0, 4.0, 5.0]);
+        let norm = 55f32.sqrt();
+        let expected = [1.0 / norm, 2.0 / norm, 3.0 / norm, 4.0 / norm, -5.0 / norm];
+        for (value, expected) in combined.iter().zip(expected) {
+            assert!((value - expected).abs() < 1e-6, "{combined:?}");
+        }
+    }
+
+    #[test]
+    fn default_boxes_use_the_paper_scales() {
+        let params = ContextParams::default();
+        let mask_box = BBox2 {
+            x0: 40,
+            y0: 30,
+            x1: 50,
+            y1: 36,
+        };
+        let boxes = params.boxes(mask_box, 100, 80);
+        assert_eq!(boxes[0], mask_box);
+        assert_eq!(boxes[1], mask_box);
+        assert_eq!(
+            boxes[2],
+            BBox2 {
+                x0: 32,
+                y0: 25,
+                x1: 58,
+                y1: 41
+            }
+        );
+        assert_eq!(
+            boxes[3],
+            BBox2 {
+                x0: 25,
+                y0: 21,
+                x1: 65,
+                y1: 45
+            }
+        );
+        assert_eq!(
+            boxes[4],
+            BBox2 {
+                x0: 30,
+                y0: 24,
+                x1: 60,
+                y1: 42
+            }
+        );
+    }
+}

@@ -1,0 +1,142 @@
+//! `labeler/clip`: zero-shot labels. Each object's label is the class whose prompt's CLIP text
+//! embedding is most similar (cosine) to the object's embedding; its score is that
+//! similarity, with the top-k kept.
+
+use super::{check_batch, load_model, session_config, ClassTexts};
+use crate::clip::ClipTextEncoder;
+use crate::manifest::Task;
+use crate::ops::embedder::DEFAULT_TEMPLATE;
+use crate::session::ExecutionProvider;
+use core3d_api::{
+    Input, NodeInstance, ObjectMap, Operator, OperatorDescriptor, OperatorError, Outputs,
+    ParamProblem, Params, PortSpec,
+};
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ClipLabelerParams {
+    pub model: String,
+    pub classes: String,
+    pub template: String,
+    pub top_k: usize,
+    pub batch_size: usize,
+    pub intra_op_threads: usize,
+    pub execution_provider: ExecutionProvider,
+}
+
+impl Default for ClipLabelerParams {
+    fn default() -> Self {
+        Self {
+            model: String::new(),
+            classes: String::new(),
+            template: DEFAULT_TEMPLATE.to_string(),
+            top_k: 5,
+            batch_size: 32,
+            intra_op_threads: 1,
+            execution_provider: ExecutionProvider::Cpu,
+        }
+    }
+}
+
+impl Params for ClipLabelerParams {
+    const DOCS: &'static [(&'static str, &'static str)] = &[
+        ("model", "model folder with a clip_text network (a path, or a name under CORE3D_MODELS; empty: the one CLIP folder under CORE3D_MODELS)"),
+        ("classes", "class list file, one name per line (empty: the shipped ScanNet200 list); a per-scene list goes here"),
+        ("template", "prompt template for each class"),
+        ("top_k", "labels kept per object, best first"),
+        ("batch_size", "prompts per onnxruntime run"),
+        ("intra_op_threads", "onnxruntime intra-op threads (0: onnxruntime's default)"),
+        ("execution_provider", "cpu, or cuda with an onnxruntime library built for it"),
+    ];
+
+    fn check(&self) -> Vec<ParamProblem> {
+        let mut problems = Vec::new();
+        check_batch(&mut problems, self.batch_size);
+        if self.top_k == 0 {
+            problems.push(ParamProblem::new("top_k", "top_k must be at least 1"));
+        }
+        if !self.template.contains("{}") {
+            problems.push(ParamProblem::new(
+                "template",
+                "the template needs a {} for the class name",
+            ));
+        }
+        problems
+    }
+}
+
+pub fn descriptor() -> OperatorDescriptor {
+    OperatorDescriptor::new::<ClipLabelerParams, _>(
+        "labeler/clip",
+        "Zero-shot labels: each object's label is the class whose CLIP text embedding is closest (cosine) to its embedding, with score and top-k",
+        |params, _| {
+            let labeler = ClipLabeler::open(&params)?;
+            Ok(NodeInstance::Operator(Box::new(labeler)))
+        },
+    )
+    .input(PortSpec::of::<ObjectMap>("map", "an object map with embeddings"))
+    .output(PortSpec::of::<ObjectMap>("map", "the same map with labels, scores and top-k labels"))
+}
+
+pub struct ClipLabeler {
+    classes: ClassTexts,
+    top_k: usize,
+    model: String,
+}
+
+impl ClipLabeler {
+    pub fn open(params: &ClipLabelerParams) -> Result<Self, crate::ModelError> {
+        let manifest = load_model(&params.model, &[Task::ClipText])?;
+        let config = session_config(params.intra_op_threads, params.execution_provider);
+        let mut text = ClipTextEncoder::open(&manifest, &config, params.batch_size)?;
+        let classes = ClassTexts::embed(&mut text, &params.classes, &params.template)?;
+        Ok(Self {
+            classes,
+            top_k: params.top_k,
+            model: manifest.name,
+        })
+    }
+
+    /// Labels every object with an embedding; returns how many had none.
+    pub fn label(&self, map: &mut ObjectMap) -> Result<usize, OperatorError> {
+        let dim = self.classes.embeddings.first().map_or(0, Vec::len);
+        let mut unembedded = 0;
+        for object in &mut map.objects {
+            let Some(embedding) = &object.embedding else {
+                unembedded += 1;
+                continue;
+            };
+            if embedding.len() != dim {
+                return Err(OperatorError::invalid(format!(
+                    "object {} has a {}-dimensional embedding but the text model `{}` gives {dim}: embed and label with the same model",
+                    object.id,
+                    embedding.len(),
+                    self.model
+                )));
+            }
+            let ranked = self.classes.ranked(&embedding.0);
+            object.top_labels = ranked
+                .iter()
+                .take(self.top_k)
+                .map(|&(index, score)| (self.classes.names[index].clone(), score))
+                .collect();
+            if let Some((label, score)) = object.top_labels.first() {
+                object.label = Some(label.clone());
+                object.score = Some(*score);
+            }
+        }
+        Ok(unembedded)
+    }
+}
+
+impl Operator for ClipLabeler {
+    fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
+        let mut map = (*input.get::<ObjectMap>()?).clone();
+        let unembedded = self.label(&mut map)?;
+        if unembedded > 0 {
+            tracing::warn!("{unembedded} objects have no embedding and stay unlabelled: put a crop embedder before the merger");
+        }
+        outputs.send::<ObjectMap>("map", input.seq, map)
+    }
+}

@@ -1,0 +1,90 @@
+//! The model operators: crop embedders, the frame pairer that feeds them, the CLIP labeler.
+
+pub mod embedder;
+pub mod labeler;
+pub mod pair;
+
+use crate::classes::{load_classes, prompt};
+use crate::clip::{cosine, ClipTextEncoder};
+use crate::error::ModelError;
+use crate::folder::resolve_model_folder;
+use crate::manifest::{Manifest, Task};
+use crate::session::{ExecutionProvider, SessionConfig};
+use core3d_api::{OperatorDescriptor, ParamProblem};
+
+pub fn descriptors() -> Vec<OperatorDescriptor> {
+    let mut all = vec![pair::descriptor()];
+    all.extend(embedder::descriptors());
+    all.push(labeler::descriptor());
+    all
+}
+
+/// Loads the manifest of the folder a node's `model` param names (or `CORE3D_MODELS` finds).
+pub(crate) fn load_model(model: &str, tasks: &[Task]) -> Result<Manifest, ModelError> {
+    let folder = resolve_model_folder("model", model, tasks)?;
+    Manifest::load(&folder)
+}
+
+pub(crate) fn session_config(
+    intra_op_threads: usize,
+    execution_provider: ExecutionProvider,
+) -> SessionConfig {
+    SessionConfig {
+        intra_op_threads,
+        execution_provider,
+    }
+}
+
+pub(crate) fn check_batch(problems: &mut Vec<ParamProblem>, batch_size: usize) {
+    if batch_size == 0 {
+        problems.push(ParamProblem::new(
+            "batch_size",
+            "batch_size must be at least 1",
+        ));
+    }
+}
+
+/// Text embeddings of a class list under a prompt template.
+pub struct ClassTexts {
+    pub names: Vec<String>,
+    pub embeddings: Vec<Vec<f32>>,
+}
+
+impl ClassTexts {
+    pub fn embed(
+        encoder: &mut ClipTextEncoder,
+        classes_file: &str,
+        template: &str,
+    ) -> Result<Self, ModelError> {
+        let names = load_classes(classes_file)?;
+        let prompts: Vec<String> = names.iter().map(|name| prompt(template, name)).collect();
+        let embeddings = encoder.embed(&prompts)?;
+        Ok(Self { names, embeddings })
+    }
+
+    /// `(class index, cosine similarity)`, best first.
+    pub fn ranked(&self, embedding: &[f32]) -> Vec<(usize, f32)> {
+        let mut scores: Vec<(usize, f32)> = self
+            .embeddings
+            .iter()
+            .map(|t| cosine(embedding, t))
+            .enumerate()
+            .collect();
+        scores.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+        scores
+    }
+
+    /// The paper's semantic weight `w_s = max_s cos(e, t_s)` (appendix "Mask Merging"), kept
+    /// at or above [`MIN_SEMANTIC_WEIGHT`] so that a view never gets a zero or negative merge
+    /// weight.
+    pub fn semantic_weight(&self, embedding: &[f32]) -> f32 {
+        let best = self
+            .embeddings
+            .iter()
+            .map(|t| cosine(embedding, t))
+            .fold(f32::NEG_INFINITY, f32::max);
+        best.max(MIN_SEMANTIC_WEIGHT)
+    }
+}
+
+pub const MIN_SEMANTIC_WEIGHT: f32 = 1e-3;
