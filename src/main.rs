@@ -109,6 +109,10 @@ enum Command {
     /// Evaluate against a benchmark's ground truth.
     #[command(subcommand)]
     Eval(EvalCommand),
+    /// Check the model setup: onnxruntime library, execution providers, model folders, threads.
+    Doctor(core3d::cli::doctor::DoctorArgs),
+    /// Embed one mask of an image with the context-aware CLIP embedder and show every crop.
+    Embed(core3d::cli::embed::EmbedArgs),
     /// Run the built-in benchmarks and print ratios against their baselines.
     Bench {
         /// Which benchmark: pipeline, merger or all.
@@ -533,6 +537,8 @@ fn execute(command: Command) -> Result<ExitCode> {
             write_json_report(json.as_deref(), &s)?;
             Ok(ExitCode::SUCCESS)
         }
+        Command::Doctor(args) => core3d::cli::doctor::run(&args),
+        Command::Embed(args) => core3d::cli::embed::run(&args),
         Command::Bench { which, frames } => {
             let text = core3d::bench::run_named(&which, frames)?;
             print!("{text}");

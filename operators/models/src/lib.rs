@@ -7,11 +7,13 @@
 
 pub mod classes;
 pub mod clip;
+pub mod doctor;
 pub mod error;
 pub mod folder;
 pub mod manifest;
 pub mod messages;
 pub mod ops;
+pub mod probe;
 pub mod runtime;
 pub mod session;
 

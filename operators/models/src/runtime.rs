@@ -24,9 +24,18 @@ impl std::fmt::Debug for OrtRuntime {
 }
 
 impl OrtRuntime {
-    /// The version number from the build information, e.g. `1.31.1`.
-    pub fn version(&self) -> Option<&str> {
-        version_from_build_info(&self.build_info)
+    /// The version number, e.g. `1.31.1`: from the build information, else from the file
+    /// name (`libonnxruntime.so.1.31.1`).
+    pub fn version(&self) -> Option<String> {
+        let is_version =
+            |v: &str| v.split('.').count() >= 2 && v.split('.').all(|p| p.parse::<u32>().is_ok());
+        if let Some(version) = version_from_build_info(&self.build_info).filter(|v| is_version(v)) {
+            return Some(version.to_string());
+        }
+        let name = self.library.file_name()?.to_str()?;
+        name.split_once(".so.")
+            .map(|(_, v)| v.to_string())
+            .filter(|v| is_version(v))
     }
 
     /// Execution providers this library was built with, among those core3d can use.
@@ -69,7 +78,8 @@ pub fn runtime() -> Result<&'static OrtRuntime, ModelError> {
 }
 
 fn load() -> Result<OrtRuntime, ModelError> {
-    let library = find_library()?;
+    let found = find_library()?;
+    let library = found.canonicalize().unwrap_or(found);
     let load_error = |message: String| ModelError::LibraryLoad {
         path: library.clone(),
         message,

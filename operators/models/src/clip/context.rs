@@ -38,7 +38,7 @@ impl CropKind {
         }
     }
 
-    fn zeroing(self) -> Zeroing {
+    pub fn zeroing(self) -> Zeroing {
         match self {
             CropKind::Mask => Zeroing::OutsideMask,
             CropKind::Sur => Zeroing::InsideMask,

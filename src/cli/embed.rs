@@ -1,0 +1,86 @@
+//! `core3d embed`: one mask through the context-aware CLIP embedder, every intermediate shown.
+
+use anyhow::Context;
+use core3d_models::clip::context::ContextParams;
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub struct EmbedArgs {
+    /// Model folder (model.yaml with a clip_image network; clip_text too for --labels).
+    #[arg(long, value_name = "DIR")]
+    pub model: PathBuf,
+    /// The RGB image.
+    #[arg(long, value_name = "IMG")]
+    pub image: PathBuf,
+    /// The mask: a PNG of the image's size; a non-zero pixel is in the mask.
+    #[arg(long, value_name = "MASK.png")]
+    pub mask: PathBuf,
+    /// Class list (one name per line): adds the top-5 labels.
+    #[arg(long, value_name = "FILE")]
+    pub labels: Option<PathBuf>,
+    /// Print JSON: {"crops", "crop_embeddings", "weights", "embedding", "labels"}.
+    #[arg(long)]
+    pub json: bool,
+    /// Also write the five preprocessed crops as little-endian f32 [5,3,H,W] (for comparing
+    /// with another implementation on the very same tensors).
+    #[arg(long, value_name = "FILE")]
+    pub dump_crops: Option<PathBuf>,
+    /// onnxruntime intra-op threads.
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
+}
+
+pub fn run(args: &EmbedArgs) -> anyhow::Result<std::process::ExitCode> {
+    let config = core3d_models::SessionConfig {
+        intra_op_threads: args.threads,
+        ..Default::default()
+    };
+    let report = core3d_models::probe::embed_mask(
+        &args.model,
+        &args.image,
+        &args.mask,
+        args.labels.as_deref(),
+        ContextParams::default(),
+        &config,
+    )?;
+    if let Some(path) = &args.dump_crops {
+        let bytes: Vec<u8> = report
+            .preprocessed
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
+        std::fs::write(path, bytes).with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+        return Ok(std::process::ExitCode::SUCCESS);
+    }
+    println!("{:6} {:>22} {:>7}", "crop", "box [x0,y0,x1,y1)", "weight");
+    for name in ["mask", "bbox", "large", "huge", "sur"] {
+        let b = report.crops[name];
+        let sign = if name == "sur" { "-" } else { "+" };
+        println!(
+            "{name:6} {:>22} {sign}{:>6}",
+            format!("[{},{},{},{})", b[0], b[1], b[2], b[3]),
+            report.weights[name]
+        );
+    }
+    let head: Vec<String> = report
+        .embedding
+        .iter()
+        .take(6)
+        .map(|v| format!("{v:.4}"))
+        .collect();
+    println!(
+        "embedding: {} values, unit length: [{}, ...]",
+        report.embedding.len(),
+        head.join(", ")
+    );
+    if let Some(labels) = &report.labels {
+        println!("top labels:");
+        for (name, score) in labels {
+            println!("  {score:.4}  {name}");
+        }
+    }
+    Ok(std::process::ExitCode::SUCCESS)
+}
