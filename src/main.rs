@@ -87,6 +87,9 @@ enum Command {
         /// Overrides a resolver setting: PARAM=VALUE (e.g. llm.base_url=http://127.0.0.1:8080/v1).
         #[arg(long = "set", value_name = "PARAM=VALUE")]
         sets: Vec<String>,
+        /// CLIP model folder (clip_text): mine candidates by CLIP similarity on an embedded map.
+        #[arg(long, value_name = "DIR")]
+        model: Option<String>,
     },
     /// Write a synthetic Replica-layout recording of a procedural room with exact ground truth
     /// (instance and class images, labelled points, Sr3D+ objects and queries).
@@ -406,9 +409,17 @@ fn execute(command: Command) -> Result<ExitCode> {
             json,
             config,
             sets,
+            model,
         } => {
-            let resolver =
+            let mut resolver =
                 core3d_operators::query::Resolver::new(resolver_config(config.as_deref(), &sets)?);
+            if let Some(model) = model {
+                let embedder = core3d_models::text_embedder::ClipTextEmbedder::open(
+                    &model,
+                    &core3d_models::SessionConfig::default(),
+                )?;
+                resolver = resolver.with_embedder(Box::new(embedder));
+            }
             let map = core3d_operators::map_writer::read_map(&map)?;
             let answer = resolver.resolve(&map, &text)?;
             if json {

@@ -33,7 +33,7 @@ fn clip_graph_labels_and_embeds_every_object() {
     let out = tempfile::tempdir().unwrap();
     let out_dir = out.path().to_str().unwrap();
     let (code, _, stderr) = core3d(
-        &["run", "graphs/clip-geometric.yaml", "--out", out_dir],
+        &["run", "graphs/clip-geometric.yaml", "--out", out_dir, "-q"],
         &[("CORE3D_MODELS", "tests/models")],
     );
     assert_eq!(code, 0, "{stderr}");
@@ -64,6 +64,55 @@ fn clip_graph_labels_and_embeds_every_object() {
         let norm: f32 = embedding.0.iter().map(|v| v * v).sum::<f32>().sqrt();
         assert!((norm - 1.0).abs() < 1e-4, "norm {norm}");
         assert!(object.views.iter().all(|v| v.weight > 0.0));
+    }
+    // On the embedded map the resolver mines by CLIP similarity and shows the similarities.
+    let (code, stdout, stderr) = core3d(
+        &[
+            "query",
+            out_dir,
+            "the chair closest to the table",
+            "--model",
+            "tests/models/clip-tiny",
+            "--json",
+        ],
+        &[],
+    );
+    assert!(code == 0 || code == 1, "{stderr}");
+    let answer: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    let mined = &answer["trace"]["candidates"][0];
+    assert_eq!(mined["name"], "chair");
+    assert_eq!(mined["mode"], "embedding");
+    let candidates = mined["candidates"].as_array().unwrap();
+    assert_eq!(candidates.len(), 5, "top_k = 5");
+    use core3d_operators::query::scene::TextEmbedder;
+    let text = core3d_models::text_embedder::ClipTextEmbedder::open(
+        "tests/models/clip-tiny",
+        &Default::default(),
+    )
+    .unwrap()
+    .embed("a photo of a chair")
+    .unwrap();
+    let mut expected: Vec<(u32, f32)> = map
+        .objects
+        .iter()
+        .map(|o| {
+            (
+                o.id,
+                o.embedding
+                    .as_ref()
+                    .unwrap()
+                    .0
+                    .iter()
+                    .zip(&text)
+                    .map(|(a, b)| a * b)
+                    .sum::<f32>(),
+            )
+        })
+        .collect();
+    expected.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+    for (candidate, (id, score)) in candidates.iter().zip(&expected) {
+        assert_eq!(candidate["id"].as_u64(), Some(*id as u64));
+        assert!((candidate["score"].as_f64().unwrap() as f32 - score).abs() < 1e-4);
     }
 }
 

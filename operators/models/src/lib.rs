@@ -16,6 +16,7 @@ pub mod ops;
 pub mod probe;
 pub mod runtime;
 pub mod session;
+pub mod text_embedder;
 
 pub use error::{ModelError, SETUP_COMMAND};
 pub use folder::{list_model_folders, resolve_model_folder, MODELS_ENV};

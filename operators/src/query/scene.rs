@@ -148,9 +148,9 @@ pub enum MiningMode {
     Unlabelled,
 }
 
-/// The objects that may be `name`: every exact label match (or, failing that, labels that
-/// contain the name or are contained in it as whole words), or the top `k` by embedding
-/// similarity. No score threshold.
+/// The objects that may be `name`: the top `k` by embedding similarity when there is an
+/// embedder and the map has embeddings, else every exact label match (or, failing that,
+/// labels that contain the name or are contained in it as whole words). No score threshold.
 pub fn mine(
     scene: &Scene,
     name: &str,
@@ -158,6 +158,28 @@ pub fn mine(
     embedder: Option<&dyn TextEmbedder>,
 ) -> (MiningMode, Vec<Candidate>) {
     let wanted = normalise_label(name);
+    // The paper mines by CLIP similarity when the map has embeddings and a text model is given.
+    if let Some(embedder) = embedder {
+        if scene.objects.iter().any(|o| o.embedding.is_some()) {
+            if let Ok(text) = embedder.embed(&format!("a photo of a {wanted}")) {
+                let mut scored: Vec<Candidate> = scene
+                    .objects
+                    .iter()
+                    .filter_map(|o| {
+                        o.embedding.as_ref().map(|e| Candidate {
+                            id: o.id,
+                            label: o.label.clone(),
+                            score: cosine(e, &text),
+                            dropped: None,
+                        })
+                    })
+                    .collect();
+                scored.sort_by(|a, b| b.score.total_cmp(&a.score).then(a.id.cmp(&b.id)));
+                scored.truncate(k.max(1));
+                return (MiningMode::Embedding, scored);
+            }
+        }
+    }
     if scene.has_labels() {
         let exact: Vec<Candidate> = scene
             .objects
@@ -191,27 +213,6 @@ pub fn mine(
             })
             .collect();
         return (MiningMode::Label, partial);
-    }
-    if let Some(embedder) = embedder {
-        if scene.objects.iter().any(|o| o.embedding.is_some()) {
-            if let Ok(text) = embedder.embed(&format!("a photo of a {wanted}")) {
-                let mut scored: Vec<Candidate> = scene
-                    .objects
-                    .iter()
-                    .filter_map(|o| {
-                        o.embedding.as_ref().map(|e| Candidate {
-                            id: o.id,
-                            label: o.label.clone(),
-                            score: cosine(e, &text),
-                            dropped: None,
-                        })
-                    })
-                    .collect();
-                scored.sort_by(|a, b| b.score.total_cmp(&a.score).then(a.id.cmp(&b.id)));
-                scored.truncate(k.max(1));
-                return (MiningMode::Embedding, scored);
-            }
-        }
     }
     let all = scene
         .objects
