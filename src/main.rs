@@ -118,7 +118,7 @@ enum Command {
     Embed(core3d::cli::embed::EmbedArgs),
     /// Run the built-in benchmarks and print ratios against their baselines.
     Bench {
-        /// Which benchmark: pipeline, merger or all.
+        /// Which benchmark: pipeline, merger, embed (CLIP crop embedder; not in all) or all.
         #[arg(default_value = "all")]
         which: String,
         /// Frames for the pipeline benchmark.

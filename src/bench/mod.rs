@@ -5,6 +5,10 @@
 //!   each frame at every hop (what hand-off by reference avoids).
 //! - `merger`: the merger on a synthetic scene with 1x and 10x as many objects; near-linear
 //!   cost means a ratio near 10.
+//! - `embed` (its own module, not part of `all`): the CLIP crop embedder on a ViT-B/32-shaped
+//!   encoder.
+
+mod embed;
 
 use crate::graph::{validate, GraphSpec, NodeSpec};
 use crate::registry::Registry;
@@ -27,12 +31,13 @@ pub fn run_named(which: &str, frames: u64) -> Result<String> {
     match which {
         "pipeline" => report.push_str(&pipeline(frames)?),
         "merger" => report.push_str(&merger_scaling()),
+        "embed" => report.push_str(&embed::embed()?),
         "all" => {
             report.push_str(&pipeline(frames)?);
             report.push('\n');
             report.push_str(&merger_scaling());
         }
-        other => bail!("unknown benchmark `{other}`; choose pipeline, merger or all"),
+        other => bail!("unknown benchmark `{other}`; choose pipeline, merger, embed or all"),
     }
     Ok(report)
 }
