@@ -89,6 +89,9 @@ enum Command {
         /// Overrides a resolver setting: PARAM=VALUE (e.g. llm.base_url=http://127.0.0.1:8080/v1).
         #[arg(long = "set", value_name = "PARAM=VALUE")]
         sets: Vec<String>,
+        /// CLIP model folder (clip_text): mine candidates by CLIP similarity on an embedded map.
+        #[arg(long, value_name = "DIR")]
+        model: Option<String>,
     },
     /// Write a synthetic Replica-layout recording of a procedural room with exact ground truth
     /// (instance and class images, labelled points, Sr3D+ objects and queries).
@@ -117,9 +120,13 @@ enum Command {
     /// Draw a map written by `run` as a PNG: an oblique and a top-down view, coloured by
     /// object, with --labels the label (or id) at each object.
     Render(core3d::render::RenderArgs),
+    /// Check the model setup: onnxruntime library, execution providers, model folders, threads.
+    Doctor(core3d::cli::doctor::DoctorArgs),
+    /// Embed one mask of an image with the context-aware CLIP embedder and show every crop.
+    Embed(core3d::cli::embed::EmbedArgs),
     /// Run the built-in benchmarks and print ratios against their baselines.
     Bench {
-        /// Which benchmark: pipeline, merger, record or all.
+        /// Which benchmark: pipeline, merger, record, embed (CLIP crop embedder; not in all) or all.
         #[arg(default_value = "all")]
         which: String,
         /// Frames for the pipeline benchmark.
@@ -418,9 +425,17 @@ fn execute(command: Command) -> Result<ExitCode> {
             json,
             config,
             sets,
+            model,
         } => {
-            let resolver =
+            let mut resolver =
                 core3d_operators::query::Resolver::new(resolver_config(config.as_deref(), &sets)?);
+            if let Some(model) = model {
+                let embedder = core3d_models::text_embedder::ClipTextEmbedder::open(
+                    &model,
+                    &core3d_models::SessionConfig::default(),
+                )?;
+                resolver = resolver.with_embedder(Box::new(embedder));
+            }
             let map = core3d_operators::map_writer::read_map(&map)?;
             let answer = resolver.resolve(&map, &text)?;
             if json {
@@ -554,6 +569,8 @@ fn execute(command: Command) -> Result<ExitCode> {
             args.execute()?;
             Ok(ExitCode::SUCCESS)
         }
+        Command::Doctor(args) => core3d::cli::doctor::run(&args),
+        Command::Embed(args) => core3d::cli::embed::run(&args),
         Command::Bench { which, frames } => {
             let text = core3d::bench::run_named(&which, frames)?;
             print!("{text}");

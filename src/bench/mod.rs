@@ -6,7 +6,10 @@
 //! - `merger`: the merger on a synthetic scene with 1x and 10x as many objects; near-linear
 //!   cost means a ratio near 10.
 //! - `record`: the geometric graph with and without `--record` of every edge (`record.rs`).
+//! - `embed` (its own module, not part of `all`): the CLIP crop embedder on a ViT-B/32-shaped
+//!   encoder.
 
+mod embed;
 mod record;
 
 use crate::graph::{validate, GraphSpec, NodeSpec};
@@ -31,6 +34,7 @@ pub fn run_named(which: &str, frames: u64) -> Result<String> {
         "pipeline" => report.push_str(&pipeline(frames)?),
         "merger" => report.push_str(&merger_scaling()),
         "record" => report.push_str(&record::record_overhead(5)?),
+        "embed" => report.push_str(&embed::embed()?),
         "all" => {
             report.push_str(&pipeline(frames)?);
             report.push('\n');
@@ -38,7 +42,7 @@ pub fn run_named(which: &str, frames: u64) -> Result<String> {
             report.push('\n');
             report.push_str(&record::record_overhead(5)?);
         }
-        other => bail!("unknown benchmark `{other}`; choose pipeline, merger, record or all"),
+        other => bail!("unknown benchmark `{other}`; choose pipeline, merger, record, embed or all"),
     }
     Ok(report)
 }

@@ -206,6 +206,7 @@ mod tests {
             bbox_max: [0.0; 3],
             centroid: [0.0; 3],
             views: Vec::new(),
+            top_labels: Vec::new(),
         }
     }
 
