@@ -83,14 +83,16 @@ pub struct BackProjector {
 }
 
 /// A mask's pixels with valid depth, lifted to the world.
-struct Lifted {
-    pixels: Vec<(u32, u32)>,
-    depths: Vec<f32>,
-    points: Vec<f32>,
-    colors: Vec<u8>,
+pub struct Lifted {
+    pub pixels: Vec<(u32, u32)>,
+    pub depths: Vec<f32>,
+    /// Interleaved world x y z.
+    pub points: Vec<f32>,
+    pub colors: Vec<u8>,
 }
 
-fn lift(frame: &Frame, mask: &Mask) -> Lifted {
+/// Lifts the valid-depth pixels of `mask` (the pinhole model, then the camera pose).
+pub fn lift(frame: &Frame, mask: &Mask) -> Lifted {
     let pose = frame.camera_to_world_matrix();
     let rotation = pose.fixed_view::<3, 3>(0, 0).into_owned();
     let translation = pose.fixed_view::<3, 1>(0, 3).into_owned();
@@ -119,48 +121,93 @@ fn lift(frame: &Frame, mask: &Mask) -> Lifted {
     lifted
 }
 
+/// Which pairs of segments have 4-neighbouring pixels: `owner[(y - y0) * width + (x - x0)]`
+/// is 1 + the segment of each pixel of the mask's box, 0 for none. Lists come out sorted.
+fn touching_segments(owner: &[u32], width: usize, segments: usize) -> Vec<Vec<u32>> {
+    let mut touching: Vec<Vec<u32>> = vec![Vec::new(); segments];
+    let mut note = |a: u32, b: u32| {
+        if a != 0 && b != 0 && a != b {
+            touching[a as usize - 1].push(b - 1);
+            touching[b as usize - 1].push(a - 1);
+        }
+    };
+    for (row_start, row) in owner.chunks_exact(width).enumerate() {
+        for x in 0..width {
+            let here = row[x];
+            if here == 0 {
+                continue;
+            }
+            if x + 1 < width {
+                note(here, row[x + 1]);
+            }
+            if let Some(&below) = owner.get((row_start + 1) * width + x) {
+                note(here, below);
+            }
+        }
+    }
+    for list in &mut touching {
+        list.sort_unstable();
+        list.dedup();
+    }
+    touching
+}
+
 impl BackProjector {
-    /// The segments of one mask: one per DBSCAN cluster that is large enough.
+    /// Voxel-downsampled points, their colours and each lifted point's slot among them.
+    fn downsampled(&self, lifted: &Lifted) -> (Vec<f32>, Vec<u8>, Vec<u32>) {
+        if self.params.voxel_size > 0.0 {
+            voxel::downsample(&lifted.points, &lifted.colors, self.params.voxel_size)
+        } else {
+            let identity = (0..lifted.pixels.len() as u32).collect();
+            (lifted.points.clone(), lifted.colors.clone(), identity)
+        }
+    }
+
+    /// The segments of one mask: one per DBSCAN cluster that is large enough, in cluster order.
+    /// Each pass is linear in the mask's pixels; nothing scans all pixels per cluster.
     pub fn split(&self, frame: &Frame, mask: &Mask) -> Vec<Segment3D> {
         let lifted = lift(frame, mask);
         if lifted.pixels.is_empty() {
             return Vec::new();
         }
-        let (points, colors, assignment) = if self.params.voxel_size > 0.0 {
-            voxel::downsample(&lifted.points, &lifted.colors, self.params.voxel_size)
-        } else {
-            let identity = (0..lifted.pixels.len() as u32).collect();
-            (lifted.points.clone(), lifted.colors.clone(), identity)
-        };
+        let (points, colors, assignment) = self.downsampled(&lifted);
         let labels = dbscan(
             &points,
             self.params.dbscan_eps,
             self.params.dbscan_min_points,
         );
         let cluster_count = labels.iter().flatten().max().map_or(0, |&m| m as usize + 1);
-        let mut segments = Vec::new();
-        let mut kept_clusters: Vec<u32> = Vec::new();
-        for cluster in 0..cluster_count as u32 {
-            let members: Vec<usize> = (0..labels.len())
-                .filter(|&i| labels[i] == Some(cluster))
-                .collect();
-            if members.len() < self.params.min_segment_points {
-                continue;
+        let mut members: Vec<Vec<u32>> = vec![Vec::new(); cluster_count];
+        for (i, label) in labels.iter().enumerate() {
+            if let Some(cluster) = label {
+                members[*cluster as usize].push(i as u32);
             }
-            let mut pixels = Vec::new();
-            let mut depth_sum = 0.0f64;
-            for (p, &slot) in assignment.iter().enumerate() {
-                if labels[slot as usize] == Some(cluster) {
-                    pixels.push(lifted.pixels[p]);
-                    depth_sum += lifted.depths[p] as f64;
+        }
+        // Pixels and depth sum of each cluster large enough to keep.
+        let large = |cluster: usize| members[cluster].len() >= self.params.min_segment_points;
+        let mut pixels: Vec<Vec<(u32, u32)>> = vec![Vec::new(); cluster_count];
+        let mut depth_sums = vec![0.0f64; cluster_count];
+        for (p, &slot) in assignment.iter().enumerate() {
+            if let Some(cluster) = labels[slot as usize] {
+                let cluster = cluster as usize;
+                if large(cluster) {
+                    pixels[cluster].push(lifted.pixels[p]);
+                    depth_sums[cluster] += lifted.depths[p] as f64;
                 }
             }
-            let Some(cluster_mask) = Mask::from_pixels(&pixels, mask.score, mask.level) else {
+        }
+        let mut segments = Vec::new();
+        let mut segment_of_cluster: Vec<u32> = vec![0; cluster_count];
+        for cluster in (0..cluster_count).filter(|&c| large(c)) {
+            let cluster_pixels = &pixels[cluster];
+            let Some(cluster_mask) = Mask::from_pixels(cluster_pixels, mask.score, mask.level)
+            else {
                 continue;
             };
-            let mut segment_points = Vec::with_capacity(3 * members.len());
-            let mut segment_colors = Vec::with_capacity(3 * members.len());
-            for &i in &members {
+            let mut segment_points = Vec::with_capacity(3 * members[cluster].len());
+            let mut segment_colors = Vec::with_capacity(3 * members[cluster].len());
+            for &i in &members[cluster] {
+                let i = i as usize;
                 segment_points.extend_from_slice(&points[3 * i..3 * i + 3]);
                 segment_colors.extend_from_slice(&colors[3 * i..3 * i + 3]);
             }
@@ -168,42 +215,28 @@ impl BackProjector {
                 mask: cluster_mask,
                 points: F32Array(segment_points),
                 colors: segment_colors,
-                pixel_count: pixels.len() as u32,
-                mean_depth_m: (depth_sum / pixels.len() as f64) as f32,
+                pixel_count: cluster_pixels.len() as u32,
+                mean_depth_m: (depth_sums[cluster] / cluster_pixels.len() as f64) as f32,
                 embedding: None,
                 semantic_weight: 1.0,
                 source_mask: 0,
                 touching: Vec::new(),
             });
-            kept_clusters.push(cluster);
+            segment_of_cluster[cluster] = segments.len() as u32;
         }
-        // Which kept clusters touch in the image (4-neighbours): those were split by depth.
-        let mut cluster_of_pixel: std::collections::HashMap<(u32, u32), u32> =
-            std::collections::HashMap::new();
+        // Which kept segments touch in the image (4-neighbours): those were split by depth.
+        let bbox = mask.bbox;
+        let width = bbox.width() as usize;
+        let mut owner = vec![0u32; width * bbox.height() as usize];
         for (p, &slot) in assignment.iter().enumerate() {
             if let Some(cluster) = labels[slot as usize] {
-                cluster_of_pixel.insert(lifted.pixels[p], cluster);
+                let (x, y) = lifted.pixels[p];
+                owner[(y - bbox.y0) as usize * width + (x - bbox.x0) as usize] =
+                    segment_of_cluster[cluster as usize];
             }
         }
-        let position = |cluster: u32| kept_clusters.iter().position(|&c| c == cluster);
-        let mut touching: Vec<Vec<u32>> = vec![Vec::new(); segments.len()];
-        for (&(x, y), &cluster) in &cluster_of_pixel {
-            for neighbour in [(x + 1, y), (x, y + 1)] {
-                let Some(&other) = cluster_of_pixel.get(&neighbour) else {
-                    continue;
-                };
-                if other == cluster {
-                    continue;
-                }
-                if let (Some(a), Some(b)) = (position(cluster), position(other)) {
-                    touching[a].push(b as u32);
-                    touching[b].push(a as u32);
-                }
-            }
-        }
-        for (segment, mut list) in segments.iter_mut().zip(touching) {
-            list.sort_unstable();
-            list.dedup();
+        let touching = touching_segments(&owner, width, segments.len());
+        for (segment, list) in segments.iter_mut().zip(touching) {
             // Local indices for now; `process` turns them into frame-wide indices.
             segment.touching = list;
         }
@@ -349,5 +382,192 @@ mod tests {
         frame.depth_m.0[1] = f32::NAN;
         let lifted = lift(&frame, &everything(&frame));
         assert_eq!(lifted.pixels.len(), 6);
+    }
+
+    /// The split as it was before the linear passes (a scan of all pixels per cluster and a
+    /// hash map by pixel for touching), kept as the definition the fast path must match.
+    fn split_reference(projector: &BackProjector, frame: &Frame, mask: &Mask) -> Vec<Segment3D> {
+        let lifted = lift(frame, mask);
+        if lifted.pixels.is_empty() {
+            return Vec::new();
+        }
+        let (points, colors, assignment) = projector.downsampled(&lifted);
+        let params = &projector.params;
+        let labels =
+            crate::geometry::dbscan::sequential(&points, params.dbscan_eps, params.dbscan_min_points);
+        let cluster_count = labels.iter().flatten().max().map_or(0, |&m| m as usize + 1);
+        let mut segments = Vec::new();
+        let mut kept_clusters: Vec<u32> = Vec::new();
+        for cluster in 0..cluster_count as u32 {
+            let members: Vec<usize> = (0..labels.len())
+                .filter(|&i| labels[i] == Some(cluster))
+                .collect();
+            if members.len() < params.min_segment_points {
+                continue;
+            }
+            let mut pixels = Vec::new();
+            let mut depth_sum = 0.0f64;
+            for (p, &slot) in assignment.iter().enumerate() {
+                if labels[slot as usize] == Some(cluster) {
+                    pixels.push(lifted.pixels[p]);
+                    depth_sum += lifted.depths[p] as f64;
+                }
+            }
+            let cluster_mask = Mask::from_pixels(&pixels, mask.score, mask.level).unwrap();
+            let mut segment_points = Vec::new();
+            let mut segment_colors = Vec::new();
+            for &i in &members {
+                segment_points.extend_from_slice(&points[3 * i..3 * i + 3]);
+                segment_colors.extend_from_slice(&colors[3 * i..3 * i + 3]);
+            }
+            segments.push(Segment3D {
+                mask: cluster_mask,
+                points: F32Array(segment_points),
+                colors: segment_colors,
+                pixel_count: pixels.len() as u32,
+                mean_depth_m: (depth_sum / pixels.len() as f64) as f32,
+                embedding: None,
+                semantic_weight: 1.0,
+                source_mask: 0,
+                touching: Vec::new(),
+            });
+            kept_clusters.push(cluster);
+        }
+        let mut cluster_of_pixel = std::collections::HashMap::new();
+        for (p, &slot) in assignment.iter().enumerate() {
+            if let Some(cluster) = labels[slot as usize] {
+                cluster_of_pixel.insert(lifted.pixels[p], cluster);
+            }
+        }
+        let position = |cluster: u32| kept_clusters.iter().position(|&c| c == cluster);
+        let mut touching: Vec<Vec<u32>> = vec![Vec::new(); segments.len()];
+        for (&(x, y), &cluster) in &cluster_of_pixel {
+            for neighbour in [(x + 1, y), (x, y + 1)] {
+                let Some(&other) = cluster_of_pixel.get(&neighbour) else {
+                    continue;
+                };
+                if other == cluster {
+                    continue;
+                }
+                if let (Some(a), Some(b)) = (position(cluster), position(other)) {
+                    touching[a].push(b as u32);
+                    touching[b].push(a as u32);
+                }
+            }
+        }
+        for (segment, mut list) in segments.iter_mut().zip(touching) {
+            list.sort_unstable();
+            list.dedup();
+            segment.touching = list;
+        }
+        segments
+    }
+
+    /// A 64x48 frame with three depth layers (a far wall, a near box cut by a gap, a lone
+    /// pillar) and holes of invalid depth, seen by a rotated camera.
+    fn layered_frame() -> Frame {
+        let (width, height) = (64u32, 48u32);
+        let mut depth = vec![3.0f32; (width * height) as usize];
+        let mut rgb = vec![0u8; 3 * depth.len()];
+        for y in 0..height {
+            for x in 0..width {
+                let i = (y * width + x) as usize;
+                if (10..30).contains(&x) && (8..40).contains(&y) && x != 20 && x != 21 {
+                    depth[i] = 1.2 + 0.004 * y as f32;
+                }
+                if (44..50).contains(&x) && (5..45).contains(&y) {
+                    depth[i] = 2.0;
+                }
+                if (x * 7 + y * 13) % 29 == 0 {
+                    depth[i] = 0.0;
+                }
+                rgb[3 * i] = (x * 4) as u8;
+                rgb[3 * i + 1] = (y * 5) as u8;
+                rgb[3 * i + 2] = 99;
+            }
+        }
+        let (c, s) = (0.8f64.cos(), 0.8f64.sin());
+        Frame {
+            index: 0,
+            timestamp_s: 0.0,
+            width,
+            height,
+            rgb,
+            depth_m: F32Array(depth),
+            camera_to_world: [
+                c, -s, 0.0, 1.5, s, c, 0.0, -0.7, 0.0, 0.0, 1.0, 0.3, 0.0, 0.0, 0.0, 1.0,
+            ],
+            intrinsics: Intrinsics {
+                fx: 60.0,
+                fy: 60.0,
+                cx: 31.5,
+                cy: 23.5,
+            },
+            source: "layers".into(),
+        }
+    }
+
+    #[test]
+    fn the_linear_split_matches_the_reference_split() {
+        let frame = layered_frame();
+        let all: Vec<(u32, u32)> = (0..frame.height)
+            .flat_map(|y| (0..frame.width).map(move |x| (x, y)))
+            .collect();
+        let right: Vec<(u32, u32)> = all.iter().copied().filter(|p| p.0 >= 15).collect();
+        let masks = [
+            Mask::from_pixels(&all, 0.9, 1).unwrap(),
+            Mask::from_pixels(&right, 0.5, 0).unwrap(),
+        ];
+        let mut splits = 0;
+        for params in [
+            BackProjectorParams {
+                voxel_size: 0.0,
+                dbscan_eps: 0.08,
+                dbscan_min_points: 4,
+                min_segment_points: 5,
+            },
+            BackProjectorParams {
+                voxel_size: 0.02,
+                dbscan_eps: 0.1,
+                dbscan_min_points: 3,
+                min_segment_points: 20,
+            },
+        ] {
+            let projector = BackProjector { params };
+            for mask in &masks {
+                let fast = projector.split(&frame, mask);
+                let reference = split_reference(&projector, &frame, mask);
+                assert_eq!(fast.len(), reference.len());
+                splits += fast.len();
+                for (a, b) in fast.iter().zip(&reference) {
+                    assert_eq!(a.mask, b.mask);
+                    assert_eq!(a.points.0, b.points.0);
+                    assert_eq!(a.colors, b.colors);
+                    assert_eq!(a.pixel_count, b.pixel_count);
+                    assert_eq!(a.mean_depth_m, b.mean_depth_m);
+                    assert_eq!(a.touching, b.touching);
+                }
+            }
+        }
+        // Several segments, some touching, so the comparison covers every field.
+        assert!(splits >= 6, "{splits}");
+    }
+
+    #[test]
+    fn touching_is_read_from_4_neighbours() {
+        // A 3x3 box: segment 1 on the left column, 2 in the middle top, 3 at bottom right,
+        // empty elsewhere. 1 touches 2 (side by side at the top); 2 and 3 only meet
+        // diagonally, which does not count.
+        let owner = [
+            1, 2, 0, //
+            1, 0, 0, //
+            0, 0, 3,
+        ];
+        assert_eq!(
+            touching_segments(&owner, 3, 3),
+            vec![vec![1], vec![0], vec![]]
+        );
+        // Vertical neighbours: 1 above 2.
+        assert_eq!(touching_segments(&[1, 2], 1, 2), vec![vec![1], vec![0]]);
     }
 }

@@ -54,7 +54,7 @@ pub fn intersection_count<T: Ord>(a: &[T], b: &[T]) -> usize {
 /// Averages interleaved xyz points (and their RGB) per voxel of edge `size`, in order of first
 /// appearance. Returns the averaged points, colours and, per input point, its output index.
 pub fn downsample(points_xyz: &[f32], colors: &[u8], size: f32) -> (Vec<f32>, Vec<u8>, Vec<u32>) {
-    let mut slot_of: std::collections::HashMap<u64, u32> = std::collections::HashMap::new();
+    let mut slot_of: super::fast_hash::IntMap<u64, u32> = Default::default();
     let mut sums: Vec<[f64; 6]> = Vec::new();
     let mut counts: Vec<u32> = Vec::new();
     let mut assignment = Vec::with_capacity(points_xyz.len() / 3);
