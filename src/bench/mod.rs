@@ -5,6 +5,9 @@
 //!   each frame at every hop (what hand-off by reference avoids).
 //! - `merger`: the merger on a synthetic scene with 1x and 10x as many objects; near-linear
 //!   cost means a ratio near 10.
+//! - `backproject`: see `backproject.rs`.
+
+mod backproject;
 
 use crate::graph::{validate, GraphSpec, NodeSpec};
 use crate::registry::Registry;
@@ -27,17 +30,18 @@ pub fn run_named(which: &str, frames: u64) -> Result<String> {
     match which {
         "pipeline" => report.push_str(&pipeline(frames)?),
         "merger" => report.push_str(&merger_scaling()),
+        "backproject" => report.push_str(&backproject::run()?),
         "all" => {
             report.push_str(&pipeline(frames)?);
             report.push('\n');
             report.push_str(&merger_scaling());
         }
-        other => bail!("unknown benchmark `{other}`; choose pipeline, merger or all"),
+        other => bail!("unknown benchmark `{other}`; choose pipeline, merger, backproject or all"),
     }
     Ok(report)
 }
 
-fn machine() -> String {
+pub(crate) fn machine() -> String {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     format!(
         "{cores} cores, {} build",

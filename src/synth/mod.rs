@@ -307,3 +307,35 @@ pub fn generate(
         gt_points: samples.len(),
     })
 }
+
+/// Frame `index` of `frames` of the room of `seed`, rendered in memory (exact float depth, not
+/// the recording's 16-bit PNG), with its instance image (0: nothing, else instance + 1). For
+/// benchmarks that need a recording's frames without writing one.
+pub fn render_frame(
+    seed: u64,
+    index: u32,
+    frames: u32,
+    width: u32,
+    height: u32,
+) -> (core3d_api::Frame, Vec<u16>) {
+    let room = build_room(seed);
+    let camera = camera_for(&room, index, frames, width, height);
+    let rendered = render(&room, &camera);
+    let frame = core3d_api::Frame {
+        index: index as u64,
+        timestamp_s: index as f64 / 30.0,
+        width,
+        height,
+        rgb: rendered.rgb,
+        depth_m: core3d_api::F32Array(rendered.depth_m),
+        camera_to_world: camera.camera_to_world,
+        intrinsics: core3d_api::Intrinsics {
+            fx: camera.fx,
+            fy: camera.fy,
+            cx: camera.cx,
+            cy: camera.cy,
+        },
+        source: format!("synth{seed:04}_00/frame{index:06}"),
+    };
+    (frame, rendered.instance)
+}
