@@ -4,7 +4,7 @@
 mod support;
 
 use core3d_api::{CameraView, F32Array, Intrinsics, MapObject, ObjectMap};
-use core3d_operators::query::chat::ChatConfig;
+use core3d_operators::query::chat::{ChatConfig, MaxTokens};
 use core3d_operators::query::resolver::{OrientationKind, ParserKind, SelectorKind};
 use core3d_operators::query::scene::{box_object, map_from_boxes};
 use core3d_operators::query::{Resolver, ResolverConfig};
@@ -17,7 +17,21 @@ fn chat(server: &StubServer, timeout_s: f64) -> ChatConfig {
         model: "stub-model".into(),
         api_key_env: "CORE3D_TEST_KEY".into(),
         timeout_s,
+        max_tokens: MaxTokens {
+            parse: 40,
+            index: 5,
+            yes_no: 3,
+        },
+        seed: Some(7),
     }
+}
+
+/// Request `n` carried temperature 0, the seed and the token budget of its reply kind.
+fn assert_budget(server: &StubServer, n: usize, max_tokens: u64) {
+    let request = server.requests.lock().unwrap()[n].clone();
+    assert_eq!(request["temperature"], 0, "{request}");
+    assert_eq!(request["seed"], 7, "{request}");
+    assert_eq!(request["max_tokens"], max_tokens, "{request}");
 }
 
 /// Two chairs and a table: the geometric answer to "the chair closest to the table" is 1.
@@ -61,6 +75,23 @@ fn the_llm_parser_reads_a_four_line_reply() {
     assert!(prompt.starts_with("Your task is to strictly extract structured information"));
     assert!(prompt.contains(&format!("Text: {QUERY}")));
     assert_eq!(server.requests.lock().unwrap()[0]["model"], "stub-model");
+    assert_budget(&server, 0, 40);
+}
+
+#[test]
+fn a_null_seed_is_not_sent() {
+    let server = StubServer::start(vec![Reply::Content("chair\ntable\nclosest\n".into())]);
+    let mut config = chat(&server, 5.0);
+    config.seed = None;
+    let resolver = Resolver::new(ResolverConfig {
+        parser: ParserKind::Llm,
+        llm: config,
+        ..ResolverConfig::default()
+    });
+    resolver.resolve(&room(), QUERY).unwrap();
+    let request = server.requests.lock().unwrap()[0].clone();
+    assert!(request.get("seed").is_none(), "{request}");
+    assert_eq!(request["max_tokens"], 40);
 }
 
 #[test]
@@ -142,6 +173,7 @@ fn the_llm_selector_picks_by_index_and_is_checked() {
     );
     assert!(prompt
         .ends_with("Return only the numeric index (0, 1, 2, ...). Do not return anything else."));
+    assert_budget(&server, 0, 5);
     let fallback = resolver.resolve(&room(), QUERY).unwrap();
     let choice = fallback.trace.choice.unwrap();
     assert_eq!(choice.source, "geometric");
@@ -208,6 +240,8 @@ fn vlm_verification_drops_candidates_answered_no() {
     let answer = resolver.resolve(&map, QUERY).unwrap();
     assert_eq!(server.request_count(), 2);
     assert!(server.has_image(0) && server.has_image(1));
+    assert_budget(&server, 0, 3);
+    assert_budget(&server, 1, 3);
     assert!(server
         .prompt(0)
         .contains("Determine if the object chair is present inside the box"));
@@ -299,6 +333,7 @@ fn vlm_orientation_chooses_a_view_from_the_grid() {
     assert_eq!(orientation.yaw_deg, 90.0);
     assert!(server.has_image(0));
     assert!(server.prompt(0).contains("from the 'front' view"));
+    assert_budget(&server, 0, 5);
     // Behind a bed facing +y is -y: chair 2.
     assert_eq!(answer.object.unwrap().id, 2);
 }

@@ -248,10 +248,10 @@ fn synthetic_views(objects: usize, views: usize) -> Vec<Arc<Segments3D>> {
         .collect()
 }
 
-/// Best of three: seconds to merge the views, and the objects found.
-fn time_merger(views: &[Arc<Segments3D>]) -> (Duration, usize) {
+/// Best of three: seconds to merge the views, the objects found and the merger's heap bytes.
+fn time_merger(views: &[Arc<Segments3D>]) -> (Duration, usize, usize) {
     let mut best = Duration::MAX;
-    let mut objects = 0;
+    let (mut objects, mut bytes) = (0, 0);
     for _ in 0..3 {
         let started = Instant::now();
         let mut merger = Merger::new(MergerParams::default());
@@ -260,15 +260,16 @@ fn time_merger(views: &[Arc<Segments3D>]) -> (Duration, usize) {
         }
         objects = merger.map().objects.len();
         best = best.min(started.elapsed());
+        bytes = merger.heap_bytes();
     }
-    (best, objects)
+    (best, objects, bytes)
 }
 
 fn merger_scaling() -> String {
     let views = 8;
     let base = 40;
-    let (small_time, small_objects) = time_merger(&synthetic_views(base, views));
-    let (large_time, large_objects) = time_merger(&synthetic_views(base * 10, views));
+    let (small_time, small_objects, _) = time_merger(&synthetic_views(base, views));
+    let (large_time, large_objects, _) = time_merger(&synthetic_views(base * 10, views));
     let ratio = large_time.as_secs_f64() / small_time.as_secs_f64();
     let mut text = String::new();
     let _ = writeln!(
@@ -291,6 +292,31 @@ fn merger_scaling() -> String {
         text,
         "  time ratio 10x/1x = {ratio:.2} (target <= 12: {})",
         if ratio <= 12.0 { "met" } else { "NOT met" }
+    );
+    // Scaling in views: the same objects seen 10x as often.
+    let objects = 20;
+    let few = 30;
+    let (few_time, few_objects, few_bytes) = time_merger(&synthetic_views(objects, few));
+    let (many_time, many_objects, many_bytes) = time_merger(&synthetic_views(objects, few * 10));
+    let time_ratio = many_time.as_secs_f64() / few_time.as_secs_f64();
+    let memory_ratio = many_bytes as f64 / few_bytes.max(1) as f64;
+    let _ = writeln!(text, "merger: {objects} objects, views per object 1x and 10x");
+    for (count, time, found, bytes) in [
+        (few, few_time, few_objects, few_bytes),
+        (few * 10, many_time, many_objects, many_bytes),
+    ] {
+        let _ = writeln!(
+            text,
+            "  {count:>4} views -> {found:>4} objects in {:>8.1} ms, merger holds {:>7.1} MB",
+            time.as_secs_f64() * 1e3,
+            bytes as f64 / 1e6
+        );
+    }
+    let _ = writeln!(
+        text,
+        "  time ratio 10x/1x = {time_ratio:.2} (target <= 12: {}), memory ratio = {memory_ratio:.2} (target <= 1.5: {})",
+        if time_ratio <= 12.0 { "met" } else { "NOT met" },
+        if memory_ratio <= 1.5 { "met" } else { "NOT met" }
     );
     text
 }

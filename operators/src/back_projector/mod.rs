@@ -18,6 +18,7 @@ pub struct BackProjectorParams {
     pub dbscan_eps: f32,
     pub dbscan_min_points: usize,
     pub min_segment_points: usize,
+    pub touch_through_invalid_depth: bool,
 }
 
 impl Default for BackProjectorParams {
@@ -27,6 +28,7 @@ impl Default for BackProjectorParams {
             dbscan_eps: 0.1,
             dbscan_min_points: 10,
             min_segment_points: 50,
+            touch_through_invalid_depth: true,
         }
     }
 }
@@ -48,6 +50,10 @@ impl Params for BackProjectorParams {
         (
             "min_segment_points",
             "segments with fewer (downsampled) points are dropped",
+        ),
+        (
+            "touch_through_invalid_depth",
+            "pieces of a mask joined by a run of its invalid-depth pixels (object edges) count as touching, i.e. split by depth, not cut by an occluder",
         ),
     ];
 
@@ -121,27 +127,77 @@ pub fn lift(frame: &Frame, mask: &Mask) -> Lifted {
     lifted
 }
 
+/// In an owner grid: a mask pixel without valid depth, which may join the segments around it.
+const BRIDGE: u32 = u32::MAX;
+
 /// Which pairs of segments have 4-neighbouring pixels: `owner[(y - y0) * width + (x - x0)]`
-/// is 1 + the segment of each pixel of the mask's box, 0 for none. Lists come out sorted.
+/// is 1 + the segment of each pixel of the mask's box, 0 for none, `BRIDGE` for a mask pixel
+/// without depth. Segments that border one 4-connected run of `BRIDGE` pixels touch as well:
+/// depth sensors lose depth at object edges, which would otherwise part a vase from the couch
+/// behind it as if something stood between them. Lists come out sorted.
 fn touching_segments(owner: &[u32], width: usize, segments: usize) -> Vec<Vec<u32>> {
     let mut touching: Vec<Vec<u32>> = vec![Vec::new(); segments];
     let mut note = |a: u32, b: u32| {
-        if a != 0 && b != 0 && a != b {
+        if a != 0 && b != 0 && a != BRIDGE && b != BRIDGE && a != b {
             touching[a as usize - 1].push(b - 1);
             touching[b as usize - 1].push(a - 1);
         }
     };
-    for (row_start, row) in owner.chunks_exact(width).enumerate() {
+    let height = owner.len().checked_div(width).unwrap_or(0);
+    for y in 0..height {
         for x in 0..width {
-            let here = row[x];
-            if here == 0 {
-                continue;
+            let here = owner[y * width + x];
+            if x + 1 < width {
+                note(here, owner[y * width + x + 1]);
+            }
+            if y + 1 < height {
+                note(here, owner[(y + 1) * width + x]);
+            }
+        }
+    }
+    // Runs of bridge pixels, flood-filled; every pair of segments around one run touches.
+    let mut visited = vec![false; owner.len()];
+    let mut stack = Vec::new();
+    for start in 0..owner.len() {
+        if owner[start] != BRIDGE || visited[start] {
+            continue;
+        }
+        visited[start] = true;
+        stack.push(start);
+        let mut around: Vec<u32> = Vec::new();
+        while let Some(cell) = stack.pop() {
+            let (x, y) = (cell % width, cell / width);
+            let mut neighbours = [None; 4];
+            if x > 0 {
+                neighbours[0] = Some(cell - 1);
             }
             if x + 1 < width {
-                note(here, row[x + 1]);
+                neighbours[1] = Some(cell + 1);
             }
-            if let Some(&below) = owner.get((row_start + 1) * width + x) {
-                note(here, below);
+            if y > 0 {
+                neighbours[2] = Some(cell - width);
+            }
+            if y + 1 < height {
+                neighbours[3] = Some(cell + width);
+            }
+            for next in neighbours.into_iter().flatten() {
+                match owner[next] {
+                    0 => {}
+                    BRIDGE => {
+                        if !visited[next] {
+                            visited[next] = true;
+                            stack.push(next);
+                        }
+                    }
+                    segment => around.push(segment),
+                }
+            }
+        }
+        around.sort_unstable();
+        around.dedup();
+        for (i, &a) in around.iter().enumerate() {
+            for &b in &around[i + 1..] {
+                note(a, b);
             }
         }
     }
@@ -228,6 +284,14 @@ impl BackProjector {
         let bbox = mask.bbox;
         let width = bbox.width() as usize;
         let mut owner = vec![0u32; width * bbox.height() as usize];
+        if self.params.touch_through_invalid_depth {
+            for (x, y) in mask.pixels() {
+                let depth = frame.depth_at(x, y);
+                if !(depth > 0.0 && depth.is_finite()) {
+                    owner[(y - bbox.y0) as usize * width + (x - bbox.x0) as usize] = BRIDGE;
+                }
+            }
+        }
         for (p, &slot) in assignment.iter().enumerate() {
             if let Some(cluster) = labels[slot as usize] {
                 let (x, y) = lifted.pixels[p];
@@ -352,6 +416,7 @@ mod tests {
                 dbscan_eps: 0.5,
                 dbscan_min_points: 2,
                 min_segment_points: 1,
+                touch_through_invalid_depth: true,
             },
         };
         let segments = projector.split(&frame, &everything(&frame));
@@ -525,12 +590,14 @@ mod tests {
                 dbscan_eps: 0.08,
                 dbscan_min_points: 4,
                 min_segment_points: 5,
+                touch_through_invalid_depth: false,
             },
             BackProjectorParams {
                 voxel_size: 0.02,
                 dbscan_eps: 0.1,
                 dbscan_min_points: 3,
                 min_segment_points: 20,
+                touch_through_invalid_depth: false,
             },
         ] {
             let projector = BackProjector { params };
@@ -569,5 +636,61 @@ mod tests {
         );
         // Vertical neighbours: 1 above 2.
         assert_eq!(touching_segments(&[1, 2], 1, 2), vec![vec![1], vec![0]]);
+    }
+
+    #[test]
+    fn pieces_parted_by_invalid_depth_touch_and_pieces_parted_by_nothing_do_not() {
+        // fx = 10 on the 8x1 strip: pixels 0..3 at 1 m (a vase), pixel 3 without depth (its
+        // edge), pixels 4..8 at 3 m (the couch). Without depth at pixel 3 the two pieces have
+        // no 4-neighbouring pixels; through the invalid pixel they touch: split by depth.
+        let mut frame = strip();
+        frame.intrinsics.fx = 10.0;
+        frame.intrinsics.fy = 10.0;
+        frame.depth_m.0 = vec![1.0, 1.0, 1.0, 0.0, 3.0, 3.0, 3.0, 3.0];
+        let params = BackProjectorParams {
+            voxel_size: 0.0,
+            dbscan_eps: 0.5,
+            dbscan_min_points: 2,
+            min_segment_points: 1,
+            touch_through_invalid_depth: true,
+        };
+        let projector = BackProjector {
+            params: params.clone(),
+        };
+        let segments = projector.split(&frame, &everything(&frame));
+        assert_eq!(segments.len(), 2);
+        assert_eq!(segments[0].touching, vec![1]);
+        assert_eq!(segments[1].touching, vec![0]);
+        let strict = BackProjector {
+            params: BackProjectorParams {
+                touch_through_invalid_depth: false,
+                ..params
+            },
+        };
+        let segments = strict.split(&frame, &everything(&frame));
+        assert!(segments[0].touching.is_empty() && segments[1].touching.is_empty());
+        // A mask with a gap of pixels outside it (an occluder in front) stays non-touching.
+        frame.depth_m.0[3] = 2.0;
+        let gapped: Vec<(u32, u32)> = [0, 1, 2, 4, 5, 6, 7].iter().map(|&x| (x, 0)).collect();
+        let mask = Mask::from_pixels(&gapped, 1.0, 0).unwrap();
+        let segments = projector.split(&frame, &mask);
+        assert_eq!(segments.len(), 2);
+        assert!(segments[0].touching.is_empty());
+    }
+
+    #[test]
+    fn a_run_of_bridge_pixels_joins_every_segment_around_it() {
+        // Segments 1, 2, 3 around one run of bridge pixels (B); segment 4 touches only 3.
+        const B: u32 = BRIDGE;
+        let owner = [
+            1, B, 2, //
+            0, B, 0, //
+            3, B, 0, //
+            4, 0, 0,
+        ];
+        assert_eq!(
+            touching_segments(&owner, 3, 4),
+            vec![vec![1, 2], vec![0, 2], vec![0, 1, 3], vec![2]]
+        );
     }
 }

@@ -12,8 +12,15 @@ const MULTIPLIER: u64 = 0x9E37_79B9_7F4A_7C15;
 
 impl Hasher for IntHasher {
     fn finish(&self) -> u64 {
-        // Fold the high bits down: hashbrown takes its bucket from the low bits.
-        self.0 ^ (self.0 >> 29)
+        // A multiply leaves its low bits depending on the key's low bits only (one axis of a
+        // packed voxel key); hashbrown takes buckets from the low bits and tags from the high
+        // ones, so every bit must depend on every key bit: MurmurHash3's 64-bit finaliser.
+        let mut h = self.0;
+        h ^= h >> 33;
+        h = h.wrapping_mul(0xFF51_AFD7_ED55_8CCD);
+        h ^= h >> 33;
+        h = h.wrapping_mul(0xC4CE_B9FE_1A85_EC53);
+        h ^ (h >> 33)
     }
 
     fn write(&mut self, bytes: &[u8]) {
@@ -53,6 +60,10 @@ mod tests {
         };
         assert_ne!(hash(1), hash(2));
         assert_ne!(hash(1) & 0xff, hash(2) & 0xff);
+        // Keys differing only in their high bits (the x of a packed voxel key) still differ
+        // in the low bits that pick a bucket.
+        let low: std::collections::HashSet<u64> = (0..64u64).map(|x| hash(x << 42) & 0xfff).collect();
+        assert!(low.len() > 56, "{}", low.len());
         let mut map: IntMap<u64, u32> = IntMap::default();
         for key in 0..1000u64 {
             map.insert(key << 21, key as u32);

@@ -22,6 +22,7 @@
 //! non-touching pieces of one mask in at least `sibling_ratio` of the frames that see both
 //! are joined; touching pieces are never evidence.
 
+mod accumulator;
 mod iov;
 mod objects;
 mod weights;
@@ -29,7 +30,8 @@ mod weights;
 pub use iov::{iov, MergeCriterion};
 pub use weights::{view_weight, DepthWeight};
 
-use crate::geometry::{union_find::UnionFind, voxel};
+use crate::geometry::{fast_hash::IntMap, union_find::UnionFind, voxel};
+use accumulator::Accumulator;
 use core3d_api::{
     require_non_negative, require_positive, CameraView, Input, NodeInstance, ObjectMap, Operator,
     OperatorDescriptor, OperatorError, Outputs, ParamProblem, Params, PortSpec, Segments3D,
@@ -52,6 +54,8 @@ pub struct MergerParams {
     pub min_views: usize,
     pub absorb_ratio: f32,
     pub sibling_ratio: f32,
+    pub retire_covered: f32,
+    pub snapshot_every: usize,
 }
 
 impl Default for MergerParams {
@@ -68,6 +72,8 @@ impl Default for MergerParams {
             min_views: 1,
             absorb_ratio: 0.8,
             sibling_ratio: 0.5,
+            retire_covered: 0.9,
+            snapshot_every: 0,
         }
     }
 }
@@ -85,6 +91,8 @@ impl Params for MergerParams {
         ("min_views", "objects seen in fewer frames are dropped"),
         ("absorb_ratio", "an object with at least this fraction of its voxels inside a larger object joins it (1.0 disables)"),
         ("sibling_ratio", "objects holding pieces of one 2D mask cut apart by an occluder, in at least this fraction of the frames seeing both, are joined (0 disables)"),
+        ("retire_covered", "an earlier segment that a newer one merges with and covers by at least this fraction of its voxels is no longer compared with new segments: time and memory stop growing with the views (0: compare with all)"),
+        ("snapshot_every", "emit the map so far on `snapshots` every this many frames, for live viewers (0: never)"),
     ];
 
     fn check(&self) -> Vec<ParamProblem> {
@@ -100,6 +108,7 @@ impl Params for MergerParams {
             ("delta", self.delta),
             ("absorb_ratio", self.absorb_ratio),
             ("sibling_ratio", self.sibling_ratio),
+            ("retire_covered", self.retire_covered),
         ] {
             if !(0.0..=1.0).contains(&value) {
                 problems.push(ParamProblem::new(name, format!("{name} must be in [0, 1]")));
@@ -123,27 +132,38 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
         |params, _| Ok(NodeInstance::Operator(Box::new(Merger::new(params)))),
     )
     .input(PortSpec::of::<Segments3D>("segments", "3D segments per frame"))
-    .output(PortSpec::of::<ObjectMap>("map", "the object map, once, at end of stream"))]
+    .output(PortSpec::of::<ObjectMap>("map", "the object map, once, at end of stream"))
+    .output(PortSpec::of::<ObjectMap>(
+        "snapshots",
+        "the map so far, every `snapshot_every` frames (nothing when 0)",
+    ))]
 }
 
-/// One stored view segment.
-pub(crate) struct StoredSegment {
+/// What the merger keeps of each segment for the refinements: a few numbers, not its points.
+pub(crate) struct SegmentRecord {
     /// Position of its frame among the frames added.
-    pub(crate) frame_number: usize,
-    pub(crate) frame: Arc<Segments3D>,
-    pub(crate) index: usize,
-    pub(crate) voxels: Vec<u64>,
-    pub(crate) weight: f32,
+    pub(crate) frame_number: u32,
+    /// Position among its frame's segments.
+    pub(crate) index: u32,
+    pub(crate) source_mask: u32,
+    /// Segments of its frame (by position) whose pixels touch its own.
+    pub(crate) touching: Vec<u32>,
 }
 
 pub struct Merger {
     params: MergerParams,
     criterion: MergeCriterion,
     depth_weight: DepthWeight,
-    segments: Vec<StoredSegment>,
+    records: Vec<SegmentRecord>,
+    /// IoV voxel count of each segment.
+    volumes: Vec<u32>,
     components: UnionFind,
-    /// Voxel key -> segments occupying it.
-    index: HashMap<u64, Vec<u32>>,
+    /// The accumulated component whose union-find root is the index.
+    accumulators: Vec<Option<Accumulator>>,
+    /// Voxel key -> segments occupying it that are still compared with new segments.
+    index: IntMap<u64, Vec<u32>>,
+    /// Voxel keys of the segments in `index`.
+    live: IntMap<u32, Vec<u64>>,
     cameras: Vec<CameraView>,
 }
 
@@ -160,23 +180,46 @@ impl Merger {
                 far_m: params.depth_far,
             },
             params,
-            segments: Vec::new(),
+            records: Vec::new(),
+            volumes: Vec::new(),
             components: UnionFind::new(0),
-            index: HashMap::new(),
+            accumulators: Vec::new(),
+            index: IntMap::default(),
+            live: IntMap::default(),
             cameras: Vec::new(),
         }
+    }
+
+    /// Joins the components of segments `a` and `b`, folding the accumulators together.
+    fn join(&mut self, a: usize, b: usize) {
+        let (root_a, root_b) = (self.components.find(a), self.components.find(b));
+        if root_a == root_b {
+            return;
+        }
+        let root = self.components.union(root_a, root_b);
+        let other = if root == root_a { root_b } else { root_a };
+        let folded = self.accumulators[other].take();
+        let host = self.accumulators[root].take();
+        self.accumulators[root] = match (host, folded) {
+            (Some(mut host), Some(folded)) => {
+                host.absorb(&folded);
+                Some(host)
+            }
+            (host, folded) => host.or(folded),
+        };
     }
 
     /// Adds one frame's segments, joining each with the earlier segments it may merge with.
     pub fn add(&mut self, frame: Arc<Segments3D>) {
         self.cameras.push(frame.camera.clone());
+        let frame_number = (self.cameras.len() - 1) as u32;
         for (index, segment) in frame.segments.iter().enumerate() {
             let voxels = voxel::voxel_keys(&segment.points.0, self.params.voxel_size);
             if voxels.is_empty() {
                 continue;
             }
             let id = self.components.push();
-            let mut shared: HashMap<u32, usize> = HashMap::new();
+            let mut shared: IntMap<u32, usize> = IntMap::default();
             for key in &voxels {
                 if let Some(owners) = self.index.get(key) {
                     for &owner in owners {
@@ -184,41 +227,83 @@ impl Merger {
                     }
                 }
             }
-            let mut candidates: Vec<(u32, usize)> = shared.into_iter().collect();
-            candidates.sort_unstable();
-            for (other, intersection) in candidates {
-                let other_volume = self.segments[other as usize].voxels.len();
-                if self
-                    .criterion
-                    .accepts(intersection, voxels.len(), other_volume)
-                {
-                    self.components.union(id, other as usize);
-                }
-            }
-            for key in &voxels {
-                self.index.entry(*key).or_default().push(id as u32);
-            }
             let weight = view_weight(
                 &self.depth_weight,
                 segment.mean_depth_m,
                 segment.semantic_weight,
                 segment.pixel_count,
             );
-            self.segments.push(StoredSegment {
-                frame_number: self.cameras.len() - 1,
-                frame: frame.clone(),
-                index,
-                voxels,
-                weight,
+            self.records.push(SegmentRecord {
+                frame_number,
+                index: index as u32,
+                source_mask: segment.source_mask,
+                touching: segment.touching.clone(),
             });
+            self.volumes.push(voxels.len() as u32);
+            self.accumulators.push(None);
+            let mut candidates: Vec<(u32, usize)> = shared.into_iter().collect();
+            candidates.sort_unstable();
+            // The segment's own accumulator is made last, straight into the component it
+            // ends up in: no per-segment point table that is folded away at once.
+            let mut covered = Vec::new();
+            for (other, intersection) in candidates {
+                let other_volume = self.volumes[other as usize] as usize;
+                if self
+                    .criterion
+                    .accepts(intersection, voxels.len(), other_volume)
+                {
+                    self.join(id, other as usize);
+                    let retire = self.params.retire_covered;
+                    if retire > 0.0 && intersection as f32 >= retire * other_volume as f32 {
+                        covered.push(other);
+                    }
+                }
+            }
+            let root = self.components.find(id);
+            let frame_index = frame.camera.frame_index;
+            let point_voxel = self.params.point_voxel_size;
+            match self.accumulators[root].as_mut() {
+                Some(host) => {
+                    host.add_segment(id as u32, segment, frame_index, &voxels, weight, point_voxel)
+                }
+                None => {
+                    self.accumulators[root] = Some(Accumulator::of_segment(
+                        id as u32,
+                        segment,
+                        frame_index,
+                        voxels.clone(),
+                        weight,
+                        point_voxel,
+                    ))
+                }
+            }
+            for key in &voxels {
+                self.index.entry(*key).or_default().push(id as u32);
+            }
+            for other in covered {
+                self.retire(other);
+            }
+            self.live.insert(id as u32, voxels);
         }
     }
 
-    /// The map of everything added so far.
-    pub fn map(&mut self) -> ObjectMap {
+    /// Takes `segment` out of the voxel index: a newer segment of its object covers it, and
+    /// new views are compared with that one. Its points and view stay in its component.
+    fn retire(&mut self, segment: u32) {
+        if let Some(voxels) = self.live.remove(&segment) {
+            for key in voxels {
+                if let Some(owners) = self.index.get_mut(&key) {
+                    owners.retain(|&o| o != segment);
+                }
+            }
+        }
+    }
+
+    /// Segment ids grouped by component, components in order of their first segment.
+    fn groups(&mut self) -> Vec<Vec<usize>> {
         let mut members: Vec<Vec<usize>> = Vec::new();
-        let mut slot_of_root: HashMap<usize, usize> = HashMap::new();
-        for segment in 0..self.segments.len() {
+        let mut slot_of_root: IntMap<usize, usize> = IntMap::default();
+        for segment in 0..self.records.len() {
             let root = self.components.find(segment);
             let slot = *slot_of_root.entry(root).or_insert_with(|| {
                 members.push(Vec::new());
@@ -226,15 +311,35 @@ impl Merger {
             });
             members[slot].push(segment);
         }
-        let members = join_siblings(members, &self.segments, self.params.sibling_ratio);
-        let members = absorb_contained(members, &self.segments, self.params.absorb_ratio);
-        let mut objects = Vec::new();
+        members
+    }
+
+    /// The map of everything added so far (also while frames keep coming: snapshots).
+    pub fn map(&mut self) -> ObjectMap {
+        let members = self.groups();
+        let members = join_siblings(members, &self.records, self.params.sibling_ratio);
+        // One accumulator per group of components.
+        let mut grouped: Vec<Accumulator> = Vec::with_capacity(members.len());
         for group in &members {
-            let object = objects::build_object(
-                objects.len() as u32,
-                group.iter().map(|&m| &self.segments[m]),
-                self.params.point_voxel_size,
-            );
+            let mut roots: Vec<usize> = group.iter().map(|&s| self.components.find(s)).collect();
+            roots.sort_unstable();
+            roots.dedup();
+            let mut merged = Accumulator::default();
+            for (n, root) in roots.iter().enumerate() {
+                if let Some(accumulator) = &self.accumulators[*root] {
+                    if n == 0 {
+                        merged = accumulator.clone();
+                    } else {
+                        merged.absorb(accumulator);
+                    }
+                }
+            }
+            grouped.push(merged);
+        }
+        let grouped = absorb_contained(grouped, &self.records, self.params.absorb_ratio);
+        let mut objects = Vec::new();
+        for group in &grouped {
+            let object = objects::build_object(objects.len() as u32, group);
             if object.point_count() >= self.params.min_points
                 && object.view_count() >= self.params.min_views
             {
@@ -249,7 +354,22 @@ impl Merger {
     }
 
     pub fn segment_count(&self) -> usize {
-        self.segments.len()
+        self.records.len()
+    }
+
+    /// Segments still compared with new ones (in the voxel index).
+    pub fn live_segment_count(&self) -> usize {
+        self.live.len()
+    }
+
+    /// Approximate heap bytes held: accumulators, index and records.
+    pub fn heap_bytes(&self) -> usize {
+        let accumulators: usize = self.accumulators.iter().flatten().map(|a| a.heap_bytes()).sum();
+        let index: usize = self.index.values().map(|o| 8 + 24 + o.capacity() * 4).sum();
+        let live: usize = self.live.values().map(|v| 4 + 24 + v.capacity() * 8).sum();
+        let records = self.records.capacity() * std::mem::size_of::<SegmentRecord>()
+            + self.records.iter().map(|r| r.touching.capacity() * 4).sum::<usize>();
+        accumulators + index + live + records + self.volumes.capacity() * 4
     }
 }
 
@@ -257,28 +377,28 @@ impl Merger {
 /// the frames in which both groups have segments.
 fn join_siblings(
     groups: Vec<Vec<usize>>,
-    segments: &[StoredSegment],
+    records: &[SegmentRecord],
     ratio: f32,
 ) -> Vec<Vec<usize>> {
     if ratio <= 0.0 || groups.len() < 2 {
         return groups;
     }
-    // Two stored segments are occlusion siblings: one frame, one mask, pixels apart.
+    // Two segments are occlusion siblings: one frame, one mask, pixels apart.
     let cut_by_occluder = |a: usize, b: usize| {
-        let (sa, sb) = (&segments[a], &segments[b]);
-        let (pa, pb) = (&sa.frame.segments[sa.index], &sb.frame.segments[sb.index]);
-        pa.source_mask == pb.source_mask && !pa.touching.contains(&(sb.index as u32))
+        let (ra, rb) = (&records[a], &records[b]);
+        ra.frame_number == rb.frame_number
+            && ra.source_mask == rb.source_mask
+            && !ra.touching.contains(&rb.index)
     };
     // The frames of each group, and the pieces of each (frame, mask).
-    let mut frames_of: Vec<Vec<usize>> = vec![Vec::new(); groups.len()];
-    let mut pieces: HashMap<(usize, u32), Vec<(usize, usize)>> = HashMap::new();
+    let mut frames_of: Vec<Vec<u32>> = vec![Vec::new(); groups.len()];
+    let mut pieces: HashMap<(u32, u32), Vec<(usize, usize)>> = HashMap::new();
     for (group, members) in groups.iter().enumerate() {
         for &s in members {
-            let segment = &segments[s];
-            frames_of[group].push(segment.frame_number);
-            let mask = segment.frame.segments[segment.index].source_mask;
+            let record = &records[s];
+            frames_of[group].push(record.frame_number);
             pieces
-                .entry((segment.frame_number, mask))
+                .entry((record.frame_number, record.source_mask))
                 .or_default()
                 .push((group, s));
         }
@@ -288,7 +408,7 @@ fn join_siblings(
         frames.dedup();
     }
     // (a, b) with a < b -> frames in which they hold occlusion siblings.
-    let mut evidence: HashMap<(usize, usize), Vec<usize>> = HashMap::new();
+    let mut evidence: HashMap<(usize, usize), Vec<u32>> = HashMap::new();
     for (&(frame, _), entries) in &pieces {
         for (i, &(group_a, segment_a)) in entries.iter().enumerate() {
             for &(group_b, segment_b) in &entries[i + 1..] {
@@ -332,46 +452,74 @@ fn regroup(groups: Vec<Vec<usize>>, joined: &mut UnionFind) -> Vec<Vec<usize>> {
     merged
 }
 
+/// The (frame, mask) of each view of a group, sorted.
+fn sightings(group: &Accumulator, records: &[SegmentRecord]) -> Vec<(u32, u32)> {
+    let mut seen: Vec<(u32, u32)> = group
+        .views
+        .iter()
+        .map(|(segment, _)| {
+            let record = &records[*segment as usize];
+            (record.frame_number, record.source_mask)
+        })
+        .collect();
+    seen.sort_unstable();
+    seen.dedup();
+    seen
+}
+
+/// Whether `small` and `host` were told apart by the mask generator: in at least half of the
+/// frames that see `small`, `host` is seen too, through another mask. A partial view hidden by
+/// an occluder is seen alone; a cushion on a couch is seen beside it.
+fn told_apart(small: &[(u32, u32)], host: &[(u32, u32)]) -> bool {
+    let mut frames: Vec<u32> = small.iter().map(|&(frame, _)| frame).collect();
+    frames.dedup();
+    let beside = frames
+        .iter()
+        .filter(|&&frame| {
+            let masks_of = |seen: &[(u32, u32)]| -> Vec<u32> {
+                seen.iter()
+                    .filter(|&&(f, _)| f == frame)
+                    .map(|&(_, m)| m)
+                    .collect()
+            };
+            let (mine, theirs) = (masks_of(small), masks_of(host));
+            theirs.iter().any(|m| !mine.contains(m))
+        })
+        .count();
+    !frames.is_empty() && 2 * beside >= frames.len()
+}
+
 /// Joins each group whose voxels lie inside a larger group's voxels by at least `ratio` into
-/// that group (the one sharing most voxels), smallest groups first. Groups keep their order.
+/// that group (the one sharing most voxels), smallest groups first, unless the two were seen
+/// side by side as different masks (`told_apart`). Groups keep the order of their first
+/// member.
 fn absorb_contained(
-    groups: Vec<Vec<usize>>,
-    segments: &[StoredSegment],
+    groups: Vec<Accumulator>,
+    records: &[SegmentRecord],
     ratio: f32,
-) -> Vec<Vec<usize>> {
+) -> Vec<Accumulator> {
     if ratio >= 1.0 || groups.len() < 2 {
         return groups;
     }
-    let voxels: Vec<Vec<u64>> = groups
-        .iter()
-        .map(|group| {
-            let mut keys: Vec<u64> = group
-                .iter()
-                .flat_map(|&s| segments[s].voxels.iter().copied())
-                .collect();
-            keys.sort_unstable();
-            keys.dedup();
-            keys
-        })
-        .collect();
-    let mut owners: HashMap<u64, Vec<u32>> = HashMap::new();
-    for (group, keys) in voxels.iter().enumerate() {
-        for key in keys {
+    let seen: Vec<Vec<(u32, u32)>> = groups.iter().map(|g| sightings(g, records)).collect();
+    let size = |g: usize| groups[g].voxels.len();
+    let mut owners: IntMap<u64, Vec<u32>> = IntMap::default();
+    for (group, accumulator) in groups.iter().enumerate() {
+        for key in &accumulator.voxels {
             owners.entry(*key).or_default().push(group as u32);
         }
     }
-    let larger = |a: usize, b: usize| {
-        (voxels[a].len(), std::cmp::Reverse(a)) > (voxels[b].len(), std::cmp::Reverse(b))
-    };
+    let larger =
+        |a: usize, b: usize| (size(a), std::cmp::Reverse(a)) > (size(b), std::cmp::Reverse(b));
     let mut order: Vec<usize> = (0..groups.len()).collect();
-    order.sort_by_key(|&g| (voxels[g].len(), g));
+    order.sort_by_key(|&g| (size(g), g));
     let mut joined = UnionFind::new(groups.len());
     for &small in &order {
-        if voxels[small].is_empty() {
+        if size(small) == 0 {
             continue;
         }
-        let mut shared: HashMap<u32, usize> = HashMap::new();
-        for key in &voxels[small] {
+        let mut shared: IntMap<u32, usize> = IntMap::default();
+        for key in &groups[small].voxels {
             for &other in &owners[key] {
                 if larger(other as usize, small) {
                     *shared.entry(other).or_default() += 1;
@@ -382,16 +530,31 @@ fn absorb_contained(
             .into_iter()
             .max_by(|a, b| a.1.cmp(&b.1).then(b.0.cmp(&a.0)));
         if let Some((host, count)) = best {
-            if count as f32 >= ratio * voxels[small].len() as f32 {
+            if count as f32 >= ratio * size(small) as f32
+                && !told_apart(&seen[small], &seen[host as usize])
+            {
                 joined.union(host as usize, small);
             }
         }
     }
-    regroup(groups, &mut joined)
+    let positions: Vec<Vec<usize>> = (0..groups.len()).map(|g| vec![g]).collect();
+    let mut slots: Vec<Option<Accumulator>> = groups.into_iter().map(Some).collect();
+    regroup(positions, &mut joined)
+        .into_iter()
+        .map(|members| {
+            let mut merged = slots[members[0]].take().unwrap_or_default();
+            for &m in &members[1..] {
+                if let Some(other) = slots[m].take() {
+                    merged.absorb(&other);
+                }
+            }
+            merged
+        })
+        .collect()
 }
 
 impl Operator for Merger {
-    fn process(&mut self, input: &Input, _outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
+    fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
         let frame = input.get::<Segments3D>()?;
         for segment in &frame.segments {
             if segment.points.len() % 3 != 0 {
@@ -401,13 +564,18 @@ impl Operator for Merger {
             }
         }
         self.add(frame);
+        let every = self.params.snapshot_every;
+        if every > 0 && self.cameras.len() % every == 0 {
+            let snapshot = self.map();
+            outputs.send::<ObjectMap>("snapshots", input.seq, snapshot)?;
+        }
         Ok(())
     }
 
     fn finish(&mut self, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
         let map = self.map();
         tracing::info!(
-            segments = self.segments.len(),
+            segments = self.records.len(),
             objects = map.objects.len(),
             "merged"
         );

@@ -1,58 +1,30 @@
-//! Building one map object from the view segments of a component.
+//! Building one map object from the accumulated components of a group.
 
-use super::StoredSegment;
+use super::accumulator::Accumulator;
 use crate::geometry::voxel;
-use core3d_api::{F32Array, I32Array, MapObject, ObjectView};
+use core3d_api::{F32Array, I32Array, MapObject};
 
-pub(crate) fn build_object<'a>(
-    id: u32,
-    members: impl Iterator<Item = &'a StoredSegment>,
-    point_voxel_size: f32,
-) -> MapObject {
-    let mut points = Vec::new();
-    let mut colors = Vec::new();
-    let mut voxels: Vec<u64> = Vec::new();
-    let mut views = Vec::new();
-    let mut embedding_sum: Option<Vec<f64>> = None;
-    let mut weight_sum = 0.0f64;
-    for member in members {
-        let segment = &member.frame.segments[member.index];
-        points.extend_from_slice(&segment.points.0);
-        colors.extend_from_slice(&segment.colors);
-        voxels.extend_from_slice(&member.voxels);
-        views.push(ObjectView {
-            frame_index: member.frame.camera.frame_index,
-            pixel_count: segment.pixel_count,
-            bbox: segment.mask.bbox,
-            weight: member.weight,
-        });
-        if let Some(embedding) = &segment.embedding {
-            let sum = embedding_sum.get_or_insert_with(|| vec![0.0; embedding.len()]);
-            if sum.len() == embedding.len() {
-                for (s, e) in sum.iter_mut().zip(&embedding.0) {
-                    *s += member.weight as f64 * *e as f64;
-                }
-                weight_sum += member.weight as f64;
-            }
-        }
-    }
-    voxels.sort_unstable();
-    voxels.dedup();
-    let (points, colors, _) = voxel::downsample(&points, &colors, point_voxel_size);
-    let embedding = embedding_sum.and_then(|sum| normalised_mean(&sum, weight_sum));
+pub(crate) fn build_object(id: u32, group: &Accumulator) -> MapObject {
+    let (points, colors) = group.points_and_colors();
+    let mut views = group.views.clone();
+    views.sort_unstable_by_key(|(segment, _)| *segment);
+    let embedding = group
+        .embedding_sum
+        .as_ref()
+        .and_then(|sum| normalised_mean(sum, group.weight_sum));
     let (bbox_min, bbox_max, centroid) = bounds(&points);
     MapObject {
         id,
         points: F32Array(points),
         colors,
-        voxels: I32Array(voxels.iter().flat_map(|&k| voxel::unpack(k)).collect()),
+        voxels: I32Array(group.voxels.iter().flat_map(|&k| voxel::unpack(k)).collect()),
         embedding,
         label: None,
         score: None,
         bbox_min,
         bbox_max,
         centroid,
-        views,
+        views: views.into_iter().map(|(_, view)| view).collect(),
     }
 }
 

@@ -82,18 +82,135 @@ fn partial_views_chain_into_one_object() {
     assert_eq!(map.cameras.len(), 3);
 }
 
-#[test]
-fn cushion_on_a_couch_stays_separate() {
-    // Couch: 2.0 x 0.9 x 0.8 m. Cushion: 0.4 x 0.4 x 0.2 m lying on its seat (z from 0.8).
-    let mut merger = merger();
-    merger.add(frame(0, vec![slab((0.0, 2.0), 0.9, 0.8, None, 1000)]));
-    let mut cushion = slab((0.6, 1.0), 0.4, 0.2, None, 100);
+/// A couch (2.0 x 0.9 x 0.8 m box) and a cushion (0.4 x 0.4 m, `height` tall) sunk `sunk` m
+/// into its seat, as two masks of one frame.
+fn couch_and_cushion(height: f32, sunk: f32) -> (Segment3D, Segment3D) {
+    let couch = slab((0.0, 2.0), 0.9, 0.8, None, 1000);
+    let mut cushion = Segment3D {
+        source_mask: 1,
+        ..slab((0.6, 1.0), 0.4, height, None, 100)
+    };
     for p in cushion.points.0.chunks_exact_mut(3) {
-        p[2] += 0.8;
+        p[2] += 0.8 - sunk;
     }
-    merger.add(frame(1, vec![cushion]));
-    let map = merger.map();
-    assert_eq!(map.objects.len(), 2);
+    (couch, cushion)
+}
+
+#[test]
+fn cushion_on_a_couch_stays_separate_by_the_balanced_criterion() {
+    // Default params (5 cm voxels). The cushion, 20 cm tall and sunk 8 cm into the seat,
+    // fills 5 voxel layers of which 2 lie inside the couch's voxels: IoV(cushion, couch) =
+    // 2/5 = 0.4 > gamma, so a one-sided test would merge them; IoV(couch, cushion) = 128 /
+    // 11520 = 0.011 < gamma is what keeps them apart. 40% inside is under absorb_ratio too.
+    let (couch, cushion) = couch_and_cushion(0.2, 0.08);
+    let cushion_voxels = voxel::voxel_keys(&cushion.points.0, 0.05);
+    let couch_voxels = voxel::voxel_keys(&couch.points.0, 0.05);
+    let shared = voxel::intersection_count(&cushion_voxels, &couch_voxels);
+    assert_eq!((shared, cushion_voxels.len(), couch_voxels.len()), (128, 320, 11520));
+    let defaults = MergerParams::default();
+    assert!(iov(shared, cushion_voxels.len()) > defaults.gamma);
+    let mut merger = Merger::new(defaults);
+    merger.add(frame(0, vec![couch.clone(), cushion.clone()]));
+    merger.add(frame(1, vec![couch, cushion]));
+    assert_eq!(merger.map().objects.len(), 2);
+}
+
+#[test]
+fn a_cushion_inside_the_couch_voxels_is_not_absorbed_when_seen_beside_it() {
+    // A 4 cm cushion sunk 4 cm: all its voxels lie inside the couch's (100% >= absorb_ratio).
+    // It is seen in both frames as a mask of its own beside the couch's: told apart.
+    let (couch, cushion) = couch_and_cushion(0.04, 0.04);
+    let mut merger = Merger::new(MergerParams::default());
+    merger.add(frame(0, vec![couch.clone(), cushion.clone()]));
+    merger.add(frame(1, vec![couch.clone(), cushion.clone()]));
+    assert_eq!(merger.map().objects.len(), 2);
+    // The same piece seen only on its own (an occluded partial view) is absorbed.
+    let mut merger = Merger::new(MergerParams::default());
+    merger.add(frame(0, vec![couch.clone()]));
+    merger.add(frame(1, vec![couch]));
+    merger.add(frame(2, vec![cushion]));
+    assert_eq!(merger.map().objects.len(), 1);
+}
+
+/// Frame `index` seeing the floor left (x 0..1 m) and right (x 2..3 m) of a table leg: as two
+/// pieces of one mask when `one_mask`, touching in the image when `touching`.
+fn floor_pieces(index: u64, one_mask: bool, touching: bool) -> Arc<Segments3D> {
+    let left = slab((0.0, 1.0), 0.5, 0.05, None, 500);
+    let mut right = slab((2.0, 3.0), 0.5, 0.05, None, 500);
+    if !one_mask {
+        right.source_mask = 1;
+    }
+    let (mut left, mut right) = (left, right);
+    if touching {
+        left.touching = vec![1];
+        right.touching = vec![0];
+    }
+    frame(index, vec![left, right])
+}
+
+#[test]
+fn pieces_of_one_mask_cut_by_an_occluder_are_joined() {
+    let mut cut = merger();
+    cut.add(floor_pieces(0, true, false));
+    assert_eq!(cut.map().objects.len(), 1);
+    // Touching pieces were split by depth: never evidence.
+    let mut split = merger();
+    split.add(floor_pieces(0, true, true));
+    assert_eq!(split.map().objects.len(), 2);
+    // sibling_ratio 0 disables the join.
+    let mut disabled = Merger::new(MergerParams {
+        sibling_ratio: 0.0,
+        ..cut.params.clone()
+    });
+    disabled.add(floor_pieces(0, true, false));
+    assert_eq!(disabled.map().objects.len(), 2);
+}
+
+#[test]
+fn siblings_join_in_at_least_sibling_ratio_of_the_frames_seeing_both() {
+    // Seen as one mask in 1 frame of 2 (0.5 >= 0.5): joined; in 1 of 3: apart.
+    let mut merger = merger();
+    merger.add(floor_pieces(0, true, false));
+    merger.add(floor_pieces(1, false, false));
+    assert_eq!(merger.map().objects.len(), 1);
+    merger.add(floor_pieces(2, false, false));
+    assert_eq!(merger.map().objects.len(), 2);
+}
+
+#[test]
+fn covered_views_retire_and_the_map_stays_the_same() {
+    // The bar of `partial_views_chain_into_one_object` seen 40 times in three alternating
+    // views: every view repeats one three frames earlier, which it covers entirely and
+    // retires. At most the last three views stay compared; the map is that of comparing all.
+    let views: Vec<Arc<Segments3D>> = (0..40)
+        .map(|i| {
+            let start = 0.7 * (i % 3) as f32;
+            frame(i, vec![slab((start, start + 1.6), 0.2, 0.2, None, 100)])
+        })
+        .collect();
+    let mut all = Merger::new(MergerParams {
+        retire_covered: 0.0,
+        ..merger().params.clone()
+    });
+    let mut retiring = merger();
+    for view in &views {
+        all.add(view.clone());
+        retiring.add(view.clone());
+    }
+    assert_eq!(all.map(), retiring.map());
+    assert_eq!(all.live_segment_count(), 40);
+    assert_eq!(retiring.live_segment_count(), 3);
+}
+
+#[test]
+fn snapshots_are_maps_of_the_frames_so_far() {
+    let mut merger = merger();
+    merger.add(frame(0, vec![slab((0.0, 1.0), 0.2, 0.2, None, 100)]));
+    let early = merger.map();
+    merger.add(frame(1, vec![slab((3.0, 4.0), 0.2, 0.2, None, 100)]));
+    assert_eq!(early.objects.len(), 1);
+    assert_eq!(merger.map().objects.len(), 2);
+    assert_eq!(merger.map().cameras.len(), 2);
 }
 
 #[test]

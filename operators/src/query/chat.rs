@@ -6,7 +6,7 @@ use serde_json::{json, Value};
 use std::time::Duration;
 
 /// Where and how to reach a chat model.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ChatConfig {
     /// Endpoint root, e.g. `http://127.0.0.1:8080/v1`; `/chat/completions` is appended.
@@ -16,6 +16,65 @@ pub struct ChatConfig {
     pub api_key_env: String,
     /// Seconds before a request is abandoned (0: 60).
     pub timeout_s: f64,
+    /// The most tokens each kind of reply may take. Without a cap a small model generates
+    /// until its context is full, and a single-slot server stays busy past the timeout.
+    pub max_tokens: MaxTokens,
+    /// Sent as `seed` (with `temperature: 0`) so that servers that sample anyway repeat
+    /// themselves; `null` sends none, for servers that reject the field.
+    pub seed: Option<u64>,
+}
+
+impl Default for ChatConfig {
+    fn default() -> Self {
+        Self {
+            base_url: String::new(),
+            model: String::new(),
+            api_key_env: String::new(),
+            timeout_s: 0.0,
+            max_tokens: MaxTokens::default(),
+            seed: Some(0),
+        }
+    }
+}
+
+/// Which reply a request asks for, and so its token budget.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ReplyKind {
+    /// The query parse: four short lines.
+    Parse,
+    /// One index among the candidates (selection, viewpoint choice).
+    Index,
+    /// Yes or no (the red-box check).
+    YesNo,
+}
+
+/// Token budgets per reply kind, fitted to the replies with room for a little chatter.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MaxTokens {
+    pub parse: u32,
+    pub index: u32,
+    pub yes_no: u32,
+}
+
+impl Default for MaxTokens {
+    fn default() -> Self {
+        Self {
+            parse: 96,
+            index: 8,
+            yes_no: 4,
+        }
+    }
+}
+
+impl MaxTokens {
+    pub fn of(&self, kind: ReplyKind) -> u32 {
+        match kind {
+            ReplyKind::Parse => self.parse,
+            ReplyKind::Index => self.index,
+            ReplyKind::YesNo => self.yes_no,
+        }
+    }
 }
 
 /// Why a chat request produced no usable reply.
@@ -71,12 +130,8 @@ impl ChatClient {
         )
     }
 
-    /// Sends `text` (and `images`, as PNG data URLs) and returns the reply's content.
-    pub fn ask(&self, text: &str, images: &[ImagePart]) -> Result<String, ChatError> {
-        let url = self.url();
-        if url.starts_with("https://") && !cfg!(feature = "https") {
-            return Err(ChatError::NoTls { url });
-        }
+    /// The request body: one user message, `temperature: 0`, the budget of `kind`, the seed.
+    pub fn request_body(&self, text: &str, images: &[ImagePart], kind: ReplyKind) -> Value {
         let content = if images.is_empty() {
             json!(text)
         } else {
@@ -89,11 +144,30 @@ impl ChatClient {
             }
             Value::Array(parts)
         };
-        let body = json!({
+        let mut body = json!({
             "model": self.config.model,
             "messages": [{"role": "user", "content": content}],
             "temperature": 0,
+            "max_tokens": self.config.max_tokens.of(kind),
         });
+        if let Some(seed) = self.config.seed {
+            body["seed"] = json!(seed);
+        }
+        body
+    }
+
+    /// Sends `text` (and `images`, as PNG data URLs) and returns the reply's content.
+    pub fn ask(
+        &self,
+        text: &str,
+        images: &[ImagePart],
+        kind: ReplyKind,
+    ) -> Result<String, ChatError> {
+        let url = self.url();
+        if url.starts_with("https://") && !cfg!(feature = "https") {
+            return Err(ChatError::NoTls { url });
+        }
+        let body = self.request_body(text, images, kind);
         let mut request = self
             .agent
             .post(&url)

@@ -1,7 +1,7 @@
 //! The paper's LLM prompts (appendix "LLM Prompts for Object Retrieval") and strict readers
 //! of their replies.
 
-use super::chat::ChatClient;
+use super::chat::{ChatClient, ReplyKind};
 use super::model::{Noun, Orientation, ParsedQuery, Relation, Side};
 use super::parse::parse_noun;
 use super::relations::Anchors;
@@ -93,7 +93,7 @@ pub fn read_parse_reply(reply: &str) -> Result<ParsedQuery, String> {
 
 pub fn parse_with_llm(client: &ChatClient, query: &str) -> Result<ParsedQuery, String> {
     let reply = client
-        .ask(&parse_prompt(query), &[])
+        .ask(&parse_prompt(query), &[], ReplyKind::Parse)
         .map_err(|e| e.to_string())?;
     read_parse_reply(&reply)
 }
@@ -200,7 +200,7 @@ pub fn select_with_llm(
     orientation: Option<&OrientationTrace>,
 ) -> Result<u32, String> {
     let prompt = selection_prompt(query, parsed, targets, anchors, orientation);
-    let reply = client.ask(&prompt, &[]).map_err(|e| e.to_string())?;
+    let reply = client.ask(&prompt, &[], ReplyKind::Index).map_err(|e| e.to_string())?;
     let index = read_index_reply(&reply, targets.len())?;
     Ok(targets[index].id)
 }
