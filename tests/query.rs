@@ -122,7 +122,27 @@ fn eval_writes_the_fixed_json_shape() {
         );
     }
     assert_eq!(report["overall"]["n"], 239);
-    assert!(report["by_relation"]["closest"]["A@0.25"].as_f64().unwrap() <= 100.0);
+    // The file holds the numbers of the protocol, not just their shape: the same run in
+    // process gives the same accuracies.
+    let expected = evaluate(
+        &queries,
+        &scenes,
+        &MapSource::Oracle,
+        &Resolver::new(ResolverConfig::default()),
+        |_, _| {},
+    )
+    .unwrap();
+    let close = |value: &serde_json::Value, expected: f64| {
+        (value.as_f64().unwrap() - expected).abs() < 1e-9
+    };
+    assert!(close(&report["overall"]["A@0.25"], expected.overall.a_025));
+    assert!(close(&report["view_dep"]["A@0.1"], expected.view_dep.a_01));
+    let closest = &expected.by_relation["closest"];
+    assert!(close(
+        &report["by_relation"]["closest"]["A@0.25"],
+        closest.a_025
+    ));
+    assert_eq!(report["by_relation"]["closest"]["n"], closest.n as u64);
 }
 
 #[test]
@@ -144,6 +164,7 @@ fn query_answers_on_the_fused_geometric_map() {
         "the chair that is closest to the table",
     ]);
     assert_eq!(code, 0, "{stderr}");
+    let text = stdout.clone();
     assert!(stdout.starts_with("answer: object "), "{stdout}");
     assert!(
         stdout.contains("parse (deterministic): target `chair`, relation closest, anchors [table]"),
@@ -159,7 +180,10 @@ fn query_answers_on_the_fused_geometric_map() {
     ]);
     assert_eq!(code, 0);
     let answer: serde_json::Value = serde_json::from_str(&stdout).unwrap();
-    assert!(answer["object"]["id"].is_u64());
+    // The text and the JSON name the same object, and it heads the ranking.
+    let id = answer["object"]["id"].as_u64().unwrap();
+    assert!(text.starts_with(&format!("answer: object {id}")), "{text}");
+    assert_eq!(answer["trace"]["choice"]["ranking"][0]["id"], id, "{answer}");
     assert_eq!(answer["trace"]["parse"]["source"], "deterministic");
     assert!(
         answer["trace"]["choice"]["ranking"]

@@ -171,7 +171,18 @@ fn the_oracle_graph_recovers_instances_and_classes() {
         "nearest-instance",
     ]);
     assert_eq!(code, 0);
-    assert!(stdout.starts_with("mAcc "), "{stdout}");
+    // "mAcc A  mIoU B  fmIoU C": every score read, and high with oracle labels.
+    let first_line = stdout.lines().next().unwrap_or("");
+    let words: Vec<&str> = first_line.split_whitespace().collect();
+    assert_eq!(
+        words.iter().step_by(2).copied().collect::<Vec<_>>(),
+        vec!["mAcc", "mIoU", "fmIoU"],
+        "{stdout}"
+    );
+    for score in words.iter().skip(1).step_by(2) {
+        let value: f64 = score.parse().unwrap();
+        assert!((0.9..=1.0).contains(&value), "{stdout}");
+    }
 
     // The synthetic queries read unchanged by the Sr3D protocol.
     let (code, stdout, stderr) = core3d(&[

@@ -25,6 +25,10 @@ Return exactly four lines."
 }
 
 fn noun_with_attributes(text: &str) -> Option<Noun> {
+    // A labelled line ("MAIN OBJECT: chair") is the model echoing the prompt's field names.
+    if text.contains(':') {
+        return None;
+    }
     let mut parts = text.split(',').map(str::trim).filter(|p| !p.is_empty());
     let name = parse_noun(parts.next()?).name;
     if name.is_empty() {
@@ -246,7 +250,17 @@ mod tests {
         assert!(read_parse_reply("desk\nchair\nbetween\n")
             .unwrap_err()
             .contains("two related"));
-        assert!(read_parse_reply("MAIN OBJECT: chair\ntable\nclosest\n\nextra").is_err());
+        // Four lines, so only the label on line 1 can reject it.
+        assert_eq!(
+            read_parse_reply("MAIN OBJECT: chair\ntable\nclosest\n").unwrap_err(),
+            "line 1 names no object"
+        );
+        assert!(read_parse_reply("chair\nANCHOR: table\nclosest\n")
+            .unwrap_err()
+            .contains("line 2: bad object"));
+        assert!(read_parse_reply("chair\ntable\nclosest\n\nextra")
+            .unwrap_err()
+            .contains("expected 4 lines"));
     }
 
     #[test]

@@ -194,7 +194,12 @@ pub fn singular(name: &str) -> String {
         Some((head, last)) => (format!("{head} "), last),
         None => (String::new(), name),
     };
-    let last = if last.ends_with("ies") && last.len() > 4 {
+    let last = if last.ends_with("lves") {
+        // shelves, bookshelves, halves: -lf words.
+        format!("{}f", &last[..last.len() - 3])
+    } else if last == "knives" {
+        "knife".to_string()
+    } else if last.ends_with("ies") && last.len() > 4 {
         format!("{}y", &last[..last.len() - 3])
     } else if last.ends_with("ches")
         || last.ends_with("shes")
@@ -535,7 +540,11 @@ mod tests {
         assert_eq!(parsed.anchors[0].attributes, vec!["wooden"]);
         assert_eq!(singular("boxes"), "box");
         assert_eq!(singular("glass"), "glass");
-        assert_eq!(singular("shelves"), singular("shelve"));
+        assert_eq!(singular("shelves"), "shelf");
+        assert_eq!(singular("bookshelves"), "bookshelf");
+        assert_eq!(singular("shelf"), "shelf");
+        assert_eq!(singular("knives"), "knife");
+        assert_eq!(singular("stoves"), "stove");
         assert_eq!(singular("trash cans"), "trash can");
     }
 
