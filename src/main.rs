@@ -53,6 +53,12 @@ enum Command {
         /// No progress line.
         #[arg(long, short)]
         quiet: bool,
+        /// Runs NODE with N replicas (repeatable; same as --set NODE.replicas=N).
+        #[arg(long = "replicas", value_name = "NODE=N")]
+        replicas: Vec<String>,
+        /// Writes the per-node statistics (as in --stats) to FILE as JSON.
+        #[arg(long, value_name = "FILE")]
+        stats_json: Option<PathBuf>,
     },
     /// Check a graph file and report every problem with its line.
     Validate {
@@ -336,7 +342,24 @@ fn execute(command: Command) -> Result<ExitCode> {
             stats,
             capacity,
             quiet,
+            replicas,
+            stats_json,
         } => {
+            let mut sets = sets;
+            for text in &replicas {
+                let Some((node, count)) = text.split_once('=') else {
+                    bail!("--replicas `{text}`: expected NODE=N");
+                };
+                sets.push(format!("{node}.replicas={count}"));
+            }
+            let write_stats = |report: &core3d::runtime::RunReport| -> Result<()> {
+                if let Some(path) = &stats_json {
+                    let json = core3d::runtime::stats_to_json(&report.nodes, report.elapsed);
+                    std::fs::write(path, serde_json::to_string_pretty(&json)? + "\n")
+                        .with_context(|| format!("cannot write {}", path.display()))?;
+                }
+                Ok(())
+            };
             let graph = match load(&file, &registry, &sets, input.as_deref()) {
                 Ok(graph) => graph,
                 Err(error) => return Ok(report_graph_error(&error)),
@@ -357,6 +380,7 @@ fn execute(command: Command) -> Result<ExitCode> {
                     if stats {
                         print!("{}", format_table(&report.nodes, report.elapsed));
                     }
+                    write_stats(&report)?;
                     if report.stopped_early {
                         eprintln!(
                             "interrupted after {} frames; what was produced is in {}",
@@ -377,6 +401,7 @@ fn execute(command: Command) -> Result<ExitCode> {
                     if stats {
                         print!("{}", format_table(&report.nodes, report.elapsed));
                     }
+                    write_stats(&report)?;
                     eprintln!(
                         "error: node `{}` ({}) failed {}: {}",
                         failure.node,

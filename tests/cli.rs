@@ -449,3 +449,57 @@ fn ctrl_c_stops_the_run_gracefully() {
         "{stdout}"
     );
 }
+
+#[test]
+fn replicas_and_stats_json_from_the_command_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let stats = dir.path().join("stats.json");
+    let (code, stderr) = run_on(
+        &common::replica_sample(),
+        &dir.path().join("out"),
+        &[
+            "--replicas",
+            "segments=3",
+            "--set",
+            "masks.replicas=2",
+            "--stats-json",
+            stats.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(code, 0, "{stderr}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    let node = |id: &str| {
+        json["nodes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|n| n["node"] == id)
+            .cloned()
+            .unwrap()
+    };
+    assert_eq!(node("segments")["replicas"], 3, "{json}");
+    assert_eq!(node("masks")["replicas"], 2, "{json}");
+    assert_eq!(node("merge")["replicas"], 1, "{json}");
+    let frames = node("frames")["messages"].as_u64().unwrap();
+    assert!(frames > 0);
+    assert_eq!(node("segments")["messages"].as_u64().unwrap(), frames);
+    for key in ["busy_ms", "p50_ms", "p95_ms", "in_wait_ms", "out_wait_ms"] {
+        assert!(node("segments")[key].is_f64(), "{key}: {json}");
+    }
+    // Bad counts and stateful nodes are refused before anything runs.
+    let (code, stderr) = run_on(
+        &common::replica_sample(),
+        &dir.path().join("out2"),
+        &["--replicas", "segments=0"],
+    );
+    assert_eq!(code, 2, "{stderr}");
+    assert!(stderr.contains("segments.replicas"), "{stderr}");
+    let (code, stderr) = run_on(
+        &common::replica_sample(),
+        &dir.path().join("out3"),
+        &["--replicas", "merge=2"],
+    );
+    assert_ne!(code, 0, "{stderr}");
+    assert!(stderr.contains("merge"), "{stderr}");
+}

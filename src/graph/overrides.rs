@@ -54,6 +54,18 @@ pub fn apply_set(spec: &mut GraphSpec, overrides: &[SetOverride]) -> Result<(), 
     let mut problems = Vec::new();
     for o in overrides {
         match spec.nodes.iter_mut().find(|n| n.id == o.node) {
+            // `replicas` is the node's own setting, not an operator param.
+            Some(node) if o.param == "replicas" => match o.value.as_u64() {
+                Some(n) if (1..=u32::MAX as u64).contains(&n) => node.replicas = n as u32,
+                _ => {
+                    let message = format!(
+                        "--set {}.replicas: expected a whole number of at least 1, got {}",
+                        o.node, o.value
+                    );
+                    let node_id = o.node.clone();
+                    problems.push(command_line_diagnostic(spec, Some(&node_id), message));
+                }
+            },
             Some(node) => {
                 node.params.insert(
                     o.param.clone(),

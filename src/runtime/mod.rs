@@ -13,7 +13,7 @@ mod wiring;
 mod worker;
 
 pub use state::{NodeFailure, StopHandle};
-pub use stats::{format_table, quantile, NodeStats};
+pub use stats::{format_table, quantile, to_json as stats_to_json, NodeStats};
 
 use crate::graph::Graph;
 use core3d_api::{BuildContext, NodeInstance};

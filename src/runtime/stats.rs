@@ -127,6 +127,28 @@ pub fn format_table(stats: &[NodeStats], elapsed: Duration) -> String {
     table
 }
 
+/// The table's numbers as JSON, for scripts: one object per node plus the wall time.
+pub fn to_json(stats: &[NodeStats], elapsed: Duration) -> serde_json::Value {
+    let ms = |d: Duration| d.as_secs_f64() * 1e3;
+    let nodes: Vec<serde_json::Value> = stats
+        .iter()
+        .map(|s| {
+            serde_json::json!({
+                "node": s.node,
+                "kind": s.kind,
+                "replicas": s.replicas,
+                "messages": s.messages,
+                "busy_ms": ms(s.busy),
+                "p50_ms": ms(s.latency_quantile(0.5)),
+                "p95_ms": ms(s.latency_quantile(0.95)),
+                "in_wait_ms": ms(s.blocked_on_input),
+                "out_wait_ms": ms(s.blocked_on_output),
+            })
+        })
+        .collect();
+    serde_json::json!({ "wall_ms": ms(elapsed), "nodes": nodes })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -150,5 +172,25 @@ mod tests {
         let table = format_table(&[stats], Duration::from_secs(1));
         assert!(table.lines().nth(1).unwrap().starts_with("masks"));
         assert!(table.contains("10.0"));
+    }
+
+    #[test]
+    fn json_holds_the_table_numbers() {
+        let mut stats = NodeStats::new("merge", "merger", 2);
+        stats.record(Duration::from_millis(4));
+        stats.record(Duration::from_millis(2));
+        stats.blocked_on_input = Duration::from_millis(7);
+        let json = to_json(&[stats], Duration::from_millis(1500));
+        assert_eq!(json["wall_ms"], 1500.0);
+        let node = &json["nodes"][0];
+        assert_eq!(
+            (&node["node"], &node["replicas"], &node["messages"]),
+            (&serde_json::json!("merge"), &serde_json::json!(2), &serde_json::json!(2))
+        );
+        assert_eq!(node["busy_ms"], 6.0);
+        assert_eq!(node["p50_ms"], 2.0);
+        assert_eq!(node["p95_ms"], 4.0);
+        assert_eq!(node["in_wait_ms"], 7.0);
+        assert_eq!(node["out_wait_ms"], 0.0);
     }
 }
