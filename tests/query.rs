@@ -183,7 +183,10 @@ fn query_answers_on_the_fused_geometric_map() {
     // The text and the JSON name the same object, and it heads the ranking.
     let id = answer["object"]["id"].as_u64().unwrap();
     assert!(text.starts_with(&format!("answer: object {id}")), "{text}");
-    assert_eq!(answer["trace"]["choice"]["ranking"][0]["id"], id, "{answer}");
+    assert_eq!(
+        answer["trace"]["choice"]["ranking"][0]["id"], id,
+        "{answer}"
+    );
     assert_eq!(answer["trace"]["parse"]["source"], "deterministic");
     assert!(
         answer["trace"]["choice"]["ranking"]

@@ -300,7 +300,10 @@ fn merger_scaling() -> String {
     let (many_time, many_objects, many_bytes) = time_merger(&synthetic_views(objects, few * 10));
     let time_ratio = many_time.as_secs_f64() / few_time.as_secs_f64();
     let memory_ratio = many_bytes as f64 / few_bytes.max(1) as f64;
-    let _ = writeln!(text, "merger: {objects} objects, views per object 1x and 10x");
+    let _ = writeln!(
+        text,
+        "merger: {objects} objects, views per object 1x and 10x"
+    );
     for (count, time, found, bytes) in [
         (few, few_time, few_objects, few_bytes),
         (few * 10, many_time, many_objects, many_bytes),

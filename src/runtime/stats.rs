@@ -185,7 +185,11 @@ mod tests {
         let node = &json["nodes"][0];
         assert_eq!(
             (&node["node"], &node["replicas"], &node["messages"]),
-            (&serde_json::json!("merge"), &serde_json::json!(2), &serde_json::json!(2))
+            (
+                &serde_json::json!("merge"),
+                &serde_json::json!(2),
+                &serde_json::json!(2)
+            )
         );
         assert_eq!(node["busy_ms"], 6.0);
         assert_eq!(node["p50_ms"], 2.0);

@@ -458,8 +458,11 @@ mod tests {
         }
         let (points, colors, assignment) = projector.downsampled(&lifted);
         let params = &projector.params;
-        let labels =
-            crate::geometry::dbscan::sequential(&points, params.dbscan_eps, params.dbscan_min_points);
+        let labels = crate::geometry::dbscan::sequential(
+            &points,
+            params.dbscan_eps,
+            params.dbscan_min_points,
+        );
         let cluster_count = labels.iter().flatten().max().map_or(0, |&m| m as usize + 1);
         let mut segments = Vec::new();
         let mut kept_clusters: Vec<u32> = Vec::new();

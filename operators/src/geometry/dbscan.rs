@@ -187,8 +187,7 @@ pub fn dbscan(points_xyz: &[f32], eps: f32, min_points: usize) -> Vec<Option<u32
         .collect();
     let cluster_of_cell: Vec<Option<u32>> = (0..cells)
         .map(|cell| {
-            (!core_members[cell].is_empty())
-                .then(|| cluster_of_root[&(joined.find(cell) as u64)])
+            (!core_members[cell].is_empty()).then(|| cluster_of_root[&(joined.find(cell) as u64)])
         })
         .collect();
 

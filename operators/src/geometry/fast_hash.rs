@@ -62,7 +62,8 @@ mod tests {
         assert_ne!(hash(1) & 0xff, hash(2) & 0xff);
         // Keys differing only in their high bits (the x of a packed voxel key) still differ
         // in the low bits that pick a bucket.
-        let low: std::collections::HashSet<u64> = (0..64u64).map(|x| hash(x << 42) & 0xfff).collect();
+        let low: std::collections::HashSet<u64> =
+            (0..64u64).map(|x| hash(x << 42) & 0xfff).collect();
         assert!(low.len() > 56, "{}", low.len());
         let mut map: IntMap<u64, u32> = IntMap::default();
         for key in 0..1000u64 {

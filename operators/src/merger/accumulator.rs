@@ -86,7 +86,13 @@ impl Accumulator {
         ));
         if let Some(embedding) = &segment.embedding {
             let single = Accumulator {
-                embedding_sum: Some(embedding.0.iter().map(|&e| weight as f64 * e as f64).collect()),
+                embedding_sum: Some(
+                    embedding
+                        .0
+                        .iter()
+                        .map(|&e| weight as f64 * e as f64)
+                        .collect(),
+                ),
                 embedding_owner: id,
                 weight_sum: weight as f64,
                 ..Accumulator::default()

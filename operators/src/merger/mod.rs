@@ -263,9 +263,14 @@ impl Merger {
             let frame_index = frame.camera.frame_index;
             let point_voxel = self.params.point_voxel_size;
             match self.accumulators[root].as_mut() {
-                Some(host) => {
-                    host.add_segment(id as u32, segment, frame_index, &voxels, weight, point_voxel)
-                }
+                Some(host) => host.add_segment(
+                    id as u32,
+                    segment,
+                    frame_index,
+                    &voxels,
+                    weight,
+                    point_voxel,
+                ),
                 None => {
                     self.accumulators[root] = Some(Accumulator::of_segment(
                         id as u32,
@@ -364,11 +369,20 @@ impl Merger {
 
     /// Approximate heap bytes held: accumulators, index and records.
     pub fn heap_bytes(&self) -> usize {
-        let accumulators: usize = self.accumulators.iter().flatten().map(|a| a.heap_bytes()).sum();
+        let accumulators: usize = self
+            .accumulators
+            .iter()
+            .flatten()
+            .map(|a| a.heap_bytes())
+            .sum();
         let index: usize = self.index.values().map(|o| 8 + 24 + o.capacity() * 4).sum();
         let live: usize = self.live.values().map(|v| 4 + 24 + v.capacity() * 8).sum();
         let records = self.records.capacity() * std::mem::size_of::<SegmentRecord>()
-            + self.records.iter().map(|r| r.touching.capacity() * 4).sum::<usize>();
+            + self
+                .records
+                .iter()
+                .map(|r| r.touching.capacity() * 4)
+                .sum::<usize>();
         accumulators + index + live + records + self.volumes.capacity() * 4
     }
 }

@@ -17,7 +17,13 @@ pub(crate) fn build_object(id: u32, group: &Accumulator) -> MapObject {
         id,
         points: F32Array(points),
         colors,
-        voxels: I32Array(group.voxels.iter().flat_map(|&k| voxel::unpack(k)).collect()),
+        voxels: I32Array(
+            group
+                .voxels
+                .iter()
+                .flat_map(|&k| voxel::unpack(k))
+                .collect(),
+        ),
         embedding,
         label: None,
         score: None,

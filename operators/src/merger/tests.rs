@@ -106,7 +106,10 @@ fn cushion_on_a_couch_stays_separate_by_the_balanced_criterion() {
     let cushion_voxels = voxel::voxel_keys(&cushion.points.0, 0.05);
     let couch_voxels = voxel::voxel_keys(&couch.points.0, 0.05);
     let shared = voxel::intersection_count(&cushion_voxels, &couch_voxels);
-    assert_eq!((shared, cushion_voxels.len(), couch_voxels.len()), (128, 320, 11520));
+    assert_eq!(
+        (shared, cushion_voxels.len(), couch_voxels.len()),
+        (128, 320, 11520)
+    );
     let defaults = MergerParams::default();
     assert!(iov(shared, cushion_voxels.len()) > defaults.gamma);
     let mut merger = Merger::new(defaults);

@@ -163,8 +163,7 @@ pub fn selection_prompt(
                 Side::Right => "right",
             });
         let forward = orientation.yaw_deg;
-        let left = forward + 90.0;
-        let right = forward - 90.0;
+        let (left, right) = super::orientation::observer_side_yaws(forward);
         let back = forward + 180.0;
         let _ = writeln!(
             prompt,
@@ -204,7 +203,9 @@ pub fn select_with_llm(
     orientation: Option<&OrientationTrace>,
 ) -> Result<u32, String> {
     let prompt = selection_prompt(query, parsed, targets, anchors, orientation);
-    let reply = client.ask(&prompt, &[], ReplyKind::Index).map_err(|e| e.to_string())?;
+    let reply = client
+        .ask(&prompt, &[], ReplyKind::Index)
+        .map_err(|e| e.to_string())?;
     let index = read_index_reply(&reply, targets.len())?;
     Ok(targets[index].id)
 }
@@ -277,5 +278,27 @@ mod tests {
         assert_eq!(compass(90.0), "+y");
         assert_eq!(compass(-90.0), "-y");
         assert_eq!(compass(180.0), "-x");
+    }
+
+    #[test]
+    fn the_prompt_names_the_sides_of_the_resolver() {
+        // A bed whose front faces +x (yaw 0): the observer facing it has +y on the right.
+        let bed = crate::query::scene::box_object(0, "bed", [0.0, 0.0, 0.3], [2.0, 1.5, 0.6]);
+        let chair = crate::query::scene::box_object(1, "chair", [0.0, 2.0, 0.5], [0.5, 0.5, 1.0]);
+        let query = "facing the front of the bed, the chair on the right";
+        let parsed = crate::query::parse::parse(query).unwrap();
+        let anchors = Anchors {
+            groups: vec![vec![&bed]],
+            front: Some([1.0, 0.0]),
+        };
+        let orientation = OrientationTrace {
+            anchor: 0,
+            yaw_deg: 0.0,
+            source: "test".into(),
+        };
+        let prompt = selection_prompt(query, &parsed, &[&chair], &anchors, Some(&orientation));
+        assert!(prompt.contains("Left = -90° (-y)"), "{prompt}");
+        assert!(prompt.contains("Right = 90° (+y)"), "{prompt}");
+        assert!(prompt.contains("Back = 180° (-x)"), "{prompt}");
     }
 }

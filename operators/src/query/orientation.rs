@@ -117,10 +117,41 @@ pub fn direction_of_yaw(yaw_degrees: f32) -> [f32; 2] {
     [radians.cos(), radians.sin()]
 }
 
+/// The one convention for view-dependent sides, used by the geometric resolver and by the
+/// LLM prompt alike: the observer stands in front of the anchor, facing it (looking along
+/// -front). Their right hand points to `front` turned 90 degrees counter-clockwise seen from
+/// above (yaw + 90), their left to yaw - 90; "in front of" is along `front`, "behind" along
+/// -front.
+pub fn observer_right(front: [f32; 2]) -> [f32; 2] {
+    [-front[1], front[0]]
+}
+
+/// Yaws (degrees) of the observer's left and right for an anchor whose front has yaw
+/// `front_yaw`: the angles of `observer_right`'s convention.
+pub fn observer_side_yaws(front_yaw: f32) -> (f32, f32) {
+    (front_yaw - 90.0, front_yaw + 90.0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::query::scene::box_object;
+
+    #[test]
+    fn sides_agree_between_vectors_and_yaws() {
+        // Front +x: the observer stands at +x looking towards -x; their right is +y.
+        assert_eq!(observer_right([1.0, 0.0]), [-0.0, 1.0]);
+        assert_eq!(observer_side_yaws(0.0), (-90.0, 90.0));
+        for front_yaw in [0.0f32, 37.0, 90.0, 200.0, -135.0] {
+            let right = observer_right(direction_of_yaw(front_yaw));
+            let (_, right_yaw) = observer_side_yaws(front_yaw);
+            let expected = direction_of_yaw(right_yaw);
+            assert!(
+                (right[0] - expected[0]).abs() < 1e-5 && (right[1] - expected[1]).abs() < 1e-5,
+                "{front_yaw}"
+            );
+        }
+    }
 
     #[test]
     fn the_front_faces_away_from_the_wall_behind() {

@@ -176,9 +176,7 @@ fn support(top: &SceneObject, base: &SceneObject) -> f32 {
 
 /// Left / right / front / back of `anchor` as seen by an observer facing its front.
 fn side(target: &SceneObject, anchor: &SceneObject, relation: Relation, front: [f32; 2]) -> f32 {
-    // The observer looks at the anchor's front, along -front; their right is -front turned
-    // 90 degrees clockwise seen from above.
-    let right = [-front[1], front[0]];
+    let right = super::orientation::observer_right(front);
     let direction = match relation {
         Relation::Right => right,
         Relation::Left => [-right[0], -right[1]],

@@ -205,7 +205,11 @@ pub fn verify(
             let frame = Some(map.cameras[view.camera].frame_index);
             let reply = annotated_view(map, &view).and_then(|png| {
                 client
-                    .ask(&presence_prompt(name), &[ImagePart { png }], ReplyKind::YesNo)
+                    .ask(
+                        &presence_prompt(name),
+                        &[ImagePart { png }],
+                        ReplyKind::YesNo,
+                    )
                     .map_err(|e| e.to_string())
             });
             match reply {
@@ -355,7 +359,11 @@ pub fn ground_orientation(
     let png = encode_png(&grid)?;
     let name = anchor.label.as_deref().unwrap_or("object");
     let reply = client
-        .ask(&viewpoint_prompt(name, side), &[ImagePart { png }], ReplyKind::Index)
+        .ask(
+            &viewpoint_prompt(name, side),
+            &[ImagePart { png }],
+            ReplyKind::Index,
+        )
         .map_err(|e| e.to_string())?;
     let index = super::llm::read_index_reply(&reply, chosen.len())?;
     Ok(chosen[index].1)
