@@ -68,8 +68,8 @@ impl Accumulator {
                 count: 0,
                 first: ((id as u64) << 32) | i as u64,
             });
-            for axis in 0..3 {
-                entry.xyz[axis] += p[axis] as f64;
+            for (axis, &coordinate) in p.iter().enumerate() {
+                entry.xyz[axis] += coordinate as f64;
                 entry.rgb[axis] += segment.colors.get(3 * i + axis).copied().unwrap_or(0) as u32;
             }
             entry.count += 1;

@@ -579,7 +579,7 @@ impl Operator for Merger {
         }
         self.add(frame);
         let every = self.params.snapshot_every;
-        if every > 0 && self.cameras.len() % every == 0 {
+        if every > 0 && self.cameras.len().is_multiple_of(every) {
             let snapshot = self.map();
             outputs.send::<ObjectMap>("snapshots", input.seq, snapshot)?;
         }
