@@ -123,15 +123,17 @@ pub fn write_map(dir: &Path, map: &ObjectMap) -> Result<(), OperatorError> {
     let total: usize = map.objects.iter().map(|o| o.points.len()).sum();
     let mut points = Vec::with_capacity(total);
     let mut colors = Vec::with_capacity(total);
+    let mut object_ids = Vec::with_capacity(total / 3);
     for object in &map.objects {
         points.extend_from_slice(&object.points.0);
         let color = object_color(object.id);
         for _ in 0..object.point_count() {
             colors.extend_from_slice(&color);
         }
+        object_ids.extend(std::iter::repeat_n(object.id, object.point_count()));
     }
     write_atomically(&dir.join(MAP_PLY), |w| {
-        ply::write_points(w, &points, &colors)
+        ply::write_object_points(w, &points, &colors, &object_ids)
     })?;
     let objects = ObjectsFile {
         format: "core3d.objects",
@@ -165,5 +167,51 @@ impl Operator for MapWriter {
         write_map(&self.dir, &map)?;
         tracing::info!(dir = %self.dir.display(), objects = map.objects.len(), "map written");
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use core3d_api::{F32Array, I32Array, MapObject};
+
+    fn object(id: u32, points: Vec<f32>) -> MapObject {
+        let count = points.len() / 3;
+        MapObject {
+            id,
+            points: F32Array(points),
+            colors: vec![9; 3 * count],
+            voxels: I32Array(Vec::new()),
+            embedding: None,
+            label: None,
+            score: None,
+            bbox_min: [0.0; 3],
+            bbox_max: [0.0; 3],
+            centroid: [0.0; 3],
+            views: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn map_ply_carries_each_points_object_id() {
+        let dir = tempfile::tempdir().unwrap();
+        let map = ObjectMap {
+            voxel_size: 0.05,
+            cameras: Vec::new(),
+            objects: vec![
+                object(3, vec![0.0, 0.0, 0.0, 1.0, 0.0, 0.0]),
+                object(8, vec![5.0, 5.0, 5.0]),
+            ],
+        };
+        write_map(dir.path(), &map).unwrap();
+        let data = ply::read_ply_with(&dir.path().join(MAP_PLY), &["object_id"]).unwrap();
+        assert_eq!(data.vertex_properties["object_id"], vec![3.0, 3.0, 8.0]);
+        assert_eq!(data.vertices[2], [5.0, 5.0, 5.0]);
+        assert_eq!(data.colors[2], object_color(8));
+        let json: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join(OBJECTS_JSON)).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(json["objects"][1]["id"], 8);
     }
 }

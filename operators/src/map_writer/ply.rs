@@ -26,6 +26,32 @@ pub fn write_points(
     Ok(())
 }
 
+/// Like [`write_points`], with an int `object_id` per point (the object's `id` in
+/// `objects.json`), so that any tool can score or colour the map per object.
+pub fn write_object_points(
+    writer: &mut dyn Write,
+    points_xyz: &[f32],
+    colors: &[u8],
+    object_ids: &[u32],
+) -> std::io::Result<()> {
+    let count = points_xyz.len() / 3;
+    write!(
+        writer,
+        "ply\nformat binary_little_endian 1.0\ncomment core3d object map\nelement vertex {count}\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nproperty int object_id\nend_header\n"
+    )?;
+    let mut record = [0u8; 19];
+    for i in 0..count {
+        for axis in 0..3 {
+            record[4 * axis..4 * axis + 4].copy_from_slice(&points_xyz[3 * i + axis].to_le_bytes());
+        }
+        record[12..15].copy_from_slice(&colors[3 * i..3 * i + 3]);
+        let id = object_ids.get(i).map_or(-1, |&id| id as i32);
+        record[15..19].copy_from_slice(&id.to_le_bytes());
+        writer.write_all(&record)?;
+    }
+    Ok(())
+}
+
 /// Vertices (and faces, triangulated) of a PLY file.
 #[derive(Clone, Debug, Default)]
 pub struct PlyData {
@@ -324,6 +350,21 @@ mod tests {
             .unwrap()
             + 11;
         assert_eq!(size as usize, header + 30);
+    }
+
+    #[test]
+    fn object_ids_read_back_as_a_vertex_property() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("map.ply");
+        let points = [1.0, 2.0, 3.0, -4.5, 0.25, 8.0, 0.0, 0.0, 1.0];
+        let colors = [255, 0, 10, 1, 2, 3, 4, 5, 6];
+        let mut file = std::fs::File::create(&path).unwrap();
+        write_object_points(&mut file, &points, &colors, &[7, 7, 40_000]).unwrap();
+        drop(file);
+        let data = read_ply_with(&path, &["object_id"]).unwrap();
+        assert_eq!(data.vertices[2], [0.0, 0.0, 1.0]);
+        assert_eq!(data.colors[1], [1, 2, 3]);
+        assert_eq!(data.vertex_properties["object_id"], vec![7.0, 7.0, 40_000.0]);
     }
 
     #[test]
