@@ -208,10 +208,9 @@ mod tests {
         assert_eq!(data.vertex_properties["object_id"], vec![3.0, 3.0, 8.0]);
         assert_eq!(data.vertices[2], [5.0, 5.0, 5.0]);
         assert_eq!(data.colors[2], object_color(8));
-        let json: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(dir.path().join(OBJECTS_JSON)).unwrap(),
-        )
-        .unwrap();
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.path().join(OBJECTS_JSON)).unwrap())
+                .unwrap();
         assert_eq!(json["objects"][1]["id"], 8);
     }
 }

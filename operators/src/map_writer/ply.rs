@@ -364,7 +364,10 @@ mod tests {
         let data = read_ply_with(&path, &["object_id"]).unwrap();
         assert_eq!(data.vertices[2], [0.0, 0.0, 1.0]);
         assert_eq!(data.colors[1], [1, 2, 3]);
-        assert_eq!(data.vertex_properties["object_id"], vec![7.0, 7.0, 40_000.0]);
+        assert_eq!(
+            data.vertex_properties["object_id"],
+            vec![7.0, 7.0, 40_000.0]
+        );
     }
 
     #[test]
