@@ -241,6 +241,7 @@ fn init_logging(verbose: u8) {
     tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .with_target(false)
         .init();
 }
@@ -495,9 +496,14 @@ fn execute(command: Command) -> Result<ExitCode> {
                 height,
                 ..Default::default()
             };
+            // One updating line on a terminal; nothing when stderr is piped.
+            let terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
             let summary = core3d::synth::generate(&out, &options, |done, total| {
-                if done % 10 == 0 || done == total {
-                    eprintln!("rendered {done}/{total} frames");
+                if terminal {
+                    eprint!("\rrendered {done}/{total} frames");
+                    if done == total {
+                        eprintln!();
+                    }
                 }
             })?;
             eprintln!(

@@ -208,8 +208,10 @@ fn missing_frame_file_stops_with_its_name_and_keeps_earlier_output() {
         stderr.contains("node `frames` (frame_source/replica) failed at frame 2"),
         "{stderr}"
     );
-    assert!(
-        stderr.contains("depth000002.png: file not found"),
+    // One error line for the failure, not a log line and a summary saying the same.
+    assert_eq!(
+        stderr.matches("depth000002.png: file not found").count(),
+        1,
         "{stderr}"
     );
     // Frames 0 and 1 were merged and written before the run ended.
@@ -221,6 +223,8 @@ fn missing_frame_file_stops_with_its_name_and_keeps_earlier_output() {
     let (code, stderr) = run_on(&recording, &out, &["--set", "frames.on_bad_frame=skip"]);
     assert_eq!(code, 0, "{stderr}");
     assert!(stderr.contains("skipping frame 2"), "{stderr}");
+    // stderr is a pipe here: log lines carry no ANSI colour codes.
+    assert!(!stderr.contains('\u{1b}'), "{stderr:?}");
     assert!(stderr.contains("done: 3 frames"), "{stderr}");
 }
 

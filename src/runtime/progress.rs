@@ -56,23 +56,17 @@ fn line(frames: u64, expected: Option<u64>, started: Instant) -> String {
 
 fn show(frames: &AtomicU64, done: &AtomicBool, expected: Option<u64>) {
     let started = Instant::now();
-    let terminal = std::io::stderr().is_terminal();
-    let mut last_log = Instant::now();
+    // One updating line on a terminal; nothing when stderr is piped (the run's summary line
+    // says how many frames went through).
+    if !std::io::stderr().is_terminal() {
+        return;
+    }
     while !done.load(Ordering::SeqCst) {
         std::thread::sleep(Duration::from_millis(100));
         let count = frames.load(Ordering::SeqCst);
-        if terminal {
-            eprint!("\r{}", line(count, expected, started));
-            let _ = std::io::stderr().flush();
-        } else if last_log.elapsed() >= Duration::from_secs(5) {
-            eprintln!("{}", line(count, expected, started));
-            last_log = Instant::now();
-        }
+        eprint!("\r{}", line(count, expected, started));
+        let _ = std::io::stderr().flush();
     }
     let count = frames.load(Ordering::SeqCst);
-    if terminal {
-        eprintln!("\r{}", line(count, expected, started));
-    } else {
-        eprintln!("{}", line(count, expected, started));
-    }
+    eprintln!("\r{}", line(count, expected, started));
 }

@@ -46,7 +46,9 @@ impl RunState {
 
     /// Records a failure (the first one wins) and stops the sources.
     pub(crate) fn fail(&self, failure: NodeFailure) {
-        tracing::error!(node = %failure.node, kind = %failure.kind, seq = ?failure.seq, "{}", failure.message);
+        // The caller reports the failure once (the binary prints one error line); a log line
+        // at error level would say the same thing twice.
+        tracing::debug!(node = %failure.node, kind = %failure.kind, seq = ?failure.seq, "{}", failure.message);
         if let Ok(mut slot) = self.failure.lock() {
             slot.get_or_insert(failure);
         }
