@@ -507,3 +507,21 @@ fn replicas_and_stats_json_from_the_command_line() {
     assert_ne!(code, 0, "{stderr}");
     assert!(stderr.contains("merge"), "{stderr}");
 }
+
+#[test]
+fn merger_snapshots_leave_the_final_map_unchanged() {
+    let dir = tempfile::tempdir().unwrap();
+    let (plain, with_snapshots) = (dir.path().join("plain"), dir.path().join("snapshots"));
+    let (code, stderr) = run_on(&common::replica_sample(), &plain, &[]);
+    assert_eq!(code, 0, "{stderr}");
+    let (code, stderr) = run_on(
+        &common::replica_sample(),
+        &with_snapshots,
+        &["--set", "merge.snapshot_every=1"],
+    );
+    assert_eq!(code, 0, "{stderr}");
+    assert_eq!(
+        std::fs::read(plain.join("map.c3d")).unwrap(),
+        std::fs::read(with_snapshots.join("map.c3d")).unwrap()
+    );
+}
