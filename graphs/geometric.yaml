@@ -32,3 +32,7 @@ nodes:
     operator: map_writer
     inputs:
       map: merge/map
+  - id: scene
+    operator: scene_writer
+    inputs:
+      frames: frames/frames

@@ -23,6 +23,10 @@ nodes:
     operator: map_writer
     inputs:
       map: merge/map
+  - id: scene
+    operator: scene_writer
+    inputs:
+      frames: frames/frames
   - id: queries
     operator: query_source/file
     params:

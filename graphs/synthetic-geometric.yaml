@@ -29,3 +29,7 @@ nodes:
     operator: map_writer
     inputs:
       map: label/map
+  - id: scene
+    operator: scene_writer
+    inputs:
+      frames: frames/frames

@@ -160,11 +160,17 @@ impl TruthArgs {
 
 #[derive(Subcommand)]
 enum EvalCommand {
-    /// 3D semantic segmentation: mAcc, mIoU, fmIoU over the classes of the ground truth
-    /// (ConceptGraphs protocol: each map point matched to its nearest ground-truth point).
+    /// 3D semantic segmentation: mAcc, mIoU, fmIoU, scored as ConceptGraphs' Replica script:
+    /// each point of the scene reconstruction (scene.ply beside the map) takes the class of
+    /// its nearest object point, then is matched to its nearest ground-truth point; the means
+    /// run over the classes the matched ground truth carries, less --exclude.
     Semseg {
         #[command(flatten)]
         truth: TruthArgs,
+        /// `scene`: resample onto scene.ply, so regions no object covers count as errors;
+        /// `objects`: score the objects' own points only.
+        #[arg(long, default_value = "scene")]
+        coverage: String,
         /// `predicted`: the objects' own labels (ConceptGraphs); `nearest-instance`: each object
         /// takes the class of the ground-truth instance nearest its centroid (the paper's
         /// appendix reading).
@@ -519,16 +525,27 @@ fn execute(command: Command) -> Result<ExitCode> {
         }
         Command::Eval(EvalCommand::Semseg {
             truth,
+            coverage,
             labels,
             json,
         }) => {
+            use core3d::eval::semseg;
             let transfer = match labels.as_str() {
-                "predicted" => core3d::eval::semseg::LabelTransfer::Predicted,
-                "nearest-instance" => core3d::eval::semseg::LabelTransfer::NearestInstance,
+                "predicted" => semseg::LabelTransfer::Predicted,
+                "nearest-instance" => semseg::LabelTransfer::NearestInstance,
                 other => bail!("--labels `{other}`: choose predicted or nearest-instance"),
             };
+            let scene = match coverage.as_str() {
+                "scene" => Some(semseg::read_scene(&truth.map)?),
+                "objects" => None,
+                other => bail!("--coverage `{other}`: choose scene or objects"),
+            };
             let (map, gt) = truth.load()?;
-            let scores = core3d::eval::semseg::evaluate(&map, &gt, &truth.exclude, transfer);
+            let coverage = match &scene {
+                Some(points) => semseg::Coverage::Scene(points),
+                None => semseg::Coverage::Objects,
+            };
+            let scores = semseg::evaluate(&map, &gt, &truth.exclude, transfer, coverage);
             println!(
                 "mAcc {:.4}  mIoU {:.4}  fmIoU {:.4}",
                 scores.m_acc, scores.m_iou, scores.fm_iou

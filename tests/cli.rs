@@ -77,6 +77,7 @@ fn operators_lists_every_kind_with_ports_and_params() {
         "back_projector",
         "merger",
         "map_writer",
+        "scene_writer",
     ] {
         assert!(stdout.contains(kind), "missing {kind}");
     }
@@ -101,7 +102,7 @@ fn validate_reports_every_problem_and_exits_2() {
     let ok = core3d(&["validate", "graphs/geometric.yaml"]);
     let (stdout, _) = text(&ok);
     assert!(ok.status.success());
-    assert!(stdout.contains("ok (5 nodes, 4 connections)"), "{stdout}");
+    assert!(stdout.contains("ok (6 nodes, 5 connections)"), "{stdout}");
 }
 
 #[test]

@@ -123,6 +123,15 @@ fn the_oracle_graph_recovers_instances_and_classes() {
     }
     assert!(instances["f1@0.5"].as_f64().unwrap() >= 0.9, "{instances}");
 
+    // The scene reconstruction beside the map: a PLY that other tools read.
+    let scene_cloud = core3d_operators::map_writer::ply::read_ply(&out.join("scene.ply")).unwrap();
+    assert!(
+        scene_cloud.vertices.len() > 1000,
+        "{}",
+        scene_cloud.vertices.len()
+    );
+    assert_eq!(scene_cloud.colors.len(), scene_cloud.vertices.len());
+
     let semseg_json = dir.path().join("semseg.json");
     let (code, stdout, stderr) = core3d(&[
         "eval",
@@ -143,6 +152,29 @@ fn the_oracle_graph_recovers_instances_and_classes() {
     assert!(
         semseg["per_class"]["chair"]["iou"].as_f64().unwrap() > 0.9,
         "{semseg}"
+    );
+
+    // Object points only: at least as good as the scene reading, which also scores what no
+    // object covers.
+    let objects_json = dir.path().join("semseg-objects.json");
+    let (code, _, stderr) = core3d(&[
+        "eval",
+        "semseg",
+        "--map",
+        out.to_str().unwrap(),
+        "--gt",
+        scene.to_str().unwrap(),
+        "--coverage",
+        "objects",
+        "--json",
+        objects_json.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let objects: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&objects_json).unwrap()).unwrap();
+    assert!(
+        objects["mAcc"].as_f64().unwrap() >= semseg["mAcc"].as_f64().unwrap() - 1e-9,
+        "{objects} vs {semseg}"
     );
 
     let (code, stdout, _) = core3d(&[
@@ -226,7 +258,39 @@ fn bad_input_is_reported() {
         missing.to_str().unwrap(),
     ]);
     assert_eq!(code, 1);
+    let scene_file = missing.join("scene.ply");
+    assert!(
+        stderr.contains(&format!(
+            "{}: no scene reconstruction",
+            scene_file.display()
+        )),
+        "{stderr}"
+    );
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    let (code, _, stderr) = core3d(&[
+        "eval",
+        "semseg",
+        "--map",
+        missing.to_str().unwrap(),
+        "--gt",
+        missing.to_str().unwrap(),
+        "--coverage",
+        "objects",
+    ]);
+    assert_eq!(code, 1);
     assert!(stderr.contains("no ground truth found"), "{stderr}");
+    let (code, _, stderr) = core3d(&[
+        "eval",
+        "semseg",
+        "--map",
+        missing.to_str().unwrap(),
+        "--gt",
+        missing.to_str().unwrap(),
+        "--coverage",
+        "everything",
+    ]);
+    assert_eq!(code, 1);
+    assert!(stderr.contains("choose scene or objects"), "{stderr}");
     let (code, _, stderr) = core3d(&[
         "eval",
         "semseg",

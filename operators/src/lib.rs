@@ -20,6 +20,7 @@ pub fn builtin() -> Vec<OperatorDescriptor> {
     all.extend(back_projector::descriptors());
     all.extend(merger::descriptors());
     all.extend(map_writer::descriptors());
+    all.push(map_writer::scene::descriptor());
     all.extend(oracle::descriptors());
     all.extend(query::operator::descriptors());
     all.extend(util::descriptors());

@@ -3,6 +3,7 @@
 //! Each file is written to a temporary name and renamed, so a reader never sees half a file.
 
 pub mod ply;
+pub mod scene;
 
 use core3d_api::{
     codec, BuildContext, Input, MapObject, NodeInstance, ObjectMap, Operator, OperatorDescriptor,
