@@ -154,8 +154,18 @@ fn the_oracle_graph_recovers_instances_and_classes() {
         "{semseg}"
     );
 
-    // Object points only: at least as good as the scene reading, which also scores what no
-    // object covers.
+    // Every scene point is scored (no class is excluded and every ground-truth class is named).
+    let scored = |report: &serde_json::Value| -> u64 {
+        report["per_class"]
+            .as_object()
+            .unwrap()
+            .values()
+            .map(|c| c["points"].as_u64().unwrap())
+            .sum()
+    };
+    assert_eq!(scored(&semseg), scene_cloud.vertices.len() as u64);
+
+    // Object points only: every point of map.ply, and as good with oracle labels.
     let objects_json = dir.path().join("semseg-objects.json");
     let (code, _, stderr) = core3d(&[
         "eval",
@@ -172,10 +182,9 @@ fn the_oracle_graph_recovers_instances_and_classes() {
     assert_eq!(code, 0, "{stderr}");
     let objects: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&objects_json).unwrap()).unwrap();
-    assert!(
-        objects["mAcc"].as_f64().unwrap() >= semseg["mAcc"].as_f64().unwrap() - 1e-9,
-        "{objects} vs {semseg}"
-    );
+    let map_cloud = core3d_operators::map_writer::ply::read_ply(&out.join("map.ply")).unwrap();
+    assert_eq!(scored(&objects), map_cloud.vertices.len() as u64);
+    assert!(objects["mIoU"].as_f64().unwrap() >= 0.9, "{objects}");
 
     let (code, stdout, _) = core3d(&[
         "eval",
