@@ -55,6 +55,12 @@ enum Command {
         quiet: bool,
         #[command(flatten)]
         record: core3d::recording::RecordArgs,
+        /// Runs NODE with N replicas (repeatable; same as --set NODE.replicas=N).
+        #[arg(long = "replicas", value_name = "NODE=N")]
+        replicas: Vec<String>,
+        /// Writes the per-node statistics (as in --stats) to FILE as JSON.
+        #[arg(long, value_name = "FILE")]
+        stats_json: Option<PathBuf>,
     },
     /// Check a graph file and report every problem with its line.
     Validate {
@@ -126,7 +132,8 @@ enum Command {
     Embed(core3d::cli::embed::EmbedArgs),
     /// Run the built-in benchmarks and print ratios against their baselines.
     Bench {
-        /// Which benchmark: pipeline, merger, record, embed (CLIP crop embedder; not in all) or all.
+        /// Which benchmark: pipeline, merger, backproject, record, embed (CLIP crop embedder; not
+        /// in all) or all.
         #[arg(default_value = "all")]
         which: String,
         /// Frames for the pipeline benchmark.
@@ -169,11 +176,17 @@ impl TruthArgs {
 
 #[derive(Subcommand)]
 enum EvalCommand {
-    /// 3D semantic segmentation: mAcc, mIoU, fmIoU over the classes of the ground truth
-    /// (ConceptGraphs protocol: each map point matched to its nearest ground-truth point).
+    /// 3D semantic segmentation: mAcc, mIoU, fmIoU, scored as ConceptGraphs' Replica script:
+    /// each point of the scene reconstruction (scene.ply beside the map) takes the class of
+    /// its nearest object point, then is matched to its nearest ground-truth point; the means
+    /// run over the classes the matched ground truth carries, less --exclude.
     Semseg {
         #[command(flatten)]
         truth: TruthArgs,
+        /// `scene`: resample onto scene.ply, so regions no object covers count as errors;
+        /// `objects`: score the objects' own points only.
+        #[arg(long, default_value = "scene")]
+        coverage: String,
         /// `predicted`: the objects' own labels (ConceptGraphs); `nearest-instance`: each object
         /// takes the class of the ground-truth instance nearest its centroid (the paper's
         /// appendix reading).
@@ -250,6 +263,7 @@ fn init_logging(verbose: u8) {
     tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .with_target(false)
         .init();
 }
@@ -352,7 +366,24 @@ fn execute(command: Command) -> Result<ExitCode> {
             capacity,
             quiet,
             record,
+            replicas,
+            stats_json,
         } => {
+            let mut sets = sets;
+            for text in &replicas {
+                let Some((node, count)) = text.split_once('=') else {
+                    bail!("--replicas `{text}`: expected NODE=N");
+                };
+                sets.push(format!("{node}.replicas={count}"));
+            }
+            let write_stats = |report: &core3d::runtime::RunReport| -> Result<()> {
+                if let Some(path) = &stats_json {
+                    let json = core3d::runtime::stats_to_json(&report.nodes, report.elapsed);
+                    std::fs::write(path, serde_json::to_string_pretty(&json)? + "\n")
+                        .with_context(|| format!("cannot write {}", path.display()))?;
+                }
+                Ok(())
+            };
             let graph = match load(&file, &registry, &sets, input.as_deref()) {
                 Ok(graph) => graph,
                 Err(error) => return Ok(report_graph_error(&error)),
@@ -380,6 +411,7 @@ fn execute(command: Command) -> Result<ExitCode> {
                     if stats {
                         print!("{}", format_table(&report.nodes, report.elapsed));
                     }
+                    write_stats(&report)?;
                     if report.stopped_early {
                         eprintln!(
                             "interrupted after {} frames; what was produced is in {}",
@@ -400,6 +432,7 @@ fn execute(command: Command) -> Result<ExitCode> {
                     if stats {
                         print!("{}", format_table(&report.nodes, report.elapsed));
                     }
+                    write_stats(&report)?;
                     eprintln!(
                         "error: node `{}` ({}) failed {}: {}",
                         failure.node,
@@ -501,9 +534,14 @@ fn execute(command: Command) -> Result<ExitCode> {
                 height,
                 ..Default::default()
             };
+            // One updating line on a terminal; nothing when stderr is piped.
+            let terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
             let summary = core3d::synth::generate(&out, &options, |done, total| {
-                if done % 10 == 0 || done == total {
-                    eprintln!("rendered {done}/{total} frames");
+                if terminal {
+                    eprint!("\rrendered {done}/{total} frames");
+                    if done == total {
+                        eprintln!();
+                    }
                 }
             })?;
             eprintln!(
@@ -519,16 +557,27 @@ fn execute(command: Command) -> Result<ExitCode> {
         }
         Command::Eval(EvalCommand::Semseg {
             truth,
+            coverage,
             labels,
             json,
         }) => {
+            use core3d::eval::semseg;
             let transfer = match labels.as_str() {
-                "predicted" => core3d::eval::semseg::LabelTransfer::Predicted,
-                "nearest-instance" => core3d::eval::semseg::LabelTransfer::NearestInstance,
+                "predicted" => semseg::LabelTransfer::Predicted,
+                "nearest-instance" => semseg::LabelTransfer::NearestInstance,
                 other => bail!("--labels `{other}`: choose predicted or nearest-instance"),
             };
+            let scene = match coverage.as_str() {
+                "scene" => Some(semseg::read_scene(&truth.map)?),
+                "objects" => None,
+                other => bail!("--coverage `{other}`: choose scene or objects"),
+            };
             let (map, gt) = truth.load()?;
-            let scores = core3d::eval::semseg::evaluate(&map, &gt, &truth.exclude, transfer);
+            let coverage = match &scene {
+                Some(points) => semseg::Coverage::Scene(points),
+                None => semseg::Coverage::Objects,
+            };
+            let scores = semseg::evaluate(&map, &gt, &truth.exclude, transfer, coverage);
             println!(
                 "mAcc {:.4}  mIoU {:.4}  fmIoU {:.4}",
                 scores.m_acc, scores.m_iou, scores.fm_iou

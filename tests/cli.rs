@@ -77,6 +77,7 @@ fn operators_lists_every_kind_with_ports_and_params() {
         "back_projector",
         "merger",
         "map_writer",
+        "scene_writer",
     ] {
         assert!(stdout.contains(kind), "missing {kind}");
     }
@@ -101,7 +102,7 @@ fn validate_reports_every_problem_and_exits_2() {
     let ok = core3d(&["validate", "graphs/geometric.yaml"]);
     let (stdout, _) = text(&ok);
     assert!(ok.status.success());
-    assert!(stdout.contains("ok (5 nodes, 4 connections)"), "{stdout}");
+    assert!(stdout.contains("ok (6 nodes, 5 connections)"), "{stdout}");
 }
 
 #[test]
@@ -208,8 +209,10 @@ fn missing_frame_file_stops_with_its_name_and_keeps_earlier_output() {
         stderr.contains("node `frames` (frame_source/replica) failed at frame 2"),
         "{stderr}"
     );
-    assert!(
-        stderr.contains("depth000002.png: file not found"),
+    // One error line for the failure, not a log line and a summary saying the same.
+    assert_eq!(
+        stderr.matches("depth000002.png: file not found").count(),
+        1,
         "{stderr}"
     );
     // Frames 0 and 1 were merged and written before the run ended.
@@ -221,6 +224,8 @@ fn missing_frame_file_stops_with_its_name_and_keeps_earlier_output() {
     let (code, stderr) = run_on(&recording, &out, &["--set", "frames.on_bad_frame=skip"]);
     assert_eq!(code, 0, "{stderr}");
     assert!(stderr.contains("skipping frame 2"), "{stderr}");
+    // stderr is a pipe here: log lines carry no ANSI colour codes.
+    assert!(!stderr.contains('\u{1b}'), "{stderr:?}");
     assert!(stderr.contains("done: 3 frames"), "{stderr}");
 }
 
@@ -447,5 +452,77 @@ fn ctrl_c_stops_the_run_gracefully() {
     assert!(
         stdout.contains("sink") && stdout.contains("util/discard_frames"),
         "{stdout}"
+    );
+}
+
+#[test]
+fn replicas_and_stats_json_from_the_command_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let stats = dir.path().join("stats.json");
+    let (code, stderr) = run_on(
+        &common::replica_sample(),
+        &dir.path().join("out"),
+        &[
+            "--replicas",
+            "segments=3",
+            "--set",
+            "masks.replicas=2",
+            "--stats-json",
+            stats.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(code, 0, "{stderr}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    let node = |id: &str| {
+        json["nodes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|n| n["node"] == id)
+            .cloned()
+            .unwrap()
+    };
+    assert_eq!(node("segments")["replicas"], 3, "{json}");
+    assert_eq!(node("masks")["replicas"], 2, "{json}");
+    assert_eq!(node("merge")["replicas"], 1, "{json}");
+    let frames = node("frames")["messages"].as_u64().unwrap();
+    assert!(frames > 0);
+    assert_eq!(node("segments")["messages"].as_u64().unwrap(), frames);
+    for key in ["busy_ms", "p50_ms", "p95_ms", "in_wait_ms", "out_wait_ms"] {
+        assert!(node("segments")[key].is_f64(), "{key}: {json}");
+    }
+    // Bad counts and stateful nodes are refused before anything runs.
+    let (code, stderr) = run_on(
+        &common::replica_sample(),
+        &dir.path().join("out2"),
+        &["--replicas", "segments=0"],
+    );
+    assert_eq!(code, 2, "{stderr}");
+    assert!(stderr.contains("segments.replicas"), "{stderr}");
+    let (code, stderr) = run_on(
+        &common::replica_sample(),
+        &dir.path().join("out3"),
+        &["--replicas", "merge=2"],
+    );
+    assert_ne!(code, 0, "{stderr}");
+    assert!(stderr.contains("merge"), "{stderr}");
+}
+
+#[test]
+fn merger_snapshots_leave_the_final_map_unchanged() {
+    let dir = tempfile::tempdir().unwrap();
+    let (plain, with_snapshots) = (dir.path().join("plain"), dir.path().join("snapshots"));
+    let (code, stderr) = run_on(&common::replica_sample(), &plain, &[]);
+    assert_eq!(code, 0, "{stderr}");
+    let (code, stderr) = run_on(
+        &common::replica_sample(),
+        &with_snapshots,
+        &["--set", "merge.snapshot_every=1"],
+    );
+    assert_eq!(code, 0, "{stderr}");
+    assert_eq!(
+        std::fs::read(plain.join("map.c3d")).unwrap(),
+        std::fs::read(with_snapshots.join("map.c3d")).unwrap()
     );
 }

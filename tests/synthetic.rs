@@ -123,6 +123,15 @@ fn the_oracle_graph_recovers_instances_and_classes() {
     }
     assert!(instances["f1@0.5"].as_f64().unwrap() >= 0.9, "{instances}");
 
+    // The scene reconstruction beside the map: a PLY that other tools read.
+    let scene_cloud = core3d_operators::map_writer::ply::read_ply(&out.join("scene.ply")).unwrap();
+    assert!(
+        scene_cloud.vertices.len() > 1000,
+        "{}",
+        scene_cloud.vertices.len()
+    );
+    assert_eq!(scene_cloud.colors.len(), scene_cloud.vertices.len());
+
     let semseg_json = dir.path().join("semseg.json");
     let (code, stdout, stderr) = core3d(&[
         "eval",
@@ -144,6 +153,38 @@ fn the_oracle_graph_recovers_instances_and_classes() {
         semseg["per_class"]["chair"]["iou"].as_f64().unwrap() > 0.9,
         "{semseg}"
     );
+
+    // Every scene point is scored (no class is excluded and every ground-truth class is named).
+    let scored = |report: &serde_json::Value| -> u64 {
+        report["per_class"]
+            .as_object()
+            .unwrap()
+            .values()
+            .map(|c| c["points"].as_u64().unwrap())
+            .sum()
+    };
+    assert_eq!(scored(&semseg), scene_cloud.vertices.len() as u64);
+
+    // Object points only: every point of map.ply, and as good with oracle labels.
+    let objects_json = dir.path().join("semseg-objects.json");
+    let (code, _, stderr) = core3d(&[
+        "eval",
+        "semseg",
+        "--map",
+        out.to_str().unwrap(),
+        "--gt",
+        scene.to_str().unwrap(),
+        "--coverage",
+        "objects",
+        "--json",
+        objects_json.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let objects: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&objects_json).unwrap()).unwrap();
+    let map_cloud = core3d_operators::map_writer::ply::read_ply(&out.join("map.ply")).unwrap();
+    assert_eq!(scored(&objects), map_cloud.vertices.len() as u64);
+    assert!(objects["mIoU"].as_f64().unwrap() >= 0.9, "{objects}");
 
     let (code, stdout, _) = core3d(&[
         "eval",
@@ -171,7 +212,18 @@ fn the_oracle_graph_recovers_instances_and_classes() {
         "nearest-instance",
     ]);
     assert_eq!(code, 0);
-    assert!(stdout.starts_with("mAcc "), "{stdout}");
+    // "mAcc A  mIoU B  fmIoU C": every score read, and high with oracle labels.
+    let first_line = stdout.lines().next().unwrap_or("");
+    let words: Vec<&str> = first_line.split_whitespace().collect();
+    assert_eq!(
+        words.iter().step_by(2).copied().collect::<Vec<_>>(),
+        vec!["mAcc", "mIoU", "fmIoU"],
+        "{stdout}"
+    );
+    for score in words.iter().skip(1).step_by(2) {
+        let value: f64 = score.parse().unwrap();
+        assert!((0.9..=1.0).contains(&value), "{stdout}");
+    }
 
     // The synthetic queries read unchanged by the Sr3D protocol.
     let (code, stdout, stderr) = core3d(&[
@@ -215,7 +267,39 @@ fn bad_input_is_reported() {
         missing.to_str().unwrap(),
     ]);
     assert_eq!(code, 1);
+    let scene_file = missing.join("scene.ply");
+    assert!(
+        stderr.contains(&format!(
+            "{}: no scene reconstruction",
+            scene_file.display()
+        )),
+        "{stderr}"
+    );
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    let (code, _, stderr) = core3d(&[
+        "eval",
+        "semseg",
+        "--map",
+        missing.to_str().unwrap(),
+        "--gt",
+        missing.to_str().unwrap(),
+        "--coverage",
+        "objects",
+    ]);
+    assert_eq!(code, 1);
     assert!(stderr.contains("no ground truth found"), "{stderr}");
+    let (code, _, stderr) = core3d(&[
+        "eval",
+        "semseg",
+        "--map",
+        missing.to_str().unwrap(),
+        "--gt",
+        missing.to_str().unwrap(),
+        "--coverage",
+        "everything",
+    ]);
+    assert_eq!(code, 1);
+    assert!(stderr.contains("choose scene or objects"), "{stderr}");
     let (code, _, stderr) = core3d(&[
         "eval",
         "semseg",

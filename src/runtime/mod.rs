@@ -14,7 +14,7 @@ mod wiring;
 mod worker;
 
 pub use state::{NodeFailure, StopHandle};
-pub use stats::{format_table, quantile, NodeStats};
+pub use stats::{format_table, quantile, to_json as stats_to_json, NodeStats};
 pub use tap::{EdgeTap, TapProbe, Taps};
 
 use crate::graph::Graph;
