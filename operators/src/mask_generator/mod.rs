@@ -1,8 +1,14 @@
 //! Class-agnostic mask generators. `geometric` is the learning-free fallback that needs no
-//! model weights; model-based generators (Semantic-SAM, SAM) live beside it.
+//! model weights. The model-based generators (SAM, the progressive Semantic-SAM procedure) run
+//! their networks in `core3d-models`; what they do with the networks' answers is model-free
+//! and lives here: `amg` (SAM's post-processing), `progressive` (the paper's tau_k filter) and
+//! `automatic` (the prompt grid over any [`automatic::PromptDecoder`]).
 
+pub mod amg;
+pub mod automatic;
 mod felzenszwalb;
 mod geometric;
+pub mod progressive;
 
 pub use geometric::GeometricParams;
 

@@ -1,0 +1,648 @@
+//! Automatic mask generation over any prompt decoder: the grid of point prompts goes through
+//! the decoder in batches, each output channel of each prompt becomes a candidate (filtered by
+//! predicted IoU and stability), and then either SAM's procedure (one box NMS over every
+//! candidate) or the paper's progressive one (channels as granularity levels, NMS within a
+//! level, the tau_k filter across levels) picks the masks. The model behind the decoder
+//! (ONNX Runtime, a test double) is not this module's business.
+
+use super::amg::{binarize, box_nms, point_grid, postprocess_small_regions, stability_score};
+use super::progressive::progressive_filter;
+use core3d_api::{
+    require_non_negative, require_positive, BBox2, Mask, OperatorError, ParamProblem,
+};
+use serde::{Deserialize, Serialize};
+
+/// A decoder's answer for a batch of point prompts: for each prompt and each of its `channels`
+/// outputs, a full-resolution plane of mask logits and a predicted IoU.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DecodedBatch {
+    pub prompts: usize,
+    pub channels: usize,
+    pub width: u32,
+    pub height: u32,
+    /// `[prompts][channels][height][width]`, row-major.
+    pub logits: Vec<f32>,
+    /// `[prompts][channels]`.
+    pub predicted_iou: Vec<f32>,
+}
+
+impl DecodedBatch {
+    fn check(&self, prompts: usize, width: u32, height: u32) -> Result<(), OperatorError> {
+        let plane = width as usize * height as usize;
+        if self.prompts != prompts || self.width != width || self.height != height {
+            return Err(OperatorError::invalid(format!(
+                "the decoder answered {} prompts at {}x{} for {prompts} prompts on a {width}x{height} frame",
+                self.prompts, self.width, self.height
+            )));
+        }
+        if self.logits.len() != prompts * self.channels * plane
+            || self.predicted_iou.len() != prompts * self.channels
+        {
+            return Err(OperatorError::invalid(format!(
+                "the decoder returned {} mask values and {} IoU predictions for {prompts} prompts x {} outputs at {width}x{height}",
+                self.logits.len(),
+                self.predicted_iou.len(),
+                self.channels
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Decodes point prompts on one image whose embedding the implementor already holds.
+pub trait PromptDecoder {
+    /// Single-point prompts `(x, y)` in frame pixels (foreground label), one mask set each.
+    fn decode(&mut self, points: &[[f32; 2]]) -> Result<DecodedBatch, OperatorError>;
+}
+
+/// The filters every candidate passes before NMS (SAM's `_process_batch`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CandidateFilter {
+    /// Keep a candidate only if its predicted IoU is above this.
+    pub predicted_iou: f32,
+    /// Keep a candidate only if its stability score is above this.
+    pub stability: f32,
+    pub stability_offset: f32,
+    pub mask_threshold: f32,
+}
+
+/// One candidate: its binary mask (score = predicted IoU) and the output channel it came from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Candidate {
+    pub mask: Mask,
+    pub channel: usize,
+    pub stability: f32,
+}
+
+/// What one frame cost: decoder calls and prompts decoded.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct DecodeCounts {
+    pub calls: usize,
+    pub prompts: usize,
+}
+
+/// Runs SAM's point grid through `decoder`, `points_per_batch` prompts a call, and returns the
+/// candidates that pass `filter`, prompt by prompt, channel by channel.
+pub fn collect_candidates(
+    decoder: &mut dyn PromptDecoder,
+    width: u32,
+    height: u32,
+    points_per_side: u32,
+    points_per_batch: usize,
+    filter: CandidateFilter,
+) -> Result<(Vec<Candidate>, DecodeCounts), OperatorError> {
+    let points = point_grid(points_per_side, width, height);
+    let plane = width as usize * height as usize;
+    let mut candidates = Vec::new();
+    let mut counts = DecodeCounts::default();
+    for batch in points.chunks(points_per_batch.max(1)) {
+        let decoded = decoder.decode(batch)?;
+        decoded.check(batch.len(), width, height)?;
+        counts.calls += 1;
+        counts.prompts += batch.len();
+        for output in 0..batch.len() * decoded.channels {
+            let predicted_iou = decoded.predicted_iou[output];
+            if !(predicted_iou > filter.predicted_iou) {
+                continue;
+            }
+            let logits = &decoded.logits[output * plane..(output + 1) * plane];
+            let stability = stability_score(logits, filter.mask_threshold, filter.stability_offset);
+            if !(stability > filter.stability) {
+                continue;
+            }
+            let channel = output % decoded.channels;
+            if let Some(mask) = binarize(logits, width, height, filter.mask_threshold, predicted_iou, 0) {
+                candidates.push(Candidate {
+                    mask,
+                    channel,
+                    stability,
+                });
+            }
+        }
+    }
+    Ok((candidates, counts))
+}
+
+fn nms_masks(candidates: Vec<Mask>, iou_threshold: f32) -> Vec<Mask> {
+    let boxes: Vec<BBox2> = candidates.iter().map(|m| m.bbox).collect();
+    let scores: Vec<f32> = candidates.iter().map(|m| m.score).collect();
+    let kept = box_nms(&boxes, &scores, iou_threshold);
+    let mut slots: Vec<Option<Mask>> = candidates.into_iter().map(Some).collect();
+    kept.into_iter().filter_map(|i| slots[i].take()).collect()
+}
+
+/// SAM's automatic masks (`SamAutomaticMaskGenerator`, one crop): the params of
+/// `mask_generator/sam`, SAM's defaults.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SamAmgSettings {
+    pub points_per_side: u32,
+    pub points_per_batch: usize,
+    pub pred_iou_thresh: f32,
+    pub stability_score_thresh: f32,
+    pub stability_score_offset: f32,
+    pub mask_threshold: f32,
+    pub box_nms_thresh: f32,
+    pub min_mask_region_area: u32,
+}
+
+impl Default for SamAmgSettings {
+    fn default() -> Self {
+        Self {
+            points_per_side: 32,
+            points_per_batch: 64,
+            pred_iou_thresh: 0.88,
+            stability_score_thresh: 0.95,
+            stability_score_offset: 1.0,
+            mask_threshold: 0.0,
+            box_nms_thresh: 0.7,
+            min_mask_region_area: 0,
+        }
+    }
+}
+
+pub const SAM_AMG_DOCS: &[(&str, &str)] = &[
+    ("points_per_side", "prompt grid of n x n points over the frame (SAM: 32)"),
+    ("points_per_batch", "prompts per decoder call (SAM: 64)"),
+    ("pred_iou_thresh", "keep masks whose predicted IoU is above this (SAM: 0.88)"),
+    ("stability_score_thresh", "keep masks whose stability score is above this (SAM: 0.95)"),
+    ("stability_score_offset", "logit offset of the stability score: IoU of the masks at threshold +- offset (SAM: 1.0)"),
+    ("mask_threshold", "logit above which a pixel is in the mask (SAM: 0.0)"),
+    ("box_nms_thresh", "box IoU above which NMS drops the lower-scored mask (SAM: 0.7)"),
+    ("min_mask_region_area", "fill holes and drop islands smaller than this many pixels; 0 = off (SAM: 0)"),
+];
+
+fn check_common(
+    problems: &mut Vec<ParamProblem>,
+    points_per_side: u32,
+    points_per_batch: usize,
+    stability_score_offset: f32,
+    box_nms_thresh: f32,
+) {
+    if points_per_side == 0 {
+        problems.push(ParamProblem::new("points_per_side", "points_per_side must be at least 1"));
+    }
+    if points_per_batch == 0 {
+        problems.push(ParamProblem::new("points_per_batch", "points_per_batch must be at least 1"));
+    }
+    require_non_negative(problems, "stability_score_offset", stability_score_offset as f64);
+    require_positive(problems, "box_nms_thresh", box_nms_thresh as f64);
+}
+
+impl SamAmgSettings {
+    pub fn check(&self) -> Vec<ParamProblem> {
+        let mut problems = Vec::new();
+        check_common(
+            &mut problems,
+            self.points_per_side,
+            self.points_per_batch,
+            self.stability_score_offset,
+            self.box_nms_thresh,
+        );
+        problems
+    }
+
+    /// SAM's masks of one frame, highest predicted IoU first; every mask has level 0.
+    pub fn generate(
+        &self,
+        decoder: &mut dyn PromptDecoder,
+        width: u32,
+        height: u32,
+    ) -> Result<(Vec<Mask>, DecodeCounts), OperatorError> {
+        let filter = CandidateFilter {
+            predicted_iou: self.pred_iou_thresh,
+            stability: self.stability_score_thresh,
+            stability_offset: self.stability_score_offset,
+            mask_threshold: self.mask_threshold,
+        };
+        let (candidates, counts) = collect_candidates(
+            decoder,
+            width,
+            height,
+            self.points_per_side,
+            self.points_per_batch,
+            filter,
+        )?;
+        let masks = nms_masks(candidates.into_iter().map(|c| c.mask).collect(), self.box_nms_thresh);
+        let masks = postprocess_small_regions(
+            masks,
+            width,
+            height,
+            self.min_mask_region_area,
+            self.box_nms_thresh,
+        );
+        Ok((masks, counts))
+    }
+}
+
+/// The paper's progressive multi-granularity generator: the params of
+/// `mask_generator/semantic_sam`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ProgressiveSettings {
+    pub points_per_side: u32,
+    pub points_per_batch: usize,
+    /// The decoder's granularity levels to use, coarse to fine (0 = its coarsest).
+    pub levels: Vec<u8>,
+    /// tau_cer.
+    pub certainty_threshold: f32,
+    /// tau_k, one per entry of `levels`.
+    pub overlap_thresholds: Vec<f32>,
+    pub stability_score_thresh: f32,
+    pub stability_score_offset: f32,
+    pub mask_threshold: f32,
+    pub box_nms_thresh: f32,
+    pub min_mask_region_area: u32,
+}
+
+impl Default for ProgressiveSettings {
+    fn default() -> Self {
+        Self {
+            points_per_side: 32,
+            points_per_batch: 64,
+            levels: vec![0, 1, 2],
+            certainty_threshold: 0.88,
+            overlap_thresholds: vec![0.3, 0.5, 0.7],
+            stability_score_thresh: 0.92,
+            stability_score_offset: 1.0,
+            mask_threshold: 0.0,
+            box_nms_thresh: 0.7,
+            min_mask_region_area: 0,
+        }
+    }
+}
+
+pub const PROGRESSIVE_DOCS: &[(&str, &str)] = &[
+    ("points_per_side", "prompt grid of n x n points over the frame (Semantic-SAM: 32)"),
+    ("points_per_batch", "prompts per decoder call"),
+    ("levels", "granularity levels g_1..g_K of the decoder to use, coarse to fine (0 = coarsest); one entry = single-granularity mode (the paper's ablation)"),
+    ("certainty_threshold", "tau_cer: keep a level's masks whose predicted IoU is above this (Semantic-SAM's generator: 0.88)"),
+    ("overlap_thresholds", "tau_k per level: a mask is kept only if max |m ∩ m'| / |m| over masks kept at earlier levels is below it; stricter (smaller) at coarse levels (the paper gives no values; ours are a documented choice); the first level's has no effect"),
+    ("stability_score_thresh", "keep masks whose stability score is above this (Semantic-SAM's generator: 0.92)"),
+    ("stability_score_offset", "logit offset of the stability score (1.0)"),
+    ("mask_threshold", "logit above which a pixel is in the mask (0.0)"),
+    ("box_nms_thresh", "box NMS within each level (0.7)"),
+    ("min_mask_region_area", "fill holes and drop islands smaller than this many pixels, per level; 0 = off"),
+];
+
+impl ProgressiveSettings {
+    pub fn check(&self) -> Vec<ParamProblem> {
+        let mut problems = Vec::new();
+        check_common(
+            &mut problems,
+            self.points_per_side,
+            self.points_per_batch,
+            self.stability_score_offset,
+            self.box_nms_thresh,
+        );
+        if self.levels.is_empty() {
+            problems.push(ParamProblem::new("levels", "levels must name at least one granularity level"));
+        }
+        if self.levels.windows(2).any(|pair| pair[0] >= pair[1]) {
+            problems.push(ParamProblem::new(
+                "levels",
+                "levels must go from coarse to fine: strictly increasing level numbers",
+            ));
+        }
+        if self.overlap_thresholds.len() != self.levels.len() {
+            problems.push(ParamProblem::new(
+                "overlap_thresholds",
+                format!(
+                    "overlap_thresholds has {} entries but levels has {}: give one tau_k per level",
+                    self.overlap_thresholds.len(),
+                    self.levels.len()
+                ),
+            ));
+        }
+        if self
+            .overlap_thresholds
+            .iter()
+            .any(|tau| !(0.0..=1.0).contains(tau))
+        {
+            problems.push(ParamProblem::new("overlap_thresholds", "every tau_k must lie in [0, 1]"));
+        }
+        problems
+    }
+
+    /// The progressive masks of one frame. `level_channels[g]` is the decoder output channel of
+    /// granularity level g (coarsest first). Masks come in the order they were kept; each
+    /// mask's `level` is its granularity level g.
+    pub fn generate(
+        &self,
+        decoder: &mut dyn PromptDecoder,
+        level_channels: &[usize],
+        width: u32,
+        height: u32,
+    ) -> Result<(Vec<Mask>, DecodeCounts), OperatorError> {
+        let mut channels = Vec::with_capacity(self.levels.len());
+        for &level in &self.levels {
+            let channel = level_channels.get(level as usize).ok_or_else(|| {
+                OperatorError::invalid(format!(
+                    "granularity level {level} asked for, but the decoder has {} levels (0..{})",
+                    level_channels.len(),
+                    level_channels.len().saturating_sub(1)
+                ))
+            })?;
+            channels.push(*channel);
+        }
+        let filter = CandidateFilter {
+            predicted_iou: self.certainty_threshold,
+            stability: self.stability_score_thresh,
+            stability_offset: self.stability_score_offset,
+            mask_threshold: self.mask_threshold,
+        };
+        let (candidates, counts) = collect_candidates(
+            decoder,
+            width,
+            height,
+            self.points_per_side,
+            self.points_per_batch,
+            filter,
+        )?;
+        let mut per_level: Vec<Vec<Mask>> = vec![Vec::new(); self.levels.len()];
+        for candidate in candidates {
+            for (index, &channel) in channels.iter().enumerate() {
+                if candidate.channel == channel {
+                    let mut mask = candidate.mask.clone();
+                    mask.level = self.levels[index];
+                    per_level[index].push(mask);
+                }
+            }
+        }
+        let per_level = per_level
+            .into_iter()
+            .map(|masks| {
+                let masks = nms_masks(masks, self.box_nms_thresh);
+                postprocess_small_regions(
+                    masks,
+                    width,
+                    height,
+                    self.min_mask_region_area,
+                    self.box_nms_thresh,
+                )
+            })
+            .collect();
+        let kept = progressive_filter(per_level, self.certainty_threshold, &self.overlap_thresholds);
+        Ok((kept, counts))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A Rust twin of `tools/make_sam_analytic.py`'s decoder in frame pixels (its definition
+    /// is in that script's docstring): output `k` is geometric channel `order[k]`.
+    struct ClosedFormDecoder {
+        width: u32,
+        height: u32,
+        order: [usize; 3],
+        calls: Vec<usize>,
+    }
+
+    const CELL: [f32; 3] = [0.25, 0.25, 0.5];
+    const HALF: [f32; 3] = [2.5 / 32.0, 4.5 / 32.0, 8.5 / 32.0];
+    const IOU_BASE: [f32; 3] = [0.95, 0.99, 0.97];
+    const IOU_SLOPE: [f32; 3] = [0.0, 0.2, 0.2];
+
+    impl PromptDecoder for ClosedFormDecoder {
+        fn decode(&mut self, points: &[[f32; 2]]) -> Result<DecodedBatch, OperatorError> {
+            self.calls.push(points.len());
+            let (w, h) = (self.width as usize, self.height as usize);
+            let long = self.width.max(self.height) as f32;
+            let mut logits = Vec::with_capacity(points.len() * 3 * w * h);
+            let mut predicted_iou = Vec::new();
+            for &[px, py] in points {
+                let gain = if py < 0.75 * h as f32 { 10.0 } else { 0.5 };
+                for &c in &self.order {
+                    let cell = CELL[c] * long;
+                    let (cx, cy) = (
+                        ((px / cell).floor() + 0.5) * cell,
+                        ((py / cell).floor() + 0.5) * cell,
+                    );
+                    for y in 0..h {
+                        for x in 0..w {
+                            let d = (x as f32 - cx).abs().max((y as f32 - cy).abs());
+                            logits.push(gain * (HALF[c] * long - d));
+                        }
+                    }
+                    predicted_iou.push(IOU_BASE[c] - IOU_SLOPE[c] * px / self.width as f32);
+                }
+            }
+            Ok(DecodedBatch {
+                prompts: points.len(),
+                channels: 3,
+                width: self.width,
+                height: self.height,
+                logits,
+                predicted_iou,
+            })
+        }
+    }
+
+    fn sam_order() -> ClosedFormDecoder {
+        ClosedFormDecoder {
+            width: 32,
+            height: 32,
+            order: [0, 1, 2],
+            calls: Vec::new(),
+        }
+    }
+
+    /// `[x0, y0, x1, y1, level]` and score of each mask, in order.
+    fn summary(masks: &[Mask]) -> Vec<([u32; 5], f32)> {
+        masks
+            .iter()
+            .map(|m| {
+                // The analytic masks are full squares: the area is the box's.
+                assert_eq!(m.area, m.bbox.width() * m.bbox.height());
+                (
+                    [m.bbox.x0, m.bbox.y0, m.bbox.x1, m.bbox.y1, m.level as u32],
+                    m.score,
+                )
+            })
+            .collect()
+    }
+
+    /// Square of half-width `half` (pixels within `half - 0.5`) on (x, y), clipped to 32 x 32.
+    fn square(x: i32, y: i32, half: i32, level: u32) -> [u32; 5] {
+        let clip = |v: i32| v.clamp(0, 32) as u32;
+        [
+            clip(x - half),
+            clip(y - half),
+            clip(x + half + 1),
+            clip(y + half + 1),
+            level,
+        ]
+    }
+
+    fn boxes(summary: &[([u32; 5], f32)]) -> Vec<[u32; 5]> {
+        summary.iter().map(|(b, _)| *b).collect()
+    }
+
+    #[test]
+    fn sam_masks_by_hand_on_the_analytic_decoder() {
+        // 4 x 4 grid on 32 x 32: points at 4, 12, 20, 28. Row 28 is unstable (gain 0.5).
+        // Channel 0: 5x5 squares, IoU 0.95 everywhere -> 12 masks.
+        // Channel 1: 9x9 squares, IoU 0.99 - 0.2 x / 32: x = 4 (0.965), 12 (0.915) pass 0.88.
+        // Channel 2: 17x17 on the 16-lattice (centres 8, 24), IoU 0.945 (x=4), 0.895 (x=12):
+        //   the prompts of one cell give the same square: NMS keeps one per cell -> 2.
+        let mut decoder = sam_order();
+        let settings = SamAmgSettings {
+            points_per_side: 4,
+            points_per_batch: 5,
+            ..SamAmgSettings::default()
+        };
+        let (masks, counts) = settings.generate(&mut decoder, 32, 32).expect("masks");
+        assert_eq!(counts, DecodeCounts { calls: 4, prompts: 16 });
+        assert_eq!(decoder.calls, vec![5, 5, 5, 1]);
+        let mut expected = Vec::new();
+        for y in [4, 12, 20] {
+            expected.push((square(4, y, 4, 0), 0.99 - 0.2 * 4.0 / 32.0));
+        }
+        for y in [4, 12, 20] {
+            for x in [4, 12, 20, 28] {
+                expected.push((square(x, y, 2, 0), 0.95));
+            }
+        }
+        expected.push((square(8, 8, 8, 0), 0.97 - 0.2 * 4.0 / 32.0));
+        expected.push((square(8, 24, 8, 0), 0.97 - 0.2 * 4.0 / 32.0));
+        for y in [4, 12, 20] {
+            expected.push((square(12, y, 4, 0), 0.99 - 0.2 * 12.0 / 32.0));
+        }
+        let got = summary(&masks);
+        assert_eq!(boxes(&got), boxes(&expected));
+        for ((_, score), (_, want)) in got.iter().zip(&expected) {
+            assert!((score - want).abs() < 1e-6, "{score} vs {want}");
+        }
+
+        // Without the stability filter the unstable row 28 adds its 4 small squares and the
+        // two 9x9 ones (its 17x17 ones duplicate the (8, 24) cell's).
+        let loose = SamAmgSettings {
+            stability_score_thresh: 0.0,
+            ..settings
+        };
+        let (masks, _) = loose.generate(&mut sam_order(), 32, 32).expect("masks");
+        assert_eq!(masks.len(), 26);
+    }
+
+    fn progressive(certainty: f32, taus: [f32; 3]) -> Vec<([u32; 5], f32)> {
+        let settings = ProgressiveSettings {
+            points_per_side: 4,
+            certainty_threshold: certainty,
+            overlap_thresholds: taus.to_vec(),
+            ..ProgressiveSettings::default()
+        };
+        // SAM's multimask order: level 0 (whole) is output 2.
+        let (masks, _) = settings
+            .generate(&mut sam_order(), &[2, 1, 0], 32, 32)
+            .expect("masks");
+        summary(&masks)
+    }
+
+    #[test]
+    fn progressive_masks_by_hand_with_three_levels() {
+        // Level 0 (17x17): A = cell (8, 8), B = cell (8, 24); A and B share row 16.
+        // Level 1 (9x9, x = 4 and 12 pass tau_cer): every one lies inside A or B -> dropped.
+        // Level 2 (5x5): those at x = 4, 12 lie inside A or B (overlap 1 >= 0.8) -> dropped;
+        //   those at x = 20, 28 overlap nothing -> added.
+        let a = square(8, 8, 8, 0);
+        let b = square(8, 24, 8, 0);
+        let mut expected = vec![a, b];
+        for y in [4, 12, 20] {
+            for x in [20, 28] {
+                expected.push(square(x, y, 2, 2));
+            }
+        }
+        assert_eq!(boxes(&progressive(0.88, [1.0, 0.5, 0.8])), expected);
+
+        // tau_cer 0.86 lets the 9x9 squares at x = 20 in (IoU 0.865): each has one column
+        // (9 of its 81 pixels) in A or B, 1/9 = 0.111: kept at tau_1 = 0.2 and then they cover
+        // the 5x5 squares at x = 20; dropped at tau_1 = 0.1.
+        let mut expected_loose = vec![a, b];
+        for y in [4, 12, 20] {
+            expected_loose.push(square(20, y, 4, 1));
+        }
+        for y in [4, 12, 20] {
+            expected_loose.push(square(28, y, 2, 2));
+        }
+        assert_eq!(boxes(&progressive(0.86, [1.0, 0.2, 0.8])), expected_loose);
+        assert_eq!(boxes(&progressive(0.86, [1.0, 0.1, 0.8])), expected);
+    }
+
+    #[test]
+    fn single_granularity_mode_keeps_one_level() {
+        let settings = ProgressiveSettings {
+            points_per_side: 4,
+            levels: vec![1],
+            overlap_thresholds: vec![0.5],
+            ..ProgressiveSettings::default()
+        };
+        let (masks, _) = settings
+            .generate(&mut sam_order(), &[2, 1, 0], 32, 32)
+            .expect("masks");
+        let mut expected = Vec::new();
+        for x in [4, 12] {
+            for y in [4, 12, 20] {
+                expected.push(square(x, y, 4, 1));
+            }
+        }
+        // NMS order: the x = 4 ones score higher.
+        assert_eq!(boxes(&summary(&masks)), expected);
+    }
+
+    #[test]
+    fn asking_for_a_level_the_decoder_lacks_is_an_error() {
+        let settings = ProgressiveSettings {
+            levels: vec![0, 3],
+            overlap_thresholds: vec![0.5, 0.5],
+            ..ProgressiveSettings::default()
+        };
+        let error = settings
+            .generate(&mut sam_order(), &[2, 1, 0], 32, 32)
+            .unwrap_err();
+        assert!(error.to_string().contains("granularity level 3"), "{error}");
+    }
+
+    #[test]
+    fn param_checks_name_the_param() {
+        let bad = ProgressiveSettings {
+            levels: vec![2, 1],
+            overlap_thresholds: vec![0.5],
+            ..ProgressiveSettings::default()
+        };
+        let params: Vec<String> = bad.check().into_iter().filter_map(|p| p.param).collect();
+        assert_eq!(params, vec!["levels", "overlap_thresholds"]);
+        let bad = SamAmgSettings {
+            points_per_side: 0,
+            ..SamAmgSettings::default()
+        };
+        assert_eq!(bad.check()[0].param.as_deref(), Some("points_per_side"));
+    }
+
+    struct WrongShape;
+    impl PromptDecoder for WrongShape {
+        fn decode(&mut self, points: &[[f32; 2]]) -> Result<DecodedBatch, OperatorError> {
+            Ok(DecodedBatch {
+                prompts: points.len(),
+                channels: 3,
+                width: 32,
+                height: 32,
+                logits: vec![0.0; 10],
+                predicted_iou: vec![1.0; points.len() * 3],
+            })
+        }
+    }
+
+    #[test]
+    fn a_decoder_answer_of_the_wrong_size_is_an_error() {
+        let error = SamAmgSettings::default()
+            .generate(&mut WrongShape, 32, 32)
+            .unwrap_err();
+        assert!(error.to_string().contains("mask values"), "{error}");
+        let error = SamAmgSettings::default()
+            .generate(&mut WrongShape, 64, 32)
+            .unwrap_err();
+        assert!(error.to_string().contains("64x32"), "{error}");
+    }
+}
