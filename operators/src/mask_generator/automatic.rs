@@ -131,10 +131,10 @@ fn nms_masks(candidates: Vec<Mask>, iou_threshold: f32) -> Vec<Mask> {
     kept.into_iter().filter_map(|i| slots[i].take()).collect()
 }
 
-/// SAM's automatic masks (`SamAutomaticMaskGenerator`, one crop): the params of
-/// `mask_generator/sam`, SAM's defaults.
+/// SAM's automatic masks (`SamAutomaticMaskGenerator`, one crop), SAM's defaults. Embedded
+/// (flattened) in the params of `mask_generator/sam`, whose checker rejects unknown names.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[serde(default)]
 pub struct SamAmgSettings {
     pub points_per_side: u32,
     pub points_per_batch: usize,
@@ -160,17 +160,6 @@ impl Default for SamAmgSettings {
         }
     }
 }
-
-pub const SAM_AMG_DOCS: &[(&str, &str)] = &[
-    ("points_per_side", "prompt grid of n x n points over the frame (SAM: 32)"),
-    ("points_per_batch", "prompts per decoder call (SAM: 64)"),
-    ("pred_iou_thresh", "keep masks whose predicted IoU is above this (SAM: 0.88)"),
-    ("stability_score_thresh", "keep masks whose stability score is above this (SAM: 0.95)"),
-    ("stability_score_offset", "logit offset of the stability score: IoU of the masks at threshold +- offset (SAM: 1.0)"),
-    ("mask_threshold", "logit above which a pixel is in the mask (SAM: 0.0)"),
-    ("box_nms_thresh", "box IoU above which NMS drops the lower-scored mask (SAM: 0.7)"),
-    ("min_mask_region_area", "fill holes and drop islands smaller than this many pixels; 0 = off (SAM: 0)"),
-];
 
 fn check_common(
     problems: &mut Vec<ParamProblem>,
@@ -235,10 +224,10 @@ impl SamAmgSettings {
     }
 }
 
-/// The paper's progressive multi-granularity generator: the params of
+/// The paper's progressive multi-granularity generator, embedded (flattened) in the params of
 /// `mask_generator/semantic_sam`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[serde(default)]
 pub struct ProgressiveSettings {
     pub points_per_side: u32,
     pub points_per_batch: usize,
@@ -271,19 +260,6 @@ impl Default for ProgressiveSettings {
         }
     }
 }
-
-pub const PROGRESSIVE_DOCS: &[(&str, &str)] = &[
-    ("points_per_side", "prompt grid of n x n points over the frame (Semantic-SAM: 32)"),
-    ("points_per_batch", "prompts per decoder call"),
-    ("levels", "granularity levels g_1..g_K of the decoder to use, coarse to fine (0 = coarsest); one entry = single-granularity mode (the paper's ablation)"),
-    ("certainty_threshold", "tau_cer: keep a level's masks whose predicted IoU is above this (Semantic-SAM's generator: 0.88)"),
-    ("overlap_thresholds", "tau_k per level: a mask is kept only if max |m ∩ m'| / |m| over masks kept at earlier levels is below it; stricter (smaller) at coarse levels (the paper gives no values; ours are a documented choice); the first level's has no effect"),
-    ("stability_score_thresh", "keep masks whose stability score is above this (Semantic-SAM's generator: 0.92)"),
-    ("stability_score_offset", "logit offset of the stability score (1.0)"),
-    ("mask_threshold", "logit above which a pixel is in the mask (0.0)"),
-    ("box_nms_thresh", "box NMS within each level (0.7)"),
-    ("min_mask_region_area", "fill holes and drop islands smaller than this many pixels, per level; 0 = off"),
-];
 
 impl ProgressiveSettings {
     pub fn check(&self) -> Vec<ParamProblem> {
