@@ -10,6 +10,7 @@ pub mod error;
 pub mod folder;
 pub mod manifest;
 pub mod runtime;
+pub mod sam;
 pub mod session;
 
 pub use error::{ModelError, SETUP_COMMAND};
@@ -27,5 +28,7 @@ use core3d_api::OperatorDescriptor;
 
 /// Every model operator kind, for the registry.
 pub fn descriptors() -> Vec<OperatorDescriptor> {
-    Vec::new()
+    let mut all = Vec::new();
+    all.extend(sam::descriptors());
+    all
 }
