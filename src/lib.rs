@@ -8,6 +8,7 @@
 pub mod bench;
 pub mod eval;
 pub mod graph;
+pub mod mask_preview;
 pub mod registry;
 pub mod runtime;
 pub mod synth;

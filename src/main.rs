@@ -109,6 +109,30 @@ enum Command {
     /// Evaluate against a benchmark's ground truth.
     #[command(subcommand)]
     Eval(EvalCommand),
+    /// Run one mask-generator node of a graph on one image: writes mask_NNN.png per mask,
+    /// overlay.png and masks.json (the node's effective params and every mask's box, area,
+    /// score and level) to DIR.
+    Masks {
+        /// The graph file (YAML).
+        file: PathBuf,
+        /// The id of the mask-generator node to run (its params and `--set` apply).
+        node: String,
+        /// Colour image (PNG or JPEG).
+        #[arg(long, value_name = "IMG")]
+        image: PathBuf,
+        /// Depth image of the same size (16-bit PNG), for generators that use depth.
+        #[arg(long, value_name = "D")]
+        depth: Option<PathBuf>,
+        /// Raw depth value per metre (Replica: 6553.5, TUM and ScanNet: 1000/5000).
+        #[arg(long, default_value_t = 1000.0)]
+        depth_scale: f64,
+        /// Overrides a param: NODE.PARAM=VALUE (repeatable).
+        #[arg(long = "set", value_name = "NODE.PARAM=VALUE")]
+        sets: Vec<String>,
+        /// Output folder.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+    },
     /// Run the built-in benchmarks and print ratios against their baselines.
     Bench {
         /// Which benchmark: pipeline, merger or all.
@@ -531,6 +555,30 @@ fn execute(command: Command) -> Result<ExitCode> {
                 s.over_segmented, s.under_segmented
             );
             write_json_report(json.as_deref(), &s)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Masks {
+            file,
+            node,
+            image,
+            depth,
+            depth_scale,
+            sets,
+            out,
+        } => {
+            let graph = match load(&file, &registry, &sets, None) {
+                Ok(graph) => graph,
+                Err(error) => return Ok(report_graph_error(&error)),
+            };
+            let request = core3d::mask_preview::MaskRequest {
+                node: &node,
+                image: &image,
+                depth: depth.as_deref(),
+                depth_scale,
+                out: &out,
+            };
+            let summary = core3d::mask_preview::run(&graph, &request)?;
+            eprintln!("{} masks in {}", summary.masks, summary.out.display());
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench { which, frames } => {

@@ -1,0 +1,235 @@
+//! `core3d masks`: runs one mask-generator node of a graph on one image and writes what it
+//! found: `mask_NNN.png` per mask (255 = in the mask, full image size), `overlay.png` (every
+//! mask tinted over the image) and `masks.json` (`{"params": {...}, "masks": [{"file", "bbox",
+//! "area", "score", "level"}]}`, masks in the order the generator kept them, `bbox` as
+//! `[x0, y0, x1, y1]` with x1, y1 exclusive, levels from 0 = coarsest).
+
+use crate::graph::Graph;
+use anyhow::{bail, Context, Result};
+use core3d_api::{
+    AnyMessage, BuildContext, Disconnected, F32Array, Frame, Input, Intrinsics, Mask, MaskSet,
+    NodeInstance, OutputSink, Outputs,
+};
+use serde_json::{json, Map, Value};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// What `core3d masks` reads.
+pub struct MaskRequest<'a> {
+    pub node: &'a str,
+    pub image: &'a Path,
+    /// 16-bit depth PNG, raw value / `depth_scale` = metres.
+    pub depth: Option<&'a Path>,
+    pub depth_scale: f64,
+    pub out: &'a Path,
+}
+
+/// What was written.
+pub struct MaskSummary {
+    pub masks: usize,
+    pub out: PathBuf,
+}
+
+/// The node's params with every default filled in: what the node actually ran with.
+pub fn effective_params(node: &crate::graph::Node) -> Map<String, Value> {
+    let mut params = Map::new();
+    for doc in &node.descriptor.params {
+        let value = node
+            .params
+            .get(&doc.name)
+            .cloned()
+            .unwrap_or_else(|| doc.default.clone());
+        params.insert(doc.name.clone(), value);
+    }
+    params
+}
+
+fn read_frame(request: &MaskRequest<'_>) -> Result<Frame> {
+    let image = image::open(request.image)
+        .with_context(|| format!("cannot read the image {}", request.image.display()))?
+        .to_rgb8();
+    let (width, height) = image.dimensions();
+    if width == 0 || height == 0 {
+        bail!("{}: the image is empty", request.image.display());
+    }
+    let pixels = width as usize * height as usize;
+    let depth_m = match request.depth {
+        None => vec![0.0; pixels],
+        Some(path) => {
+            let depth = image::open(path)
+                .with_context(|| format!("cannot read the depth image {}", path.display()))?;
+            let image::DynamicImage::ImageLuma16(depth) = depth else {
+                bail!(
+                    "{}: depth must be a 16-bit single-channel PNG, found {:?}",
+                    path.display(),
+                    depth.color()
+                );
+            };
+            if depth.dimensions() != (width, height) {
+                bail!(
+                    "{}: depth is {}x{} but the image {} is {width}x{height}; they must be the same size",
+                    path.display(),
+                    depth.width(),
+                    depth.height(),
+                    request.image.display()
+                );
+            }
+            depth
+                .into_raw()
+                .into_iter()
+                .map(|raw| (raw as f64 / request.depth_scale) as f32)
+                .collect()
+        }
+    };
+    // No camera is given: a pinhole with a 90-degree horizontal field of view, centred (only
+    // geometry-based generators look at it).
+    let focal = width as f64 / 2.0;
+    Ok(Frame {
+        index: 0,
+        timestamp_s: 0.0,
+        width,
+        height,
+        rgb: image.into_raw(),
+        depth_m: F32Array(depth_m),
+        camera_to_world: [
+            1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0,
+        ],
+        intrinsics: Intrinsics {
+            fx: focal,
+            fy: focal,
+            cx: width as f64 / 2.0,
+            cy: height as f64 / 2.0,
+        },
+        source: request.image.display().to_string(),
+    })
+}
+
+struct KeepMasks(Option<AnyMessage>);
+
+impl OutputSink for KeepMasks {
+    fn send(&mut self, _port: usize, _seq: u64, data: AnyMessage) -> Result<(), Disconnected> {
+        self.0 = Some(data);
+        Ok(())
+    }
+}
+
+/// Runs node `request.node` of `graph` on the image and writes the files.
+pub fn run(graph: &Graph, request: &MaskRequest<'_>) -> Result<MaskSummary> {
+    let Some(index) = graph.node_index(request.node) else {
+        let ids: Vec<&str> = graph.nodes.iter().map(|n| n.id.as_str()).collect();
+        bail!(
+            "{}: no node `{}` (nodes: {})",
+            graph.file.display(),
+            request.node,
+            ids.join(", ")
+        );
+    };
+    let node = &graph.nodes[index];
+    let descriptor = &node.descriptor;
+    let takes_frames = descriptor.inputs.len() == 1
+        && descriptor.inputs[0].message.name == <Frame as core3d_api::Message>::NAME;
+    let gives_masks = descriptor.outputs.len() == 1
+        && descriptor.outputs[0].message.name == <MaskSet as core3d_api::Message>::NAME;
+    if !takes_frames || !gives_masks {
+        bail!(
+            "{}: node `{}` ({}) is not a mask generator (one Frame input, one MaskSet output)",
+            graph.file.display(),
+            node.id,
+            descriptor.kind
+        );
+    }
+    let frame = read_frame(request)?;
+    let context = BuildContext {
+        node_id: node.id.clone(),
+        out_dir: request.out.to_path_buf(),
+        replica: 0,
+        replicas: 1,
+    };
+    let instance = descriptor
+        .build(&node.params, &context)
+        .with_context(|| format!("cannot build node `{}` ({})", node.id, descriptor.kind))?;
+    let NodeInstance::Operator(mut operator) = instance else {
+        bail!("node `{}` is a source, not a mask generator", node.id);
+    };
+    let mut sink = KeepMasks(None);
+    let mut outputs = Outputs::new(&descriptor.outputs, &mut sink);
+    let input = Input {
+        port: descriptor.inputs[0].name,
+        seq: 0,
+        data: Arc::new(frame),
+    };
+    operator
+        .process(&input, &mut outputs)
+        .with_context(|| format!("node `{}` ({}) failed", node.id, descriptor.kind))?;
+    let set = sink
+        .0
+        .and_then(|message| message.downcast::<MaskSet>().ok())
+        .with_context(|| format!("node `{}` sent no mask set", node.id))?;
+    write_outputs(&set, &effective_params(node), request.out)?;
+    Ok(MaskSummary {
+        masks: set.masks.len(),
+        out: request.out.to_path_buf(),
+    })
+}
+
+fn save(image: &image::DynamicImage, path: &Path) -> Result<()> {
+    image
+        .save(path)
+        .with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// A distinct colour per mask index (golden-angle hues).
+fn colour(index: usize) -> [u8; 3] {
+    let hue = (index as f64 * 137.508) % 360.0;
+    let sector = hue / 60.0;
+    let x = 1.0 - (sector % 2.0 - 1.0).abs();
+    let (r, g, b) = match sector as u32 {
+        0 => (1.0, x, 0.0),
+        1 => (x, 1.0, 0.0),
+        2 => (0.0, 1.0, x),
+        3 => (0.0, x, 1.0),
+        4 => (x, 0.0, 1.0),
+        _ => (1.0, 0.0, x),
+    };
+    [(r * 255.0) as u8, (g * 255.0) as u8, (b * 255.0) as u8]
+}
+
+fn mask_entry(file: &str, mask: &Mask) -> Value {
+    json!({
+        "file": file,
+        "bbox": [mask.bbox.x0, mask.bbox.y0, mask.bbox.x1, mask.bbox.y1],
+        "area": mask.area,
+        "score": mask.score,
+        "level": mask.level,
+    })
+}
+
+fn write_outputs(set: &MaskSet, params: &Map<String, Value>, out: &Path) -> Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let frame = &set.frame;
+    let (width, height) = (frame.width, frame.height);
+    let mut overlay = image::RgbImage::from_raw(width, height, frame.rgb.clone())
+        .context("frame RGB does not match its size")?;
+    let mut entries = Vec::with_capacity(set.masks.len());
+    for (index, mask) in set.masks.iter().enumerate() {
+        let file = format!("mask_{index:03}.png");
+        let mut picture = image::GrayImage::new(width, height);
+        let tint = colour(index);
+        for (x, y) in mask.pixels() {
+            if x < width && y < height {
+                picture.put_pixel(x, y, image::Luma([255]));
+                let pixel = overlay.get_pixel_mut(x, y);
+                for c in 0..3 {
+                    pixel[c] = ((pixel[c] as u16 + tint[c] as u16) / 2) as u8;
+                }
+            }
+        }
+        save(&image::DynamicImage::ImageLuma8(picture), &out.join(&file))?;
+        entries.push(mask_entry(&file, mask));
+    }
+    save(&image::DynamicImage::ImageRgb8(overlay), &out.join("overlay.png"))?;
+    let report = json!({ "params": params, "masks": entries });
+    let path = out.join("masks.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&report)? + "\n")
+        .with_context(|| format!("cannot write {}", path.display()))
+}

@@ -1,0 +1,266 @@
+//! The paper's graph and its ablations: they differ only in the nodes they swap, each
+//! validates and runs end to end on the bundled Replica frames with the test models
+//! (`CORE3D_MODELS=tests/models`), and `core3d masks` writes the hand-computed masks of the
+//! analytic SAM-contract models. Needs `scripts/setup` (the onnxruntime library).
+
+mod common;
+
+use common::root;
+use core3d::graph::{parse_graph_file, GraphSpec, NodeSpec};
+use std::path::Path;
+use std::process::Command;
+
+const PAPER: &str = "graphs/core3d.yaml";
+/// The progressive generator in the learning-free pipeline (no CLIP nodes).
+const MASKS_ONLY: &str = "tests/graphs/progressive-masks.yaml";
+/// Each ablation and the node ids it swaps.
+const ABLATIONS: [(&str, &[&str]); 3] = [
+    ("graphs/ablation-sam.yaml", &["masks"]),
+    ("graphs/ablation-ovseg.yaml", &["embed"]),
+    ("graphs/ablation-single-granularity.yaml", &["masks"]),
+];
+
+fn core3d(args: &[&str]) -> (i32, String, String) {
+    let output = Command::new(env!("CARGO_BIN_EXE_core3d"))
+        .args(args)
+        .current_dir(root())
+        .env("CORE3D_MODELS", root().join("tests/models"))
+        .env_remove("RUST_LOG")
+        .output()
+        .expect("run core3d");
+    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    (output.status.code().unwrap_or(-1), stdout, stderr)
+}
+
+fn spec(file: &str) -> GraphSpec {
+    parse_graph_file(&root().join(file)).expect("graph parses")
+}
+
+/// What makes two nodes the same node: kind, params, inputs, replicas, placement.
+fn node_key(node: &NodeSpec) -> String {
+    let params: Vec<String> = node
+        .params
+        .iter()
+        .map(|(name, value)| format!("{name}={:?}", value.value))
+        .collect();
+    let inputs: Vec<String> = node
+        .inputs
+        .iter()
+        .map(|edge| format!("{}<-{}", edge.port, edge.from))
+        .collect();
+    format!(
+        "{} [{}] ({}) x{} @{:?}",
+        node.operator,
+        params.join(", "),
+        inputs.join(", "),
+        node.replicas,
+        node.machine
+    )
+}
+
+#[test]
+fn each_ablation_differs_from_the_paper_graph_only_in_its_swapped_nodes() {
+    let paper = spec(PAPER);
+    let paper_ids: Vec<&str> = paper.nodes.iter().map(|n| n.id.as_str()).collect();
+    let mask_kind = |graph: &GraphSpec| {
+        graph
+            .nodes
+            .iter()
+            .find(|n| n.id == "masks")
+            .map(|n| n.operator.clone())
+    };
+    assert_eq!(mask_kind(&paper).as_deref(), Some("mask_generator/semantic_sam"));
+    for (file, swapped) in ABLATIONS {
+        let ablation = spec(file);
+        let ids: Vec<&str> = ablation.nodes.iter().map(|n| n.id.as_str()).collect();
+        assert_eq!(ids, paper_ids, "{file}: same nodes in the same order");
+        let differing: Vec<&str> = paper
+            .nodes
+            .iter()
+            .zip(&ablation.nodes)
+            .filter(|(a, b)| node_key(a) != node_key(b))
+            .map(|(a, _)| a.id.as_str())
+            .collect();
+        assert_eq!(differing, swapped.to_vec(), "{file}");
+    }
+    let kinds = |file: &str, id: &str| {
+        spec(file)
+            .nodes
+            .into_iter()
+            .find(|n| n.id == id)
+            .map(|n| n.operator)
+    };
+    assert_eq!(kinds("graphs/ablation-sam.yaml", "masks").as_deref(), Some("mask_generator/sam"));
+    assert_eq!(
+        kinds("graphs/ablation-ovseg.yaml", "embed").as_deref(),
+        Some("crop_embedder/mask_clip")
+    );
+    assert_eq!(
+        kinds("graphs/ablation-single-granularity.yaml", "masks").as_deref(),
+        Some("mask_generator/semantic_sam")
+    );
+}
+
+#[test]
+fn the_paper_graph_and_every_ablation_validate() {
+    for file in std::iter::once(PAPER).chain(ABLATIONS.iter().map(|(f, _)| *f)) {
+        let (code, stdout, stderr) = core3d(&["validate", file]);
+        assert_eq!(code, 0, "{file}: {stdout}{stderr}");
+        assert!(stdout.contains(": ok"), "{stdout}");
+    }
+}
+
+#[test]
+fn the_progressive_generator_runs_end_to_end_on_the_replica_frames() {
+    let out = tempfile::tempdir().expect("temp dir");
+    let out_dir = out.path().display().to_string();
+    let (code, stdout, stderr) = core3d(&[
+        "run", MASKS_ONLY, "--out", &out_dir, "-q", "--stats", "--set", "masks.points_per_side=6",
+    ]);
+    assert_eq!(code, 0, "{stdout}{stderr}");
+    assert!(stderr.contains("done: 4 frames"), "{stderr}");
+    let objects = std::fs::read_to_string(out.path().join("objects.json")).expect("objects.json");
+    assert!(objects.contains("\"id\""), "{objects}");
+}
+
+#[test]
+fn the_paper_graph_and_every_ablation_run_on_the_replica_frames() {
+    for file in std::iter::once(PAPER).chain(ABLATIONS.iter().map(|(f, _)| *f)) {
+        let out = tempfile::tempdir().expect("temp dir");
+        let out_dir = out.path().display().to_string();
+        // A 6 x 6 prompt grid keeps the test short; the graph's own grid is 32 x 32.
+        let (code, stdout, stderr) = core3d(&[
+            "run",
+            file,
+            "--out",
+            &out_dir,
+            "-q",
+            "--set",
+            "masks.points_per_side=6",
+        ]);
+        assert_eq!(code, 0, "{file}: {stdout}{stderr}");
+        assert!(stderr.contains("done: 4 frames"), "{file}: {stderr}");
+        let objects: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.path().join("objects.json")).expect("objects.json"),
+        )
+        .expect("objects.json is JSON");
+        let list = objects
+            .get("objects")
+            .and_then(|o| o.as_array())
+            .cloned()
+            .unwrap_or_default();
+        assert!(!list.is_empty(), "{file}: no objects");
+        assert!(
+            list.iter().all(|o| o.get("label").is_some_and(|l| l.is_string())),
+            "{file}: every object has a label"
+        );
+        assert!(out.path().join("map.ply").is_file(), "{file}");
+    }
+}
+
+fn write_test_image(path: &Path, width: u32, height: u32) {
+    let image = image::RgbImage::from_fn(width, height, |x, y| {
+        image::Rgb([(x * 7) as u8, (y * 5) as u8, 100])
+    });
+    image.save(path).expect("write image");
+}
+
+fn square(x: i64, y: i64, half: i64) -> [i64; 4] {
+    let clip = |v: i64| v.clamp(0, 32);
+    [clip(x - half), clip(y - half), clip(x + half + 1), clip(y + half + 1)]
+}
+
+#[test]
+fn masks_command_writes_the_hand_computed_progressive_masks() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let image = dir.path().join("image.png");
+    write_test_image(&image, 32, 32);
+    let out = dir.path().join("masks");
+    let (code, stdout, stderr) = core3d(&[
+        "masks",
+        MASKS_ONLY,
+        "masks",
+        "--image",
+        &image.display().to_string(),
+        "--out",
+        &out.display().to_string(),
+        "--set",
+        "masks.points_per_side=4",
+        "--set",
+        "masks.overlap_thresholds=[1.0, 0.5, 0.8]",
+    ]);
+    assert_eq!(code, 0, "{stdout}{stderr}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("masks.json")).expect("json"))
+            .expect("masks.json is JSON");
+    // The effective params: what was set and every default.
+    let params = &report["params"];
+    assert_eq!(params["points_per_side"], 4);
+    assert_eq!(params["levels"], serde_json::json!([0, 1, 2]));
+    assert_eq!(params["box_nms_thresh"].as_f64().map(|v| (v * 100.0).round()), Some(70.0));
+    // Level 0: the 17x17 squares of cells (8, 8) and (8, 24); level 1: all inside them;
+    // level 2: the 5x5 squares at x = 20 and 28 (those at x = 4, 12 lie inside level 0).
+    let mut expected = vec![(square(8, 8, 8), 0), (square(8, 24, 8), 0)];
+    for y in [4, 12, 20] {
+        for x in [20, 28] {
+            expected.push((square(x, y, 2), 2));
+        }
+    }
+    let masks = report["masks"].as_array().expect("masks list");
+    assert_eq!(masks.len(), expected.len());
+    for (index, (mask, (bbox, level))) in masks.iter().zip(&expected).enumerate() {
+        let file = format!("mask_{index:03}.png");
+        assert_eq!(mask["file"], file.as_str());
+        assert_eq!(mask["bbox"], serde_json::json!(bbox));
+        assert_eq!(mask["level"], *level);
+        let area = (bbox[2] - bbox[0]) * (bbox[3] - bbox[1]);
+        assert_eq!(mask["area"], area);
+        assert!(mask["score"].as_f64().is_some_and(|s| s > 0.88));
+        let picture = image::open(out.join(&file)).expect("mask png").to_luma8();
+        assert_eq!(picture.dimensions(), (32, 32));
+        let set = picture.pixels().filter(|p| p[0] != 0).count() as i64;
+        assert_eq!(set, area, "{file}");
+        assert_ne!(picture.get_pixel(bbox[0] as u32, bbox[1] as u32)[0], 0);
+    }
+    let overlay = image::open(out.join("overlay.png")).expect("overlay").to_rgb8();
+    assert_eq!(overlay.dimensions(), (32, 32));
+}
+
+#[test]
+fn masks_command_bad_input_is_named() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let image = dir.path().join("image.png");
+    write_test_image(&image, 32, 32);
+    let depth = dir.path().join("depth.png");
+    image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::new(16, 16)
+        .save(&depth)
+        .expect("write depth");
+    let out = dir.path().join("out").display().to_string();
+    let image_arg = image.display().to_string();
+    let run = |node: &str, extra: &[&str]| {
+        let mut args = vec!["masks", MASKS_ONLY, node, "--image", &image_arg, "--out", &out];
+        args.extend_from_slice(extra);
+        core3d(&args)
+    };
+    let (code, _, stderr) = run("merge", &[]);
+    assert_ne!(code, 0);
+    assert!(stderr.contains("`merge`") && stderr.contains("not a mask generator"), "{stderr}");
+    let (code, _, stderr) = run("nosuch", &[]);
+    assert_ne!(code, 0);
+    assert!(stderr.contains("no node `nosuch`"), "{stderr}");
+    let depth_arg = depth.display().to_string();
+    let (code, _, stderr) = run("masks", &["--depth", &depth_arg]);
+    assert_ne!(code, 0);
+    assert!(stderr.contains("16x16") && stderr.contains("32x32"), "{stderr}");
+    let (code, _, stderr) = core3d(&[
+        "masks", MASKS_ONLY, "masks", "--image", "/no/such.png", "--out", &out,
+    ]);
+    assert_ne!(code, 0);
+    assert!(stderr.contains("/no/such.png"), "{stderr}");
+    // A bad param value is reported by validation, naming the param.
+    let (code, _, stderr) = run("masks", &["--set", "masks.overlap_thresholds=[0.5]"]);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(stderr.contains("overlap_thresholds"), "{stderr}");
+}
