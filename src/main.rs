@@ -135,7 +135,8 @@ enum Command {
     },
     /// Run the built-in benchmarks and print ratios against their baselines.
     Bench {
-        /// Which benchmark: pipeline, merger or all.
+        /// Which benchmark: pipeline, merger, masks (SAM; needs a model, see docs/models.md) or all
+        /// (pipeline and merger).
         #[arg(default_value = "all")]
         which: String,
         /// Frames for the pipeline benchmark.

@@ -5,6 +5,10 @@
 //!   each frame at every hop (what hand-off by reference avoids).
 //! - `merger`: the merger on a synthetic scene with 1x and 10x as many objects; near-linear
 //!   cost means a ratio near 10.
+//! - `masks` (`masks.rs`): SAM automatic masks with a random-weight SAM vit_b: decoder calls/s,
+//!   masks per frame, the share of time outside onnxruntime. Not part of `all` (needs a model).
+
+mod masks;
 
 use crate::graph::{validate, GraphSpec, NodeSpec};
 use crate::registry::Registry;
@@ -27,12 +31,13 @@ pub fn run_named(which: &str, frames: u64) -> Result<String> {
     match which {
         "pipeline" => report.push_str(&pipeline(frames)?),
         "merger" => report.push_str(&merger_scaling()),
+        "masks" => report.push_str(&masks::run()?),
         "all" => {
             report.push_str(&pipeline(frames)?);
             report.push('\n');
             report.push_str(&merger_scaling());
         }
-        other => bail!("unknown benchmark `{other}`; choose pipeline, merger or all"),
+        other => bail!("unknown benchmark `{other}`; choose pipeline, merger, masks or all"),
     }
     Ok(report)
 }

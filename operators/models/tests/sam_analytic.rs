@@ -23,14 +23,24 @@ fn folder(name: &str) -> String {
 /// Square of half-width `half` on (x, y) clipped to 32 x 32: `[x0, y0, x1, y1, level]`.
 fn square(x: i32, y: i32, half: i32, level: u32) -> [u32; 5] {
     let clip = |v: i32| v.clamp(0, 32) as u32;
-    [clip(x - half), clip(y - half), clip(x + half + 1), clip(y + half + 1), level]
+    [
+        clip(x - half),
+        clip(y - half),
+        clip(x + half + 1),
+        clip(y + half + 1),
+        level,
+    ]
 }
 
 fn boxes(masks: &[Mask]) -> Vec<[u32; 5]> {
     masks
         .iter()
         .map(|m| {
-            assert_eq!(m.area, m.bbox.width() * m.bbox.height(), "analytic masks are full squares");
+            assert_eq!(
+                m.area,
+                m.bbox.width() * m.bbox.height(),
+                "analytic masks are full squares"
+            );
             [m.bbox.x0, m.bbox.y0, m.bbox.x1, m.bbox.y1, m.level as u32]
         })
         .collect()
@@ -45,8 +55,15 @@ fn grey_frame(width: u32, height: u32) -> Frame {
         height,
         rgb: (0..pixels * 3).map(|i| (i % 251) as u8).collect(),
         depth_m: F32Array(vec![1.0; pixels]),
-        camera_to_world: [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-        intrinsics: Intrinsics { fx: 30.0, fy: 30.0, cx: 16.0, cy: 16.0 },
+        camera_to_world: [
+            1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0,
+        ],
+        intrinsics: Intrinsics {
+            fx: 30.0,
+            fy: 30.0,
+            cx: 16.0,
+            cy: 16.0,
+        },
         source: "test".into(),
     }
 }
@@ -65,7 +82,10 @@ fn sam_masks_are_the_hand_computed_set() {
     let mut pair = open_sam(&params).expect("open the analytic SAM pair");
     let frame = grey_frame(32, 32);
     let mut decoder = pair.encode(&frame.rgb, 32, 32).expect("encode");
-    let (masks, counts) = params.generator.generate(&mut decoder, 32, 32).expect("masks");
+    let (masks, counts) = params
+        .generator
+        .generate(&mut decoder, 32, 32)
+        .expect("masks");
     assert_eq!((counts.calls, counts.prompts), (3, 16));
     // Grid points 4, 12, 20, 28; row 28 unstable. 9x9 at x = 4 (IoU 0.965), twelve 5x5 (0.95),
     // the 17x17 of cells (8, 8) and (8, 24) once each (0.945, duplicates removed by NMS),
@@ -125,15 +145,27 @@ fn progressive_masks_with_three_levels_are_the_hand_computed_set() {
     // The same through both level sources: (a) a K = 3 granularity decoder (outputs coarse to
     // fine) and (b) SAM's three multimask outputs taken as three levels.
     for model in ["semantic-sam-analytic", "sam-analytic"] {
-        assert_eq!(progressive(model, 0.88, [1.0, 0.5, 0.8]), fine_added, "{model}");
+        assert_eq!(
+            progressive(model, 0.88, [1.0, 0.5, 0.8]),
+            fine_added,
+            "{model}"
+        );
         // tau_cer 0.86 admits the 9x9 squares at x = 20 (IoU 0.865): 9 of their 81 pixels lie
         // in A or B (1/9 = 0.111): kept at tau_1 = 0.2, where they then cover the 5x5 ones at
         // x = 20; suppressed at tau_1 = 0.1.
         let mut parts_added = vec![a, b];
         parts_added.extend([4, 12, 20].map(|y| square(20, y, 4, 1)));
         parts_added.extend([4, 12, 20].map(|y| square(28, y, 2, 2)));
-        assert_eq!(progressive(model, 0.86, [1.0, 0.2, 0.8]), parts_added, "{model}");
-        assert_eq!(progressive(model, 0.86, [1.0, 0.1, 0.8]), fine_added, "{model}");
+        assert_eq!(
+            progressive(model, 0.86, [1.0, 0.2, 0.8]),
+            parts_added,
+            "{model}"
+        );
+        assert_eq!(
+            progressive(model, 0.86, [1.0, 0.1, 0.8]),
+            fine_added,
+            "{model}"
+        );
     }
 }
 
@@ -162,7 +194,9 @@ fn run_node(kind: &str, params: serde_json::Value, frame: Frame) -> Result<MaskS
         replica: 0,
         replicas: 1,
     };
-    let instance = descriptor.build(&params, &context).map_err(|e| e.to_string())?;
+    let instance = descriptor
+        .build(&params, &context)
+        .map_err(|e| e.to_string())?;
     let NodeInstance::Operator(mut operator) = instance else {
         return Err("not an operator".into());
     };
@@ -173,7 +207,9 @@ fn run_node(kind: &str, params: serde_json::Value, frame: Frame) -> Result<MaskS
         seq: 0,
         data: Arc::new(frame),
     };
-    operator.process(&input, &mut outputs).map_err(|e| e.to_string())?;
+    operator
+        .process(&input, &mut outputs)
+        .map_err(|e| e.to_string())?;
     let message = sink.0.pop().ok_or("no output")?;
     let set = message.downcast::<MaskSet>().map_err(|_| "not a MaskSet")?;
     Ok((*set).clone())
@@ -218,8 +254,14 @@ fn bad_models_are_clear_errors() {
         run_node(kind, params, grey_frame(32, 32)).expect_err("must fail")
     };
     // Wrong manifest task: a CLIP folder given to the SAM node.
-    let message = error("mask_generator/sam", serde_json::json!({"model": folder("clip-tiny")}));
-    assert!(message.contains("no `sam_encoder` network") && message.contains("model.yaml"), "{message}");
+    let message = error(
+        "mask_generator/sam",
+        serde_json::json!({"model": folder("clip-tiny")}),
+    );
+    assert!(
+        message.contains("no `sam_encoder` network") && message.contains("model.yaml"),
+        "{message}"
+    );
     // A level the decoder does not have.
     let message = error(
         "mask_generator/semantic_sam",
@@ -227,14 +269,20 @@ fn bad_models_are_clear_errors() {
     );
     assert!(message.contains("granularity level 3"), "{message}");
     // Missing folder.
-    let message = error("mask_generator/sam", serde_json::json!({"model": "/no/such/sam"}));
+    let message = error(
+        "mask_generator/sam",
+        serde_json::json!({"model": "/no/such/sam"}),
+    );
     assert!(message.contains("/no/such/sam"), "{message}");
 }
 
 /// Copies a model folder and rewrites its manifest with `edit`.
 fn edited_copy(name: &str, edit: impl Fn(String) -> String) -> tempfile::TempDir {
     let dir = tempfile::tempdir().expect("temp dir");
-    for entry in std::fs::read_dir(models().join(name)).expect("model folder").flatten() {
+    for entry in std::fs::read_dir(models().join(name))
+        .expect("model folder")
+        .flatten()
+    {
         std::fs::copy(entry.path(), dir.path().join(entry.file_name())).expect("copy");
     }
     let manifest = dir.path().join("model.yaml");
@@ -258,17 +306,29 @@ fn mismatched_pairs_and_wrong_encoder_sizes_are_clear_errors() {
         t.replace("{name: image_embeddings, dtype: float32, shape: [1, 3, 16, 16]}\n      - {name: point_coords", "{name: image_embeddings, dtype: float32, shape: [1, 256, 64, 64]}\n      - {name: point_coords")
     });
     let message = run(&dir);
-    assert!(message.contains("not a pair") && message.contains("image_embeddings"), "{message}");
+    assert!(
+        message.contains("not a pair") && message.contains("image_embeddings"),
+        "{message}"
+    );
     // A decoder missing from the folder.
-    let dir = edited_copy("sam-analytic", |t| t.replace("task: sam_decoder", "task: semantic_sam"));
+    let dir = edited_copy("sam-analytic", |t| {
+        t.replace("task: sam_decoder", "task: semantic_sam")
+    });
     let message = run(&dir);
     assert!(message.contains("sam_decoder"), "{message}");
     // The encoder's resolution disagrees with its input size.
-    let dir = edited_copy("sam-analytic", |t| t.replace("resolution: [64, 64]", "resolution: [32, 32]"));
+    let dir = edited_copy("sam-analytic", |t| {
+        t.replace("resolution: [64, 64]", "resolution: [32, 32]")
+    });
     let message = run(&dir);
-    assert!(message.contains("resolution") && message.contains("[1, 3, 32, 32]"), "{message}");
+    assert!(
+        message.contains("resolution") && message.contains("[1, 3, 32, 32]"),
+        "{message}"
+    );
     // Not square.
-    let dir = edited_copy("sam-analytic", |t| t.replace("resolution: [64, 64]", "resolution: [64, 48]"));
+    let dir = edited_copy("sam-analytic", |t| {
+        t.replace("resolution: [64, 64]", "resolution: [64, 48]")
+    });
     let message = run(&dir);
     assert!(message.contains("square"), "{message}");
 }
@@ -283,5 +343,43 @@ fn a_frame_the_encoder_cannot_take_is_an_error() {
         frame,
     )
     .expect_err("must fail");
-    assert!(message.contains("32x32") && message.contains("10 bytes"), "{message}");
+    assert!(
+        message.contains("32x32") && message.contains("10 bytes"),
+        "{message}"
+    );
+}
+
+/// The committed analytic models are what `tools/make_sam_analytic.py` writes.
+#[test]
+fn committed_analytic_models_match_their_generator() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let python = std::env::var_os("CORE3D_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root.join(".venv/bin/python"));
+    assert!(
+        python.exists(),
+        "{} not found: run scripts/setup (it creates .venv with the Python onnx package)",
+        python.display()
+    );
+    let out = tempfile::tempdir().expect("temp dir");
+    let status = std::process::Command::new(&python)
+        .arg(root.join("tools/make_sam_analytic.py"))
+        .arg("--out")
+        .arg(out.path())
+        .status()
+        .expect("run the generator");
+    assert!(
+        status.success(),
+        "tools/make_sam_analytic.py failed; run scripts/setup"
+    );
+    for folder in ["sam-analytic", "semantic-sam-analytic"] {
+        for file in ["encoder.onnx", "decoder.onnx", "model.yaml"] {
+            let made = std::fs::read(out.path().join(folder).join(file)).expect("generated");
+            let committed = std::fs::read(models().join(folder).join(file)).expect("committed");
+            assert!(
+                made == committed,
+                "{folder}/{file} differs from tools/make_sam_analytic.py's output"
+            );
+        }
+    }
 }

@@ -100,13 +100,7 @@ pub fn binarize(
     score: f32,
     level: u8,
 ) -> Option<Mask> {
-    mask_from_plane(
-        width,
-        height,
-        |i| logits[i] > mask_threshold,
-        score,
-        level,
-    )
+    mask_from_plane(width, height, |i| logits[i] > mask_threshold, score, level)
 }
 
 /// IoU of two mask boxes as SAM's NMS (torchvision `box_iou`) computes it: SAM's boxes hold
@@ -263,7 +257,8 @@ pub fn postprocess_small_regions(
     let mut cleaned = Vec::with_capacity(masks.len());
     let mut unchanged = Vec::with_capacity(masks.len());
     for mask in &masks {
-        let (no_holes, filled) = remove_small_regions(mask, width, height, min_area, RegionMode::Holes);
+        let (no_holes, filled) =
+            remove_small_regions(mask, width, height, min_area, RegionMode::Holes);
         let (no_islands, dropped) =
             remove_small_regions(&no_holes, width, height, min_area, RegionMode::Islands);
         unchanged.push(if filled || dropped { 0.0 } else { 1.0 });

@@ -81,6 +81,11 @@ pub struct DecodeCounts {
     pub prompts: usize,
 }
 
+/// SAM's filters keep values strictly above their threshold; NaN never passes.
+fn strictly_above(value: f32, threshold: f32) -> bool {
+    value > threshold
+}
+
 /// Runs SAM's point grid through `decoder`, `points_per_batch` prompts a call, and returns the
 /// candidates that pass `filter`, prompt by prompt, channel by channel.
 pub fn collect_candidates(
@@ -102,16 +107,23 @@ pub fn collect_candidates(
         counts.prompts += batch.len();
         for output in 0..batch.len() * decoded.channels {
             let predicted_iou = decoded.predicted_iou[output];
-            if !(predicted_iou > filter.predicted_iou) {
+            if !strictly_above(predicted_iou, filter.predicted_iou) {
                 continue;
             }
             let logits = &decoded.logits[output * plane..(output + 1) * plane];
             let stability = stability_score(logits, filter.mask_threshold, filter.stability_offset);
-            if !(stability > filter.stability) {
+            if !strictly_above(stability, filter.stability) {
                 continue;
             }
             let channel = output % decoded.channels;
-            if let Some(mask) = binarize(logits, width, height, filter.mask_threshold, predicted_iou, 0) {
+            if let Some(mask) = binarize(
+                logits,
+                width,
+                height,
+                filter.mask_threshold,
+                predicted_iou,
+                0,
+            ) {
                 candidates.push(Candidate {
                     mask,
                     channel,
@@ -169,12 +181,22 @@ fn check_common(
     box_nms_thresh: f32,
 ) {
     if points_per_side == 0 {
-        problems.push(ParamProblem::new("points_per_side", "points_per_side must be at least 1"));
+        problems.push(ParamProblem::new(
+            "points_per_side",
+            "points_per_side must be at least 1",
+        ));
     }
     if points_per_batch == 0 {
-        problems.push(ParamProblem::new("points_per_batch", "points_per_batch must be at least 1"));
+        problems.push(ParamProblem::new(
+            "points_per_batch",
+            "points_per_batch must be at least 1",
+        ));
     }
-    require_non_negative(problems, "stability_score_offset", stability_score_offset as f64);
+    require_non_negative(
+        problems,
+        "stability_score_offset",
+        stability_score_offset as f64,
+    );
     require_positive(problems, "box_nms_thresh", box_nms_thresh as f64);
 }
 
@@ -212,7 +234,10 @@ impl SamAmgSettings {
             self.points_per_batch,
             filter,
         )?;
-        let masks = nms_masks(candidates.into_iter().map(|c| c.mask).collect(), self.box_nms_thresh);
+        let masks = nms_masks(
+            candidates.into_iter().map(|c| c.mask).collect(),
+            self.box_nms_thresh,
+        );
         let masks = postprocess_small_regions(
             masks,
             width,
@@ -272,7 +297,10 @@ impl ProgressiveSettings {
             self.box_nms_thresh,
         );
         if self.levels.is_empty() {
-            problems.push(ParamProblem::new("levels", "levels must name at least one granularity level"));
+            problems.push(ParamProblem::new(
+                "levels",
+                "levels must name at least one granularity level",
+            ));
         }
         if self.levels.windows(2).any(|pair| pair[0] >= pair[1]) {
             problems.push(ParamProblem::new(
@@ -295,7 +323,10 @@ impl ProgressiveSettings {
             .iter()
             .any(|tau| !(0.0..=1.0).contains(tau))
         {
-            problems.push(ParamProblem::new("overlap_thresholds", "every tau_k must lie in [0, 1]"));
+            problems.push(ParamProblem::new(
+                "overlap_thresholds",
+                "every tau_k must lie in [0, 1]",
+            ));
         }
         problems
     }
@@ -358,7 +389,11 @@ impl ProgressiveSettings {
                 )
             })
             .collect();
-        let kept = progressive_filter(per_level, self.certainty_threshold, &self.overlap_thresholds);
+        let kept = progressive_filter(
+            per_level,
+            self.certainty_threshold,
+            &self.overlap_thresholds,
+        );
         Ok((kept, counts))
     }
 }
@@ -470,7 +505,13 @@ mod tests {
             ..SamAmgSettings::default()
         };
         let (masks, counts) = settings.generate(&mut decoder, 32, 32).expect("masks");
-        assert_eq!(counts, DecodeCounts { calls: 4, prompts: 16 });
+        assert_eq!(
+            counts,
+            DecodeCounts {
+                calls: 4,
+                prompts: 16
+            }
+        );
         assert_eq!(decoder.calls, vec![5, 5, 5, 1]);
         let mut expected = Vec::new();
         for y in [4, 12, 20] {

@@ -62,7 +62,10 @@ mod tests {
         let big = rect(0, 0, 10, 10, 1.0, 0);
         // 4 x 4 with 2 x 4 inside big: 8 / 16.
         let straddling = rect(8, 0, 12, 4, 1.0, 1);
-        assert_eq!(max_overlap_fraction(&straddling, &[big.clone()]), 0.5);
+        assert_eq!(
+            max_overlap_fraction(&straddling, std::slice::from_ref(&big)),
+            0.5
+        );
         // Fully inside: 1, whatever big's size.
         assert_eq!(max_overlap_fraction(&rect(2, 2, 4, 4, 1.0, 1), &[big]), 1.0);
         assert_eq!(max_overlap_fraction(&straddling, &[]), 0.0);
@@ -117,7 +120,11 @@ mod tests {
         );
         // A stricter tau_2 = 0.6 drops the 0.75 one, keeps the 0.5 one.
         let kept = progressive_filter(
-            vec![vec![a.clone()], vec![], vec![rect(7, 0, 11, 4, 0.9, 2), rect(8, 6, 12, 10, 0.9, 2)]],
+            vec![
+                vec![a.clone()],
+                vec![],
+                vec![rect(7, 0, 11, 4, 0.9, 2), rect(8, 6, 12, 10, 0.9, 2)],
+            ],
             0.8,
             &[0.3, 0.5, 0.6],
         );

@@ -1,0 +1,143 @@
+#!/usr/bin/env python3
+"""Compares core3d's `mask_generator/sam` (ONNX Runtime, Rust post-processing) with
+segment-anything's SamAutomaticMaskGenerator in PyTorch on the same image, weights and params.
+
+    python tools/export_sam.py --random-init --seed 0 --out /tmp/sam-b --save-weights /tmp/sam-b.pth
+    python tools/sam_agreement.py --model /tmp/sam-b --weights /tmp/sam-b.pth \\
+        --image examples/data/replica-office0-4f/results/frame000000.jpg --core3d target/debug/core3d
+
+Needs torch and segment-anything (not the project's .venv; see docs/models.md). For every
+setting of the thresholds it runs `core3d masks` and the PyTorch generator, matches each PyTorch
+mask to the core3d mask of highest pixel IoU and prints: mask counts, how many PyTorch masks
+have a core3d twin with IoU >= 0.99, the mean matched IoU, the largest difference of predicted
+IoU between twins, and how many masks of each side pass a stability threshold the other side
+applied (which shows that the stability scores agree where they decide).
+"""
+import argparse
+import json
+import os
+import subprocess
+import tempfile
+
+import numpy as np
+import torch
+from PIL import Image
+from segment_anything import SamAutomaticMaskGenerator, sam_model_registry
+
+GRAPH = """name: sam-agreement
+nodes:
+  - id: frames
+    operator: frame_source/blank
+  - id: masks
+    operator: mask_generator/sam
+    params:
+      model: {model}
+    inputs:
+      frames: frames/frames
+  - id: segments
+    operator: back_projector
+    inputs:
+      masks: masks/masks
+  - id: merge
+    operator: merger
+    inputs:
+      segments: segments/segments
+"""
+
+
+def core3d_masks(core3d, graph, image, out, params):
+    sets = []
+    for name, value in params.items():
+        sets += ["--set", f"masks.{name}={value}"]
+    subprocess.run([core3d, "masks", graph, "masks", "--image", image, "--out", out] + sets, check=True)
+    with open(os.path.join(out, "masks.json")) as f:
+        report = json.load(f)
+    masks = []
+    for entry in report["masks"]:
+        pixels = np.array(Image.open(os.path.join(out, entry["file"]))) > 0
+        masks.append((pixels, entry["score"]))
+    return masks
+
+
+def iou(a, b):
+    union = np.logical_or(a, b).sum()
+    return float(np.logical_and(a, b).sum() / union) if union else 0.0
+
+
+def compare(torch_masks, core_masks):
+    matched, ious, score_diffs = 0, [], []
+    for record in torch_masks:
+        seg = record["segmentation"]
+        best, best_score = 0.0, None
+        for pixels, score in core_masks:
+            value = iou(seg, pixels)
+            if value > best:
+                best, best_score = value, score
+        ious.append(best)
+        if best >= 0.99:
+            matched += 1
+            score_diffs.append(abs(best_score - record["predicted_iou"]))
+    return {
+        "pytorch_masks": len(torch_masks),
+        "core3d_masks": len(core_masks),
+        "pytorch_masks_with_core3d_twin_iou_0.99": matched,
+        "mean_best_iou": float(np.mean(ious)) if ious else None,
+        "min_best_iou": float(np.min(ious)) if ious else None,
+        "max_predicted_iou_difference": float(np.max(score_diffs)) if score_diffs else None,
+    }
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--model", required=True, help="core3d model folder written by tools/export_sam.py")
+    parser.add_argument("--weights", required=True, help="the state dict export_sam.py saved (--save-weights)")
+    parser.add_argument("--model-type", default="vit_b")
+    parser.add_argument("--image", required=True)
+    parser.add_argument("--core3d", default="target/debug/core3d")
+    parser.add_argument("--points-per-side", type=int, default=16)
+    args = parser.parse_args()
+
+    sam = sam_model_registry[args.model_type](checkpoint=None)
+    sam.load_state_dict(torch.load(args.weights))
+    sam.eval()
+    work = tempfile.mkdtemp(prefix="sam-agreement-")
+    # Lossless copy of the image, so both sides decode the same pixels.
+    image = np.array(Image.open(args.image).convert("RGB"))
+    png = os.path.join(work, "image.png")
+    Image.fromarray(image).save(png)
+    graph = os.path.join(work, "graph.yaml")
+    with open(graph, "w") as f:
+        f.write(GRAPH.format(model=os.path.abspath(args.model)))
+
+    # Random weights predict low IoUs: the thresholds go down to where masks survive; the last
+    # setting uses a stability threshold near the median of PyTorch's stability scores.
+    settings = [
+        {"pred_iou_thresh": -100.0, "stability_score_thresh": 0.0},
+    ]
+    results = []
+    with torch.no_grad():
+        probe = SamAutomaticMaskGenerator(
+            sam, points_per_side=args.points_per_side, pred_iou_thresh=-100.0, stability_score_thresh=0.0
+        ).generate(image)
+        stabilities = sorted(m["stability_score"] for m in probe)
+        ious = sorted(m["predicted_iou"] for m in probe)
+        if stabilities:
+            settings.append({"pred_iou_thresh": -100.0, "stability_score_thresh": round(stabilities[len(stabilities) // 2], 3)})
+            settings.append({"pred_iou_thresh": round(ious[len(ious) // 2], 3), "stability_score_thresh": 0.0})
+        for setting in settings:
+            generator = SamAutomaticMaskGenerator(sam, points_per_side=args.points_per_side, **setting)
+            torch_masks = generator.generate(image)
+            out = os.path.join(work, f"core3d-{len(results)}")
+            core = core3d_masks(args.core3d, graph, png, out, {"points_per_side": args.points_per_side, **setting})
+            result = {"params": {"points_per_side": args.points_per_side, **setting}, **compare(torch_masks, core)}
+            results.append(result)
+            print(json.dumps(result))
+    if probe:
+        print(json.dumps({
+            "pytorch_stability_range": [stabilities[0], stabilities[-1]],
+            "pytorch_predicted_iou_range": [ious[0], ious[-1]],
+        }))
+
+
+if __name__ == "__main__":
+    main()
