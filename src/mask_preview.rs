@@ -227,7 +227,10 @@ fn write_outputs(set: &MaskSet, params: &Map<String, Value>, out: &Path) -> Resu
         save(&image::DynamicImage::ImageLuma8(picture), &out.join(&file))?;
         entries.push(mask_entry(&file, mask));
     }
-    save(&image::DynamicImage::ImageRgb8(overlay), &out.join("overlay.png"))?;
+    save(
+        &image::DynamicImage::ImageRgb8(overlay),
+        &out.join("overlay.png"),
+    )?;
     let report = json!({ "params": params, "masks": entries });
     let path = out.join("masks.json");
     std::fs::write(&path, serde_json::to_string_pretty(&report)? + "\n")

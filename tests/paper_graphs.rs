@@ -71,7 +71,10 @@ fn each_ablation_differs_from_the_paper_graph_only_in_its_swapped_nodes() {
             .find(|n| n.id == "masks")
             .map(|n| n.operator.clone())
     };
-    assert_eq!(mask_kind(&paper).as_deref(), Some("mask_generator/semantic_sam"));
+    assert_eq!(
+        mask_kind(&paper).as_deref(),
+        Some("mask_generator/semantic_sam")
+    );
     for (file, swapped) in ABLATIONS {
         let ablation = spec(file);
         let ids: Vec<&str> = ablation.nodes.iter().map(|n| n.id.as_str()).collect();
@@ -92,7 +95,10 @@ fn each_ablation_differs_from_the_paper_graph_only_in_its_swapped_nodes() {
             .find(|n| n.id == id)
             .map(|n| n.operator)
     };
-    assert_eq!(kinds("graphs/ablation-sam.yaml", "masks").as_deref(), Some("mask_generator/sam"));
+    assert_eq!(
+        kinds("graphs/ablation-sam.yaml", "masks").as_deref(),
+        Some("mask_generator/sam")
+    );
     assert_eq!(
         kinds("graphs/ablation-ovseg.yaml", "embed").as_deref(),
         Some("crop_embedder/mask_clip")
@@ -117,7 +123,14 @@ fn the_progressive_generator_runs_end_to_end_on_the_replica_frames() {
     let out = tempfile::tempdir().expect("temp dir");
     let out_dir = out.path().display().to_string();
     let (code, stdout, stderr) = core3d(&[
-        "run", MASKS_ONLY, "--out", &out_dir, "-q", "--stats", "--set", "masks.points_per_side=6",
+        "run",
+        MASKS_ONLY,
+        "--out",
+        &out_dir,
+        "-q",
+        "--stats",
+        "--set",
+        "masks.points_per_side=6",
     ]);
     assert_eq!(code, 0, "{stdout}{stderr}");
     assert!(stderr.contains("done: 4 frames"), "{stderr}");
@@ -153,7 +166,8 @@ fn the_paper_graph_and_every_ablation_run_on_the_replica_frames() {
             .unwrap_or_default();
         assert!(!list.is_empty(), "{file}: no objects");
         assert!(
-            list.iter().all(|o| o.get("label").is_some_and(|l| l.is_string())),
+            list.iter()
+                .all(|o| o.get("label").is_some_and(|l| l.is_string())),
             "{file}: every object has a label"
         );
         assert!(out.path().join("map.ply").is_file(), "{file}");
@@ -169,7 +183,12 @@ fn write_test_image(path: &Path, width: u32, height: u32) {
 
 fn square(x: i64, y: i64, half: i64) -> [i64; 4] {
     let clip = |v: i64| v.clamp(0, 32);
-    [clip(x - half), clip(y - half), clip(x + half + 1), clip(y + half + 1)]
+    [
+        clip(x - half),
+        clip(y - half),
+        clip(x + half + 1),
+        clip(y + half + 1),
+    ]
 }
 
 #[test]
@@ -199,7 +218,12 @@ fn masks_command_writes_the_hand_computed_progressive_masks() {
     let params = &report["params"];
     assert_eq!(params["points_per_side"], 4);
     assert_eq!(params["levels"], serde_json::json!([0, 1, 2]));
-    assert_eq!(params["box_nms_thresh"].as_f64().map(|v| (v * 100.0).round()), Some(70.0));
+    assert_eq!(
+        params["box_nms_thresh"]
+            .as_f64()
+            .map(|v| (v * 100.0).round()),
+        Some(70.0)
+    );
     // Level 0: the 17x17 squares of cells (8, 8) and (8, 24); level 1: all inside them;
     // level 2: the 5x5 squares at x = 20 and 28 (those at x = 4, 12 lie inside level 0).
     let mut expected = vec![(square(8, 8, 8), 0), (square(8, 24, 8), 0)];
@@ -224,7 +248,9 @@ fn masks_command_writes_the_hand_computed_progressive_masks() {
         assert_eq!(set, area, "{file}");
         assert_ne!(picture.get_pixel(bbox[0] as u32, bbox[1] as u32)[0], 0);
     }
-    let overlay = image::open(out.join("overlay.png")).expect("overlay").to_rgb8();
+    let overlay = image::open(out.join("overlay.png"))
+        .expect("overlay")
+        .to_rgb8();
     assert_eq!(overlay.dimensions(), (32, 32));
 }
 
@@ -240,22 +266,36 @@ fn masks_command_bad_input_is_named() {
     let out = dir.path().join("out").display().to_string();
     let image_arg = image.display().to_string();
     let run = |node: &str, extra: &[&str]| {
-        let mut args = vec!["masks", MASKS_ONLY, node, "--image", &image_arg, "--out", &out];
+        let mut args = vec![
+            "masks", MASKS_ONLY, node, "--image", &image_arg, "--out", &out,
+        ];
         args.extend_from_slice(extra);
         core3d(&args)
     };
     let (code, _, stderr) = run("merge", &[]);
     assert_ne!(code, 0);
-    assert!(stderr.contains("`merge`") && stderr.contains("not a mask generator"), "{stderr}");
+    assert!(
+        stderr.contains("`merge`") && stderr.contains("not a mask generator"),
+        "{stderr}"
+    );
     let (code, _, stderr) = run("nosuch", &[]);
     assert_ne!(code, 0);
     assert!(stderr.contains("no node `nosuch`"), "{stderr}");
     let depth_arg = depth.display().to_string();
     let (code, _, stderr) = run("masks", &["--depth", &depth_arg]);
     assert_ne!(code, 0);
-    assert!(stderr.contains("16x16") && stderr.contains("32x32"), "{stderr}");
+    assert!(
+        stderr.contains("16x16") && stderr.contains("32x32"),
+        "{stderr}"
+    );
     let (code, _, stderr) = core3d(&[
-        "masks", MASKS_ONLY, "masks", "--image", "/no/such.png", "--out", &out,
+        "masks",
+        MASKS_ONLY,
+        "masks",
+        "--image",
+        "/no/such.png",
+        "--out",
+        &out,
     ]);
     assert_ne!(code, 0);
     assert!(stderr.contains("/no/such.png"), "{stderr}");

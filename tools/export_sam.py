@@ -21,6 +21,7 @@ import hashlib
 import os
 
 import torch
+from torch.nn import functional as F
 from segment_anything import sam_model_registry
 from segment_anything.utils.onnx import SamOnnxModel
 
@@ -39,7 +40,19 @@ class Encoder(torch.nn.Module):
 
 
 class MultimaskDecoder(SamOnnxModel):
-    """SamOnnxModel returning SAM's three multimask outputs (drops the single-mask token 0)."""
+    """SamOnnxModel returning SAM's three multimask outputs (drops the single-mask token 0).
+
+    Its crop to the pre-padding size uses `int(tensor)`, which the tracer freezes to the
+    example's size; here the crop indexes with `arange`, so it follows `orig_im_size`.
+    """
+
+    def mask_postprocessing(self, masks, orig_im_size):
+        masks = F.interpolate(masks, size=(self.img_size, self.img_size), mode="bilinear", align_corners=False)
+        prepadded = self.resize_longest_image_size(orig_im_size, self.img_size)
+        masks = masks.index_select(2, torch.arange(prepadded[0]))
+        masks = masks.index_select(3, torch.arange(prepadded[1]))
+        orig = orig_im_size.to(torch.int64)
+        return F.interpolate(masks, size=(orig[0], orig[1]), mode="bilinear", align_corners=False)
 
     def forward(self, image_embeddings, point_coords, point_labels, mask_input, has_mask_input, orig_im_size):
         masks, scores, _ = super().forward(

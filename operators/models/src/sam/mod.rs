@@ -106,7 +106,11 @@ fn session_config(intra_op_threads: usize, execution_provider: ExecutionProvider
 
 /// Opens the SAM pair of `mask_generator/sam`.
 pub fn open_sam(params: &SamParams) -> Result<SamPair, ModelError> {
-    let folder = resolve_model_folder("model", &params.model, &[Task::SamEncoder, Task::SamDecoder])?;
+    let folder = resolve_model_folder(
+        "model",
+        &params.model,
+        &[Task::SamEncoder, Task::SamDecoder],
+    )?;
     let manifest = Manifest::load(&folder)?;
     SamPair::open(
         &manifest,

@@ -104,7 +104,11 @@ impl SamPair {
                 ))
             }
         };
-        let input_names: Vec<&str> = decoder_spec.inputs.iter().map(|t| t.name.as_str()).collect();
+        let input_names: Vec<&str> = decoder_spec
+            .inputs
+            .iter()
+            .map(|t| t.name.as_str())
+            .collect();
         if input_names != DECODER_INPUTS {
             return Err(field_error(
                 manifest,
@@ -128,8 +132,20 @@ impl SamPair {
             ));
         }
         let mask_input_shape = fixed_shape(manifest, decoder_spec, &decoder_spec.inputs[3])?;
-        let masks = find(manifest, decoder_spec, &decoder_spec.outputs, "outputs", MASKS_OUTPUT)?;
-        find(manifest, decoder_spec, &decoder_spec.outputs, "outputs", IOU_OUTPUT)?;
+        let masks = find(
+            manifest,
+            decoder_spec,
+            &decoder_spec.outputs,
+            "outputs",
+            MASKS_OUTPUT,
+        )?;
+        find(
+            manifest,
+            decoder_spec,
+            &decoder_spec.outputs,
+            "outputs",
+            IOU_OUTPUT,
+        )?;
         let channels = match masks.shape.as_slice() {
             [_, Dim::Fixed(channels), _, _] if *channels > 0 => *channels as usize,
             _ => {
@@ -167,18 +183,30 @@ impl SamPair {
     ) -> Result<(u32, [f32; 3], [f32; 3]), ModelError> {
         let field = |name: &str| format!("networks[{}].{name}", spec.task);
         let Some([height, width]) = spec.resolution else {
-            return Err(field_error(manifest, field("resolution"), "the SAM encoder needs its input resolution [S, S]".into()));
+            return Err(field_error(
+                manifest,
+                field("resolution"),
+                "the SAM encoder needs its input resolution [S, S]".into(),
+            ));
         };
         if height != width || height == 0 {
             return Err(field_error(
                 manifest,
                 field("resolution"),
-                format!("SAM's encoder takes a square padded image; resolution is [{height}, {width}]"),
+                format!(
+                    "SAM's encoder takes a square padded image; resolution is [{height}, {width}]"
+                ),
             ));
         }
         let input = match spec.inputs.as_slice() {
             [only] => fixed_shape(manifest, spec, only)?,
-            _ => return Err(field_error(manifest, field("inputs"), "the SAM encoder must have exactly one input, the image".into())),
+            _ => {
+                return Err(field_error(
+                    manifest,
+                    field("inputs"),
+                    "the SAM encoder must have exactly one input, the image".into(),
+                ))
+            }
         };
         if input != [1, 3, height as usize, width as usize] {
             return Err(field_error(
@@ -190,7 +218,11 @@ impl SamPair {
             ));
         }
         let (Some(mean), Some(std)) = (spec.mean, spec.std) else {
-            return Err(field_error(manifest, field("mean"), "the SAM encoder needs mean and std".into()));
+            return Err(field_error(
+                manifest,
+                field("mean"),
+                "the SAM encoder needs mean and std".into(),
+            ));
         };
         Ok((height, mean, std))
     }
@@ -214,7 +246,11 @@ impl SamPair {
             };
         };
         let levels: Vec<usize> = serde_json::from_value(value.clone()).map_err(|e| {
-            field_error(manifest, field.clone(), format!("expected a list of channel numbers: {e}"))
+            field_error(
+                manifest,
+                field.clone(),
+                format!("expected a list of channel numbers: {e}"),
+            )
         })?;
         if levels.is_empty() || levels.iter().any(|&c| c >= channels) {
             return Err(field_error(

@@ -63,7 +63,10 @@ mod tests {
         assert_eq!(resized_shape(680, 1200, 1024), (580, 1024)); // 680 * 1024 / 1200 = 580.27
         assert_eq!(resized_shape(32, 32, 64), (64, 64));
         assert_eq!(resized_shape(3, 8, 4), (2, 4)); // 1.5 rounds up
-        assert_eq!(resize_point([600.0, 340.0], 680, 1200, 1024), [512.0, 340.0 * 580.0 / 680.0]);
+        assert_eq!(
+            resize_point([600.0, 340.0], 680, 1200, 1024),
+            [512.0, 340.0 * 580.0 / 680.0]
+        );
     }
 
     #[test]
