@@ -179,8 +179,9 @@ mod tests {
 
     #[test]
     fn no_folder_with_the_task_is_an_error() {
-        let error =
-            resolve_with("model", "", &[Task::SamEncoder], Some(tiny_models())).unwrap_err();
+        // tests/models also holds SAM folders: search the CLIP folder alone.
+        let clip_only = Some(tiny_models().join("clip-tiny"));
+        let error = resolve_with("model", "", &[Task::SamEncoder], clip_only).unwrap_err();
         assert!(
             matches!(error, ModelError::NoModelForTask { .. }),
             "{error}"
