@@ -34,14 +34,33 @@ pub struct MaskSummary {
 pub fn effective_params(node: &crate::graph::Node) -> Map<String, Value> {
     let mut params = Map::new();
     for doc in &node.descriptor.params {
-        let value = node
-            .params
-            .get(&doc.name)
-            .cloned()
-            .unwrap_or_else(|| doc.default.clone());
+        let value = match node.params.get(&doc.name) {
+            Some(given) => given.clone(),
+            None => shortest_f32(&doc.default),
+        };
         params.insert(doc.name.clone(), value);
     }
     params
+}
+
+/// Defaults of f32 params serialise as the nearest f64 (0.7 -> 0.699999988...); write the
+/// shortest decimal that reads back as the same f32 instead.
+fn shortest_f32(value: &Value) -> Value {
+    match value {
+        Value::Number(number) if number.is_f64() => {
+            let wide = number.as_f64().unwrap_or_default();
+            let narrow = wide as f32;
+            if narrow as f64 == wide {
+                let text = narrow.to_string();
+                if let Ok(Some(tidy)) = text.parse::<f64>().map(serde_json::Number::from_f64) {
+                    return Value::Number(tidy);
+                }
+            }
+            value.clone()
+        }
+        Value::Array(items) => Value::Array(items.iter().map(shortest_f32).collect()),
+        other => other.clone(),
+    }
 }
 
 fn read_frame(request: &MaskRequest<'_>) -> Result<Frame> {

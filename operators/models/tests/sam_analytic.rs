@@ -110,7 +110,7 @@ fn sam_masks_are_the_hand_computed_set() {
     }
 }
 
-fn progressive(model: &str, certainty: f32, taus: [f32; 3]) -> Vec<[u32; 5]> {
+fn progressive(model: &str, certainty: f32, taus: [f64; 3]) -> Vec<[u32; 5]> {
     let params = SemanticSamParams {
         model: folder(model),
         generator: ProgressiveSettings {

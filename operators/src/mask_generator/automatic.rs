@@ -260,8 +260,8 @@ pub struct ProgressiveSettings {
     pub levels: Vec<u8>,
     /// tau_cer.
     pub certainty_threshold: f32,
-    /// tau_k, one per entry of `levels`.
-    pub overlap_thresholds: Vec<f32>,
+    /// tau_k, one per entry of `levels` (f64 so that lists print as written).
+    pub overlap_thresholds: Vec<f64>,
     pub stability_score_thresh: f32,
     pub stability_score_offset: f32,
     pub mask_threshold: f32,
@@ -389,11 +389,8 @@ impl ProgressiveSettings {
                 )
             })
             .collect();
-        let kept = progressive_filter(
-            per_level,
-            self.certainty_threshold,
-            &self.overlap_thresholds,
-        );
+        let taus: Vec<f32> = self.overlap_thresholds.iter().map(|&t| t as f32).collect();
+        let kept = progressive_filter(per_level, self.certainty_threshold, &taus);
         Ok((kept, counts))
     }
 }
@@ -543,7 +540,7 @@ mod tests {
         assert_eq!(masks.len(), 26);
     }
 
-    fn progressive(certainty: f32, taus: [f32; 3]) -> Vec<([u32; 5], f32)> {
+    fn progressive(certainty: f32, taus: [f64; 3]) -> Vec<([u32; 5], f32)> {
         let settings = ProgressiveSettings {
             points_per_side: 4,
             certainty_threshold: certainty,
