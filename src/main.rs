@@ -133,6 +133,10 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
     },
+    /// Check the model setup: onnxruntime library, execution providers, model folders, threads.
+    Doctor(core3d::cli::doctor::DoctorArgs),
+    /// Embed one mask of an image with the context-aware CLIP embedder and show every crop.
+    Embed(core3d::cli::embed::EmbedArgs),
     /// Run the built-in benchmarks and print ratios against their baselines.
     Bench {
         /// Which benchmark: pipeline, merger, masks (SAM; needs a model, see docs/models.md) or all
@@ -582,6 +586,8 @@ fn execute(command: Command) -> Result<ExitCode> {
             eprintln!("{} masks in {}", summary.masks, summary.out.display());
             Ok(ExitCode::SUCCESS)
         }
+        Command::Doctor(args) => core3d::cli::doctor::run(&args),
+        Command::Embed(args) => core3d::cli::embed::run(&args),
         Command::Bench { which, frames } => {
             let text = core3d::bench::run_named(&which, frames)?;
             print!("{text}");

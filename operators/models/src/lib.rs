@@ -5,10 +5,15 @@
 //! network and worker; [`runtime`] loads the onnxruntime shared library on first use only, so
 //! that graphs without model nodes never need it.
 
+pub mod classes;
 pub mod clip;
+pub mod doctor;
 pub mod error;
 pub mod folder;
 pub mod manifest;
+pub mod messages;
+pub mod ops;
+pub mod probe;
 pub mod runtime;
 pub mod sam;
 pub mod session;
@@ -28,7 +33,7 @@ use core3d_api::OperatorDescriptor;
 
 /// Every model operator kind, for the registry.
 pub fn descriptors() -> Vec<OperatorDescriptor> {
-    let mut all = Vec::new();
+    let mut all = ops::descriptors();
     all.extend(sam::descriptors());
     all
 }
