@@ -94,7 +94,13 @@ def main():
     parser.add_argument("--model-type", default="vit_b")
     parser.add_argument("--image", required=True)
     parser.add_argument("--core3d", default="target/debug/core3d")
-    parser.add_argument("--points-per-side", type=int, default=16)
+    parser.add_argument("--points-per-side", type=int, default=8)
+    parser.add_argument(
+        "--stability-offset",
+        type=float,
+        default=0.05,
+        help="random weights give logits within +-0.3, so SAM's offset 1.0 makes every stability score 0",
+    )
     args = parser.parse_args()
 
     sam = sam_model_registry[args.model_type](checkpoint=None)
@@ -109,24 +115,25 @@ def main():
     with open(graph, "w") as f:
         f.write(GRAPH.format(model=os.path.abspath(args.model)))
 
-    # Random weights predict low IoUs: the thresholds go down to where masks survive; the last
-    # setting uses a stability threshold near the median of PyTorch's stability scores.
-    settings = [
-        {"pred_iou_thresh": -100.0, "stability_score_thresh": 0.0},
-    ]
+    # Random weights predict low IoUs and small logits: the IoU threshold goes down to where
+    # masks survive and the stability offset shrinks; the second setting puts the stability
+    # threshold at the median of PyTorch's stability scores, so the stability scores decide.
+    offset = args.stability_offset
+    settings = [{"pred_iou_thresh": -100.0, "stability_score_thresh": 0.0, "stability_score_offset": offset}]
     results = []
     with torch.no_grad():
-        probe = SamAutomaticMaskGenerator(
-            sam, points_per_side=args.points_per_side, pred_iou_thresh=-100.0, stability_score_thresh=0.0
-        ).generate(image)
-        stabilities = sorted(m["stability_score"] for m in probe)
-        ious = sorted(m["predicted_iou"] for m in probe)
-        if stabilities:
-            settings.append({"pred_iou_thresh": -100.0, "stability_score_thresh": round(stabilities[len(stabilities) // 2], 3)})
-            settings.append({"pred_iou_thresh": round(ious[len(ious) // 2], 3), "stability_score_thresh": 0.0})
-        for setting in settings:
+        probe = None
+        while settings:
+            setting = settings.pop(0)
             generator = SamAutomaticMaskGenerator(sam, points_per_side=args.points_per_side, **setting)
             torch_masks = generator.generate(image)
+            if probe is None:
+                probe = torch_masks
+                stabilities = sorted(m["stability_score"] for m in probe)
+                ious = sorted(m["predicted_iou"] for m in probe)
+                if stabilities:
+                    median = round(stabilities[len(stabilities) // 2], 3)
+                    settings.append({"pred_iou_thresh": -100.0, "stability_score_thresh": median, "stability_score_offset": offset})
             out = os.path.join(work, f"core3d-{len(results)}")
             core = core3d_masks(args.core3d, graph, png, out, {"points_per_side": args.points_per_side, **setting})
             result = {"params": {"points_per_side": args.points_per_side, **setting}, **compare(torch_masks, core)}

@@ -1,6 +1,6 @@
 //! The paper's context-aware embedding of a mask (section "Context-Aware CLIP Embedding"):
-//! five crops through the image encoder, `e = w_mask e_mask + w_bbox e_bbox + w_large e_large
-//! + w_huge e_huge - w_sur e_sur`, L2-normalised. The OvSeg-style ablation uses the mask crop
+//! five crops through the image encoder,
+//! `e = w_mask e_mask + w_bbox e_bbox + w_large e_large + w_huge e_huge - w_sur e_sur`, L2-normalised. The OvSeg-style ablation uses the mask crop
 //! alone.
 
 use super::crops::{check_mask, scale_box, Zeroing};
