@@ -10,6 +10,7 @@ pub mod cli;
 pub mod eval;
 pub mod graph;
 pub mod recording;
+pub mod mask_preview;
 pub mod registry;
 pub mod render;
 pub mod runtime;

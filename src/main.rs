@@ -126,14 +126,38 @@ enum Command {
     /// Draw a map written by `run` as a PNG: an oblique and a top-down view, coloured by
     /// object, with --labels the label (or id) at each object.
     Render(core3d::render::RenderArgs),
+    /// Run one mask-generator node of a graph on one image: writes mask_NNN.png per mask,
+    /// overlay.png and masks.json (the node's effective params and every mask's box, area,
+    /// score and level) to DIR.
+    Masks {
+        /// The graph file (YAML).
+        file: PathBuf,
+        /// The id of the mask-generator node to run (its params and `--set` apply).
+        node: String,
+        /// Colour image (PNG or JPEG).
+        #[arg(long, value_name = "IMG")]
+        image: PathBuf,
+        /// Depth image of the same size (16-bit PNG), for generators that use depth.
+        #[arg(long, value_name = "D")]
+        depth: Option<PathBuf>,
+        /// Raw depth value per metre (Replica: 6553.5, TUM and ScanNet: 1000/5000).
+        #[arg(long, default_value_t = 1000.0)]
+        depth_scale: f64,
+        /// Overrides a param: NODE.PARAM=VALUE (repeatable).
+        #[arg(long = "set", value_name = "NODE.PARAM=VALUE")]
+        sets: Vec<String>,
+        /// Output folder.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+    },
     /// Check the model setup: onnxruntime library, execution providers, model folders, threads.
     Doctor(core3d::cli::doctor::DoctorArgs),
     /// Embed one mask of an image with the context-aware CLIP embedder and show every crop.
     Embed(core3d::cli::embed::EmbedArgs),
     /// Run the built-in benchmarks and print ratios against their baselines.
     Bench {
-        /// Which benchmark: pipeline, merger, backproject, record, embed (CLIP crop embedder; not
-        /// in all) or all.
+        /// Which benchmark: pipeline, merger, backproject, record, embed (CLIP crop embedder)
+        /// or masks (SAM; embed and masks need models, see docs/models.md, and are not in all), or all.
         #[arg(default_value = "all")]
         which: String,
         /// Frames for the pipeline benchmark.
@@ -616,6 +640,30 @@ fn execute(command: Command) -> Result<ExitCode> {
         Command::Mcap(command) => command.execute(),
         Command::Render(args) => {
             args.execute()?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Masks {
+            file,
+            node,
+            image,
+            depth,
+            depth_scale,
+            sets,
+            out,
+        } => {
+            let graph = match load(&file, &registry, &sets, None) {
+                Ok(graph) => graph,
+                Err(error) => return Ok(report_graph_error(&error)),
+            };
+            let request = core3d::mask_preview::MaskRequest {
+                node: &node,
+                image: &image,
+                depth: depth.as_deref(),
+                depth_scale,
+                out: &out,
+            };
+            let summary = core3d::mask_preview::run(&graph, &request)?;
+            eprintln!("{} masks in {}", summary.masks, summary.out.display());
             Ok(ExitCode::SUCCESS)
         }
         Command::Doctor(args) => core3d::cli::doctor::run(&args),

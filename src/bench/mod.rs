@@ -9,9 +9,12 @@
 //! - `embed` (its own module, not part of `all`): the CLIP crop embedder on a ViT-B/32-shaped
 //!   encoder.
 //! - `backproject`: see `backproject.rs`.
+//! - `masks` (`masks.rs`): SAM automatic masks with a random-weight SAM vit_b: decoder calls/s,
+//!   masks per frame, the share of time outside onnxruntime. Not part of `all` (needs a model).
 
 mod backproject;
 mod embed;
+mod masks;
 mod record;
 
 use crate::graph::{validate, GraphSpec, NodeSpec};
@@ -38,6 +41,7 @@ pub fn run_named(which: &str, frames: u64) -> Result<String> {
         "record" => report.push_str(&record::record_overhead(5)?),
         "embed" => report.push_str(&embed::embed()?),
         "backproject" => report.push_str(&backproject::run()?),
+        "masks" => report.push_str(&masks::run()?),
         "all" => {
             report.push_str(&pipeline(frames)?);
             report.push('\n');
@@ -46,7 +50,7 @@ pub fn run_named(which: &str, frames: u64) -> Result<String> {
             report.push_str(&record::record_overhead(5)?);
         }
         other => bail!(
-            "unknown benchmark `{other}`; choose pipeline, merger, backproject, record, embed or all"
+            "unknown benchmark `{other}`; choose pipeline, merger, backproject, record, embed, masks or all"
         ),
     }
     Ok(report)

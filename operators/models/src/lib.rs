@@ -15,6 +15,7 @@ pub mod messages;
 pub mod ops;
 pub mod probe;
 pub mod runtime;
+pub mod sam;
 pub mod session;
 pub mod text_embedder;
 
@@ -33,5 +34,7 @@ use core3d_api::OperatorDescriptor;
 
 /// Every model operator kind, for the registry.
 pub fn descriptors() -> Vec<OperatorDescriptor> {
-    ops::descriptors()
+    let mut all = ops::descriptors();
+    all.extend(sam::descriptors());
+    all
 }
