@@ -6,6 +6,7 @@
 //! binary and by [`registry::Registry::builtin`].
 
 pub mod bench;
+pub mod distributed;
 pub mod eval;
 pub mod graph;
 pub mod registry;

@@ -53,6 +53,8 @@ enum Command {
         /// No progress line.
         #[arg(long, short)]
         quiet: bool,
+        #[command(flatten)]
+        distributed: core3d::distributed::cli::DistributedArgs,
     },
     /// Check a graph file and report every problem with its line.
     Validate {
@@ -336,6 +338,7 @@ fn execute(command: Command) -> Result<ExitCode> {
             stats,
             capacity,
             quiet,
+            distributed,
         } => {
             let graph = match load(&file, &registry, &sets, input.as_deref()) {
                 Ok(graph) => graph,
@@ -351,8 +354,13 @@ fn execute(command: Command) -> Result<ExitCode> {
                 channel_capacity: capacity,
                 progress: !quiet,
                 stop,
+                ..RunOptions::default()
             };
-            match core3d::run(&graph, &options) {
+            let result = match distributed.run(&graph, &options) {
+                Ok(result) => result,
+                Err(error) => return Ok(core3d::distributed::cli::report_error(&error, &out)),
+            };
+            match result {
                 Ok(report) => {
                     if stats {
                         print!("{}", format_table(&report.nodes, report.elapsed));

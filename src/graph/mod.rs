@@ -4,6 +4,7 @@
 mod diagnostic;
 mod dot;
 mod overrides;
+mod placement;
 mod spec;
 mod validate;
 

@@ -17,6 +17,8 @@ struct RawGraph {
     description: Option<String>,
     #[serde(default)]
     channel_capacity: Option<Spanned<usize>>,
+    #[serde(default)]
+    machines: Option<Vec<String>>,
     nodes: Vec<Spanned<RawNode>>,
 }
 
@@ -30,9 +32,17 @@ struct RawNode {
     #[serde(default)]
     inputs: Option<BTreeMap<String, Spanned<String>>>,
     #[serde(default)]
-    replicas: Option<Spanned<u32>>,
+    replicas: Option<Spanned<RawReplicas>>,
     #[serde(default)]
     machine: Option<Spanned<String>>,
+}
+
+/// `replicas: 3`, or workers spread over machines: `replicas: {gpu1: 2, gpu2: 1}`.
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum RawReplicas {
+    Count(u32),
+    Spread(BTreeMap<String, u32>),
 }
 
 /// A param value and where it was written (or `Location::default()` when set from code or the
@@ -59,7 +69,10 @@ pub struct NodeSpec {
     pub params: BTreeMap<String, ParamValue>,
     pub inputs: Vec<EdgeSpec>,
     pub replicas: u32,
+    /// Workers per machine when `replicas` is a map (then `replicas` is their sum).
+    pub replicas_by_machine: Vec<(String, u32)>,
     pub machine: Option<String>,
+    pub machine_location: Location,
     pub location: Location,
     pub operator_location: Location,
     pub replicas_location: Location,
@@ -74,7 +87,9 @@ impl NodeSpec {
             params: BTreeMap::new(),
             inputs: Vec::new(),
             replicas: 1,
+            replicas_by_machine: Vec::new(),
             machine: None,
+            machine_location: Location::default(),
             location: Location::default(),
             operator_location: Location::default(),
             replicas_location: Location::default(),
@@ -116,6 +131,8 @@ pub struct GraphSpec {
     pub name: Option<String>,
     pub description: Option<String>,
     pub channel_capacity: Option<usize>,
+    /// The machines nodes may be placed on (`machine:`); empty when the file lists none.
+    pub machines: Vec<String>,
     pub nodes: Vec<NodeSpec>,
 }
 
@@ -127,6 +144,7 @@ impl GraphSpec {
             name: Some(name.to_string()),
             description: None,
             channel_capacity: None,
+            machines: Vec::new(),
             nodes: Vec::new(),
         }
     }
@@ -187,11 +205,26 @@ pub fn parse_graph(text: &str, file: &Path) -> Result<GraphSpec, GraphError> {
                         from: from.value,
                     })
                     .collect(),
-                replicas: node.replicas.as_ref().map_or(1, |r| r.value),
+                replicas: match node.replicas.as_ref().map(|r| &r.value) {
+                    None => 1,
+                    Some(RawReplicas::Count(count)) => *count,
+                    Some(RawReplicas::Spread(spread)) => spread.values().sum(),
+                },
+                replicas_by_machine: match node.replicas.as_ref().map(|r| &r.value) {
+                    Some(RawReplicas::Spread(spread)) => {
+                        spread.iter().map(|(m, n)| (m.clone(), *n)).collect()
+                    }
+                    _ => Vec::new(),
+                },
                 replicas_location: node
                     .replicas
                     .as_ref()
                     .map(|r| Location::from_saphyr(&r.referenced))
+                    .unwrap_or_default(),
+                machine_location: node
+                    .machine
+                    .as_ref()
+                    .map(|m| Location::from_saphyr(&m.referenced))
                     .unwrap_or_default(),
                 machine: node.machine.map(|m| m.value),
                 operator_location: Location::from_saphyr(&node.operator.referenced),
@@ -204,6 +237,7 @@ pub fn parse_graph(text: &str, file: &Path) -> Result<GraphSpec, GraphError> {
         name: raw.name,
         description: raw.description,
         channel_capacity: raw.channel_capacity.map(|c| c.value),
+        machines: raw.machines.unwrap_or_default(),
         nodes,
     })
 }

@@ -20,6 +20,8 @@ pub struct Node {
     pub params: Map<String, Value>,
     pub replicas: u32,
     pub machine: Option<String>,
+    /// Workers per machine of a node spread over machines (`replicas: {a: 2, b: 1}`).
+    pub replicas_by_machine: Vec<(String, u32)>,
 }
 
 /// A validated connection: output `from_port` of node `from` feeds input `to_port` of `to`
@@ -131,6 +133,9 @@ pub fn validate(spec: &GraphSpec, registry: &Registry) -> Result<Graph, GraphErr
     }
 
     let order = topological_order(&mut checker, spec.nodes.len(), &edges);
+    for (location, node, message) in super::placement::check(spec, &descriptors) {
+        checker.report(&location, node.as_deref(), message);
+    }
 
     if !checker.diagnostics.is_empty() {
         let mut diagnostics = checker.diagnostics;
@@ -158,6 +163,7 @@ pub fn validate(spec: &GraphSpec, registry: &Registry) -> Result<Graph, GraphErr
                     .collect(),
                 replicas: node.replicas,
                 machine: node.machine.clone(),
+                replicas_by_machine: node.replicas_by_machine.clone(),
             })
         })
         .collect();

@@ -12,7 +12,7 @@ mod stats;
 mod wiring;
 mod worker;
 
-pub use state::{NodeFailure, StopHandle};
+pub use state::{FailureHook, NodeFailure, StopHandle};
 pub use stats::{format_table, quantile, NodeStats};
 
 use crate::graph::Graph;
@@ -35,6 +35,8 @@ pub struct RunOptions {
     pub progress: bool,
     /// Lets another thread (a Ctrl-C handler) stop the run gracefully.
     pub stop: StopHandle,
+    /// Told of the first failure as it happens.
+    pub on_failure: FailureHook,
 }
 
 impl Default for RunOptions {
@@ -44,6 +46,7 @@ impl Default for RunOptions {
             channel_capacity: None,
             progress: false,
             stop: StopHandle::new(),
+            on_failure: FailureHook::default(),
         }
     }
 }
@@ -76,7 +79,7 @@ pub enum RunError {
     },
 }
 
-fn at_frame(seq: Option<u64>) -> String {
+pub(crate) fn at_frame(seq: Option<u64>) -> String {
     match seq {
         Some(seq) => format!("at frame {seq}"),
         None => "at end of stream".to_string(),
@@ -139,7 +142,7 @@ pub fn run(graph: &Graph, options: &RunOptions) -> Result<RunReport, RunError> {
         })
         .reduce(|a, b| a.max(b));
     let progress = progress::Progress::start(options.progress, expected);
-    let state = Arc::new(RunState::new(options.stop.clone()));
+    let state = Arc::new(RunState::new(options.stop.clone(), options.on_failure.clone()));
     let started = Instant::now();
 
     let handles: Vec<_> = nodes

@@ -30,17 +30,38 @@ pub struct NodeFailure {
     pub message: String,
 }
 
+type FailureCallback = dyn Fn(&NodeFailure) + Send + Sync;
+
+/// Told of the first failure of a run as it happens, before the other nodes drain (a
+/// distributed run tells the other machines through it).
+#[derive(Clone, Default)]
+pub struct FailureHook(Option<Arc<FailureCallback>>);
+
+impl FailureHook {
+    pub fn new(callback: impl Fn(&NodeFailure) + Send + Sync + 'static) -> Self {
+        Self(Some(Arc::new(callback)))
+    }
+}
+
+impl std::fmt::Debug for FailureHook {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(if self.0.is_some() { "FailureHook(set)" } else { "FailureHook(none)" })
+    }
+}
+
 #[derive(Default)]
 pub(crate) struct RunState {
     pub(crate) stop: StopHandle,
     failure: Mutex<Option<NodeFailure>>,
+    on_failure: FailureHook,
 }
 
 impl RunState {
-    pub(crate) fn new(stop: StopHandle) -> Self {
+    pub(crate) fn new(stop: StopHandle, on_failure: FailureHook) -> Self {
         Self {
             stop,
             failure: Mutex::new(None),
+            on_failure,
         }
     }
 
@@ -48,7 +69,12 @@ impl RunState {
     pub(crate) fn fail(&self, failure: NodeFailure) {
         tracing::error!(node = %failure.node, kind = %failure.kind, seq = ?failure.seq, "{}", failure.message);
         if let Ok(mut slot) = self.failure.lock() {
-            slot.get_or_insert(failure);
+            if slot.is_none() {
+                if let Some(callback) = &self.on_failure.0 {
+                    callback(&failure);
+                }
+                *slot = Some(failure);
+            }
         }
         self.stop.request_stop();
     }

@@ -31,6 +31,31 @@ struct EnvelopeHeader {
     body: IgnoredAny,
 }
 
+/// Reads `magic`, `type` and `version` when they come first, as core3d writes them, without
+/// touching the body (so a damaged body is reported as malformed, not as "not a message").
+fn leading_header(mut bytes: &[u8]) -> Option<(String, String, u16)> {
+    let entries = rmp::decode::read_map_len(&mut bytes).ok()?;
+    let (mut magic, mut kind, mut version) = (None, None, None);
+    for _ in 0..entries.min(3) {
+        let mut key = [0u8; 8];
+        let key = rmp::decode::read_str(&mut bytes, &mut key).ok()?;
+        match key {
+            "magic" | "type" => {
+                let len = rmp::decode::read_str_len(&mut bytes).ok()? as usize;
+                let text = std::str::from_utf8(bytes.get(..len)?).ok()?.to_string();
+                bytes = &bytes[len..];
+                if key == "magic" {
+                    magic = Some(text);
+                } else {
+                    kind = Some(text);
+                }
+            }
+            "version" => version = Some(rmp::decode::read_int::<u16, _>(&mut bytes).ok()?),
+            _ => return None,
+        }
+    }
+    Some((magic?, kind?, version?))
+}
 #[derive(Deserialize)]
 struct EnvelopeIn<T> {
     body: T,
@@ -49,12 +74,18 @@ pub fn encode<T: Message>(message: &T) -> Result<Vec<u8>, CodecError> {
 
 /// Reads the type name and version of an encoded message without decoding its body.
 pub fn peek(bytes: &[u8]) -> Result<(String, u16), CodecError> {
-    let header: EnvelopeHeader =
-        rmp_serde::from_slice(bytes).map_err(|_| CodecError::NotAMessage)?;
-    if header.magic != MAGIC {
+    let (magic, kind, version) = match leading_header(bytes) {
+        Some(header) => header,
+        None => {
+            let header: EnvelopeHeader =
+                rmp_serde::from_slice(bytes).map_err(|_| CodecError::NotAMessage)?;
+            (header.magic, header.kind, header.version)
+        }
+    };
+    if magic != MAGIC {
         return Err(CodecError::NotAMessage);
     }
-    Ok((header.kind, header.version))
+    Ok((kind, version))
 }
 
 /// Decodes a message, checking that the envelope names `T` at a version this build reads.
@@ -73,7 +104,129 @@ pub fn decode<T: Message>(bytes: &[u8]) -> Result<T, CodecError> {
             supported: T::VERSION,
         });
     }
+    // rmp-serde reads byte strings and arrays out of `bytes` and preallocates at most a
+    // bounded amount for a declared length, so a header that claims more than is there is an
+    // error, not an allocation.
     let envelope: EnvelopeIn<T> =
         rmp_serde::from_slice(bytes).map_err(|e| CodecError::Malformed(e.to_string()))?;
+    envelope
+        .body
+        .check()
+        .map_err(|message| CodecError::Inconsistent {
+            name: T::NAME,
+            message,
+        })?;
     Ok(envelope.body)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::messages::{Frame, Intrinsics, Mask, MaskSet};
+    use crate::F32Array;
+    use std::sync::Arc;
+
+    fn frame(width: u32, height: u32) -> Frame {
+        let pixels = (width * height) as usize;
+        Frame {
+            index: 3,
+            timestamp_s: 0.5,
+            width,
+            height,
+            rgb: vec![7; pixels * 3],
+            depth_m: F32Array(vec![1.5; pixels]),
+            camera_to_world: [0.0; 16],
+            intrinsics: Intrinsics {
+                fx: 1.0,
+                fy: 1.0,
+                cx: 0.5,
+                cy: 0.5,
+            },
+            source: "f.jpg".into(),
+        }
+    }
+
+    fn mask_set() -> MaskSet {
+        MaskSet {
+            frame: Arc::new(frame(4, 3)),
+            masks: vec![Mask::from_pixels(&[(0, 0), (2, 1)], 0.5, 1).unwrap()],
+        }
+    }
+
+    #[test]
+    fn every_truncation_is_an_error_never_a_panic() {
+        let bytes = encode(&mask_set()).unwrap();
+        for len in 0..bytes.len() {
+            assert!(decode::<MaskSet>(&bytes[..len]).is_err(), "{len}");
+        }
+        assert!(decode::<MaskSet>(&bytes).is_ok());
+    }
+
+    #[test]
+    fn corrupted_bytes_never_panic() {
+        let bytes = encode(&mask_set()).unwrap();
+        for at in 0..bytes.len() {
+            for value in [0x00, 0x7f, 0xc4, 0xc6, 0xdc, 0xdd, 0xff] {
+                let mut damaged = bytes.clone();
+                damaged[at] = value;
+                let _ = decode::<MaskSet>(&damaged);
+                let _ = peek(&damaged);
+            }
+        }
+    }
+
+    /// Replaces the `bin 32` header of the depth array with one that claims 4 GiB.
+    #[test]
+    fn a_length_claim_beyond_the_bytes_is_rejected_without_allocating_it() {
+        let small = frame(2, 2);
+        let mut bytes = encode(&small).unwrap();
+        let depth = small.depth_m.0.iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<_>>();
+        let at = bytes
+            .windows(depth.len())
+            .position(|w| w == depth.as_slice())
+            .unwrap();
+        // bin8 header (0xc4, 16) before the payload: make it bin32 claiming u32::MAX bytes.
+        assert_eq!(&bytes[at - 2..at], &[0xc4, 16]);
+        bytes.splice(at - 2..at, [0xc6, 0xff, 0xff, 0xff, 0xff]);
+        let error = decode::<Frame>(&bytes).unwrap_err();
+        assert!(matches!(error, CodecError::Malformed(_)), "{error}");
+    }
+
+    #[test]
+    fn sizes_that_contradict_the_buffers_are_rejected() {
+        let mut lying = frame(2, 2);
+        lying.width = 100_000;
+        lying.height = 100_000;
+        let error = decode::<Frame>(&encode(&lying).unwrap()).unwrap_err();
+        assert_eq!(
+            error.to_string(),
+            "inconsistent `core3d.Frame` message: rgb has 12 bytes, expected 30000000000 for 100000x100000"
+        );
+        let mut masks = mask_set();
+        masks.masks[0].bits.push(0);
+        let error = decode::<MaskSet>(&encode(&masks).unwrap()).unwrap_err();
+        assert!(error.to_string().contains("mask 0: mask has"), "{error}");
+    }
+
+    #[test]
+    fn unknown_types_and_versions_are_named() {
+        let bytes = encode(&frame(1, 1)).unwrap();
+        let error = decode::<MaskSet>(&bytes).unwrap_err();
+        assert_eq!(
+            error.to_string(),
+            "expected a `core3d.MaskSet` message, found `core3d.Frame`"
+        );
+        let future = rmp_serde::to_vec_named(&EnvelopeOut {
+            magic: MAGIC,
+            kind: "core3d.Frame",
+            version: 9,
+            body: &frame(1, 1),
+        })
+        .unwrap();
+        assert_eq!(
+            decode::<Frame>(&future).unwrap_err().to_string(),
+            "`core3d.Frame` message version 9 is not supported (this build reads version 1)"
+        );
+        assert!(matches!(peek(b"\x93\x01\x02\x03"), Err(CodecError::NotAMessage)));
+    }
 }

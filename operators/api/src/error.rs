@@ -69,6 +69,9 @@ pub enum CodecError {
     },
     #[error("malformed message: {0}")]
     Malformed(String),
+    /// The message decoded, but its contents contradict each other (sizes, counts).
+    #[error("inconsistent `{name}` message: {message}")]
+    Inconsistent { name: &'static str, message: String },
     #[error("cannot encode message: {0}")]
     Encode(String),
 }

@@ -13,6 +13,13 @@ use std::sync::Arc;
 pub trait Message: Serialize + DeserializeOwned + Send + Sync + 'static {
     const NAME: &'static str;
     const VERSION: u16;
+
+    /// Consistency checks a decoded message must pass (buffer sizes against the sizes it
+    /// declares), so that bytes from the network cannot make an operator index out of range
+    /// or allocate what a header claims.
+    fn check(&self) -> Result<(), String> {
+        Ok(())
+    }
 }
 
 /// A message in flight inside one process: shared by reference, never deep-copied.

@@ -50,6 +50,14 @@ impl<'a> Outputs<'a> {
         Self { ports, sink }
     }
 
+    fn port(&self, port: &str) -> Result<(usize, &'a PortSpec), OperatorError> {
+        self.ports
+            .iter()
+            .enumerate()
+            .find(|(_, spec)| spec.name == port)
+            .ok_or_else(|| OperatorError::NoSuchPort(port.to_string()))
+    }
+
     /// Sends `message` on the port named `port`, tagged with stream position `seq`.
     pub fn send<T: Message>(
         &mut self,
@@ -57,12 +65,7 @@ impl<'a> Outputs<'a> {
         seq: u64,
         message: impl Into<Arc<T>>,
     ) -> Result<(), OperatorError> {
-        let (index, spec) = self
-            .ports
-            .iter()
-            .enumerate()
-            .find(|(_, spec)| spec.name == port)
-            .ok_or_else(|| OperatorError::NoSuchPort(port.to_string()))?;
+        let (index, spec) = self.port(port)?;
         if spec.message.name != T::NAME {
             return Err(OperatorError::WrongMessageType {
                 port: port.to_string(),
@@ -70,6 +73,21 @@ impl<'a> Outputs<'a> {
             });
         }
         let data: Arc<T> = message.into();
+        self.sink
+            .send(index, seq, data)
+            .map_err(|Disconnected| OperatorError::OutputsClosed)
+    }
+
+    /// Sends a type-erased message (decoded by a transport) on the port named `port`,
+    /// checking that it holds the port's message type.
+    pub fn send_any(&mut self, port: &str, seq: u64, data: AnyMessage) -> Result<(), OperatorError> {
+        let (index, spec) = self.port(port)?;
+        if !spec.message.holds(&data) {
+            return Err(OperatorError::WrongMessageType {
+                port: port.to_string(),
+                expected: spec.message.name,
+            });
+        }
         self.sink
             .send(index, seq, data)
             .map_err(|Disconnected| OperatorError::OutputsClosed)

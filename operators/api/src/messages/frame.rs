@@ -58,6 +58,10 @@ pub struct Frame {
 impl Message for Frame {
     const NAME: &'static str = "core3d.Frame";
     const VERSION: u16 = 1;
+
+    fn check(&self) -> Result<(), String> {
+        self.check_sizes()
+    }
 }
 
 impl Frame {

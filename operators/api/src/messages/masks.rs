@@ -121,6 +121,17 @@ pub struct MaskSet {
 impl Message for MaskSet {
     const NAME: &'static str = "core3d.MaskSet";
     const VERSION: u16 = 1;
+
+    fn check(&self) -> Result<(), String> {
+        self.frame.check_sizes()?;
+        self.masks
+            .iter()
+            .enumerate()
+            .try_for_each(|(index, mask)| {
+                mask.check(self.frame.width, self.frame.height)
+                    .map_err(|problem| format!("mask {index}: {problem}"))
+            })
+    }
 }
 
 /// Masks with one embedding each (same order), from a crop embedder. Version 1.
@@ -138,4 +149,19 @@ pub struct EmbeddedMasks {
 impl Message for EmbeddedMasks {
     const NAME: &'static str = "core3d.EmbeddedMasks";
     const VERSION: u16 = 1;
+
+    fn check(&self) -> Result<(), String> {
+        self.mask_set.check()?;
+        if self.embeddings.len() != self.mask_set.masks.len()
+            || self.semantic_weights.len() != self.mask_set.masks.len()
+        {
+            return Err(format!(
+                "{} masks but {} embeddings and {} semantic weights",
+                self.mask_set.masks.len(),
+                self.embeddings.len(),
+                self.semantic_weights.len()
+            ));
+        }
+        Ok(())
+    }
 }

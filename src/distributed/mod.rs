@@ -1,0 +1,282 @@
+//! Distributed runs: one placed graph (`machine:` on every node) over several processes or
+//! machines joined by Zenoh. Each process runs its machine's nodes on the in-process runtime;
+//! every edge to another machine becomes a remote stream (`core3d-transport`), represented in
+//! the local graph by a receiving source or a sending sink. Failures, stops and deaths cross
+//! machines through status messages and liveliness tokens. See `docs/distributed.md`.
+
+pub mod cli;
+pub mod partition;
+mod remote;
+
+pub use core3d_transport::{NetworkOptions, PeerStatus, RemoteFailure, TransportError};
+pub use partition::{machines, plan, Plan, PlanError};
+
+use crate::graph::Graph;
+use crate::runtime::{self, FailureHook, RunError, RunOptions, RunReport};
+use core3d_api::{BuildContext, NodeInstance, OperatorDescriptor, PortSpec};
+use core3d_transport::Peer;
+use partition::{Incoming, Outgoing, Slot, Spread, SpreadOutput, StandIns};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+#[derive(Debug, thiserror::Error)]
+pub enum DistributedError {
+    #[error(transparent)]
+    Plan(#[from] PlanError),
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    #[error(transparent)]
+    Run(#[from] RunError),
+    /// A node on another machine failed; this machine drained and stopped.
+    #[error("node `{}` ({}) on machine `{}` failed {}: {}", failure.node, failure.kind, failure.machine, runtime::at_frame(failure.frame), failure.message)]
+    RemoteFailed {
+        failure: RemoteFailure,
+        report: Box<RunReport>,
+    },
+    /// Another machine disappeared mid-run.
+    #[error("{lost}")]
+    PeerLost {
+        lost: TransportError,
+        report: Box<RunReport>,
+    },
+}
+
+impl DistributedError {
+    /// What this machine did before the run ended, when it ran at all.
+    pub fn report(&self) -> Option<&RunReport> {
+        match self {
+            DistributedError::Run(RunError::NodeFailed { report, .. })
+            | DistributedError::RemoteFailed { report, .. }
+            | DistributedError::PeerLost { report, .. } => Some(report),
+            _ => None,
+        }
+    }
+}
+
+/// Runs machine `machine`'s part of `graph`, exchanging streams with the other machines.
+pub fn run_on_machine(
+    graph: &Graph,
+    machine: &str,
+    network: &NetworkOptions,
+    options: &RunOptions,
+) -> Result<RunReport, DistributedError> {
+    let plan = partition::plan(graph, machine)?;
+    let peer = Arc::new(Peer::open(&graph.name, machine, network)?);
+    let mut stand_ins = Streams {
+        graph,
+        peer: &peer,
+        options,
+        // A remote stream holds as many messages in flight as a local channel.
+        window: options
+            .channel_capacity
+            .unwrap_or(graph.channel_capacity)
+            .max(1) as u64,
+    };
+    let local = partition::local_graph(graph, &plan, &mut stand_ins)?;
+    peer.wait_for(&plan.neighbours)?;
+    let stop = options.stop.clone();
+    peer.on_remote_stop(move || stop.request_stop());
+    let publisher = peer.clone();
+    let own = machine.to_string();
+    let run_options = RunOptions {
+        on_failure: FailureHook::new(move |failure| {
+            let status = PeerStatus::Failed(RemoteFailure {
+                machine: own.clone(),
+                node: failure.node.clone(),
+                kind: failure.kind.clone(),
+                frame: failure.seq,
+                message: failure.message.clone(),
+            });
+            if let Err(error) = publisher.publish_status(&status) {
+                tracing::warn!("cannot tell the other machines of the failure: {error}");
+            }
+        }),
+        ..options.clone()
+    };
+    let finished = Arc::new(AtomicBool::new(false));
+    let watcher = announce_stop(peer.clone(), options.stop.clone(), finished.clone());
+    let result = runtime::run(&local, &run_options);
+    finished.store(true, Ordering::SeqCst);
+    let _ = watcher.join();
+    drop(run_options);
+
+    let report = match &result {
+        Ok(report) => report.clone(),
+        Err(RunError::NodeFailed { report, .. }) => (**report).clone(),
+        Err(_) => return result.map_err(DistributedError::from),
+    };
+    if let Some(failure) = peer.remote_failure() {
+        return Err(DistributedError::RemoteFailed {
+            failure,
+            report: Box::new(report),
+        });
+    }
+    if result.is_err() {
+        if let Some(machine) = peer.lost_machines().into_iter().next() {
+            return Err(DistributedError::PeerLost {
+                lost: TransportError::PeerLost {
+                    key: core3d_transport::keys::alive(&graph.name, &machine),
+                    machine,
+                },
+                report: Box::new(report),
+            });
+        }
+    }
+    if result.is_ok() {
+        let status = PeerStatus::Finished {
+            machine: machine.to_string(),
+        };
+        if let Err(error) = peer.publish_status(&status) {
+            tracing::warn!("cannot announce the end of the run: {error}");
+        }
+    }
+    result.map_err(DistributedError::from)
+}
+
+/// Declares the remote streams of one machine's stand-in nodes on its Zenoh session.
+struct Streams<'a> {
+    graph: &'a Graph,
+    peer: &'a Peer,
+    options: &'a RunOptions,
+    window: u64,
+}
+
+impl Streams<'_> {
+    fn output(&self, node: usize, port: usize) -> PortSpec {
+        self.graph.nodes[node].descriptor.outputs[port].clone()
+    }
+
+    /// The stream from worker `slot` of `spread` to the gather of `output`.
+    fn worker_path(&self, spread: &Spread, slot: &Slot, output: &SpreadOutput) -> [String; 5] {
+        [
+            self.graph.nodes[spread.node].id.clone(),
+            self.output(spread.node, output.port).name.to_string(),
+            output.consumer.clone(),
+            slot.machine.clone(),
+            slot.index.to_string(),
+        ]
+    }
+
+    fn deal_path(&self, spread: &Spread, slot: &Slot) -> [String; 4] {
+        let node = &self.graph.nodes[spread.node];
+        [
+            node.id.clone(),
+            node.descriptor.inputs[spread.to_port].name.to_string(),
+            slot.machine.clone(),
+            slot.index.to_string(),
+        ]
+    }
+}
+
+fn chunks<const N: usize>(path: &[String; N]) -> Vec<&str> {
+    path.iter().map(String::as_str).collect()
+}
+
+impl StandIns for Streams<'_> {
+    type Error = DistributedError;
+
+    fn receiver(&mut self, stream: &Incoming) -> Result<OperatorDescriptor, DistributedError> {
+        let port = self.output(stream.from, stream.from_port);
+        let id = &self.graph.nodes[stream.from].id;
+        let path = [id.as_str(), port.name, self.peer.machine()];
+        let receiver = self.peer.receiver(&path, &stream.producer, self.window)?;
+        Ok(remote::receiver(port, receiver, &stream.producer))
+    }
+
+    fn sender(&mut self, stream: &Outgoing) -> Result<OperatorDescriptor, DistributedError> {
+        let port = self.output(stream.from, stream.from_port);
+        let id = &self.graph.nodes[stream.from].id;
+        let path = [id.as_str(), port.name, stream.consumer.as_str()];
+        let sender = self.peer.sender(&path, &stream.consumer, self.window)?;
+        Ok(remote::sender(port, sender, &stream.consumer))
+    }
+
+    fn deal(&mut self, spread: &Spread) -> Result<OperatorDescriptor, DistributedError> {
+        let node = &self.graph.nodes[spread.node];
+        let senders = spread
+            .slots
+            .iter()
+            .map(|slot| {
+                let path = self.deal_path(spread, slot);
+                self.peer.sender(&chunks(&path), &slot.machine, self.window)
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let port = node.descriptor.inputs[spread.to_port].clone();
+        Ok(remote::deal(port, senders, &node.id))
+    }
+
+    fn worker_input(&mut self, spread: &Spread, slot: usize) -> Result<OperatorDescriptor, DistributedError> {
+        let node = &self.graph.nodes[spread.node];
+        let path = self.deal_path(spread, &spread.slots[slot]);
+        let receiver = self.peer.receiver(&chunks(&path), &spread.producer, self.window)?;
+        let port = node.descriptor.inputs[spread.to_port].clone();
+        Ok(remote::receiver(port, receiver, &spread.producer))
+    }
+
+    fn worker(&mut self, spread: &Spread, slot: usize) -> Result<OperatorDescriptor, DistributedError> {
+        let node = &self.graph.nodes[spread.node];
+        let descriptor = &node.descriptor;
+        let context = BuildContext {
+            node_id: node.id.clone(),
+            out_dir: self.options.out_dir.clone(),
+            replica: slot as u32,
+            replicas: spread.slots.len() as u32,
+        };
+        let build_error = |message: String| RunError::Build {
+            node: node.id.clone(),
+            kind: descriptor.kind.clone(),
+            message,
+        };
+        let operator = match descriptor.build(&node.params, &context) {
+            Ok(NodeInstance::Operator(operator)) => operator,
+            Ok(NodeInstance::Source(_)) => return Err(build_error("a source cannot be spread".into()).into()),
+            Err(error) => return Err(build_error(error.to_string()).into()),
+        };
+        let mut streams: Vec<Vec<_>> = descriptor.outputs.iter().map(|_| Vec::new()).collect();
+        for output in &spread.outputs {
+            let path = self.worker_path(spread, &spread.slots[slot], output);
+            let sender = self.peer.sender(&chunks(&path), &output.consumer, self.window)?;
+            streams[output.port].push(sender);
+        }
+        let input = descriptor.inputs[spread.to_port].clone();
+        Ok(remote::worker(&descriptor.kind, operator, input, descriptor.outputs.clone(), streams))
+    }
+
+    fn gather(&mut self, spread: &Spread, output: usize) -> Result<OperatorDescriptor, DistributedError> {
+        let output = &spread.outputs[output];
+        let receivers = spread
+            .slots
+            .iter()
+            .map(|slot| {
+                let path = self.worker_path(spread, slot, output);
+                let receiver = self.peer.receiver(&chunks(&path), &slot.machine, self.window)?;
+                Ok((receiver, slot.machine.clone()))
+            })
+            .collect::<Result<Vec<_>, TransportError>>()?;
+        let port = self.output(spread.node, output.port);
+        Ok(remote::gather(port, receivers, &self.graph.nodes[spread.node].id))
+    }
+}
+
+/// Tells the other machines when this one is asked to stop (Ctrl-C, or a failure anywhere).
+fn announce_stop(
+    peer: Arc<Peer>,
+    stop: runtime::StopHandle,
+    finished: Arc<AtomicBool>,
+) -> std::thread::JoinHandle<()> {
+    std::thread::spawn(move || {
+        while !finished.load(Ordering::SeqCst) {
+            if stop.is_stop_requested() {
+                let status = PeerStatus::Stopped {
+                    machine: peer.machine().to_string(),
+                };
+                if let Err(error) = peer.publish_status(&status) {
+                    tracing::warn!("cannot announce the stop: {error}");
+                }
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    })
+}

@@ -1,0 +1,327 @@
+//! The stand-in nodes of remote streams: a source that receives a stream from another machine
+//! and decodes it, and a sink that encodes a stream and sends it. The runtime sees ordinary
+//! nodes; the codec is the one of every message (`docs/messages.md`).
+
+use core3d_api::{
+    Input, NodeInstance, Operator, OperatorDescriptor, OperatorError, Outputs, Params, PortSpec,
+    Source, SourceStatus,
+};
+use core3d_transport::stream::Sent;
+use core3d_transport::{Received, RemoteReceiver, RemoteSender};
+use serde::{Deserialize, Serialize};
+use std::sync::Mutex;
+
+pub const RECEIVER_KIND: &str = "remote/receiver";
+pub const SENDER_KIND: &str = "remote/sender";
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+struct NoParams {}
+
+impl Params for NoParams {
+    const DOCS: &'static [(&'static str, &'static str)] = &[];
+}
+
+/// A descriptor whose single instance is `node`, built once.
+fn once<T: Send + 'static>(
+    kind: &str,
+    summary: String,
+    node: T,
+    wrap: fn(T) -> NodeInstance,
+) -> OperatorDescriptor {
+    let slot = Mutex::new(Some(node));
+    OperatorDescriptor::new::<NoParams, _>(kind, &summary, move |_, _| {
+        slot.lock()
+            .ok()
+            .and_then(|mut slot| slot.take())
+            .map(wrap)
+            .ok_or_else(|| OperatorError::invalid("a remote stream node can be built only once"))
+    })
+}
+
+struct ReceiverNode {
+    receiver: RemoteReceiver,
+    port: PortSpec,
+    producer: String,
+}
+
+impl Source for ReceiverNode {
+    fn next(&mut self, outputs: &mut Outputs<'_>) -> Result<SourceStatus, OperatorError> {
+        match self.receiver.recv().map_err(OperatorError::invalid)? {
+            Received::Message { seq, payload } => {
+                let data = self.port.message.decode(&payload).map_err(|error| {
+                    OperatorError::invalid(format!(
+                        "`{}` from machine `{}`, frame {seq}: {error}",
+                        self.receiver.key(),
+                        self.producer
+                    ))
+                })?;
+                outputs.send_any(self.port.name, seq, data)?;
+                Ok(SourceStatus::Continue)
+            }
+            Received::End => Ok(SourceStatus::Exhausted),
+        }
+    }
+}
+
+/// The source that stands in for output `port` of a node on machine `producer`.
+pub fn receiver(port: PortSpec, receiver: RemoteReceiver, producer: &str) -> OperatorDescriptor {
+    let summary = format!("receives `{}` from machine `{producer}`", receiver.key());
+    let node = ReceiverNode {
+        receiver,
+        port: port.clone(),
+        producer: producer.to_string(),
+    };
+    once(RECEIVER_KIND, summary, node, |node| {
+        NodeInstance::Source(Box::new(node))
+    })
+    .output(port)
+}
+
+struct SenderNode {
+    sender: RemoteSender,
+    port: PortSpec,
+}
+
+fn sent(result: Result<Sent, core3d_transport::TransportError>) -> Result<(), OperatorError> {
+    match result.map_err(OperatorError::invalid)? {
+        Sent::Delivered => Ok(()),
+        // The consuming machine stopped: like a local consumer that went away.
+        Sent::ConsumerStopped => Err(OperatorError::OutputsClosed),
+    }
+}
+
+impl Operator for SenderNode {
+    fn process(&mut self, input: &Input, _outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
+        let bytes = self.port.message.encode(&input.data)?;
+        sent(self.sender.send(input.seq, &bytes))
+    }
+
+    fn finish(&mut self, _outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
+        sent(self.sender.finish())
+    }
+}
+
+/// The sink that stands in for the consumers of `port` on machine `consumer`.
+pub fn sender(port: PortSpec, sender: RemoteSender, consumer: &str) -> OperatorDescriptor {
+    let summary = format!("sends `{}` to machine `{consumer}`", sender.key());
+    let node = SenderNode {
+        sender,
+        port: port.clone(),
+    };
+    once(SENDER_KIND, summary, node, |node| {
+        NodeInstance::Operator(Box::new(node))
+    })
+    .input(port)
+}
+
+pub const DEAL_KIND: &str = "remote/deal";
+pub const GATHER_KIND: &str = "remote/gather";
+
+/// A spread node's input, dealt round-robin over its workers' streams.
+struct DealNode {
+    senders: Vec<RemoteSender>,
+    port: PortSpec,
+    dealt: usize,
+}
+
+impl Operator for DealNode {
+    fn process(&mut self, input: &Input, _outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
+        let bytes = self.port.message.encode(&input.data)?;
+        let slot = self.dealt % self.senders.len();
+        self.dealt += 1;
+        sent(self.senders[slot].send(input.seq, &bytes))
+    }
+
+    fn finish(&mut self, _outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
+        for sender in &mut self.senders {
+            sent(sender.finish())?;
+        }
+        Ok(())
+    }
+}
+
+pub fn deal(port: PortSpec, senders: Vec<RemoteSender>, node: &str) -> OperatorDescriptor {
+    let summary = format!("deals the input of `{node}` over its {} workers", senders.len());
+    let node = DealNode {
+        senders,
+        port: port.clone(),
+        dealt: 0,
+    };
+    once(DEAL_KIND, summary, node, |node| {
+        NodeInstance::Operator(Box::new(node))
+    })
+    .input(port)
+}
+
+/// Where a worker's outputs go: every stream of the output port, followed after each input
+/// by an empty sample that marks the input done.
+struct WorkerSink<'a> {
+    ports: &'a [PortSpec],
+    /// Per output port, one stream per consuming machine.
+    streams: &'a mut [Vec<RemoteSender>],
+    error: Option<OperatorError>,
+}
+
+impl core3d_api::OutputSink for WorkerSink<'_> {
+    fn send(
+        &mut self,
+        port: usize,
+        seq: u64,
+        data: core3d_api::AnyMessage,
+    ) -> Result<(), core3d_api::Disconnected> {
+        let (Some(spec), Some(streams)) = (self.ports.get(port), self.streams.get_mut(port)) else {
+            return Err(core3d_api::Disconnected);
+        };
+        let outcome = spec
+            .message
+            .encode(&data)
+            .map_err(OperatorError::from)
+            .and_then(|bytes| {
+                streams
+                    .iter_mut()
+                    .try_for_each(|stream| sent(stream.send(seq, &bytes)))
+            });
+        outcome.map_err(|error| {
+            self.error.get_or_insert(error);
+            core3d_api::Disconnected
+        })
+    }
+}
+
+/// One worker of a spread node: the node's own operator, its outputs sent to the gathers.
+struct WorkerNode {
+    operator: Box<dyn Operator>,
+    ports: Vec<PortSpec>,
+    streams: Vec<Vec<RemoteSender>>,
+}
+
+impl WorkerNode {
+    fn call(
+        &mut self,
+        step: impl FnOnce(&mut dyn Operator, &mut Outputs<'_>) -> Result<(), OperatorError>,
+    ) -> Result<(), OperatorError> {
+        let mut sink = WorkerSink {
+            ports: &self.ports,
+            streams: &mut self.streams,
+            error: None,
+        };
+        let result = {
+            let mut outputs = Outputs::new(&self.ports, &mut sink);
+            step(self.operator.as_mut(), &mut outputs)
+        };
+        match sink.error {
+            Some(error) => Err(error),
+            None => result,
+        }
+    }
+}
+
+impl Operator for WorkerNode {
+    fn process(&mut self, input: &Input, _outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
+        self.call(|operator, outputs| operator.process(input, outputs))?;
+        for stream in self.streams.iter_mut().flatten() {
+            sent(stream.send(input.seq, &[]))?;
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self, _outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
+        self.call(|operator, outputs| operator.finish(outputs))?;
+        for stream in self.streams.iter_mut().flatten() {
+            sent(stream.finish())?;
+        }
+        Ok(())
+    }
+}
+
+/// A worker of a spread node (`kind` is the node's own kind, so failures name it).
+pub fn worker(
+    kind: &str,
+    operator: Box<dyn Operator>,
+    input: PortSpec,
+    ports: Vec<PortSpec>,
+    streams: Vec<Vec<RemoteSender>>,
+) -> OperatorDescriptor {
+    let summary = format!("one worker of a `{kind}` node spread over machines");
+    let node = WorkerNode {
+        operator,
+        ports,
+        streams,
+    };
+    once(kind, summary, node, |node| NodeInstance::Operator(Box::new(node))).input(input)
+}
+
+/// A spread node's output gathered from its workers in dealing order: the messages of input
+/// `n` come from worker `n % workers`, up to its input-done mark.
+struct GatherNode {
+    receivers: Vec<RemoteReceiver>,
+    producers: Vec<String>,
+    port: PortSpec,
+    input: usize,
+}
+
+impl GatherNode {
+    /// After the last input every worker ends its stream; take each end so it is acknowledged.
+    fn drain(&mut self) -> Result<(), OperatorError> {
+        for (receiver, producer) in self.receivers.iter_mut().zip(&self.producers) {
+            loop {
+                match receiver.recv().map_err(OperatorError::invalid)? {
+                    Received::End => break,
+                    Received::Message { seq, .. } => {
+                        return Err(OperatorError::invalid(format!(
+                            "`{}` from machine `{producer}` sent frame {seq} after the last input",
+                            receiver.key()
+                        )))
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Source for GatherNode {
+    fn next(&mut self, outputs: &mut Outputs<'_>) -> Result<SourceStatus, OperatorError> {
+        loop {
+            let slot = self.input % self.receivers.len();
+            match self.receivers[slot].recv().map_err(OperatorError::invalid)? {
+                Received::Message { payload, .. } if payload.is_empty() => self.input += 1,
+                Received::Message { seq, payload } => {
+                    let receiver = &self.receivers[slot];
+                    let data = self.port.message.decode(&payload).map_err(|error| {
+                        OperatorError::invalid(format!(
+                            "`{}` from machine `{}`, frame {seq}: {error}",
+                            receiver.key(),
+                            self.producers[slot]
+                        ))
+                    })?;
+                    outputs.send_any(self.port.name, seq, data)?;
+                    return Ok(SourceStatus::Continue);
+                }
+                Received::End => {
+                    // That worker got no input `self.input`: there are no more inputs.
+                    let _ = self.receivers.remove(slot);
+                    let _ = self.producers.remove(slot);
+                    self.drain()?;
+                    return Ok(SourceStatus::Exhausted);
+                }
+            }
+        }
+    }
+}
+
+pub fn gather(port: PortSpec, receivers: Vec<(RemoteReceiver, String)>, node: &str) -> OperatorDescriptor {
+    let summary = format!("gathers output `{}` of `{node}` from its workers in order", port.name);
+    let (receivers, producers) = receivers.into_iter().unzip();
+    let node = GatherNode {
+        receivers,
+        producers,
+        port: port.clone(),
+        input: 0,
+    };
+    once(GATHER_KIND, summary, node, |node| {
+        NodeInstance::Source(Box::new(node))
+    })
+    .output(port)
+}

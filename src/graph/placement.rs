@@ -1,0 +1,126 @@
+//! Checks of `machine:` placements: every machine is declared (when the graph lists its
+//! `machines:`), names fit in a Zenoh key expression, and a graph is placed wholly or not at all.
+
+use super::diagnostic::Location;
+use super::spec::{GraphSpec, NodeSpec};
+use core3d_api::OperatorDescriptor;
+
+/// Whether `name` can be one chunk of a key expression (see `docs/distributed.md`).
+pub fn is_key_name(name: &str) -> bool {
+    !name.is_empty()
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'))
+}
+
+const KEY_NAME_RULE: &str = "use letters, digits, `_`, `-` or `.`";
+
+/// Every placement problem, as (where, node, message).
+pub(crate) fn check(
+    spec: &GraphSpec,
+    descriptors: &[Option<&OperatorDescriptor>],
+) -> Vec<(Location, Option<String>, String)> {
+    let mut problems = Vec::new();
+    for machine in &spec.machines {
+        if !is_key_name(machine) {
+            problems.push((
+                Location::default(),
+                None,
+                format!("machine name `{machine}` is not allowed: {KEY_NAME_RULE}"),
+            ));
+        }
+    }
+    let is_placed = |n: &NodeSpec| n.machine.is_some() || !n.replicas_by_machine.is_empty();
+    if !spec.nodes.iter().any(is_placed) {
+        return problems;
+    }
+    if let Some(name) = spec.name.as_deref().filter(|name| !is_key_name(name)) {
+        problems.push((
+            Location::default(),
+            None,
+            format!("graph name `{name}` is part of every key expression of a distributed run: {KEY_NAME_RULE}"),
+        ));
+    }
+    for (index, node) in spec.nodes.iter().enumerate() {
+        let id = Some(node.id.clone());
+        if !node.replicas_by_machine.is_empty() {
+            check_spread(spec, node, descriptors[index], &mut problems);
+            continue;
+        }
+        let Some(machine) = &node.machine else {
+            problems.push((
+                node.location.clone(),
+                id,
+                "node has no `machine:`, but other nodes are placed on machines; place every node".into(),
+            ));
+            continue;
+        };
+        if !is_key_name(&node.id) {
+            problems.push((
+                node.location.clone(),
+                id.clone(),
+                format!("node id `{}` is part of key expressions: {KEY_NAME_RULE}", node.id),
+            ));
+        }
+        if let Some(message) = machine_problem(spec, machine) {
+            problems.push((node.machine_location.clone(), id, message));
+        }
+    }
+    problems
+}
+
+fn machine_problem(spec: &GraphSpec, machine: &str) -> Option<String> {
+    if !spec.machines.is_empty() && !spec.machines.iter().any(|m| m == machine) {
+        Some(format!(
+            "unknown machine `{machine}`; the graph's machines: {}",
+            spec.machines.join(", ")
+        ))
+    } else if !is_key_name(machine) {
+        Some(format!("machine name `{machine}` is not allowed: {KEY_NAME_RULE}"))
+    } else {
+        None
+    }
+}
+
+/// A node whose workers are spread over machines: `replicas: {gpu1: 2, gpu2: 1}`.
+fn check_spread(
+    spec: &GraphSpec,
+    node: &NodeSpec,
+    descriptor: Option<&OperatorDescriptor>,
+    problems: &mut Vec<(Location, Option<String>, String)>,
+) {
+    let mut report = |message: String| {
+        problems.push((node.replicas_location.clone(), Some(node.id.clone()), message));
+    };
+    if node.machine.is_some() {
+        report("a node whose replicas are spread over machines takes no `machine:`".into());
+    }
+    for (machine, count) in &node.replicas_by_machine {
+        if let Some(message) = machine_problem(spec, machine) {
+            report(message);
+        }
+        if *count == 0 {
+            report(format!("replicas on machine `{machine}` must be at least 1"));
+        }
+    }
+    // Sources and stateful kinds are rejected by the replica checks of `validate`.
+    if descriptor.is_some_and(|d| d.is_source() || !d.replicable) {
+        return;
+    }
+    if node.inputs.len() != 1 {
+        report(format!(
+            "a node spread over machines takes exactly one wired input ({} are wired)",
+            node.inputs.len()
+        ));
+        return;
+    }
+    let from = node.inputs[0].from.split('/').next().unwrap_or_default();
+    if spec
+        .find(from)
+        .is_some_and(|producer| !producer.replicas_by_machine.is_empty())
+    {
+        report(format!(
+            "its input comes from `{from}`, which is spread over machines too; place one of them on a single machine"
+        ));
+    }
+}

@@ -1,0 +1,320 @@
+//! Distributed runs over Zenoh on 127.0.0.1 (multicast scouting off, explicit endpoints): the
+//! same map as one process, failures and deaths that cross processes, the peer timeout.
+
+mod common;
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// A port that was free a moment ago (Zenoh cannot report a `:0` port without `unstable`).
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+fn core3d(args: &[&str]) -> Command {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_core3d"));
+    command
+        .args(args)
+        .current_dir(common::root())
+        .env_remove("RUST_LOG")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    command
+}
+
+/// Waits for `child` at most `limit`; kills it on overrun. Exit code (None: killed) and stderr.
+fn finish(mut child: Child, limit: Duration) -> (Option<i32>, String, Duration) {
+    let started = Instant::now();
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break Some(status);
+        }
+        if started.elapsed() > limit {
+            let _ = child.kill();
+            let _ = child.wait();
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut stderr = String::new();
+    if let Some(mut pipe) = child.stderr.take() {
+        let _ = pipe.read_to_string(&mut stderr);
+    }
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    (status.and_then(|s| s.code()), stderr, started.elapsed())
+}
+
+/// Runs `graph` as two processes: `listener` listens, `connector` connects.
+fn run_pair(
+    graph: &str,
+    listener: (&str, &Path),
+    connector: (&str, &Path),
+    extra: &[&str],
+) -> ((Option<i32>, String), (Option<i32>, String)) {
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let start = |machine: &str, out: &Path, flag: &str| {
+        let mut args = vec![
+            "run", graph, "-q", "--machine", machine, flag, &endpoint, "--out",
+        ];
+        args.push(out.to_str().unwrap());
+        args.extend_from_slice(&["--peer-timeout", "20"]);
+        args.extend_from_slice(extra);
+        core3d(&args).spawn().unwrap()
+    };
+    let first = start(listener.0, listener.1, "--listen");
+    let second = start(connector.0, connector.1, "--connect");
+    let limit = Duration::from_secs(240);
+    let (a, a_err, _) = finish(first, limit);
+    let (b, b_err, _) = finish(second, limit);
+    ((a, a_err), (b, b_err))
+}
+
+fn single_process(graph: &str, out: &Path, extra: &[&str]) {
+    let mut args = vec!["run", graph, "-q", "--out", out.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    let (code, stderr, _) = finish(core3d(&args).spawn().unwrap(), Duration::from_secs(240));
+    assert_eq!(code, Some(0), "{stderr}");
+}
+
+fn assert_same_map(single: &Path, split: &Path) {
+    let expected = std::fs::read(single.join("map.c3d")).unwrap();
+    let found = std::fs::read(split.join("map.c3d")).expect("the split run wrote no map.c3d");
+    assert!(expected.len() > 1000, "suspiciously small map");
+    assert!(expected == found, "map.c3d differs from the single-process run");
+}
+
+const FAST: &[&str] = &["--set", "masks.stride=8"];
+
+#[test]
+fn two_processes_write_the_single_process_map() {
+    let dir = tempfile::tempdir().unwrap();
+    let (single, mapper, sensor) = (
+        dir.path().join("single"),
+        dir.path().join("mapper"),
+        dir.path().join("sensor"),
+    );
+    single_process("graphs/distributed-2.yaml", &single, FAST);
+    let ((m, m_err), (s, s_err)) = run_pair(
+        "graphs/distributed-2.yaml",
+        ("mapper", &mapper),
+        ("sensor", &sensor),
+        FAST,
+    );
+    assert_eq!(m, Some(0), "mapper: {m_err}");
+    assert_eq!(s, Some(0), "sensor: {s_err}");
+    assert_same_map(&single, &mapper);
+    assert!(!sensor.join("map.c3d").exists(), "only the map writer's machine writes the map");
+}
+
+#[test]
+fn workers_on_two_machines_write_the_single_process_map() {
+    let dir = tempfile::tempdir().unwrap();
+    let (single, mapper, sensor) = (
+        dir.path().join("single"),
+        dir.path().join("mapper"),
+        dir.path().join("sensor"),
+    );
+    single_process("graphs/distributed-replicas.yaml", &single, FAST);
+    let ((m, m_err), (s, s_err)) = run_pair(
+        "graphs/distributed-replicas.yaml",
+        ("mapper", &mapper),
+        ("sensor", &sensor),
+        FAST,
+    );
+    assert_eq!(m, Some(0), "mapper: {m_err}");
+    assert_eq!(s, Some(0), "sensor: {s_err}");
+    assert_same_map(&single, &mapper);
+}
+
+/// A graph that runs until killed: blank frames on `a`, dropped on `b`.
+fn endless_graph(dir: &Path) -> PathBuf {
+    let path = dir.join("endless.yaml");
+    std::fs::write(
+        &path,
+        "name: endless\nmachines: [a, b]\nnodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: a\n    params: {count: 100000000, width: 64, height: 48}\n  - id: drop\n    operator: util/discard_frames\n    machine: b\n    inputs: {frames: frames/frames}\n",
+    )
+    .unwrap();
+    path
+}
+
+fn kill_one_side(victim: &str, survivor: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    let graph = endless_graph(dir.path());
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let start = |machine: &str, flag: &str| {
+        core3d(&[
+            "run",
+            graph.to_str().unwrap(),
+            "-q",
+            "--machine",
+            machine,
+            flag,
+            &endpoint,
+            "--out",
+            dir.path().join(machine).to_str().unwrap(),
+        ])
+        .spawn()
+        .unwrap()
+    };
+    let mut victim_process = start(victim, "--listen");
+    let survivor_process = start(survivor, "--connect");
+    // Let the stream flow, then kill the victim outright (no chance to say goodbye).
+    std::thread::sleep(Duration::from_secs(3));
+    victim_process.kill().unwrap();
+    let _ = victim_process.wait();
+    let (code, stderr, took) = finish(survivor_process, Duration::from_secs(10));
+    assert!(code.is_some(), "`{survivor}` was still running 10 s after `{victim}` died");
+    assert_ne!(code, Some(0), "{stderr}");
+    assert!(
+        stderr.contains(&format!("lost machine `{victim}`"))
+            && stderr.contains(&format!("core3d/endless/alive/{victim}")),
+        "{stderr}"
+    );
+    assert!(took < Duration::from_secs(10), "{took:?}");
+}
+
+#[test]
+fn the_consumer_notices_a_killed_producer() {
+    kill_one_side("a", "b");
+}
+
+#[test]
+fn the_producer_notices_a_killed_consumer() {
+    kill_one_side("b", "a");
+}
+
+#[test]
+fn one_side_alone_gives_up_after_the_peer_timeout() {
+    let dir = tempfile::tempdir().unwrap();
+    let graph = endless_graph(dir.path());
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let child = core3d(&[
+        "run",
+        graph.to_str().unwrap(),
+        "-q",
+        "--machine",
+        "b",
+        "--listen",
+        &endpoint,
+        "--peer-timeout",
+        "2",
+    ])
+    .spawn()
+    .unwrap();
+    let (code, stderr, took) = finish(child, Duration::from_secs(30));
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains("gave up after 2s (--peer-timeout) waiting for machine `a`")
+            && stderr.contains("no liveliness token `core3d/endless/alive/a` appeared"),
+        "{stderr}"
+    );
+    assert!(took >= Duration::from_secs(2) && took < Duration::from_secs(15), "{took:?}");
+}
+
+#[test]
+fn a_remote_failure_names_machine_node_kind_and_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let recording = dir.path().join("office0");
+    common::copy_tree(&common::replica_sample(), &recording);
+    std::fs::remove_file(recording.join("results/depth000002.png")).unwrap();
+    let (mapper, sensor) = (dir.path().join("mapper"), dir.path().join("sensor"));
+    let input = format!("frames.path={}", recording.display());
+    let ((m, m_err), (s, s_err)) = run_pair(
+        "graphs/distributed-2.yaml",
+        ("mapper", &mapper),
+        ("sensor", &sensor),
+        &["--set", "masks.stride=8", "--set", &input],
+    );
+    assert_eq!(s, Some(1), "sensor: {s_err}");
+    assert_eq!(m, Some(1), "mapper: {m_err}");
+    assert!(
+        m_err.contains(
+            "node `frames` (frame_source/replica) on machine `sensor` failed at frame 2"
+        ) && m_err.contains("depth000002.png"),
+        "mapper: {m_err}"
+    );
+    // Nothing lost: the mapper still wrote the map of the frames before the failure.
+    assert!(mapper.join("map.c3d").exists());
+}
+
+#[test]
+fn running_a_machine_the_graph_does_not_name_is_an_error() {
+    let (code, _, stderr) = common::run_core3d(&[
+        "run",
+        "graphs/distributed-2.yaml",
+        "--machine",
+        "gpu9",
+        "--peer-timeout",
+        "1",
+    ]);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(
+        stderr.contains("no node is placed on machine `gpu9`; the graph's machines: mapper, sensor"),
+        "{stderr}"
+    );
+}
+
+fn problems(yaml: &str) -> String {
+    let spec = core3d::graph::parse_graph(yaml, Path::new("placed.yaml")).unwrap();
+    match core3d::graph::validate(&spec, &core3d::Registry::builtin()) {
+        Ok(_) => String::new(),
+        Err(error) => error.to_string(),
+    }
+}
+
+const HEAD: &str = "name: placed\nmachines: [a, b]\nnodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: a\n";
+
+#[test]
+fn the_bundled_distributed_graphs_validate() {
+    for file in ["graphs/distributed-2.yaml", "graphs/distributed-replicas.yaml"] {
+        let (code, stdout, stderr) = common::run_core3d(&["validate", file]);
+        assert_eq!(code, 0, "{file}: {stderr}");
+        assert!(stdout.contains("ok"), "{stdout}");
+    }
+}
+
+#[test]
+fn placements_are_validated() {
+    let unknown = problems(&format!(
+        "{HEAD}  - id: drop\n    operator: util/discard_frames\n    machine: c\n    inputs: {{frames: frames/frames}}\n"
+    ));
+    assert!(unknown.contains("placed.yaml:8") && unknown.contains("unknown machine `c`; the graph's machines: a, b"), "{unknown}");
+
+    let partial = problems(&format!(
+        "{HEAD}  - id: drop\n    operator: util/discard_frames\n    inputs: {{frames: frames/frames}}\n"
+    ));
+    assert!(partial.contains("node has no `machine:`, but other nodes are placed"), "{partial}");
+
+    let bad_name = problems("nodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: 'gpu*'\n");
+    assert!(bad_name.contains("machine name `gpu*` is not allowed"), "{bad_name}");
+}
+
+#[test]
+fn spread_replicas_are_validated() {
+    let base = "name: placed\nmachines: [a, b]\nnodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: a\n  - id: masks\n    operator: mask_generator/geometric\n    machine: a\n    inputs: {frames: frames/frames}\n  - id: segments\n    operator: back_projector\n    inputs: {masks: masks/masks}\n";
+    let stateful = problems(&format!(
+        "{base}    machine: a\n  - id: merge\n    operator: merger\n    inputs: {{segments: segments/segments}}\n    replicas: {{a: 1, b: 1}}\n"
+    ));
+    assert!(stateful.contains("`merger` is stateful and cannot have replicas (replicas: 2)"), "{stateful}");
+
+    let unknown = problems(&format!("{base}    replicas: {{a: 1, z: 2}}\n"));
+    assert!(unknown.contains("unknown machine `z`"), "{unknown}");
+
+    let zero = problems(&format!("{base}    replicas: {{a: 1, b: 0}}\n"));
+    assert!(zero.contains("replicas on machine `b` must be at least 1"), "{zero}");
+
+    let both = problems(&format!("{base}    machine: a\n    replicas: {{a: 1, b: 1}}\n"));
+    assert!(both.contains("takes no `machine:`"), "{both}");
+
+    let chained = problems(&base.replace(
+        "    machine: a\n    inputs: {frames: frames/frames}\n",
+        "    inputs: {frames: frames/frames}\n    replicas: {a: 1, b: 1}\n",
+    ) + "    replicas: {a: 1, b: 1}\n");
+    assert!(chained.contains("its input comes from `masks`, which is spread over machines too"), "{chained}");
+}

@@ -1,0 +1,338 @@
+//! One Zenoh session per process: its liveliness token, which other machines are alive, and
+//! the status each one publishes, so that failures, stops and deaths cross machines.
+
+use crate::config::NetworkOptions;
+use crate::error::TransportError;
+use crate::keys;
+use crate::stream::{RemoteReceiver, RemoteSender};
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+use zenoh::liveliness::LivelinessToken;
+use zenoh::pubsub::Subscriber;
+use zenoh::sample::SampleKind;
+use zenoh::Wait;
+
+/// A failure on another machine, as that machine reported it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RemoteFailure {
+    pub machine: String,
+    pub node: String,
+    pub kind: String,
+    /// The frame (`seq`) being processed; `None` at end of stream.
+    pub frame: Option<u64>,
+    pub message: String,
+}
+
+/// What a machine publishes on `core3d/<graph>/status/<machine>` (JSON, tagged by `state`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "state", rename_all = "lowercase")]
+pub enum PeerStatus {
+    /// A node failed; the machine drains and stops.
+    Failed(RemoteFailure),
+    /// The machine was asked to stop (Ctrl-C or a failure elsewhere).
+    Stopped { machine: String },
+    /// Every node ran to the end; the machine is about to leave.
+    Finished { machine: String },
+}
+
+#[derive(Default)]
+struct MachineState {
+    alive: bool,
+    /// Its token disappeared before it said it had finished.
+    lost: bool,
+    status: Option<PeerStatus>,
+}
+
+type StopCallback = Box<dyn Fn() + Send + Sync>;
+
+pub(crate) struct Shared {
+    pub(crate) graph: String,
+    pub(crate) machine: String,
+    pub(crate) peer_timeout: Duration,
+    machines: Mutex<HashMap<String, MachineState>>,
+    changed: Condvar,
+    on_remote_stop: Mutex<Option<StopCallback>>,
+    first_failure: Mutex<Option<RemoteFailure>>,
+}
+
+impl Shared {
+    fn lock(&self) -> MutexGuard<'_, HashMap<String, MachineState>> {
+        self.machines.lock().unwrap_or_else(|poison| poison.into_inner())
+    }
+
+    /// `Err` when `machine` died before finishing.
+    pub(crate) fn check_alive(&self, machine: &str) -> Result<(), TransportError> {
+        match self.lock().get(machine) {
+            Some(state) if state.lost => Err(TransportError::PeerLost {
+                machine: machine.to_string(),
+                key: keys::alive(&self.graph, machine),
+            }),
+            _ => Ok(()),
+        }
+    }
+
+    /// Whether `machine` failed or was stopped (it will consume nothing more).
+    pub(crate) fn is_stopping(&self, machine: &str) -> bool {
+        matches!(
+            self.lock().get(machine).and_then(|s| s.status.as_ref()),
+            Some(PeerStatus::Failed(_) | PeerStatus::Stopped { .. })
+        )
+    }
+
+    fn on_liveliness(&self, machine: &str, kind: SampleKind) {
+        let mut machines = self.lock();
+        let state = machines.entry(machine.to_string()).or_default();
+        match kind {
+            SampleKind::Put => state.alive = true,
+            SampleKind::Delete => {
+                state.alive = false;
+                if !matches!(state.status, Some(PeerStatus::Finished { .. })) {
+                    tracing::warn!(machine, "peer disappeared");
+                    state.lost = true;
+                }
+            }
+        }
+        self.changed.notify_all();
+    }
+
+    fn on_status(&self, machine: &str, status: PeerStatus) {
+        let stopping = matches!(status, PeerStatus::Failed(_) | PeerStatus::Stopped { .. });
+        if let PeerStatus::Failed(failure) = &status {
+            let mut first = self
+                .first_failure
+                .lock()
+                .unwrap_or_else(|poison| poison.into_inner());
+            first.get_or_insert_with(|| failure.clone());
+        }
+        self.lock().entry(machine.to_string()).or_default().status = Some(status);
+        self.changed.notify_all();
+        if stopping {
+            if let Some(callback) = self
+                .on_remote_stop
+                .lock()
+                .unwrap_or_else(|poison| poison.into_inner())
+                .as_ref()
+            {
+                callback();
+            }
+        }
+    }
+}
+
+/// The last chunk of a key expression (the machine name of alive and status keys).
+fn last_chunk(key: &str) -> &str {
+    key.rsplit('/').next().unwrap_or(key)
+}
+
+/// This process's membership in a distributed run of graph `graph` as machine `machine`.
+pub struct Peer {
+    pub(crate) session: zenoh::Session,
+    pub(crate) shared: Arc<Shared>,
+    status_publisher: zenoh::pubsub::Publisher<'static>,
+    _token: LivelinessToken,
+    _liveliness: Subscriber<()>,
+    _status: Subscriber<()>,
+}
+
+impl Peer {
+    /// Opens the Zenoh session, declares this machine's liveliness token and starts watching
+    /// the others.
+    pub fn open(graph: &str, machine: &str, options: &NetworkOptions) -> Result<Peer, TransportError> {
+        keys::check_name(graph)?;
+        keys::check_name(machine)?;
+        let session = zenoh::open(options.zenoh_config()?)
+            .wait()
+            .map_err(TransportError::zenoh)?;
+        let shared = Arc::new(Shared {
+            graph: graph.to_string(),
+            machine: machine.to_string(),
+            peer_timeout: options.peer_timeout,
+            machines: Mutex::new(HashMap::new()),
+            changed: Condvar::new(),
+            on_remote_stop: Mutex::new(None),
+            first_failure: Mutex::new(None),
+        });
+        let watcher = shared.clone();
+        let liveliness = session
+            .liveliness()
+            .declare_subscriber(format!("core3d/{graph}/alive/*"))
+            .history(true)
+            .callback(move |sample| {
+                let machine = last_chunk(sample.key_expr().as_str()).to_string();
+                watcher.on_liveliness(&machine, sample.kind());
+            })
+            .wait()
+            .map_err(TransportError::zenoh)?;
+        let watcher = shared.clone();
+        let own = machine.to_string();
+        let status = session
+            .declare_subscriber(format!("core3d/{graph}/status/*"))
+            .callback(move |sample| {
+                let key = sample.key_expr().as_str().to_string();
+                let machine = last_chunk(&key).to_string();
+                if machine == own {
+                    return;
+                }
+                match serde_json::from_slice::<PeerStatus>(&sample.payload().to_bytes()) {
+                    Ok(status) => watcher.on_status(&machine, status),
+                    Err(error) => tracing::warn!(%key, "ignoring a malformed status: {error}"),
+                }
+            })
+            .wait()
+            .map_err(TransportError::zenoh)?;
+        let status_publisher = session
+            .declare_publisher(keys::status(graph, machine))
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .wait()
+            .map_err(TransportError::zenoh)?;
+        let token = session
+            .liveliness()
+            .declare_token(keys::alive(graph, machine))
+            .wait()
+            .map_err(TransportError::zenoh)?;
+        Ok(Peer {
+            session,
+            shared,
+            status_publisher,
+            _token: token,
+            _liveliness: liveliness,
+            _status: status,
+        })
+    }
+
+    pub fn machine(&self) -> &str {
+        &self.shared.machine
+    }
+
+    pub fn graph(&self) -> &str {
+        &self.shared.graph
+    }
+
+    /// Waits until every machine in `machines` is alive, or `--peer-timeout` passes.
+    pub fn wait_for(&self, machines: &[String]) -> Result<(), TransportError> {
+        let deadline = Instant::now() + self.shared.peer_timeout;
+        let mut state = self.shared.lock();
+        loop {
+            let missing = machines
+                .iter()
+                .find(|m| !state.get(m.as_str()).is_some_and(|s| s.alive || s.lost));
+            let Some(missing) = missing else {
+                return Ok(());
+            };
+            let now = Instant::now();
+            if now >= deadline {
+                return Err(TransportError::PeerTimeout {
+                    machine: missing.clone(),
+                    what: format!(
+                        "no liveliness token `{}` appeared",
+                        keys::alive(&self.shared.graph, missing)
+                    ),
+                    timeout: self.shared.peer_timeout,
+                });
+            }
+            state = self
+                .shared
+                .changed
+                .wait_timeout(state, (deadline - now).min(Duration::from_millis(100)))
+                .unwrap_or_else(|poison| poison.into_inner())
+                .0;
+        }
+    }
+
+    /// Called (on a Zenoh thread) whenever another machine reports it failed or stopped.
+    pub fn on_remote_stop(&self, callback: impl Fn() + Send + Sync + 'static) {
+        *self
+            .shared
+            .on_remote_stop
+            .lock()
+            .unwrap_or_else(|poison| poison.into_inner()) = Some(Box::new(callback));
+    }
+
+    /// The first failure another machine reported.
+    pub fn remote_failure(&self) -> Option<RemoteFailure> {
+        self.shared
+            .first_failure
+            .lock()
+            .unwrap_or_else(|poison| poison.into_inner())
+            .clone()
+    }
+
+    /// The machines whose liveliness token disappeared before they finished.
+    pub fn lost_machines(&self) -> Vec<String> {
+        let mut lost: Vec<String> = self
+            .shared
+            .lock()
+            .iter()
+            .filter(|(_, state)| state.lost)
+            .map(|(name, _)| name.clone())
+            .collect();
+        lost.sort();
+        lost
+    }
+
+    pub fn publish_status(&self, status: &PeerStatus) -> Result<(), TransportError> {
+        let json = serde_json::to_vec(status).map_err(TransportError::zenoh)?;
+        self.status_publisher
+            .put(json)
+            .wait()
+            .map_err(TransportError::zenoh)
+    }
+
+    /// The sending end of stream `path` (see [`keys::stream`]), consumed on machine `consumer`.
+    pub fn sender(
+        &self,
+        path: &[&str],
+        consumer: &str,
+        window: u64,
+    ) -> Result<RemoteSender, TransportError> {
+        let keys = keys::stream(&self.shared.graph, path);
+        RemoteSender::declare(self, keys, consumer, window)
+    }
+
+    /// The receiving end, on this machine, of stream `path` produced on machine `producer`.
+    pub fn receiver(
+        &self,
+        path: &[&str],
+        producer: &str,
+        window: u64,
+    ) -> Result<RemoteReceiver, TransportError> {
+        let keys = keys::stream(&self.shared.graph, path);
+        RemoteReceiver::declare(self, keys, producer, window)
+    }
+}
+
+impl Drop for Peer {
+    fn drop(&mut self) {
+        // Let queued samples (status, credits) leave before the link closes.
+        std::thread::sleep(Duration::from_millis(50));
+        if let Err(error) = self.session.close().wait() {
+            tracing::warn!("closing the zenoh session: {error}");
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn status_json_is_the_documented_form() {
+        let status = PeerStatus::Failed(RemoteFailure {
+            machine: "a".into(),
+            node: "masks".into(),
+            kind: "mask_generator/geometric".into(),
+            frame: Some(3),
+            message: "bad depth".into(),
+        });
+        let json = serde_json::to_string(&status).unwrap();
+        assert_eq!(
+            json,
+            r#"{"state":"failed","machine":"a","node":"masks","kind":"mask_generator/geometric","frame":3,"message":"bad depth"}"#
+        );
+        let finished: PeerStatus =
+            serde_json::from_str(r#"{"state":"finished","machine":"b"}"#).unwrap();
+        assert_eq!(finished, PeerStatus::Finished { machine: "b".into() });
+    }
+}
