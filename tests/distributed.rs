@@ -60,7 +60,14 @@ fn run_pair(
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let start = |machine: &str, out: &Path, flag: &str| {
         let mut args = vec![
-            "run", graph, "-q", "--machine", machine, flag, &endpoint, "--out",
+            "run",
+            graph,
+            "-q",
+            "--machine",
+            machine,
+            flag,
+            &endpoint,
+            "--out",
         ];
         args.push(out.to_str().unwrap());
         args.extend_from_slice(&["--peer-timeout", "20"]);
@@ -86,7 +93,10 @@ fn assert_same_map(single: &Path, split: &Path) {
     let expected = std::fs::read(single.join("map.c3d")).unwrap();
     let found = std::fs::read(split.join("map.c3d")).expect("the split run wrote no map.c3d");
     assert!(expected.len() > 1000, "suspiciously small map");
-    assert!(expected == found, "map.c3d differs from the single-process run");
+    assert!(
+        expected == found,
+        "map.c3d differs from the single-process run"
+    );
 }
 
 const FAST: &[&str] = &["--set", "masks.stride=8"];
@@ -109,7 +119,10 @@ fn two_processes_write_the_single_process_map() {
     assert_eq!(m, Some(0), "mapper: {m_err}");
     assert_eq!(s, Some(0), "sensor: {s_err}");
     assert_same_map(&single, &mapper);
-    assert!(!sensor.join("map.c3d").exists(), "only the map writer's machine writes the map");
+    assert!(
+        !sensor.join("map.c3d").exists(),
+        "only the map writer's machine writes the map"
+    );
 }
 
 #[test]
@@ -169,7 +182,10 @@ fn kill_one_side(victim: &str, survivor: &str) {
     victim_process.kill().unwrap();
     let _ = victim_process.wait();
     let (code, stderr, took) = finish(survivor_process, Duration::from_secs(10));
-    assert!(code.is_some(), "`{survivor}` was still running 10 s after `{victim}` died");
+    assert!(
+        code.is_some(),
+        "`{survivor}` was still running 10 s after `{victim}` died"
+    );
     assert_ne!(code, Some(0), "{stderr}");
     assert!(
         stderr.contains(&format!("lost machine `{victim}`"))
@@ -214,7 +230,10 @@ fn one_side_alone_gives_up_after_the_peer_timeout() {
             && stderr.contains("no liveliness token `core3d/endless/alive/a` appeared"),
         "{stderr}"
     );
-    assert!(took >= Duration::from_secs(2) && took < Duration::from_secs(15), "{took:?}");
+    assert!(
+        took >= Duration::from_secs(2) && took < Duration::from_secs(15),
+        "{took:?}"
+    );
 }
 
 #[test]
@@ -234,9 +253,9 @@ fn a_remote_failure_names_machine_node_kind_and_frame() {
     assert_eq!(s, Some(1), "sensor: {s_err}");
     assert_eq!(m, Some(1), "mapper: {m_err}");
     assert!(
-        m_err.contains(
-            "node `frames` (frame_source/replica) on machine `sensor` failed at frame 2"
-        ) && m_err.contains("depth000002.png"),
+        m_err
+            .contains("node `frames` (frame_source/replica) on machine `sensor` failed at frame 2")
+            && m_err.contains("depth000002.png"),
         "mapper: {m_err}"
     );
     // Nothing lost: the mapper still wrote the map of the frames before the failure.
@@ -255,7 +274,8 @@ fn running_a_machine_the_graph_does_not_name_is_an_error() {
     ]);
     assert_eq!(code, 2, "{stderr}");
     assert!(
-        stderr.contains("no node is placed on machine `gpu9`; the graph's machines: mapper, sensor"),
+        stderr
+            .contains("no node is placed on machine `gpu9`; the graph's machines: mapper, sensor"),
         "{stderr}"
     );
 }
@@ -272,7 +292,10 @@ const HEAD: &str = "name: placed\nmachines: [a, b]\nnodes:\n  - id: frames\n    
 
 #[test]
 fn the_bundled_distributed_graphs_validate() {
-    for file in ["graphs/distributed-2.yaml", "graphs/distributed-replicas.yaml"] {
+    for file in [
+        "graphs/distributed-2.yaml",
+        "graphs/distributed-replicas.yaml",
+    ] {
         let (code, stdout, stderr) = common::run_core3d(&["validate", file]);
         assert_eq!(code, 0, "{file}: {stderr}");
         assert!(stdout.contains("ok"), "{stdout}");
@@ -284,15 +307,26 @@ fn placements_are_validated() {
     let unknown = problems(&format!(
         "{HEAD}  - id: drop\n    operator: util/discard_frames\n    machine: c\n    inputs: {{frames: frames/frames}}\n"
     ));
-    assert!(unknown.contains("placed.yaml:8") && unknown.contains("unknown machine `c`; the graph's machines: a, b"), "{unknown}");
+    assert!(
+        unknown.contains("placed.yaml:9")
+            && unknown.contains("unknown machine `c`; the graph's machines: a, b"),
+        "{unknown}"
+    );
 
     let partial = problems(&format!(
         "{HEAD}  - id: drop\n    operator: util/discard_frames\n    inputs: {{frames: frames/frames}}\n"
     ));
-    assert!(partial.contains("node has no `machine:`, but other nodes are placed"), "{partial}");
+    assert!(
+        partial.contains("node has no `machine:`, but other nodes are placed"),
+        "{partial}"
+    );
 
-    let bad_name = problems("nodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: 'gpu*'\n");
-    assert!(bad_name.contains("machine name `gpu*` is not allowed"), "{bad_name}");
+    let bad_name =
+        problems("nodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: 'gpu*'\n");
+    assert!(
+        bad_name.contains("machine name `gpu*` is not allowed"),
+        "{bad_name}"
+    );
 }
 
 #[test]
@@ -301,20 +335,32 @@ fn spread_replicas_are_validated() {
     let stateful = problems(&format!(
         "{base}    machine: a\n  - id: merge\n    operator: merger\n    inputs: {{segments: segments/segments}}\n    replicas: {{a: 1, b: 1}}\n"
     ));
-    assert!(stateful.contains("`merger` is stateful and cannot have replicas (replicas: 2)"), "{stateful}");
+    assert!(
+        stateful.contains("`merger` is stateful and cannot have replicas (replicas: 2)"),
+        "{stateful}"
+    );
 
     let unknown = problems(&format!("{base}    replicas: {{a: 1, z: 2}}\n"));
     assert!(unknown.contains("unknown machine `z`"), "{unknown}");
 
     let zero = problems(&format!("{base}    replicas: {{a: 1, b: 0}}\n"));
-    assert!(zero.contains("replicas on machine `b` must be at least 1"), "{zero}");
+    assert!(
+        zero.contains("replicas on machine `b` must be at least 1"),
+        "{zero}"
+    );
 
-    let both = problems(&format!("{base}    machine: a\n    replicas: {{a: 1, b: 1}}\n"));
+    let both = problems(&format!(
+        "{base}    machine: a\n    replicas: {{a: 1, b: 1}}\n"
+    ));
     assert!(both.contains("takes no `machine:`"), "{both}");
 
-    let chained = problems(&base.replace(
+    let chained = base.replace(
         "    machine: a\n    inputs: {frames: frames/frames}\n",
         "    inputs: {frames: frames/frames}\n    replicas: {a: 1, b: 1}\n",
-    ) + "    replicas: {a: 1, b: 1}\n");
-    assert!(chained.contains("its input comes from `masks`, which is spread over machines too"), "{chained}");
+    ) + "    replicas: {a: 1, b: 1}\n";
+    let chained = problems(&chained);
+    assert!(
+        chained.contains("its input comes from `masks`, which is spread over machines too"),
+        "{chained}"
+    );
 }

@@ -206,15 +206,25 @@ impl StandIns for Streams<'_> {
         Ok(remote::deal(port, senders, &node.id))
     }
 
-    fn worker_input(&mut self, spread: &Spread, slot: usize) -> Result<OperatorDescriptor, DistributedError> {
+    fn worker_input(
+        &mut self,
+        spread: &Spread,
+        slot: usize,
+    ) -> Result<OperatorDescriptor, DistributedError> {
         let node = &self.graph.nodes[spread.node];
         let path = self.deal_path(spread, &spread.slots[slot]);
-        let receiver = self.peer.receiver(&chunks(&path), &spread.producer, self.window)?;
+        let receiver = self
+            .peer
+            .receiver(&chunks(&path), &spread.producer, self.window)?;
         let port = node.descriptor.inputs[spread.to_port].clone();
         Ok(remote::receiver(port, receiver, &spread.producer))
     }
 
-    fn worker(&mut self, spread: &Spread, slot: usize) -> Result<OperatorDescriptor, DistributedError> {
+    fn worker(
+        &mut self,
+        spread: &Spread,
+        slot: usize,
+    ) -> Result<OperatorDescriptor, DistributedError> {
         let node = &self.graph.nodes[spread.node];
         let descriptor = &node.descriptor;
         let context = BuildContext {
@@ -230,32 +240,52 @@ impl StandIns for Streams<'_> {
         };
         let operator = match descriptor.build(&node.params, &context) {
             Ok(NodeInstance::Operator(operator)) => operator,
-            Ok(NodeInstance::Source(_)) => return Err(build_error("a source cannot be spread".into()).into()),
+            Ok(NodeInstance::Source(_)) => {
+                return Err(build_error("a source cannot be spread".into()).into())
+            }
             Err(error) => return Err(build_error(error.to_string()).into()),
         };
         let mut streams: Vec<Vec<_>> = descriptor.outputs.iter().map(|_| Vec::new()).collect();
         for output in &spread.outputs {
             let path = self.worker_path(spread, &spread.slots[slot], output);
-            let sender = self.peer.sender(&chunks(&path), &output.consumer, self.window)?;
+            let sender = self
+                .peer
+                .sender(&chunks(&path), &output.consumer, self.window)?;
             streams[output.port].push(sender);
         }
         let input = descriptor.inputs[spread.to_port].clone();
-        Ok(remote::worker(&descriptor.kind, operator, input, descriptor.outputs.clone(), streams))
+        Ok(remote::worker(
+            &descriptor.kind,
+            operator,
+            input,
+            descriptor.outputs.clone(),
+            streams,
+        ))
     }
 
-    fn gather(&mut self, spread: &Spread, output: usize) -> Result<OperatorDescriptor, DistributedError> {
+    fn gather(
+        &mut self,
+        spread: &Spread,
+        output: usize,
+    ) -> Result<OperatorDescriptor, DistributedError> {
         let output = &spread.outputs[output];
         let receivers = spread
             .slots
             .iter()
             .map(|slot| {
                 let path = self.worker_path(spread, slot, output);
-                let receiver = self.peer.receiver(&chunks(&path), &slot.machine, self.window)?;
+                let receiver = self
+                    .peer
+                    .receiver(&chunks(&path), &slot.machine, self.window)?;
                 Ok((receiver, slot.machine.clone()))
             })
             .collect::<Result<Vec<_>, TransportError>>()?;
         let port = self.output(spread.node, output.port);
-        Ok(remote::gather(port, receivers, &self.graph.nodes[spread.node].id))
+        Ok(remote::gather(
+            port,
+            receivers,
+            &self.graph.nodes[spread.node].id,
+        ))
     }
 }
 

@@ -70,7 +70,9 @@ pub struct Plan {
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlanError {
-    #[error("{file}: no node has a `machine:`, so there is nothing to split; run without --machine")]
+    #[error(
+        "{file}: no node has a `machine:`, so there is nothing to split; run without --machine"
+    )]
     NotPlaced { file: String },
     #[error("{file}: no node is placed on machine `{machine}`; the graph's machines: {known}")]
     UnknownMachine {
@@ -132,7 +134,9 @@ fn spread_of(graph: &Graph, node: usize) -> Option<Spread> {
         from: input.from,
         from_port: input.from_port,
         to_port: input.to_port,
-        producer: machine_of(graph, input.from).unwrap_or_default().to_string(),
+        producer: machine_of(graph, input.from)
+            .unwrap_or_default()
+            .to_string(),
         slots,
         outputs,
     })
@@ -241,11 +245,16 @@ pub trait StandIns {
     /// A sink dealing a spread node's input round-robin to its workers.
     fn deal(&mut self, spread: &Spread) -> Result<OperatorDescriptor, Self::Error>;
     /// A source emitting what the deal sent to worker `slot`.
-    fn worker_input(&mut self, spread: &Spread, slot: usize) -> Result<OperatorDescriptor, Self::Error>;
+    fn worker_input(
+        &mut self,
+        spread: &Spread,
+        slot: usize,
+    ) -> Result<OperatorDescriptor, Self::Error>;
     /// A sink running worker `slot` of the spread node and sending its outputs on.
     fn worker(&mut self, spread: &Spread, slot: usize) -> Result<OperatorDescriptor, Self::Error>;
     /// A source emitting output `output` of the spread node, gathered in dealing order.
-    fn gather(&mut self, spread: &Spread, output: usize) -> Result<OperatorDescriptor, Self::Error>;
+    fn gather(&mut self, spread: &Spread, output: usize)
+        -> Result<OperatorDescriptor, Self::Error>;
 }
 
 /// A node standing in for a remote stream.
@@ -262,7 +271,11 @@ fn stand_in(id: String, descriptor: OperatorDescriptor, machine: &str) -> Node {
 
 /// Builds the graph this machine runs: stand-in sources for what arrives from elsewhere,
 /// the local nodes, and stand-in sinks for what leaves, wired with in-process channels.
-pub fn local_graph<S: StandIns>(graph: &Graph, plan: &Plan, stand_ins: &mut S) -> Result<Graph, S::Error> {
+pub fn local_graph<S: StandIns>(
+    graph: &Graph,
+    plan: &Plan,
+    stand_ins: &mut S,
+) -> Result<Graph, S::Error> {
     let here = plan.machine.as_str();
     let mut nodes: Vec<Node> = Vec::new();
     // Edges whose ends are given as (whole-graph node or stand-in), resolved at the end.
@@ -279,30 +292,59 @@ pub fn local_graph<S: StandIns>(graph: &Graph, plan: &Plan, stand_ins: &mut S) -
     }
     let port_name = |node: usize, port: usize| graph.nodes[node].descriptor.outputs[port].name;
     for stream in &plan.incoming {
-        let id = format!("{}>{}.{}", stream.producer, graph.nodes[stream.from].id, port_name(stream.from, stream.from_port));
+        let id = format!(
+            "{}>{}.{}",
+            stream.producer,
+            graph.nodes[stream.from].id,
+            port_name(stream.from, stream.from_port)
+        );
         let index = nodes.len();
         nodes.push(stand_in(id, stand_ins.receiver(stream)?, here));
         for &(to, to_port) in &stream.consumers {
             if let Some(to) = local_index[to] {
-                edges.push(Edge { from: index, from_port: 0, to, to_port });
+                edges.push(Edge {
+                    from: index,
+                    from_port: 0,
+                    to,
+                    to_port,
+                });
             }
         }
     }
     for stream in &plan.outgoing {
-        let id = format!("{}.{}>{}", graph.nodes[stream.from].id, port_name(stream.from, stream.from_port), stream.consumer);
+        let id = format!(
+            "{}.{}>{}",
+            graph.nodes[stream.from].id,
+            port_name(stream.from, stream.from_port),
+            stream.consumer
+        );
         let index = nodes.len();
         nodes.push(stand_in(id, stand_ins.sender(stream)?, here));
         if let Some(from) = local_index[stream.from] {
-            edges.push(Edge { from, from_port: stream.from_port, to: index, to_port: 0 });
+            edges.push(Edge {
+                from,
+                from_port: stream.from_port,
+                to: index,
+                to_port: 0,
+            });
         }
     }
     for spread in &plan.spread {
         let id = &graph.nodes[spread.node].id;
         if spread.producer == here {
             let index = nodes.len();
-            nodes.push(stand_in(format!("{id}.deal"), stand_ins.deal(spread)?, here));
+            nodes.push(stand_in(
+                format!("{id}.deal"),
+                stand_ins.deal(spread)?,
+                here,
+            ));
             if let Some(from) = local_index[spread.from] {
-                edges.push(Edge { from, from_port: spread.from_port, to: index, to_port: 0 });
+                edges.push(Edge {
+                    from,
+                    from_port: spread.from_port,
+                    to: index,
+                    to_port: 0,
+                });
             }
         }
         for (slot_index, slot) in spread.slots.iter().enumerate() {
@@ -310,20 +352,42 @@ pub fn local_graph<S: StandIns>(graph: &Graph, plan: &Plan, stand_ins: &mut S) -
                 continue;
             }
             let input = nodes.len();
-            nodes.push(stand_in(format!("{id}.deal>{}", slot.index), stand_ins.worker_input(spread, slot_index)?, here));
+            nodes.push(stand_in(
+                format!("{id}.deal>{}", slot.index),
+                stand_ins.worker_input(spread, slot_index)?,
+                here,
+            ));
             let worker = nodes.len();
-            nodes.push(stand_in(format!("{id}.{}", slot.index), stand_ins.worker(spread, slot_index)?, here));
-            edges.push(Edge { from: input, from_port: 0, to: worker, to_port: 0 });
+            nodes.push(stand_in(
+                format!("{id}.{}", slot.index),
+                stand_ins.worker(spread, slot_index)?,
+                here,
+            ));
+            edges.push(Edge {
+                from: input,
+                from_port: 0,
+                to: worker,
+                to_port: 0,
+            });
         }
         for (output_index, output) in spread.outputs.iter().enumerate() {
             if output.consumer != here {
                 continue;
             }
             let index = nodes.len();
-            nodes.push(stand_in(format!("{id}.{}.gather", port_name(spread.node, output.port)), stand_ins.gather(spread, output_index)?, here));
+            nodes.push(stand_in(
+                format!("{id}.{}.gather", port_name(spread.node, output.port)),
+                stand_ins.gather(spread, output_index)?,
+                here,
+            ));
             for &(to, to_port) in &output.consumers {
                 if let Some(to) = local_index[to] {
-                    edges.push(Edge { from: index, from_port: 0, to, to_port });
+                    edges.push(Edge {
+                        from: index,
+                        from_port: 0,
+                        to,
+                        to_port,
+                    });
                 }
             }
         }

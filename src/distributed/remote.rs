@@ -142,7 +142,10 @@ impl Operator for DealNode {
 }
 
 pub fn deal(port: PortSpec, senders: Vec<RemoteSender>, node: &str) -> OperatorDescriptor {
-    let summary = format!("deals the input of `{node}` over its {} workers", senders.len());
+    let summary = format!(
+        "deals the input of `{node}` over its {} workers",
+        senders.len()
+    );
     let node = DealNode {
         senders,
         port: port.clone(),
@@ -249,7 +252,10 @@ pub fn worker(
         ports,
         streams,
     };
-    once(kind, summary, node, |node| NodeInstance::Operator(Box::new(node))).input(input)
+    once(kind, summary, node, |node| {
+        NodeInstance::Operator(Box::new(node))
+    })
+    .input(input)
 }
 
 /// A spread node's output gathered from its workers in dealing order: the messages of input
@@ -285,7 +291,10 @@ impl Source for GatherNode {
     fn next(&mut self, outputs: &mut Outputs<'_>) -> Result<SourceStatus, OperatorError> {
         loop {
             let slot = self.input % self.receivers.len();
-            match self.receivers[slot].recv().map_err(OperatorError::invalid)? {
+            match self.receivers[slot]
+                .recv()
+                .map_err(OperatorError::invalid)?
+            {
                 Received::Message { payload, .. } if payload.is_empty() => self.input += 1,
                 Received::Message { seq, payload } => {
                     let receiver = &self.receivers[slot];
@@ -311,8 +320,15 @@ impl Source for GatherNode {
     }
 }
 
-pub fn gather(port: PortSpec, receivers: Vec<(RemoteReceiver, String)>, node: &str) -> OperatorDescriptor {
-    let summary = format!("gathers output `{}` of `{node}` from its workers in order", port.name);
+pub fn gather(
+    port: PortSpec,
+    receivers: Vec<(RemoteReceiver, String)>,
+    node: &str,
+) -> OperatorDescriptor {
+    let summary = format!(
+        "gathers output `{}` of `{node}` from its workers in order",
+        port.name
+    );
     let (receivers, producers) = receivers.into_iter().unzip();
     let node = GatherNode {
         receivers,

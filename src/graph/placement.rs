@@ -51,7 +51,8 @@ pub(crate) fn check(
             problems.push((
                 node.location.clone(),
                 id,
-                "node has no `machine:`, but other nodes are placed on machines; place every node".into(),
+                "node has no `machine:`, but other nodes are placed on machines; place every node"
+                    .into(),
             ));
             continue;
         };
@@ -59,7 +60,10 @@ pub(crate) fn check(
             problems.push((
                 node.location.clone(),
                 id.clone(),
-                format!("node id `{}` is part of key expressions: {KEY_NAME_RULE}", node.id),
+                format!(
+                    "node id `{}` is part of key expressions: {KEY_NAME_RULE}",
+                    node.id
+                ),
             ));
         }
         if let Some(message) = machine_problem(spec, machine) {
@@ -76,7 +80,9 @@ fn machine_problem(spec: &GraphSpec, machine: &str) -> Option<String> {
             spec.machines.join(", ")
         ))
     } else if !is_key_name(machine) {
-        Some(format!("machine name `{machine}` is not allowed: {KEY_NAME_RULE}"))
+        Some(format!(
+            "machine name `{machine}` is not allowed: {KEY_NAME_RULE}"
+        ))
     } else {
         None
     }
@@ -90,7 +96,11 @@ fn check_spread(
     problems: &mut Vec<(Location, Option<String>, String)>,
 ) {
     let mut report = |message: String| {
-        problems.push((node.replicas_location.clone(), Some(node.id.clone()), message));
+        problems.push((
+            node.replicas_location.clone(),
+            Some(node.id.clone()),
+            message,
+        ));
     };
     if node.machine.is_some() {
         report("a node whose replicas are spread over machines takes no `machine:`".into());
@@ -100,7 +110,9 @@ fn check_spread(
             report(message);
         }
         if *count == 0 {
-            report(format!("replicas on machine `{machine}` must be at least 1"));
+            report(format!(
+                "replicas on machine `{machine}` must be at least 1"
+            ));
         }
     }
     // Sources and stateful kinds are rejected by the replica checks of `validate`.

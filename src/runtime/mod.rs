@@ -142,7 +142,10 @@ pub fn run(graph: &Graph, options: &RunOptions) -> Result<RunReport, RunError> {
         })
         .reduce(|a, b| a.max(b));
     let progress = progress::Progress::start(options.progress, expected);
-    let state = Arc::new(RunState::new(options.stop.clone(), options.on_failure.clone()));
+    let state = Arc::new(RunState::new(
+        options.stop.clone(),
+        options.on_failure.clone(),
+    ));
     let started = Instant::now();
 
     let handles: Vec<_> = nodes

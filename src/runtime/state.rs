@@ -45,7 +45,11 @@ impl FailureHook {
 
 impl std::fmt::Debug for FailureHook {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(if self.0.is_some() { "FailureHook(set)" } else { "FailureHook(none)" })
+        f.write_str(if self.0.is_some() {
+            "FailureHook(set)"
+        } else {
+            "FailureHook(none)"
+        })
     }
 }
 

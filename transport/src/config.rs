@@ -51,16 +51,27 @@ impl NetworkOptions {
                 // Zenoh's default peer listener is every interface: listen only where told.
                 set(&mut config, "listen/endpoints", "[]")?;
                 // A peer started a little later is found quickly.
-                set(&mut config, "connect/retry/period_init_ms", "100")?;
-                set(&mut config, "connect/retry/period_max_ms", "1000")?;
+                set(
+                    &mut config,
+                    "connect/retry",
+                    "{period_init_ms: 100, period_max_ms: 1000, period_increase_factor: 2}",
+                )?;
                 config
             }
         };
         if !self.listen.is_empty() || self.config_file.is_none() {
-            set(&mut config, "listen/endpoints", &endpoints_json(&self.listen))?;
+            set(
+                &mut config,
+                "listen/endpoints",
+                &endpoints_json(&self.listen),
+            )?;
         }
         if !self.connect.is_empty() {
-            set(&mut config, "connect/endpoints", &endpoints_json(&self.connect))?;
+            set(
+                &mut config,
+                "connect/endpoints",
+                &endpoints_json(&self.connect),
+            )?;
         }
         Ok(config)
     }

@@ -59,7 +59,9 @@ pub(crate) struct Shared {
 
 impl Shared {
     fn lock(&self) -> MutexGuard<'_, HashMap<String, MachineState>> {
-        self.machines.lock().unwrap_or_else(|poison| poison.into_inner())
+        self.machines
+            .lock()
+            .unwrap_or_else(|poison| poison.into_inner())
     }
 
     /// `Err` when `machine` died before finishing.
@@ -139,7 +141,11 @@ pub struct Peer {
 impl Peer {
     /// Opens the Zenoh session, declares this machine's liveliness token and starts watching
     /// the others.
-    pub fn open(graph: &str, machine: &str, options: &NetworkOptions) -> Result<Peer, TransportError> {
+    pub fn open(
+        graph: &str,
+        machine: &str,
+        options: &NetworkOptions,
+    ) -> Result<Peer, TransportError> {
         keys::check_name(graph)?;
         keys::check_name(machine)?;
         let session = zenoh::open(options.zenoh_config()?)
@@ -333,6 +339,11 @@ mod tests {
         );
         let finished: PeerStatus =
             serde_json::from_str(r#"{"state":"finished","machine":"b"}"#).unwrap();
-        assert_eq!(finished, PeerStatus::Finished { machine: "b".into() });
+        assert_eq!(
+            finished,
+            PeerStatus::Finished {
+                machine: "b".into()
+            }
+        );
     }
 }

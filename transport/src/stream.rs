@@ -201,7 +201,9 @@ impl RemoteReceiver {
     ) -> Result<RemoteReceiver, TransportError> {
         // Credit bounds what can arrive to `window` samples, so this queue never fills up
         // and never stalls the session's other traffic.
-        let capacity = usize::try_from(window.max(1)).unwrap_or(usize::MAX).saturating_add(2);
+        let capacity = usize::try_from(window.max(1))
+            .unwrap_or(usize::MAX)
+            .saturating_add(2);
         let subscriber = peer
             .session
             .declare_subscriber(keys.data.clone())

@@ -127,8 +127,8 @@ mod tests {
         assert_eq!(
             bytes,
             [
-                b'C', b'3', b'D', b'T', 1, 1, 2, 0, 0, 0, 0, 0, 0, 0, 7, 0, 0, 0, 0, 0, 0, 0,
-                b'x', b'y'
+                b'C', b'3', b'D', b'T', 1, 1, 2, 0, 0, 0, 0, 0, 0, 0, 7, 0, 0, 0, 0, 0, 0, 0, b'x',
+                b'y'
             ]
         );
         assert_eq!(
@@ -143,7 +143,10 @@ mod tests {
 
     #[test]
     fn end_and_credit_round_trip() {
-        assert_eq!(decode_frame(&encode_end(5)).unwrap(), Frame::End { count: 5 });
+        assert_eq!(
+            decode_frame(&encode_end(5)).unwrap(),
+            Frame::End { count: 5 }
+        );
         assert_eq!(decode_credit(&encode_credit(9)).unwrap(), 9);
     }
 
@@ -162,7 +165,10 @@ mod tests {
         let mut bytes = encode_end(1);
         bytes.push(0);
         assert_eq!(decode_frame(&bytes), Err(WireError::TrailingBytes(1)));
-        assert_eq!(decode_credit(&encode_end(1)), Err(WireError::TrailingBytes(8)));
+        assert_eq!(
+            decode_credit(&encode_end(1)),
+            Err(WireError::TrailingBytes(8))
+        );
         assert!(decode_credit(&encode_data(0, 0, b"")).is_err());
     }
 

@@ -180,7 +180,12 @@ mod tests {
     fn a_length_claim_beyond_the_bytes_is_rejected_without_allocating_it() {
         let small = frame(2, 2);
         let mut bytes = encode(&small).unwrap();
-        let depth = small.depth_m.0.iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<_>>();
+        let depth = small
+            .depth_m
+            .0
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect::<Vec<_>>();
         let at = bytes
             .windows(depth.len())
             .position(|w| w == depth.as_slice())
@@ -227,6 +232,9 @@ mod tests {
             decode::<Frame>(&future).unwrap_err().to_string(),
             "`core3d.Frame` message version 9 is not supported (this build reads version 1)"
         );
-        assert!(matches!(peek(b"\x93\x01\x02\x03"), Err(CodecError::NotAMessage)));
+        assert!(matches!(
+            peek(b"\x93\x01\x02\x03"),
+            Err(CodecError::NotAMessage)
+        ));
     }
 }

@@ -80,7 +80,12 @@ impl<'a> Outputs<'a> {
 
     /// Sends a type-erased message (decoded by a transport) on the port named `port`,
     /// checking that it holds the port's message type.
-    pub fn send_any(&mut self, port: &str, seq: u64, data: AnyMessage) -> Result<(), OperatorError> {
+    pub fn send_any(
+        &mut self,
+        port: &str,
+        seq: u64,
+        data: AnyMessage,
+    ) -> Result<(), OperatorError> {
         let (index, spec) = self.port(port)?;
         if !spec.message.holds(&data) {
             return Err(OperatorError::WrongMessageType {

@@ -124,13 +124,10 @@ impl Message for MaskSet {
 
     fn check(&self) -> Result<(), String> {
         self.frame.check_sizes()?;
-        self.masks
-            .iter()
-            .enumerate()
-            .try_for_each(|(index, mask)| {
-                mask.check(self.frame.width, self.frame.height)
-                    .map_err(|problem| format!("mask {index}: {problem}"))
-            })
+        self.masks.iter().enumerate().try_for_each(|(index, mask)| {
+            mask.check(self.frame.width, self.frame.height)
+                .map_err(|problem| format!("mask {index}: {problem}"))
+        })
     }
 }
 
