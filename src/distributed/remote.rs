@@ -271,16 +271,13 @@ impl GatherNode {
     /// After the last input every worker ends its stream; take each end so it is acknowledged.
     fn drain(&mut self) -> Result<(), OperatorError> {
         for (receiver, producer) in self.receivers.iter_mut().zip(&self.producers) {
-            loop {
-                match receiver.recv().map_err(OperatorError::invalid)? {
-                    Received::End => break,
-                    Received::Message { seq, .. } => {
-                        return Err(OperatorError::invalid(format!(
-                            "`{}` from machine `{producer}` sent frame {seq} after the last input",
-                            receiver.key()
-                        )))
-                    }
-                }
+            if let Received::Message { seq, .. } =
+                receiver.recv().map_err(OperatorError::invalid)?
+            {
+                return Err(OperatorError::invalid(format!(
+                    "`{}` from machine `{producer}` sent frame {seq} after the last input",
+                    receiver.key()
+                )));
             }
         }
         Ok(())
