@@ -167,8 +167,11 @@ mod tests {
         assert_eq!(decode_frame(&bytes), Err(WireError::TrailingBytes(1)));
         assert_eq!(
             decode_credit(&encode_end(1)),
-            Err(WireError::TrailingBytes(8))
+            Err(WireError::UnknownKind(2))
         );
+        let mut credit = encode_credit(1);
+        credit.push(0);
+        assert_eq!(decode_credit(&credit), Err(WireError::TrailingBytes(1)));
         assert!(decode_credit(&encode_data(0, 0, b"")).is_err());
     }
 
