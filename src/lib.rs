@@ -7,6 +7,7 @@
 
 pub mod bench;
 pub mod cli;
+pub mod distributed;
 pub mod eval;
 pub mod graph;
 pub mod recording;

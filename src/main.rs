@@ -55,6 +55,8 @@ enum Command {
         quiet: bool,
         #[command(flatten)]
         record: core3d::recording::RecordArgs,
+        #[command(flatten)]
+        distributed: core3d::distributed::cli::DistributedArgs,
         /// Runs NODE with N replicas (repeatable; same as --set NODE.replicas=N).
         #[arg(long = "replicas", value_name = "NODE=N")]
         replicas: Vec<String>,
@@ -392,6 +394,7 @@ fn execute(command: Command) -> Result<ExitCode> {
             record,
             replicas,
             stats_json,
+            distributed,
         } => {
             let mut sets = sets;
             for text in &replicas {
@@ -424,8 +427,12 @@ fn execute(command: Command) -> Result<ExitCode> {
                 progress: !quiet,
                 stop,
                 tap: recording.as_ref().map(|r| r.taps.clone()),
+                ..RunOptions::default()
             };
-            let result = core3d::run(&graph, &options);
+            let result = match distributed.run(&graph, &options) {
+                Ok(result) => result,
+                Err(error) => return Ok(core3d::distributed::cli::report_error(&error, &out)),
+            };
             drop(options);
             if let Some(recording) = recording {
                 recording.finish()?;

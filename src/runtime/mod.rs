@@ -13,7 +13,7 @@ mod tap;
 mod wiring;
 mod worker;
 
-pub use state::{NodeFailure, StopHandle};
+pub use state::{FailureHook, NodeFailure, StopHandle};
 pub use stats::{format_table, quantile, to_json as stats_to_json, NodeStats};
 pub use tap::{EdgeTap, TapProbe, Taps};
 
@@ -39,6 +39,8 @@ pub struct RunOptions {
     pub stop: StopHandle,
     /// Sees the messages of chosen output ports (`--record`, `--live`).
     pub tap: Option<Taps>,
+    /// Told of the first failure as it happens.
+    pub on_failure: FailureHook,
 }
 
 impl Default for RunOptions {
@@ -49,6 +51,7 @@ impl Default for RunOptions {
             progress: false,
             stop: StopHandle::new(),
             tap: None,
+            on_failure: FailureHook::default(),
         }
     }
 }
@@ -81,7 +84,7 @@ pub enum RunError {
     },
 }
 
-fn at_frame(seq: Option<u64>) -> String {
+pub(crate) fn at_frame(seq: Option<u64>) -> String {
     match seq {
         Some(seq) => format!("at frame {seq}"),
         None => "at end of stream".to_string(),
@@ -153,7 +156,10 @@ pub fn run(graph: &Graph, options: &RunOptions) -> Result<RunReport, RunError> {
         })
         .reduce(|a, b| a.max(b));
     let progress = progress::Progress::start(options.progress, expected);
-    let state = Arc::new(RunState::new(options.stop.clone()));
+    let state = Arc::new(RunState::new(
+        options.stop.clone(),
+        options.on_failure.clone(),
+    ));
     let started = Instant::now();
 
     let handles: Vec<_> = nodes
