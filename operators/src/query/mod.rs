@@ -13,5 +13,6 @@ pub mod relations;
 pub mod resolver;
 pub mod scene;
 pub mod views;
+pub mod walls;
 
 pub use resolver::{Answer, QueryError, Resolver, ResolverConfig};

@@ -1,7 +1,9 @@
 //! Where an object's front is, without a VLM: the geometric default.
 //!
-//! Furniture stands with its back to a wall, so the front is taken as the horizontal axis
-//! direction (+x, -x, +y, -y) opposite the nearest wall behind the object. Walls are the
+//! Furniture stands with its back to a wall, so the front is taken as the direction along the
+//! room's axes (the walls' direction, `walls::wall_yaw`, and its multiples of 90 degrees)
+//! opposite the nearest wall behind the object. The boxes are turned into the room's frame
+//! for that search, and the answer is turned back. Walls are the
 //! objects labelled `wall` when the map has any; otherwise every other object that is not
 //! the floor or the ceiling counts as an obstacle. When nothing stands beside the object, its
 //! front faces the centre of the scene.
@@ -45,8 +47,54 @@ fn contains_footprint(outer: &SceneObject, inner: &SceneObject) -> bool {
     })
 }
 
-/// Unit horizontal vector out of `anchor`'s front.
-pub fn geometric_front(anchor: &SceneObject, scene: &Scene) -> [f32; 2] {
+/// Unit horizontal vector out of `anchor`'s front, in a room whose walls run at
+/// `room_yaw_deg` (degrees counter-clockwise from +x; 0 for an axis-aligned room).
+pub fn geometric_front(anchor: &SceneObject, scene: &Scene, room_yaw_deg: f32) -> [f32; 2] {
+    if room_yaw_deg == 0.0 {
+        return front_in_room_frame(anchor, scene);
+    }
+    let turn = -room_yaw_deg;
+    let room_scene = Scene {
+        objects: scene.objects.iter().map(|o| turned(o, turn)).collect(),
+    };
+    let front = front_in_room_frame(&turned(anchor, turn), &room_scene);
+    rotate(front, room_yaw_deg)
+}
+
+/// `v` turned counter-clockwise by `degrees`.
+pub fn rotate(v: [f32; 2], degrees: f32) -> [f32; 2] {
+    let (sin, cos) = degrees.to_radians().sin_cos();
+    [v[0] * cos - v[1] * sin, v[0] * sin + v[1] * cos]
+}
+
+/// The object with its box turned about the origin by `degrees` (the axis-aligned box of
+/// its turned footprint).
+fn turned(object: &SceneObject, degrees: f32) -> SceneObject {
+    let corners = [
+        [object.min[0], object.min[1]],
+        [object.max[0], object.min[1]],
+        [object.min[0], object.max[1]],
+        [object.max[0], object.max[1]],
+    ]
+    .map(|corner| rotate(corner, degrees));
+    let mut out = object.clone();
+    for axis in 0..2 {
+        out.min[axis] = corners
+            .iter()
+            .map(|c| c[axis])
+            .fold(f32::INFINITY, f32::min);
+        out.max[axis] = corners
+            .iter()
+            .map(|c| c[axis])
+            .fold(f32::NEG_INFINITY, f32::max);
+    }
+    let centroid = rotate([object.centroid[0], object.centroid[1]], degrees);
+    out.centroid = [centroid[0], centroid[1], object.centroid[2]];
+    out.voxels = Vec::new();
+    out
+}
+
+fn front_in_room_frame(anchor: &SceneObject, scene: &Scene) -> [f32; 2] {
     let walls: Vec<&SceneObject> = scene
         .objects
         .iter()
@@ -163,7 +211,7 @@ mod tests {
                 box_object(2, "wall", [-5.0, 0.0, 1.2], [0.2, 8.0, 2.4]),
             ],
         };
-        assert_eq!(geometric_front(&scene.objects[0], &scene), [0.0, -1.0]);
+        assert_eq!(geometric_front(&scene.objects[0], &scene, 0.0), [0.0, -1.0]);
     }
 
     #[test]
@@ -175,7 +223,7 @@ mod tests {
                 box_object(2, "floor", [0.0, 0.0, 0.0], [10.0, 10.0, 0.1]),
             ],
         };
-        assert_eq!(geometric_front(&scene.objects[0], &scene), [-1.0, 0.0]);
+        assert_eq!(geometric_front(&scene.objects[0], &scene, 0.0), [-1.0, 0.0]);
     }
 
     #[test]
@@ -186,9 +234,42 @@ mod tests {
                 box_object(1, "lamp", [0.0, 6.0, 5.0], [0.2, 0.2, 0.2]),
             ],
         };
-        assert_eq!(geometric_front(&scene.objects[0], &scene), [0.0, 1.0]);
+        assert_eq!(geometric_front(&scene.objects[0], &scene, 0.0), [0.0, 1.0]);
         assert_eq!(yaw_degrees([0.0, 1.0]), 90.0);
         let d = direction_of_yaw(180.0);
         assert!((d[0] + 1.0).abs() < 1e-6 && d[1].abs() < 1e-6);
+    }
+
+    #[test]
+    fn in_a_turned_room_the_front_follows_the_walls() {
+        // The bed-against-the-wall scene of the test above, turned by 30 degrees about the
+        // origin: its front (0, -1) turns to (sin 30, -cos 30) = (0.5, -0.866). Axis-aligned
+        // boxes of turned walls are fat, so the search runs in the room's frame.
+        let turn = |c: [f32; 3]| {
+            let p = rotate([c[0], c[1]], 30.0);
+            [p[0], p[1], c[2]]
+        };
+        let footprint = |e: [f32; 3]| {
+            let (s, c) = 30f32.to_radians().sin_cos();
+            [e[0] * c + e[1] * s, e[0] * s + e[1] * c, e[2]]
+        };
+        let scene = Scene {
+            objects: vec![
+                box_object(0, "bed", turn([0.0, 2.0, 0.3]), footprint([1.6, 2.0, 0.6])),
+                box_object(1, "wall", turn([0.0, 3.1, 1.2]), footprint([8.0, 0.2, 2.4])),
+                box_object(
+                    2,
+                    "wall",
+                    turn([-5.0, 0.0, 1.2]),
+                    footprint([0.2, 8.0, 2.4]),
+                ),
+            ],
+        };
+        let front = geometric_front(&scene.objects[0], &scene, 30.0);
+        assert!(
+            (front[0] - 0.5).abs() < 1e-4 && (front[1] + 0.866_025).abs() < 1e-4,
+            "{front:?}"
+        );
+        assert_eq!(rotate([1.0, 0.0], 90.0).map(|v| v.round()), [0.0, 1.0]);
     }
 }

@@ -406,21 +406,25 @@ impl Resolver {
             .find(|o| normalise_label(&o.object) == anchor_name)
             .or(parsed.orientation.first())
             .map_or(Side::Front, |o| o.side);
+        let room_yaw = super::walls::wall_yaw(map);
         match (&self.vlm, self.config.orientation) {
             // The VLM picks the view of the requested side; the front follows from it.
             (Some(vlm), OrientationKind::Vlm) => {
-                match views::ground_orientation(vlm, map, anchor, side) {
+                match views::ground_orientation(vlm, map, anchor, side, room_yaw) {
                     Ok(yaw) => (
                         rotate_to_front(direction_of_yaw(yaw), side),
                         "vlm".to_string(),
                     ),
                     Err(problem) => (
-                        geometric_front(anchor, scene),
+                        geometric_front(anchor, scene, room_yaw),
                         format!("geometric (VLM orientation failed: {problem})"),
                     ),
                 }
             }
-            _ => (geometric_front(anchor, scene), "geometric".to_string()),
+            _ => (
+                geometric_front(anchor, scene, room_yaw),
+                "geometric".to_string(),
+            ),
         }
     }
 }

@@ -311,12 +311,14 @@ pub fn viewpoint_prompt(name: &str, side: Side) -> String {
 }
 
 /// Yaw (degrees) of the direction from the object to the camera that shows its `side`:
-/// views at 90-degree yaw bins around the object, tiled and numbered, and the VLM's pick.
+/// views at 90-degree yaw bins around the object, centred on the room's axes (the walls run
+/// at `room_yaw_deg`), tiled and numbered, and the VLM's pick.
 pub fn ground_orientation(
     client: &ChatClient,
     map: &ObjectMap,
     anchor: &super::scene::SceneObject,
     side: Side,
+    room_yaw_deg: f32,
 ) -> Result<f32, String> {
     let object = map
         .objects
@@ -332,14 +334,13 @@ pub fn ground_orientation(
         ];
         let yaw = (position[1] - anchor.centroid[1])
             .atan2(position[0] - anchor.centroid[0])
-            .to_degrees()
-            .rem_euclid(360.0);
-        let bin = (((yaw + 45.0) / 90.0) as usize) % 4;
+            .to_degrees();
+        let bin = yaw_bin(yaw, room_yaw_deg);
         let better = best_per_bin[bin]
             .as_ref()
             .is_none_or(|(v, _)| view.visible > v.visible);
         if better {
-            best_per_bin[bin] = Some((view, bin as f32 * 90.0));
+            best_per_bin[bin] = Some((view, room_yaw_deg + bin as f32 * 90.0));
         }
     }
     let chosen: Vec<(Visibility, f32)> = best_per_bin.into_iter().flatten().collect();
@@ -369,9 +370,29 @@ pub fn ground_orientation(
     Ok(chosen[index].1)
 }
 
+/// Which of the four 90-degree bins centred on `room_yaw_deg + k * 90` holds `yaw_deg`.
+pub fn yaw_bin(yaw_deg: f32, room_yaw_deg: f32) -> usize {
+    let relative = (yaw_deg - room_yaw_deg).rem_euclid(360.0);
+    (((relative + 45.0) / 90.0) as usize) % 4
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn yaw_bins_are_centred_on_the_room_axes() {
+        assert_eq!(yaw_bin(0.0, 0.0), 0);
+        assert_eq!(yaw_bin(44.0, 0.0), 0);
+        assert_eq!(yaw_bin(46.0, 0.0), 1);
+        assert_eq!(yaw_bin(-46.0, 0.0), 3);
+        // Walls at 30 degrees: a camera at yaw 70 looks along the room's first axis (30 + 40
+        // is within 45 of 30), one at 80 is in the next bin, centred on 120.
+        assert_eq!(yaw_bin(70.0, 30.0), 0);
+        assert_eq!(yaw_bin(80.0, 30.0), 1);
+        assert_eq!(yaw_bin(-20.0, 30.0), 3);
+        assert_eq!(yaw_bin(200.0, 30.0), 2);
+    }
 
     #[test]
     fn yes_and_no_are_read_strictly() {

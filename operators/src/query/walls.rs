@@ -1,0 +1,142 @@
+//! The direction the room's walls run in, from the map itself.
+//!
+//! Walls, cabinets, beds and shelves are long straight vertical surfaces; seen from above
+//! their points pile up on a few lines, all parallel or perpendicular to the walls. Turning
+//! the horizontal points by the right angle makes those lines axis-parallel, and the
+//! histograms of the turned x and y coordinates then have their sharpest peaks. The angle is
+//! only defined modulo 90 degrees (a room has no preferred wall), so it is searched in
+//! [-45, 45) and reported there; an axis-aligned room gives 0.
+
+use core3d_api::ObjectMap;
+use std::collections::HashMap;
+
+/// Histogram bin along the turned axes, metres: a wall's thickness in a fused map.
+const BIN_M: f32 = 0.05;
+/// Search step, degrees.
+const STEP_DEG: f32 = 1.0;
+/// At most this many points enter the estimate (an even stride over the map's points).
+const MAX_POINTS: usize = 60_000;
+
+/// The wall yaw in degrees, in [-45, 45), of a set of horizontal points; 0 for fewer than
+/// three points. A candidate has to beat the axis-aligned reading clearly (by `MARGIN`) to be
+/// chosen, so that noise does not turn an axis-aligned room.
+pub fn wall_yaw_of_points(points: &[[f32; 2]]) -> f32 {
+    const MARGIN: f64 = 1.02;
+    if points.len() < 3 {
+        return 0.0;
+    }
+    let axis_aligned = sharpness(points, 0.0);
+    let steps = (90.0 / STEP_DEG) as i32;
+    let (best_yaw, best_score) = (-steps / 2..steps / 2)
+        .map(|step| step as f32 * STEP_DEG)
+        .map(|yaw| (yaw, sharpness(points, yaw)))
+        .fold((0.0f32, axis_aligned), |best, candidate| {
+            if candidate.1 > best.1 {
+                candidate
+            } else {
+                best
+            }
+        });
+    if best_score > axis_aligned * MARGIN {
+        best_yaw
+    } else {
+        0.0
+    }
+}
+
+/// Sum of squared bin counts of the points' coordinates along the axes turned by `yaw_deg`.
+fn sharpness(points: &[[f32; 2]], yaw_deg: f32) -> f64 {
+    let (sin, cos) = yaw_deg.to_radians().sin_cos();
+    let mut along: HashMap<i64, u32> = HashMap::new();
+    let mut across: HashMap<i64, u32> = HashMap::new();
+    for &[x, y] in points {
+        let u = x * cos + y * sin;
+        let v = -x * sin + y * cos;
+        *along.entry((u / BIN_M).floor() as i64).or_default() += 1;
+        *across.entry((v / BIN_M).floor() as i64).or_default() += 1;
+    }
+    along
+        .values()
+        .chain(across.values())
+        .map(|&count| f64::from(count) * f64::from(count))
+        .sum()
+}
+
+/// The wall yaw of a map from its objects' points; 0 for a map without points (boxes alone
+/// say nothing about the walls' direction: an axis-aligned box is the only shape they have).
+pub fn wall_yaw(map: &ObjectMap) -> f32 {
+    let total: usize = map.objects.iter().map(|o| o.points.0.len() / 3).sum();
+    let stride = total.div_ceil(MAX_POINTS).max(1);
+    let points: Vec<[f32; 2]> = map
+        .objects
+        .iter()
+        .flat_map(|o| o.points.0.chunks_exact(3).map(|p| [p[0], p[1]]))
+        .step_by(stride)
+        .collect();
+    wall_yaw_of_points(&points)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The outline of a 4 m x 3 m room (points every 2 cm) plus a 1.2 m x 0.6 m cabinet
+    /// against one wall, turned by `yaw_deg` about (1, 2).
+    fn room(yaw_deg: f32) -> Vec<[f32; 2]> {
+        let mut points = Vec::new();
+        let mut segment = |from: [f32; 2], to: [f32; 2]| {
+            let length = ((to[0] - from[0]).powi(2) + (to[1] - from[1]).powi(2)).sqrt();
+            let n = (length / 0.02) as usize;
+            for i in 0..=n {
+                let t = i as f32 / n as f32;
+                points.push([
+                    from[0] + t * (to[0] - from[0]),
+                    from[1] + t * (to[1] - from[1]),
+                ]);
+            }
+        };
+        for (a, b) in [
+            ([0.0, 0.0], [4.0, 0.0]),
+            ([4.0, 0.0], [4.0, 3.0]),
+            ([4.0, 3.0], [0.0, 3.0]),
+            ([0.0, 3.0], [0.0, 0.0]),
+            ([0.5, 2.4], [1.7, 2.4]),
+            ([0.5, 2.4], [0.5, 3.0]),
+        ] {
+            segment(a, b);
+        }
+        let (sin, cos) = yaw_deg.to_radians().sin_cos();
+        points
+            .into_iter()
+            .map(|[x, y]| [1.0 + x * cos - y * sin, 2.0 + x * sin + y * cos])
+            .collect()
+    }
+
+    #[test]
+    fn an_axis_aligned_room_gives_zero() {
+        assert_eq!(wall_yaw_of_points(&room(0.0)), 0.0);
+    }
+
+    #[test]
+    fn a_turned_room_gives_its_angle_modulo_90() {
+        for (turn, expected) in [
+            (30.0, 30.0),
+            (-20.0, -20.0),
+            (12.0, 12.0),
+            (60.0, -30.0),
+            (135.0, -45.0),
+        ] {
+            let yaw = wall_yaw_of_points(&room(turn));
+            assert!(
+                (yaw - expected).abs() <= 1.0,
+                "turned {turn}: {yaw}, expected {expected}"
+            );
+        }
+    }
+
+    #[test]
+    fn too_few_points_give_zero() {
+        assert_eq!(wall_yaw_of_points(&[[0.0, 0.0], [1.0, 1.0]]), 0.0);
+        assert_eq!(wall_yaw(&ObjectMap::default()), 0.0);
+    }
+}
