@@ -352,6 +352,15 @@ impl Manifest {
                 if height == 0 || width == 0 {
                     return Err(err(at("resolution"), "must be positive".into()));
                 }
+                let values = (height as usize)
+                    .checked_mul(width as usize)
+                    .and_then(|n| n.checked_mul(3));
+                if values.is_none() {
+                    return Err(err(
+                        at("resolution"),
+                        format!("[{height}, {width}] is too large: 3 x height x width overflows"),
+                    ));
+                }
             }
             self.check_task_contract(index, network)?;
         }

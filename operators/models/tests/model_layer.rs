@@ -179,6 +179,18 @@ fn manifest_field_errors_name_the_field() {
     );
 
     let dir = copy_clip_tiny();
+    edit_manifest(
+        dir.path(),
+        "resolution: [32, 32]",
+        "resolution: [4294967295, 4294967295]",
+    );
+    let text = Manifest::load(dir.path()).unwrap_err().to_string();
+    assert!(
+        text.contains("networks[0].resolution") && text.contains("too large"),
+        "{text}"
+    );
+
+    let dir = copy_clip_tiny();
     edit_manifest(dir.path(), "dtype: float32", "dtype: float33");
     let text = Manifest::load(dir.path()).unwrap_err().to_string();
     assert!(

@@ -166,13 +166,7 @@ impl ContextEmbedder {
         height: u32,
         masks: &[&Mask],
     ) -> Result<Vec<MaskEmbedding>, ModelError> {
-        if rgb.len() != (width * height * 3) as usize {
-            return Err(ModelError::Input(format!(
-                "the image has {} bytes, expected {} for {width}x{height} RGB",
-                rgb.len(),
-                width * height * 3
-            )));
-        }
+        check_rgb_len(rgb, width, height)?;
         let crop_len = self.encoder.crop_len();
         let mut boxes = Vec::with_capacity(masks.len());
         let mut pixels = Vec::new();
@@ -215,9 +209,37 @@ impl ContextEmbedder {
     }
 }
 
+/// `rgb` holds exactly `width` x `height` RGB pixels (sizes come from input: no overflow).
+fn check_rgb_len(rgb: &[u8], width: u32, height: u32) -> Result<(), ModelError> {
+    let expected = (width as usize)
+        .checked_mul(height as usize)
+        .and_then(|n| n.checked_mul(3));
+    if expected == Some(rgb.len()) {
+        return Ok(());
+    }
+    let expected =
+        expected.map_or_else(|| "more than fits in memory".to_string(), |n| n.to_string());
+    Err(ModelError::Input(format!(
+        "the image has {} bytes, expected {expected} for {width}x{height} RGB",
+        rgb.len()
+    )))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn image_sizes_are_checked_without_overflow() {
+        assert!(check_rgb_len(&[0; 12], 2, 2).is_ok());
+        let error = check_rgb_len(&[0; 11], 2, 2).unwrap_err().to_string();
+        assert!(error.contains("11 bytes, expected 12 for 2x2"), "{error}");
+        // u32::MAX x u32::MAX x 3 overflows even 64-bit sizes: an error, not a panic or a wrap.
+        let error = check_rgb_len(&[0; 12], u32::MAX, u32::MAX)
+            .unwrap_err()
+            .to_string();
+        assert!(error.contains("more than fits in memory"), "{error}");
+    }
 
     #[test]
     fn combination_by_hand() {

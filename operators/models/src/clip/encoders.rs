@@ -48,6 +48,14 @@ fn embeddings_from(
         .collect())
 }
 
+/// Rows per run and whether the network fixes them: a fixed batch axis wins over the param.
+fn batch_of(fixed: Option<u64>, requested: usize) -> (usize, bool) {
+    match fixed {
+        Some(rows) if rows > 0 => (rows as usize, true),
+        _ => (requested.max(1), false),
+    }
+}
+
 /// The `clip_image` network of a model folder.
 pub struct ClipImageEncoder {
     session: ModelSession,
@@ -56,6 +64,9 @@ pub struct ClipImageEncoder {
     std: [f32; 3],
     dim: usize,
     batch_size: usize,
+    /// The network's batch axis is fixed at `batch_size`: partial batches are padded.
+    fixed_batch: bool,
+    crop_len: usize,
     pixels: Vec<f32>,
 }
 
@@ -74,11 +85,14 @@ impl ClipImageEncoder {
         let mean = spec.mean.ok_or_else(|| missing("mean"))?;
         let std = spec.std.ok_or_else(|| missing("std"))?;
         let dim = spec.embedding_dim.ok_or_else(|| missing("embedding_dim"))?;
+        let crop_len = (resolution[0] as usize)
+            .checked_mul(resolution[1] as usize)
+            .and_then(|n| n.checked_mul(3))
+            .ok_or_else(|| {
+                ModelError::field(&manifest.file, "resolution", "too large for this machine")
+            })?;
         // A network whose batch axis is fixed takes exactly that many crops per run.
-        let batch_size = match spec.inputs[0].fixed_dim(0) {
-            Some(fixed) => fixed as usize,
-            None => batch_size.max(1),
-        };
+        let (batch_size, fixed_batch) = batch_of(spec.inputs[0].fixed_dim(0), batch_size);
         Ok(Self {
             session,
             resolution,
@@ -86,6 +100,8 @@ impl ClipImageEncoder {
             std,
             dim,
             batch_size,
+            fixed_batch,
+            crop_len,
             pixels: Vec::new(),
         })
     }
@@ -112,7 +128,7 @@ impl ClipImageEncoder {
 
     /// Values of one preprocessed crop.
     pub fn crop_len(&self) -> usize {
-        3 * (self.resolution[0] * self.resolution[1]) as usize
+        self.crop_len
     }
 
     /// Preprocesses one crop into a slot of [`Self::crop_len`] values.
@@ -153,15 +169,25 @@ impl ClipImageEncoder {
         let crop_len = self.crop_len();
         let [height, width] = self.resolution;
         let mut embeddings = Vec::with_capacity(count);
+        let mut padded = Vec::new();
         for start in (0..count).step_by(self.batch_size) {
             let n = (count - start).min(self.batch_size);
-            let shape = [n, 3, height as usize, width as usize];
-            let batch = &pixels[start * crop_len..(start + n) * crop_len];
+            let rows = if self.fixed_batch { self.batch_size } else { n };
+            let shape = [rows, 3, height as usize, width as usize];
+            let mut batch = &pixels[start * crop_len..(start + n) * crop_len];
+            if rows > n {
+                padded.clear();
+                padded.extend_from_slice(batch);
+                padded.resize(rows * crop_len, 0.0);
+                batch = &padded;
+            }
             let outputs = self.session.run(&[TensorInput {
                 shape: &shape,
                 data: TensorData::F32(batch),
             }])?;
-            embeddings.extend(embeddings_from(&outputs[0], n, self.dim)?);
+            let mut rows_out = embeddings_from(&outputs[0], rows, self.dim)?;
+            rows_out.truncate(n);
+            embeddings.extend(rows_out);
         }
         Ok(embeddings)
     }
@@ -187,6 +213,7 @@ pub struct ClipTextEncoder {
     context: usize,
     dim: usize,
     batch_size: usize,
+    fixed_batch: bool,
 }
 
 impl ClipTextEncoder {
@@ -208,16 +235,14 @@ impl ClipTextEncoder {
             }
             None => ClipTokenizer::shipped()?,
         };
-        let batch_size = match spec.inputs[0].fixed_dim(0) {
-            Some(fixed) => fixed as usize,
-            None => batch_size.max(1),
-        };
+        let (batch_size, fixed_batch) = batch_of(spec.inputs[0].fixed_dim(0), batch_size);
         Ok(Self {
             session,
             tokenizer,
             context: tokenizer_spec.context_length,
             dim,
             batch_size,
+            fixed_batch,
         })
     }
 
@@ -237,11 +262,19 @@ impl ClipTextEncoder {
     pub fn embed(&mut self, texts: &[String]) -> Result<Vec<Vec<f32>>, ModelError> {
         let mut embeddings = Vec::with_capacity(texts.len());
         for batch in texts.chunks(self.batch_size) {
+            let rows = if self.fixed_batch {
+                self.batch_size
+            } else {
+                batch.len()
+            };
+            // Padding rows (a fixed batch axis) are empty texts, dropped after the run.
             let ids: Vec<i64> = batch
                 .iter()
+                .map(String::as_str)
+                .chain(std::iter::repeat_n("", rows - batch.len()))
                 .flat_map(|t| self.tokenizer.encode_padded(t, self.context))
                 .collect();
-            let shape = [batch.len(), self.context];
+            let shape = [rows, self.context];
             let input = match self.session.spec().inputs[0].dtype {
                 crate::manifest::DType::Int32 => None,
                 _ => Some(TensorData::I64(&ids)),
@@ -258,7 +291,9 @@ impl ClipTextEncoder {
                 shape: &shape,
                 data,
             }])?;
-            embeddings.extend(embeddings_from(&outputs[0], batch.len(), self.dim)?);
+            let mut rows_out = embeddings_from(&outputs[0], rows, self.dim)?;
+            rows_out.truncate(batch.len());
+            embeddings.extend(rows_out);
         }
         Ok(embeddings)
     }

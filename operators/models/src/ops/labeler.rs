@@ -140,3 +140,122 @@ impl Operator for ClipLabeler {
         outputs.send::<ObjectMap>("map", input.seq, map)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use core3d_api::{F32Array, MapObject};
+
+    fn object(id: u32, embedding: Option<Vec<f32>>) -> MapObject {
+        MapObject {
+            id,
+            points: F32Array(Vec::new()),
+            colors: Vec::new(),
+            voxels: core3d_api::I32Array(Vec::new()),
+            embedding: embedding.map(F32Array),
+            label: None,
+            score: None,
+            bbox_min: [0.0; 3],
+            bbox_max: [0.0; 3],
+            centroid: [0.0; 3],
+            views: Vec::new(),
+            top_labels: Vec::new(),
+        }
+    }
+
+    /// Cosine written out independently of the crate's helper.
+    fn reference_cosine(a: &[f32], b: &[f32]) -> f32 {
+        let mut dot = 0.0f64;
+        let mut na = 0.0f64;
+        let mut nb = 0.0f64;
+        for (x, y) in a.iter().zip(b) {
+            dot += f64::from(*x) * f64::from(*y);
+            na += f64::from(*x) * f64::from(*x);
+            nb += f64::from(*y) * f64::from(*y);
+        }
+        (dot / (na.sqrt() * nb.sqrt())) as f32
+    }
+
+    #[test]
+    fn label_and_score_are_the_argmax_cosine() {
+        let texts = vec![
+            vec![1.0, 0.0, 0.0],
+            vec![0.0, 2.0, 0.0],
+            vec![1.0, 1.0, 1.0],
+            vec![0.0, 0.0, -1.0],
+        ];
+        let names: Vec<String> = ["chair", "table", "lamp", "sofa"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        let labeler = ClipLabeler {
+            classes: ClassTexts {
+                names: names.clone(),
+                embeddings: texts.clone(),
+            },
+            top_k: 3,
+            model: "hand".into(),
+        };
+        let embeddings = [
+            vec![0.2, 0.9, 0.1],
+            vec![0.5, 0.5, 0.6],
+            vec![0.1, -0.2, -0.9],
+        ];
+        let mut map = ObjectMap {
+            voxel_size: 0.05,
+            cameras: Vec::new(),
+            objects: embeddings
+                .iter()
+                .enumerate()
+                .map(|(i, e)| object(i as u32, Some(e.clone())))
+                .chain([object(9, None)])
+                .collect(),
+        };
+        assert_eq!(labeler.label(&mut map).unwrap(), 1, "one unembedded");
+        // By hand for the first: cos with table = 0.9/sqrt(0.86) = 0.9705, lamp = 1.2/sqrt(2.58)
+        // = 0.7471, chair = 0.2157: table.
+        assert_eq!(map.objects[0].label.as_deref(), Some("table"));
+        assert!((map.objects[0].score.unwrap() - 0.970_494).abs() < 1e-5);
+        assert_eq!(map.objects[1].label.as_deref(), Some("lamp"));
+        assert_eq!(map.objects[2].label.as_deref(), Some("sofa"));
+        for (object, embedding) in map.objects.iter().zip(&embeddings) {
+            let mut expected: Vec<(String, f32)> = names
+                .iter()
+                .zip(&texts)
+                .map(|(n, t)| (n.clone(), reference_cosine(embedding, t)))
+                .collect();
+            expected.sort_by(|a, b| b.1.total_cmp(&a.1));
+            assert_eq!(object.label.as_ref(), Some(&expected[0].0));
+            assert!((object.score.unwrap() - expected[0].1).abs() < 1e-6);
+            assert_eq!(object.top_labels.len(), 3);
+            for (got, want) in object.top_labels.iter().zip(&expected) {
+                assert_eq!(got.0, want.0);
+                assert!((got.1 - want.1).abs() < 1e-6);
+            }
+        }
+        assert_eq!(map.objects[3].label, None);
+        assert!(map.objects[3].top_labels.is_empty());
+    }
+
+    #[test]
+    fn wrong_dimension_is_an_error_naming_the_model() {
+        let labeler = ClipLabeler {
+            classes: ClassTexts {
+                names: vec!["chair".into()],
+                embeddings: vec![vec![1.0, 0.0]],
+            },
+            top_k: 1,
+            model: "clip-tiny".into(),
+        };
+        let mut map = ObjectMap {
+            voxel_size: 0.05,
+            cameras: Vec::new(),
+            objects: vec![object(4, Some(vec![1.0, 0.0, 0.0]))],
+        };
+        let error = labeler.label(&mut map).unwrap_err().to_string();
+        assert!(
+            error.contains("object 4") && error.contains("clip-tiny"),
+            "{error}"
+        );
+    }
+}

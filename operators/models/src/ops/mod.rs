@@ -88,3 +88,38 @@ impl ClassTexts {
 }
 
 pub const MIN_SEMANTIC_WEIGHT: f32 = 1e-3;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn classes(embeddings: Vec<Vec<f32>>) -> ClassTexts {
+        let names = (0..embeddings.len()).map(|i| format!("c{i}")).collect();
+        ClassTexts { names, embeddings }
+    }
+
+    #[test]
+    fn semantic_weight_is_the_best_cosine() {
+        // e = (3,4)/5. cos with (1,0) = 0.6, with (0,2) = 0.8, with (-1,-1) = -7/(5*sqrt 2).
+        let texts = classes(vec![vec![1.0, 0.0], vec![0.0, 2.0], vec![-1.0, -1.0]]);
+        let w = texts.semantic_weight(&[3.0, 4.0]);
+        assert!((w - 0.8).abs() < 1e-6, "{w}");
+        // Unnormalised embedding, same direction: same weight.
+        assert!((texts.semantic_weight(&[0.3, 0.4]) - 0.8).abs() < 1e-6);
+    }
+
+    #[test]
+    fn semantic_weight_is_floored() {
+        // Every cosine negative (-1 and -0.6): floored at 1e-3, never zero or negative.
+        let texts = classes(vec![vec![-1.0, 0.0], vec![-3.0, 4.0]]);
+        assert_eq!(texts.semantic_weight(&[1.0, 0.0]), MIN_SEMANTIC_WEIGHT);
+        // Orthogonal (cosine 0) and a zero embedding: the floor too.
+        let texts = classes(vec![vec![0.0, 1.0]]);
+        assert_eq!(texts.semantic_weight(&[1.0, 0.0]), MIN_SEMANTIC_WEIGHT);
+        assert_eq!(texts.semantic_weight(&[0.0, 0.0]), MIN_SEMANTIC_WEIGHT);
+        // A small positive cosine above the floor is kept as it is: cos = 0.01.
+        let texts = classes(vec![vec![0.01, (1.0f32 - 1e-4).sqrt()]]);
+        let w = texts.semantic_weight(&[1.0, 0.0]);
+        assert!((w - 0.01).abs() < 1e-6, "{w}");
+    }
+}
