@@ -1,7 +1,9 @@
 //! Bicubic resampling (Catmull-Rom, a = -0.5, the kernel of PIL's BICUBIC that CLIP's
 //! preprocessing uses, with the support widened by the scale when shrinking) of a crop that is
 //! zero-padded to a square, straight into normalised CHW floats. The padding is never
-//! materialised: taps that fall on it contribute zero.
+//! materialised: taps that fall on it contribute zero. Like Pillow's resize, the horizontal pass
+//! is rounded to 8 bits before the vertical one, so the 8-bit result equals Pillow's
+//! (tests/pillow_resize.rs).
 
 /// Catmull-Rom cubic.
 fn cubic(x: f32) -> f32 {
@@ -103,7 +105,10 @@ pub fn resample_square_into(
                 sum[1] += w * p[1] as f32;
                 sum[2] += w * p[2] as f32;
             }
-            row[ox * 3..ox * 3 + 3].copy_from_slice(&sum);
+            // Rounded to 8 bits between the passes, as Pillow's resize does.
+            for (slot, value) in row[ox * 3..ox * 3 + 3].iter_mut().zip(sum) {
+                *slot = value.round().clamp(0.0, 255.0);
+            }
         }
     }
     let plane = out_h * out_w;

@@ -1,0 +1,80 @@
+//! The crop preprocessing (zero padding to a centred square, bicubic resize, 8-bit rounding,
+//! normalisation) against an independent implementation: Pillow's zero canvas, paste centred,
+//! `resize(BICUBIC)` and normalise, in the project venv (scripts/setup installs Pillow). The
+//! 8-bit values agree exactly (float noise only); before the resampler rounded between its two
+//! passes as Pillow does, a Replica crop was up to 2 steps off.
+
+mod support;
+
+use core3d_models::clip::crops::preprocess_into;
+use std::process::Command;
+use support::*;
+
+const MEAN: [f32; 3] = [0.481_454_66, 0.457_827_5, 0.408_210_73];
+const STD: [f32; 3] = [0.268_629_54, 0.261_302_6, 0.275_777_1];
+
+#[test]
+fn preprocessing_matches_pillow_to_the_8bit_value() {
+    let frame =
+        image::open(repo_root().join("examples/data/replica-office0-4f/results/frame000000.jpg"))
+            .unwrap()
+            .to_rgb8();
+    let dir = tempfile::tempdir().unwrap();
+    // Wide, tall, upscaled and square crops of a real frame.
+    let boxes = [
+        (100u32, 50u32, 250u32, 100u32),
+        (0, 0, 300, 250),
+        (400, 200, 20, 13),
+        (600, 300, 90, 180),
+    ];
+    let mut steps = Vec::new();
+    for (i, &(x, y, w, h)) in boxes.iter().enumerate() {
+        let crop = image::imageops::crop_imm(&frame, x, y, w, h).to_image();
+        let png = dir.path().join(format!("crop{i}.png"));
+        crop.save(&png).unwrap();
+        let mut ours = vec![0.0f32; 3 * 32 * 32];
+        preprocess_into(&crop, [32, 32], MEAN, STD, &mut ours);
+        let raw = dir.path().join(format!("crop{i}.f32"));
+        let bytes: Vec<u8> = ours.iter().flat_map(|v| v.to_le_bytes()).collect();
+        std::fs::write(&raw, bytes).unwrap();
+        let script = r#"
+import sys, json, numpy as np
+from PIL import Image
+png, raw = sys.argv[1:3]
+mean = np.array([0.48145466, 0.4578275, 0.40821073])
+std = np.array([0.26862954, 0.26130258, 0.27577711])
+crop = Image.open(png).convert('RGB')
+w, h = crop.size
+side = max(w, h)
+canvas = Image.new('RGB', (side, side), (0, 0, 0))
+canvas.paste(crop, ((side - w) // 2, (side - h) // 2))
+small = np.asarray(canvas.resize((32, 32), Image.BICUBIC), dtype=np.float64) / 255.0
+want = ((small - mean) / std).transpose(2, 0, 1)
+got = np.fromfile(raw, dtype='<f4').reshape(3, 32, 32).astype(np.float64)
+diff = np.abs(got - want) * std[:, None, None] * 255.0
+print(json.dumps([float(diff.max()), float(diff.mean())]))
+"#;
+        let output = Command::new(python())
+            .args(["-c", script, png.to_str().unwrap(), raw.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(
+            output.status.success(),
+            "{} (Pillow comes from scripts/setup)",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        let step: [f64; 2] = serde_json::from_slice(&output.stdout).unwrap();
+        steps.push(step);
+    }
+    eprintln!("[max, mean] difference from Pillow in 8-bit steps per crop: {steps:?}");
+    for ((x, y, w, h), [max, mean]) in boxes.iter().zip(&steps) {
+        assert!(
+            *max < 0.01,
+            "crop {w}x{h} at ({x},{y}): max {max} steps from Pillow"
+        );
+        assert!(
+            *mean < 1e-3,
+            "crop {w}x{h} at ({x},{y}): mean {mean} steps from Pillow"
+        );
+    }
+}
