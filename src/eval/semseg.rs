@@ -200,22 +200,15 @@ pub fn instance_centroids(gt: &GroundTruth) -> Vec<(u32, [f32; 3], u32)> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use core3d_api::{F32Array, I32Array, MapObject};
+    use core3d_api::{F32Array, MapObject};
 
     fn object(id: u32, label: &str, xs: &[f32]) -> MapObject {
         MapObject {
             id,
             points: F32Array(xs.iter().flat_map(|&x| [x, 0.0, 0.0]).collect()),
             colors: vec![0; 3 * xs.len()],
-            voxels: I32Array(Vec::new()),
-            embedding: None,
             label: Some(label.to_string()),
-            score: None,
-            bbox_min: [0.0; 3],
-            bbox_max: [0.0; 3],
-            centroid: [0.0; 3],
-            views: Vec::new(),
-            top_labels: Vec::new(),
+            ..Default::default()
         }
     }
 

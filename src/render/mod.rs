@@ -191,22 +191,14 @@ fn draw_text(canvas: &mut image::RgbImage, text: &str, x: i64, y: i64, x0: u32, 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use core3d_api::{F32Array, I32Array, MapObject};
+    use core3d_api::{F32Array, MapObject};
 
     fn object(id: u32, points: Vec<f32>) -> MapObject {
         MapObject {
             id,
             points: F32Array(points),
             colors: Vec::new(),
-            voxels: I32Array(Vec::new()),
-            embedding: None,
-            label: None,
-            score: None,
-            bbox_min: [0.0; 3],
-            bbox_max: [0.0; 3],
-            centroid: [0.0; 3],
-            views: Vec::new(),
-            top_labels: Vec::new(),
+            ..Default::default()
         }
     }
 

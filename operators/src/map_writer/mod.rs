@@ -182,7 +182,7 @@ impl Operator for MapWriter {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use core3d_api::{F32Array, I32Array, MapObject};
+    use core3d_api::{F32Array, MapObject};
 
     fn object(id: u32, points: Vec<f32>) -> MapObject {
         let count = points.len() / 3;
@@ -190,15 +190,7 @@ mod tests {
             id,
             points: F32Array(points),
             colors: vec![9; 3 * count],
-            voxels: I32Array(Vec::new()),
-            embedding: None,
-            label: None,
-            score: None,
-            bbox_min: [0.0; 3],
-            bbox_max: [0.0; 3],
-            centroid: [0.0; 3],
-            views: Vec::new(),
-            top_labels: Vec::new(),
+            ..Default::default()
         }
     }
 

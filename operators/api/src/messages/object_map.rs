@@ -13,8 +13,9 @@ pub struct ObjectView {
     pub weight: f32,
 }
 
-/// One object of the map.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// One object of the map. `Default` is an empty object (no points, no label), for builders:
+/// `MapObject { id, points, ..Default::default() }`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct MapObject {
     pub id: u32,
     /// World points, x y z interleaved.

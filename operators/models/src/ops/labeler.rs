@@ -149,17 +149,8 @@ mod tests {
     fn object(id: u32, embedding: Option<Vec<f32>>) -> MapObject {
         MapObject {
             id,
-            points: F32Array(Vec::new()),
-            colors: Vec::new(),
-            voxels: core3d_api::I32Array(Vec::new()),
             embedding: embedding.map(F32Array),
-            label: None,
-            score: None,
-            bbox_min: [0.0; 3],
-            bbox_max: [0.0; 3],
-            centroid: [0.0; 3],
-            views: Vec::new(),
-            top_labels: Vec::new(),
+            ..Default::default()
         }
     }
 
