@@ -491,8 +491,12 @@ fn execute(command: Command) -> Result<ExitCode> {
             sets,
             model,
         } => {
-            let mut resolver =
-                core3d_operators::query::Resolver::new(resolver_config(config.as_deref(), &sets)?);
+            let resolver_config = resolver_config(config.as_deref(), &sets)?;
+            // --model, else the config's `model` (as the query_resolver node reads it).
+            let model = model.or_else(|| {
+                (!resolver_config.model.is_empty()).then(|| resolver_config.model.clone())
+            });
+            let mut resolver = core3d_operators::query::Resolver::new(resolver_config);
             if let Some(model) = model {
                 let embedder = core3d_models::text_embedder::ClipTextEmbedder::open(
                     &model,

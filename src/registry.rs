@@ -24,7 +24,9 @@ impl Registry {
         let mut registry = Self::new();
         let model_kinds = core3d_models::descriptors();
         for descriptor in core3d_operators::builtin().into_iter().chain(model_kinds) {
-            // Built-in kind names are unique by construction (tested in core3d_operators).
+            // Built-in kind names are unique by construction (tested in core3d_operators),
+            // except `query_resolver`: core3d_models' replaces the model-free one, adding CLIP
+            // text embeddings for its `model` param (tested in tests/models_cli.rs).
             registry.kinds.insert(descriptor.kind.clone(), descriptor);
         }
         // MCAP replay and foreign-recording frame sources (`core3d-recording`).

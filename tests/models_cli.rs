@@ -479,3 +479,159 @@ fn doctor_reports_library_and_model_folders() {
         "{stdout}"
     );
 }
+
+/// clip-geometric.yaml with a query source, `query_resolver` (its `model` param set to
+/// `model`) and an answer writer on the labelled map, as a graph file in `dir`.
+fn clip_query_graph(dir: &Path, model: &str) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(root().join("graphs/clip-geometric.yaml")).unwrap();
+    let mut graph: serde_json::Value = serde_saphyr::from_str(&text).unwrap();
+    let queries = dir.join("queries.txt");
+    std::fs::write(
+        &queries,
+        "the chair closest to the table\nthe monitor above the desk\n",
+    )
+    .unwrap();
+    let nodes = graph["nodes"].as_array_mut().unwrap();
+    nodes.push(
+        serde_json::json!({"id": "queries", "operator": "query_source/file",
+        "params": {"path": queries.to_str().unwrap()}}),
+    );
+    nodes.push(
+        serde_json::json!({"id": "resolve", "operator": "query_resolver",
+        "params": {"model": model},
+        "inputs": {"map": "label/map", "queries": "queries/queries"}}),
+    );
+    nodes.push(
+        serde_json::json!({"id": "answers", "operator": "answer_writer",
+        "inputs": {"answers": "resolve/answers"}}),
+    );
+    let path = dir.join("clip-query.yaml");
+    // JSON is YAML.
+    std::fs::write(&path, serde_json::to_string_pretty(&graph).unwrap()).unwrap();
+    path
+}
+
+#[test]
+fn query_resolver_node_mines_by_clip_text_similarity_with_a_model() {
+    let work = tempfile::tempdir().unwrap();
+    let graph = clip_query_graph(work.path(), "tests/models/clip-tiny");
+    let out = work.path().join("out");
+    let (code, _, stderr) = core3d(
+        &[
+            "run",
+            graph.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+        ],
+        &[("CORE3D_MODELS", "tests/models")],
+    );
+    assert_eq!(code, 0, "{stderr}");
+    let map = core3d_operators::map_writer::read_map(&out).unwrap();
+    let answers = std::fs::read_to_string(out.join("answers.jsonl")).unwrap();
+    let answers: Vec<serde_json::Value> = answers
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(answers.len(), 2);
+    use core3d_operators::query::scene::TextEmbedder;
+    let text = core3d_models::text_embedder::ClipTextEmbedder::open(
+        "tests/models/clip-tiny",
+        &Default::default(),
+    )
+    .unwrap();
+    let mut checked = 0;
+    for answer in &answers {
+        for mined in answer["trace"]["candidates"].as_array().unwrap() {
+            assert_eq!(mined["mode"], "embedding", "{mined}");
+            let name = mined["name"].as_str().unwrap();
+            // The resolver's text for a name is CLIP's prompt for it.
+            let query = text.embed(&format!("a photo of a {name}")).unwrap();
+            let mut expected: Vec<(u32, f32)> = map
+                .objects
+                .iter()
+                .map(|o| {
+                    let e = &o.embedding.as_ref().unwrap().0;
+                    (o.id, e.iter().zip(&query).map(|(a, b)| a * b).sum::<f32>())
+                })
+                .collect();
+            expected.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+            let candidates = mined["candidates"].as_array().unwrap();
+            assert!(!candidates.is_empty());
+            for (candidate, (id, score)) in candidates.iter().zip(&expected) {
+                assert_eq!(candidate["id"].as_u64(), Some(*id as u64), "{name}");
+                assert!((candidate["score"].as_f64().unwrap() as f32 - score).abs() < 1e-4);
+            }
+            checked += 1;
+        }
+    }
+    assert!(checked >= 4, "two names per query, {checked} checked");
+}
+
+#[test]
+fn query_resolver_node_without_model_mines_by_label() {
+    let work = tempfile::tempdir().unwrap();
+    let graph = clip_query_graph(work.path(), "");
+    let out = work.path().join("out");
+    let (code, _, stderr) = core3d(
+        &[
+            "run",
+            graph.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+        ],
+        &[("CORE3D_MODELS", "tests/models")],
+    );
+    assert_eq!(code, 0, "{stderr}");
+    let answers = std::fs::read_to_string(out.join("answers.jsonl")).unwrap();
+    let first: serde_json::Value = serde_json::from_str(answers.lines().next().unwrap()).unwrap();
+    assert_ne!(
+        first["trace"]["candidates"][0]["mode"], "embedding",
+        "{first}"
+    );
+}
+
+#[test]
+fn query_resolver_node_with_a_missing_model_folder_names_it() {
+    let work = tempfile::tempdir().unwrap();
+    let graph = clip_query_graph(work.path(), "/no/such/clip-text");
+    let (code, _, stderr) = core3d(
+        &[
+            "run",
+            graph.to_str().unwrap(),
+            "--out",
+            work.path().join("out").to_str().unwrap(),
+        ],
+        &[("CORE3D_MODELS", "tests/models")],
+    );
+    assert_ne!(code, 0);
+    assert!(
+        stderr.contains("resolve") && stderr.contains("/no/such/clip-text"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn model_free_query_resolver_rejects_a_model_param() {
+    let descriptor = core3d_operators::query::operator::resolver_descriptor(None);
+    let params = serde_json::json!({"model": "tests/models/clip-tiny"});
+    let context = core3d_api::BuildContext {
+        node_id: "resolve".into(),
+        out_dir: std::env::temp_dir(),
+        replica: 0,
+        replicas: 1,
+    };
+    let error = match descriptor.build(params.as_object().unwrap(), &context) {
+        Ok(_) => panic!("built a CLIP resolver without the model layer"),
+        Err(error) => error.to_string(),
+    };
+    assert!(error.contains("core3d-models"), "{error}");
+    // The registry's query_resolver is the model layer's.
+    let registry = core3d::Registry::builtin();
+    let built = registry
+        .get("query_resolver")
+        .unwrap()
+        .build(params.as_object().unwrap(), &context);
+    assert!(built.is_ok());
+}

@@ -36,5 +36,6 @@ use core3d_api::OperatorDescriptor;
 pub fn descriptors() -> Vec<OperatorDescriptor> {
     let mut all = ops::descriptors();
     all.extend(sam::descriptors());
+    all.push(text_embedder::query_resolver_descriptor());
     all
 }

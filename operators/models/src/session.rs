@@ -304,8 +304,21 @@ impl ModelSession {
     }
 
     /// Runs the network on `inputs`, given in the manifest's input order; checks each against
-    /// the manifest (dtype, rank, fixed sizes, element count) first.
+    /// the manifest (dtype, rank, fixed sizes, element count) first. The outputs are copied.
     pub fn run(&mut self, inputs: &[TensorInput<'_>]) -> Result<Vec<TensorOutput>, ModelError> {
+        self.run_with(inputs, |views| {
+            views.iter().map(OutputView::to_owned).collect()
+        })
+    }
+
+    /// Runs the network and hands `consume` the outputs, in the manifest's order, borrowed
+    /// from onnxruntime's buffers (no copy: SAM's full-resolution logits are read in place).
+    /// Only the `run` call itself counts in [`ModelSession::run_time`].
+    pub fn run_with<R>(
+        &mut self,
+        inputs: &[TensorInput<'_>],
+        consume: impl FnOnce(&[OutputView<'_>]) -> R,
+    ) -> Result<R, ModelError> {
         if inputs.len() != self.spec.inputs.len() {
             return Err(ModelError::Input(format!(
                 "{} takes {} inputs, got {}",
@@ -338,14 +351,16 @@ impl ModelSession {
             };
             values.push((Cow::Borrowed(spec.name.as_str()), value));
         }
-        let started = Instant::now();
         let path = self.path.clone();
         let run_error = |e: ort::Error| ModelError::Run {
             path: path.clone(),
             message: e.to_string(),
         };
-        let outputs = self.session.run(values).map_err(run_error)?;
-        let mut results = Vec::with_capacity(self.spec.outputs.len());
+        let started = Instant::now();
+        let outputs = self.session.run(values);
+        self.run_time += started.elapsed();
+        let outputs = outputs.map_err(run_error)?;
+        let mut views = Vec::with_capacity(self.spec.outputs.len());
         for spec in &self.spec.outputs {
             let Some(value) = outputs.get(&spec.name) else {
                 return Err(ModelError::Run {
@@ -356,15 +371,15 @@ impl ModelSession {
             let (shape, data) = match spec.dtype {
                 DType::Float32 => {
                     let (shape, data) = value.try_extract_tensor::<f32>().map_err(run_error)?;
-                    (shape.to_vec(), OutputData::F32(data.to_vec()))
+                    (shape, OutputSlice::F32(data))
                 }
                 DType::Int64 => {
                     let (shape, data) = value.try_extract_tensor::<i64>().map_err(run_error)?;
-                    (shape.to_vec(), OutputData::I64(data.to_vec()))
+                    (shape, OutputSlice::I64(data))
                 }
                 DType::Bool => {
                     let (shape, data) = value.try_extract_tensor::<bool>().map_err(run_error)?;
-                    (shape.to_vec(), OutputData::Bool(data.to_vec()))
+                    (shape, OutputSlice::Bool(data))
                 }
                 other => {
                     return Err(ModelError::Run {
@@ -373,15 +388,52 @@ impl ModelSession {
                     });
                 }
             };
-            results.push(TensorOutput {
-                name: spec.name.clone(),
+            views.push(OutputView {
+                name: spec.name.as_str(),
                 shape: shape.iter().map(|&d| d.max(0) as usize).collect(),
                 data,
             });
         }
-        drop(outputs);
-        self.run_time += started.elapsed();
-        Ok(results)
+        Ok(consume(&views))
+    }
+}
+
+/// One output, borrowed from onnxruntime for the duration of [`ModelSession::run_with`].
+#[derive(Clone, Debug)]
+pub struct OutputView<'a> {
+    pub name: &'a str,
+    pub shape: Vec<usize>,
+    pub data: OutputSlice<'a>,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub enum OutputSlice<'a> {
+    F32(&'a [f32]),
+    I64(&'a [i64]),
+    Bool(&'a [bool]),
+}
+
+impl<'a> OutputView<'a> {
+    pub fn f32(&self) -> Result<&'a [f32], ModelError> {
+        match self.data {
+            OutputSlice::F32(values) => Ok(values),
+            _ => Err(ModelError::Input(format!(
+                "output `{}` is not float32",
+                self.name
+            ))),
+        }
+    }
+
+    pub fn to_owned(&self) -> TensorOutput {
+        TensorOutput {
+            name: self.name.to_string(),
+            shape: self.shape.clone(),
+            data: match self.data {
+                OutputSlice::F32(values) => OutputData::F32(values.to_vec()),
+                OutputSlice::I64(values) => OutputData::I64(values.to_vec()),
+                OutputSlice::Bool(values) => OutputData::Bool(values.to_vec()),
+            },
+        }
     }
 }
 

@@ -6,8 +6,10 @@ use crate::error::ModelError;
 use crate::folder::resolve_model_folder;
 use crate::manifest::{Manifest, Task};
 use crate::session::SessionConfig;
+use core3d_api::{OperatorDescriptor, OperatorError};
+use core3d_operators::query::operator::resolver_descriptor;
 use core3d_operators::query::scene::TextEmbedder;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 pub struct ClipTextEmbedder {
     // The resolver's trait takes `&self` from any thread; one session, used in turn.
@@ -25,6 +27,16 @@ impl ClipTextEmbedder {
             encoder: Mutex::new(encoder),
         })
     }
+}
+
+/// `query_resolver` whose `model` param opens a [`ClipTextEmbedder`] (it replaces the
+/// model-free `query_resolver` of `core3d-operators` in the registry).
+pub fn query_resolver_descriptor() -> OperatorDescriptor {
+    resolver_descriptor(Some(Arc::new(|model: &str| {
+        let embedder = ClipTextEmbedder::open(model, &SessionConfig::default())
+            .map_err(OperatorError::from)?;
+        Ok(Box::new(embedder) as Box<dyn TextEmbedder>)
+    })))
 }
 
 impl TextEmbedder for ClipTextEmbedder {

@@ -103,6 +103,109 @@ pub fn binarize(
     mask_from_plane(width, height, |i| logits[i] > mask_threshold, score, level)
 }
 
+/// What one pass over a plane of mask logits finds: the pixel counts above the three
+/// thresholds of SAM's filters and the box of the mask (`> mask_threshold`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlaneStats {
+    /// `#(l > t + o)`.
+    pub above_high: u32,
+    /// `#(l > t - o)`.
+    pub above_low: u32,
+    /// `#(l > t)`: the mask's area.
+    pub area: u32,
+    /// The mask's box; `None` when the mask is empty.
+    pub bbox: Option<BBox2>,
+}
+
+impl PlaneStats {
+    /// SAM's stability score, as [`stability_score`] computes it.
+    pub fn stability(&self) -> f32 {
+        if self.above_low == 0 {
+            0.0
+        } else {
+            self.above_high as f32 / self.above_low as f32
+        }
+    }
+}
+
+/// The counts and box of [`PlaneStats`] in one pass, row by row (three branch-free counts a
+/// row, then the row's first and last mask pixel only where the row has any), so the
+/// generator's cost outside the network stays a small share of the decoder's.
+pub fn plane_stats(logits: &[f32], width: u32, mask_threshold: f32, offset: f32) -> PlaneStats {
+    let (high, low) = (mask_threshold + offset, mask_threshold - offset);
+    let mut stats = PlaneStats {
+        above_high: 0,
+        above_low: 0,
+        area: 0,
+        bbox: None,
+    };
+    let w = (width as usize).max(1);
+    for (y, row) in logits.chunks_exact(w).enumerate() {
+        let (mut h, mut m, mut l) = (0u32, 0u32, 0u32);
+        for &logit in row {
+            h += u32::from(logit > high);
+            m += u32::from(logit > mask_threshold);
+            l += u32::from(logit > low);
+        }
+        stats.above_high += h;
+        stats.above_low += l;
+        stats.area += m;
+        if m == 0 {
+            continue;
+        }
+        let first = row.iter().position(|&v| v > mask_threshold).unwrap_or(0) as u32;
+        let last = row.iter().rposition(|&v| v > mask_threshold).unwrap_or(0) as u32;
+        let y = y as u32;
+        stats.bbox = Some(match stats.bbox {
+            None => BBox2 {
+                x0: first,
+                y0: y,
+                x1: last + 1,
+                y1: y + 1,
+            },
+            Some(b) => BBox2 {
+                x0: b.x0.min(first),
+                y0: b.y0,
+                x1: b.x1.max(last + 1),
+                y1: y + 1,
+            },
+        });
+    }
+    stats
+}
+
+/// The mask `logits > mask_threshold` whose box and area `stats` already hold (from
+/// [`plane_stats`] on the same plane): only the box is read. Equals [`binarize`].
+pub fn binarize_in_box(
+    logits: &[f32],
+    width: u32,
+    stats: &PlaneStats,
+    mask_threshold: f32,
+    score: f32,
+    level: u8,
+) -> Option<Mask> {
+    let bbox = stats.bbox?;
+    let (w, box_width) = (width as usize, bbox.width() as usize);
+    let mut bits = vec![0u8; (box_width * bbox.height() as usize).div_ceil(8)];
+    let mut bit = 0usize;
+    for y in bbox.y0 as usize..bbox.y1 as usize {
+        let row = &logits[y * w + bbox.x0 as usize..y * w + bbox.x1 as usize];
+        for &logit in row {
+            if logit > mask_threshold {
+                bits[bit / 8] |= 1 << (bit % 8);
+            }
+            bit += 1;
+        }
+    }
+    Some(Mask {
+        bbox,
+        bits,
+        area: stats.area,
+        score,
+        level,
+    })
+}
+
 /// IoU of two mask boxes as SAM's NMS (torchvision `box_iou`) computes it: SAM's boxes hold
 /// the last pixel inside (`x1 - 1` here), and area is `(x_max - x_min) * (y_max - y_min)`, so a
 /// one-pixel-wide box has area 0. Boxes of zero union have IoU 0.
@@ -335,6 +438,57 @@ mod tests {
         assert_eq!(mask.pixels().collect::<Vec<_>>(), vec![(1, 0), (2, 1)]);
         assert_eq!((mask.score, mask.level), (0.9, 1));
         assert!(binarize(&[-1.0; 8], 4, 2, 0.0, 1.0, 0).is_none());
+    }
+
+    #[test]
+    fn plane_stats_counts_and_boxes_as_the_separate_passes_do() {
+        // 4 x 3 plane by hand: > 1: 3.0, 1.5 (2); > 0: those and 0.5 (3), > -1: and -0.5 (4).
+        // Mask pixels (x, y): (1,0) 3.0, (3,1) 1.5, (0,2) 0.5 -> box [0,0,4,3).
+        let logits = [
+            -2.0, 3.0, -1.0, -4.0, //
+            -1.0, -3.0, -0.5, 1.5, //
+            0.5, -1.0, -1.0, -1.0,
+        ];
+        let stats = plane_stats(&logits, 4, 0.0, 1.0);
+        assert_eq!((stats.above_high, stats.area, stats.above_low), (2, 3, 4));
+        assert_eq!(stats.stability(), 0.5);
+        assert_eq!(stats.stability(), stability_score(&logits, 0.0, 1.0));
+        assert_eq!(
+            stats.bbox,
+            Some(BBox2 {
+                x0: 0,
+                y0: 0,
+                x1: 4,
+                y1: 3
+            })
+        );
+        let fast = binarize_in_box(&logits, 4, &stats, 0.0, 0.9, 2);
+        assert_eq!(fast, binarize(&logits, 4, 3, 0.0, 0.9, 2));
+        assert_eq!(plane_stats(&[-1.0; 6], 3, 0.0, 1.0).bbox, None);
+        assert_eq!(plane_stats(&[-1.0; 6], 3, 0.0, 1.0).stability(), 0.0);
+    }
+
+    #[test]
+    fn binarize_in_box_equals_binarize_on_pseudo_random_planes() {
+        let (w, h) = (37u32, 23u32);
+        let mut state = 12345u64;
+        for round in 0..20 {
+            let threshold = (round % 5) as f32 * 0.3;
+            let logits: Vec<f32> = (0..w * h)
+                .map(|_| {
+                    state = state
+                        .wrapping_mul(6364136223846793005)
+                        .wrapping_add(1442695040888963407);
+                    ((state >> 33) as f32 / (1u64 << 31) as f32) * 4.0 - 3.0
+                })
+                .collect();
+            let stats = plane_stats(&logits, w, threshold, 1.0);
+            assert_eq!(stats.stability(), stability_score(&logits, threshold, 1.0));
+            assert_eq!(
+                binarize_in_box(&logits, w, &stats, threshold, 0.5, 0),
+                binarize(&logits, w, h, threshold, 0.5, 0)
+            );
+        }
     }
 
     #[test]

@@ -5,15 +5,15 @@
 //! level, the tau_k filter across levels) picks the masks. The model behind the decoder
 //! (ONNX Runtime, a test double) is not this module's business.
 
-use super::amg::{binarize, box_nms, point_grid, postprocess_small_regions, stability_score};
+use super::amg::{binarize_in_box, box_nms, plane_stats, point_grid, postprocess_small_regions};
 use super::progressive::progressive_filter;
 use core3d_api::{
     require_non_negative, require_positive, BBox2, Mask, OperatorError, ParamProblem,
 };
 use serde::{Deserialize, Serialize};
 
-/// A decoder's answer for a batch of point prompts: for each prompt and each of its `channels`
-/// outputs, a full-resolution plane of mask logits and a predicted IoU.
+/// A decoder's answer for a batch of point prompts, owned (test decoders build these; see
+/// [`DecodedView`] for the borrowed form the generator reads).
 #[derive(Clone, Debug, PartialEq)]
 pub struct DecodedBatch {
     pub prompts: usize,
@@ -27,6 +27,34 @@ pub struct DecodedBatch {
 }
 
 impl DecodedBatch {
+    pub fn view(&self) -> DecodedView<'_> {
+        DecodedView {
+            prompts: self.prompts,
+            channels: self.channels,
+            width: self.width,
+            height: self.height,
+            logits: &self.logits,
+            predicted_iou: &self.predicted_iou,
+        }
+    }
+}
+
+/// A decoder's answer for a batch of point prompts: for each prompt and each of its `channels`
+/// outputs, a full-resolution plane of mask logits and a predicted IoU, borrowed from wherever
+/// the decoder holds them (onnxruntime's output buffer: no full-resolution copy).
+#[derive(Clone, Copy, Debug)]
+pub struct DecodedView<'a> {
+    pub prompts: usize,
+    pub channels: usize,
+    pub width: u32,
+    pub height: u32,
+    /// `[prompts][channels][height][width]`, row-major.
+    pub logits: &'a [f32],
+    /// `[prompts][channels]`.
+    pub predicted_iou: &'a [f32],
+}
+
+impl DecodedView<'_> {
     fn check(&self, prompts: usize, width: u32, height: u32) -> Result<(), OperatorError> {
         let plane = width as usize * height as usize;
         if self.prompts != prompts || self.width != width || self.height != height {
@@ -49,10 +77,18 @@ impl DecodedBatch {
     }
 }
 
+/// What a decoder hands its answer to.
+pub type Consume<'c> = dyn FnMut(DecodedView<'_>) -> Result<(), OperatorError> + 'c;
+
 /// Decodes point prompts on one image whose embedding the implementor already holds.
 pub trait PromptDecoder {
-    /// Single-point prompts `(x, y)` in frame pixels (foreground label), one mask set each.
-    fn decode(&mut self, points: &[[f32; 2]]) -> Result<DecodedBatch, OperatorError>;
+    /// Decodes single-point prompts `(x, y)` in frame pixels (foreground label), one mask set
+    /// each, and hands the answer to `consume` before returning.
+    fn decode(
+        &mut self,
+        points: &[[f32; 2]],
+        consume: &mut Consume<'_>,
+    ) -> Result<(), OperatorError>;
 }
 
 /// The filters every candidate passes before NMS (SAM's `_process_batch`).
@@ -101,36 +137,44 @@ pub fn collect_candidates(
     let mut candidates = Vec::new();
     let mut counts = DecodeCounts::default();
     for batch in points.chunks(points_per_batch.max(1)) {
-        let decoded = decoder.decode(batch)?;
-        decoded.check(batch.len(), width, height)?;
+        decoder.decode(batch, &mut |decoded| {
+            decoded.check(batch.len(), width, height)?;
+            for output in 0..batch.len() * decoded.channels {
+                let predicted_iou = decoded.predicted_iou[output];
+                if !strictly_above(predicted_iou, filter.predicted_iou) {
+                    continue;
+                }
+                let logits = &decoded.logits[output * plane..(output + 1) * plane];
+                let stats = plane_stats(
+                    logits,
+                    width,
+                    filter.mask_threshold,
+                    filter.stability_offset,
+                );
+                let stability = stats.stability();
+                if !strictly_above(stability, filter.stability) {
+                    continue;
+                }
+                let channel = output % decoded.channels;
+                if let Some(mask) = binarize_in_box(
+                    logits,
+                    width,
+                    &stats,
+                    filter.mask_threshold,
+                    predicted_iou,
+                    0,
+                ) {
+                    candidates.push(Candidate {
+                        mask,
+                        channel,
+                        stability,
+                    });
+                }
+            }
+            Ok(())
+        })?;
         counts.calls += 1;
         counts.prompts += batch.len();
-        for output in 0..batch.len() * decoded.channels {
-            let predicted_iou = decoded.predicted_iou[output];
-            if !strictly_above(predicted_iou, filter.predicted_iou) {
-                continue;
-            }
-            let logits = &decoded.logits[output * plane..(output + 1) * plane];
-            let stability = stability_score(logits, filter.mask_threshold, filter.stability_offset);
-            if !strictly_above(stability, filter.stability) {
-                continue;
-            }
-            let channel = output % decoded.channels;
-            if let Some(mask) = binarize(
-                logits,
-                width,
-                height,
-                filter.mask_threshold,
-                predicted_iou,
-                0,
-            ) {
-                candidates.push(Candidate {
-                    mask,
-                    channel,
-                    stability,
-                });
-            }
-        }
     }
     Ok((candidates, counts))
 }
@@ -414,7 +458,11 @@ mod tests {
     const IOU_SLOPE: [f32; 3] = [0.0, 0.2, 0.2];
 
     impl PromptDecoder for ClosedFormDecoder {
-        fn decode(&mut self, points: &[[f32; 2]]) -> Result<DecodedBatch, OperatorError> {
+        fn decode(
+            &mut self,
+            points: &[[f32; 2]],
+            consume: &mut Consume<'_>,
+        ) -> Result<(), OperatorError> {
             self.calls.push(points.len());
             let (w, h) = (self.width as usize, self.height as usize);
             let long = self.width.max(self.height) as f32;
@@ -437,14 +485,15 @@ mod tests {
                     predicted_iou.push(IOU_BASE[c] - IOU_SLOPE[c] * px / self.width as f32);
                 }
             }
-            Ok(DecodedBatch {
+            let batch = DecodedBatch {
                 prompts: points.len(),
                 channels: 3,
                 width: self.width,
                 height: self.height,
                 logits,
                 predicted_iou,
-            })
+            };
+            consume(batch.view())
         }
     }
 
@@ -636,15 +685,20 @@ mod tests {
 
     struct WrongShape;
     impl PromptDecoder for WrongShape {
-        fn decode(&mut self, points: &[[f32; 2]]) -> Result<DecodedBatch, OperatorError> {
-            Ok(DecodedBatch {
+        fn decode(
+            &mut self,
+            points: &[[f32; 2]],
+            consume: &mut Consume<'_>,
+        ) -> Result<(), OperatorError> {
+            let batch = DecodedBatch {
                 prompts: points.len(),
                 channels: 3,
                 width: 32,
                 height: 32,
                 logits: vec![0.0; 10],
                 predicted_iou: vec![1.0; points.len() * 3],
-            })
+            };
+            consume(batch.view())
         }
     }
 

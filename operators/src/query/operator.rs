@@ -2,6 +2,7 @@
 //! for the answers.
 
 use super::resolver::{Resolver, ResolverConfig};
+use super::scene::TextEmbedder;
 use core3d_api::{
     BuildContext, Input, NodeInstance, ObjectMap, Operator, OperatorDescriptor, OperatorError,
     Outputs, ParamProblem, Params, PortSpec, Query, QueryAnswer, Source, SourceStatus,
@@ -29,14 +30,7 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
             },
         )
         .output(PortSpec::of::<Query>("queries", "one query per line of the file")),
-        OperatorDescriptor::new::<ResolverConfig, _>(
-            "query_resolver",
-            "Answers natural-language queries over the object map (parse, candidates, VLM checks, orientation, choice); queries that arrive before the map wait for it",
-            |params, _| Ok(NodeInstance::Operator(Box::new(QueryResolver::new(params)))),
-        )
-        .input(PortSpec::of::<ObjectMap>("map", "the object map"))
-        .input(PortSpec::of::<Query>("queries", "queries to answer"))
-        .output(PortSpec::of::<QueryAnswer>("answers", "one answer per query")),
+        resolver_descriptor(None),
         OperatorDescriptor::new::<AnswerWriterParams, _>(
             "answer_writer",
             "Writes answers as JSON lines to OUT/answers.jsonl",
@@ -49,6 +43,35 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
         )
         .input(PortSpec::of::<QueryAnswer>("answers", "answers to write")),
     ]
+}
+
+/// Opens the CLIP text network of a model folder for `query_resolver`'s `model` param. The
+/// model layer (`core3d-models`) supplies it, so this crate needs no onnxruntime.
+pub type TextEmbedderOpener =
+    Arc<dyn Fn(&str) -> Result<Box<dyn TextEmbedder>, OperatorError> + Send + Sync>;
+
+/// `query_resolver`; with `opener`, a non-empty `model` param gives the resolver a CLIP text
+/// embedder, without one it is a build error.
+pub fn resolver_descriptor(opener: Option<TextEmbedderOpener>) -> OperatorDescriptor {
+    OperatorDescriptor::new::<ResolverConfig, _>(
+        "query_resolver",
+        "Answers natural-language queries over the object map (parse, candidates, VLM checks, orientation, choice); queries that arrive before the map wait for it",
+        move |params, _| {
+            let mut resolver = QueryResolver::new(params.clone());
+            if !params.model.is_empty() {
+                let Some(open) = &opener else {
+                    return Err(OperatorError::invalid(
+                        "param `model` needs the model layer (core3d-models), which this build lacks",
+                    ));
+                };
+                resolver.resolver = resolver.resolver.with_embedder(open(&params.model)?);
+            }
+            Ok(NodeInstance::Operator(Box::new(resolver)))
+        },
+    )
+    .input(PortSpec::of::<ObjectMap>("map", "the object map"))
+    .input(PortSpec::of::<Query>("queries", "queries to answer"))
+    .output(PortSpec::of::<QueryAnswer>("answers", "one answer per query"))
 }
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]

@@ -53,6 +53,9 @@ pub struct ResolverConfig {
     pub llm: ChatConfig,
     /// The vision-language model (verification and orientation).
     pub vlm: ChatConfig,
+    /// CLIP model folder whose text network mines candidates by similarity (opened by
+    /// whoever builds the resolver: `query_resolver`, `core3d query`); empty: by label.
+    pub model: String,
 }
 
 impl Default for ResolverConfig {
@@ -66,6 +69,7 @@ impl Default for ResolverConfig {
             verify: false,
             llm: ChatConfig::default(),
             vlm: ChatConfig::default(),
+            model: String::new(),
         }
     }
 }
@@ -474,6 +478,10 @@ impl core3d_api::Params for ResolverConfig {
         (
             "vlm",
             "vision model: {base_url, model, api_key_env, timeout_s}",
+        ),
+        (
+            "model",
+            "CLIP model folder (path, or name under $CORE3D_MODELS): candidates by CLIP text similarity on an embedded map; empty: by label",
         ),
     ];
 

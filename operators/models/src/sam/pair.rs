@@ -4,9 +4,9 @@
 use super::preprocess::{preprocess, resize_point};
 use crate::error::ModelError;
 use crate::manifest::{Dim, Manifest, NetworkSpec, Task, TensorSpec};
-use crate::session::{ModelSession, SessionConfig, TensorData, TensorInput};
+use crate::session::{ModelSession, OutputView, SessionConfig, TensorData, TensorInput};
 use core3d_api::OperatorError;
-use core3d_operators::mask_generator::automatic::{DecodedBatch, PromptDecoder};
+use core3d_operators::mask_generator::automatic::{Consume, DecodedView, PromptDecoder};
 use std::time::Duration;
 
 /// The decoder's inputs, in SAM's ONNX order (`segment-anything`'s `SamOnnxModel`).
@@ -327,7 +327,13 @@ pub struct FrameDecoder<'a> {
 }
 
 impl FrameDecoder<'_> {
-    fn decode_batch(&mut self, points: &[[f32; 2]]) -> Result<DecodedBatch, ModelError> {
+    /// Decodes `points` and hands `consume` the answer read in place from onnxruntime's
+    /// output buffers.
+    fn decode_batch(
+        &mut self,
+        points: &[[f32; 2]],
+        consume: &mut Consume<'_>,
+    ) -> Result<(), OperatorError> {
         let prompts = points.len();
         // Each prompt: the point (label 1) and SAM's padding point (0, 0) with label -1, as
         // SamPredictor adds when no box is given.
@@ -340,78 +346,85 @@ impl FrameDecoder<'_> {
         }
         let orig = [self.height as f32, self.width as f32];
         let pair = &mut *self.pair;
-        let outputs = pair.decoder.run(&[
-            TensorInput {
-                shape: &pair.embedding_shape,
-                data: TensorData::F32(&self.embedding),
-            },
-            TensorInput {
-                shape: &[prompts, 2, 2],
-                data: TensorData::F32(&coords),
-            },
-            TensorInput {
-                shape: &[prompts, 2],
-                data: TensorData::F32(&labels),
-            },
-            TensorInput {
-                shape: &pair.mask_input_shape,
-                data: TensorData::F32(&self.mask_input),
-            },
-            TensorInput {
-                shape: &[1],
-                data: TensorData::F32(&[0.0]),
-            },
-            TensorInput {
-                shape: &[2],
-                data: TensorData::F32(&orig),
-            },
-        ])?;
+        let (width, height, channels) = (self.width, self.height, pair.channels);
         let path = pair.decoder.path().to_path_buf();
-        let mut masks = None;
-        let mut iou = None;
-        for output in outputs {
-            match output.name.as_str() {
-                MASKS_OUTPUT => masks = Some(output),
-                IOU_OUTPUT => iou = Some(output),
-                _ => {}
-            }
-        }
-        let (Some(masks), Some(iou)) = (masks, iou) else {
-            return Err(ModelError::Run {
-                path,
-                message: format!("the decoder did not return `{MASKS_OUTPUT}` and `{IOU_OUTPUT}`"),
-            });
-        };
-        let (h, w, k) = (self.height as usize, self.width as usize, pair.channels);
-        if masks.shape != [prompts, k, h, w] || iou.shape != [prompts, k] {
-            return Err(ModelError::Run {
-                path,
-                message: format!(
-                    "for {prompts} prompts on a {}x{} frame the decoder returned masks {:?} and IoU {:?}; expected [{prompts}, {k}, {h}, {w}] and [{prompts}, {k}]",
-                    self.width, self.height, masks.shape, iou.shape
-                ),
-            });
-        }
-        let predicted_iou = iou.f32()?.to_vec();
-        let crate::session::OutputData::F32(logits) = masks.data else {
-            return Err(ModelError::Run {
-                path,
-                message: format!("output `{MASKS_OUTPUT}` is not float32"),
-            });
-        };
-        Ok(DecodedBatch {
-            prompts,
-            channels: k,
-            width: self.width,
-            height: self.height,
-            logits,
-            predicted_iou,
-        })
+        pair.decoder.run_with(
+            &[
+                TensorInput {
+                    shape: &pair.embedding_shape,
+                    data: TensorData::F32(&self.embedding),
+                },
+                TensorInput {
+                    shape: &[prompts, 2, 2],
+                    data: TensorData::F32(&coords),
+                },
+                TensorInput {
+                    shape: &[prompts, 2],
+                    data: TensorData::F32(&labels),
+                },
+                TensorInput {
+                    shape: &pair.mask_input_shape,
+                    data: TensorData::F32(&self.mask_input),
+                },
+                TensorInput {
+                    shape: &[1],
+                    data: TensorData::F32(&[0.0]),
+                },
+                TensorInput {
+                    shape: &[2],
+                    data: TensorData::F32(&orig),
+                },
+            ],
+            |outputs| {
+                let view = answer_view(outputs, &path, prompts, channels, width, height)?;
+                consume(view)
+            },
+        )?
     }
 }
 
+/// The decoder's `masks` and `iou_predictions`, checked against the batch asked for.
+fn answer_view<'a>(
+    outputs: &[OutputView<'a>],
+    path: &std::path::Path,
+    prompts: usize,
+    k: usize,
+    width: u32,
+    height: u32,
+) -> Result<DecodedView<'a>, ModelError> {
+    let run_error = |message: String| ModelError::Run {
+        path: path.to_path_buf(),
+        message,
+    };
+    let find = |name: &str| outputs.iter().find(|o| o.name == name);
+    let (Some(masks), Some(iou)) = (find(MASKS_OUTPUT), find(IOU_OUTPUT)) else {
+        return Err(run_error(format!(
+            "the decoder did not return `{MASKS_OUTPUT}` and `{IOU_OUTPUT}`"
+        )));
+    };
+    let (h, w) = (height as usize, width as usize);
+    if masks.shape != [prompts, k, h, w] || iou.shape != [prompts, k] {
+        return Err(run_error(format!(
+            "for {prompts} prompts on a {width}x{height} frame the decoder returned masks {:?} and IoU {:?}; expected [{prompts}, {k}, {h}, {w}] and [{prompts}, {k}]",
+            masks.shape, iou.shape
+        )));
+    }
+    Ok(DecodedView {
+        prompts,
+        channels: k,
+        width,
+        height,
+        logits: masks.f32()?,
+        predicted_iou: iou.f32()?,
+    })
+}
+
 impl PromptDecoder for FrameDecoder<'_> {
-    fn decode(&mut self, points: &[[f32; 2]]) -> Result<DecodedBatch, OperatorError> {
-        Ok(self.decode_batch(points)?)
+    fn decode(
+        &mut self,
+        points: &[[f32; 2]],
+        consume: &mut Consume<'_>,
+    ) -> Result<(), OperatorError> {
+        self.decode_batch(points, consume)
     }
 }
