@@ -175,42 +175,68 @@ pub fn embed() -> Result<String> {
         two / one
     );
 
-    // onnxruntime-python on the same preprocessed batch, same threads.
-    let python_rate = python_crops_per_second(
-        &folder.join("image.onnx"),
-        &pixels[..BATCH * crop_len],
-        CROPS / BATCH,
-    )?;
+    // onnxruntime-python on the same preprocessed batch, same threads: ROUNDS timed rounds
+    // of CROPS crops on each side, medians compared (one round is at the mercy of the load).
+    let mut core3d_rounds = Vec::with_capacity(ROUNDS);
+    for _ in 0..ROUNDS {
+        let started = Instant::now();
+        batched.embed_preprocessed(&pixels, CROPS)?;
+        core3d_rounds.push(crops_per_second(CROPS, started.elapsed().as_secs_f64()));
+    }
+    let python_rounds = python_crops_per_second(&folder.join("image.onnx"), &pixels, ROUNDS)?;
+    let (core3d_rate, python_rate) = (median(&core3d_rounds), median(&python_rounds));
     let _ = writeln!(
         report,
-        "  onnxruntime-python: {python_rate:.1} crops/s at batch {BATCH}; core3d/python {:.2} (target >= 0.95)",
-        batch32 / python_rate
+        "  onnxruntime-python: {python_rate:.1} crops/s at batch {BATCH} (median of {ROUNDS} rounds of {CROPS}: {}); core3d {core3d_rate:.1} ({}); core3d/python {:.2} (target >= 0.95)",
+        rates_text(&python_rounds),
+        rates_text(&core3d_rounds),
+        core3d_rate / python_rate
     );
     Ok(report)
 }
 
-fn python_crops_per_second(model: &Path, batch: &[f32], repeats: usize) -> Result<f64> {
+const ROUNDS: usize = 3;
+
+fn median(values: &[f64]) -> f64 {
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    sorted.get(sorted.len() / 2).copied().unwrap_or(0.0)
+}
+
+fn rates_text(values: &[f64]) -> String {
+    values
+        .iter()
+        .map(|v| format!("{v:.1}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Crops/s of each of `rounds` timed rounds of onnxruntime-python over all of `crops` in
+/// batches of BATCH (after one warm-up batch).
+fn python_crops_per_second(model: &Path, crops: &[f32], rounds: usize) -> Result<Vec<f64>> {
     let dir = tempfile_dir()?;
-    let input = dir.join("batch.f32");
-    let bytes: Vec<u8> = batch.iter().flat_map(|v| v.to_le_bytes()).collect();
+    let input = dir.join("crops.f32");
+    let bytes: Vec<u8> = crops.iter().flat_map(|v| v.to_le_bytes()).collect();
     std::fs::write(&input, bytes)?;
     let script = r#"
 import sys, time, numpy as np, onnxruntime as ort
-model, path, repeats = sys.argv[1], sys.argv[2], int(sys.argv[3])
+model, path, rounds, batch = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
 options = ort.SessionOptions(); options.intra_op_num_threads = 1
 session = ort.InferenceSession(model, options, providers=['CPUExecutionProvider'])
 x = np.fromfile(path, dtype='<f4').reshape(-1, 3, 224, 224)
-session.run(None, {'pixel_values': x})
-started = time.perf_counter()
-for _ in range(repeats):
-    session.run(None, {'pixel_values': x})
-print(repeats * x.shape[0] / (time.perf_counter() - started))
+session.run(None, {'pixel_values': x[:batch]})
+for _ in range(rounds):
+    started = time.perf_counter()
+    for start in range(0, x.shape[0], batch):
+        session.run(None, {'pixel_values': x[start:start + batch]})
+    print(x.shape[0] / (time.perf_counter() - started))
 "#;
     let output = Command::new(python()?)
         .args(["-c", script])
         .arg(model)
         .arg(&input)
-        .arg(repeats.to_string())
+        .arg(rounds.to_string())
+        .arg(BATCH.to_string())
         .output()?;
     let _ = std::fs::remove_dir_all(&dir);
     if !output.status.success() {
@@ -219,7 +245,10 @@ print(repeats * x.shape[0] / (time.perf_counter() - started))
             String::from_utf8_lossy(&output.stderr)
         );
     }
-    Ok(String::from_utf8_lossy(&output.stdout).trim().parse()?)
+    String::from_utf8_lossy(&output.stdout)
+        .lines()
+        .map(|line| Ok(line.trim().parse::<f64>()?))
+        .collect()
 }
 
 fn tempfile_dir() -> Result<PathBuf> {
