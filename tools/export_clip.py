@@ -180,6 +180,41 @@ def check(args, model, resolution):
         sys.exit(f"agreement below 0.999 (worst cosine {worst:.6f})")
 
 
+CHECK_TEXTS = [
+    "a photo of a chair",
+    "the trash can on your left, facing the cabinet",
+    "A RED Sofa -- next to 2 lamps!",
+    "caf\u00e9 table",
+    "",
+]
+
+
+def check_text(args, model):
+    """core3d's tokenizer + text.onnx (through `core3d embed --text`) against open_clip's
+    tokenizer + model.encode_text on the same prompts."""
+    import open_clip
+
+    command = [args.core3d, "embed", "--model", args.out, "--image", args.check_image, "--mask", args.check_mask, "--json"]
+    for text in CHECK_TEXTS:
+        command += ["--text", text]
+    report = json.loads(subprocess.run(command, check=True, capture_output=True, text=True).stdout)
+    tokens = open_clip.get_tokenizer(args.model)(CHECK_TEXTS)
+    with torch.no_grad():
+        reference = model.encode_text(tokens).numpy()
+    reference /= np.linalg.norm(reference, axis=1, keepdims=True)
+    worst = 1.0
+    print(f"{'text':48} {'ids equal':>9} {'cosine':>10} {'max |diff|':>12}")
+    for index, entry in enumerate(report["texts"]):
+        ours = np.asarray(entry["embedding"], dtype=np.float32)
+        same = list(entry["tokens"]) == tokens[index].tolist()
+        cos = float(np.dot(ours, reference[index]) / (np.linalg.norm(ours) * np.linalg.norm(reference[index])))
+        diff = float(np.max(np.abs(ours - reference[index])))
+        worst = min(worst, cos if same else -1.0)
+        print(f"{repr(entry['text'])[:48]:48} {str(same):>9} {cos:10.6f} {diff:12.3e}")
+    if worst < 0.999:
+        sys.exit(f"text agreement below 0.999 or token ids differ (worst {worst:.6f})")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--model", required=True, help="open_clip architecture: ViT-B-32, ViT-L-14, EVA02-L-14, ...")
@@ -190,14 +225,19 @@ def main():
     parser.add_argument("--opset", type=int, default=17)
     parser.add_argument("--check-image", help="after export: compare core3d and PyTorch on this image's crops")
     parser.add_argument("--check-mask", help="mask PNG for --check-image (non-zero pixels are in the mask)")
+    parser.add_argument("--check-only", action="store_true", help="skip the export: check the folder already at --out (same --model/--seed)")
+    parser.add_argument("--check-text", action="store_true", help="also compare the text tower (needs --check-image/--check-mask)")
     parser.add_argument("--core3d", default=os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "target", "release", "core3d"))
     args = parser.parse_args()
     model, resolution, mean, std, context = build(args)
-    write_folder(args, model, resolution, mean, std, context)
+    if not args.check_only:
+        write_folder(args, model, resolution, mean, std, context)
     if args.check_image:
         if not args.check_mask:
             sys.exit("--check-image needs --check-mask")
         check(args, model, resolution)
+        if args.check_text:
+            check_text(args, model)
 
 
 if __name__ == "__main__":

@@ -28,6 +28,40 @@ pub struct EmbedArgs {
     /// onnxruntime intra-op threads.
     #[arg(long, default_value_t = 1)]
     pub threads: usize,
+    /// Also embed this text with the clip_text network (repeatable); the JSON gets
+    /// "texts": [{"text", "tokens" (the 77 ids), "embedding"}] (for comparing the text tower).
+    #[arg(long, value_name = "TEXT")]
+    pub text: Vec<String>,
+}
+
+#[derive(serde::Serialize)]
+struct TextReport<'a> {
+    text: &'a str,
+    tokens: Vec<i64>,
+    embedding: Vec<f32>,
+}
+
+fn embed_texts(
+    args: &EmbedArgs,
+    config: &core3d_models::SessionConfig,
+) -> anyhow::Result<Vec<TextReport<'_>>> {
+    if args.text.is_empty() {
+        return Ok(Vec::new());
+    }
+    let manifest = core3d_models::Manifest::load(&args.model)?;
+    let mut encoder =
+        core3d_models::clip::ClipTextEncoder::open(&manifest, config, args.text.len())?;
+    let embeddings = encoder.embed(&args.text)?;
+    Ok(args
+        .text
+        .iter()
+        .zip(embeddings)
+        .map(|(text, embedding)| TextReport {
+            text,
+            tokens: encoder.tokenizer().encode_padded(text, 77),
+            embedding,
+        })
+        .collect())
 }
 
 pub fn run(args: &EmbedArgs) -> anyhow::Result<std::process::ExitCode> {
@@ -51,8 +85,13 @@ pub fn run(args: &EmbedArgs) -> anyhow::Result<std::process::ExitCode> {
             .collect();
         std::fs::write(path, bytes).with_context(|| format!("cannot write {}", path.display()))?;
     }
+    let texts = embed_texts(args, &config)?;
     if args.json {
-        println!("{}", serde_json::to_string(&report)?);
+        let mut value = serde_json::to_value(&report)?;
+        if !texts.is_empty() {
+            value["texts"] = serde_json::to_value(&texts)?;
+        }
+        println!("{value}");
         return Ok(std::process::ExitCode::SUCCESS);
     }
     println!("{:6} {:>22} {:>7}", "crop", "box [x0,y0,x1,y1)", "weight");
@@ -76,6 +115,14 @@ pub fn run(args: &EmbedArgs) -> anyhow::Result<std::process::ExitCode> {
         report.embedding.len(),
         head.join(", ")
     );
+    for text in &texts {
+        println!(
+            "text {:?}: {} tokens, embedding of {}",
+            text.text,
+            text.tokens.len(),
+            text.embedding.len()
+        );
+    }
     if let Some(labels) = &report.labels {
         println!("top labels:");
         for (name, score) in labels {
