@@ -65,24 +65,27 @@ def iou(a, b):
 
 
 def compare(torch_masks, core_masks):
+    """Each PyTorch mask's twin is the core3d mask with the nearest predicted IoU (random
+    weights give near-identical masks for many prompts, so the scores, not the pixels, say
+    which prompt and output a mask came from); reports the pixel IoU and score gap of twins."""
     matched, ious, score_diffs = 0, [], []
+    scores = np.array([score for _, score in core_masks])
     for record in torch_masks:
-        seg = record["segmentation"]
-        best, best_score = 0.0, None
-        for pixels, score in core_masks:
-            value = iou(seg, pixels)
-            if value > best:
-                best, best_score = value, score
-        ious.append(best)
-        if best >= 0.99:
-            matched += 1
-            score_diffs.append(abs(best_score - record["predicted_iou"]))
+        if not core_masks:
+            ious.append(0.0)
+            continue
+        index = int(np.argmin(np.abs(scores - record["predicted_iou"])))
+        pixels, score = core_masks[index]
+        value = iou(record["segmentation"], pixels)
+        ious.append(value)
+        score_diffs.append(abs(score - record["predicted_iou"]))
+        matched += int(value >= 0.99)
     return {
         "pytorch_masks": len(torch_masks),
         "core3d_masks": len(core_masks),
         "pytorch_masks_with_core3d_twin_iou_0.99": matched,
-        "mean_best_iou": float(np.mean(ious)) if ious else None,
-        "min_best_iou": float(np.min(ious)) if ious else None,
+        "mean_twin_iou": float(np.mean(ious)) if ious else None,
+        "min_twin_iou": float(np.min(ious)) if ious else None,
         "max_predicted_iou_difference": float(np.max(score_diffs)) if score_diffs else None,
     }
 
@@ -119,7 +122,12 @@ def main():
     # masks survive and the stability offset shrinks; the second setting puts the stability
     # threshold at the median of PyTorch's stability scores, so the stability scores decide.
     offset = args.stability_offset
-    settings = [{"pred_iou_thresh": -100.0, "stability_score_thresh": 0.0, "stability_score_offset": offset}]
+    # First every prompt's three outputs (no IoU or stability filter, NMS at IoU 1.0 removes
+    # nothing): the networks, prompts and binarising compared on many masks at once.
+    settings = [
+        {"pred_iou_thresh": -100.0, "stability_score_thresh": -1.0, "stability_score_offset": offset, "box_nms_thresh": 1.0},
+        {"pred_iou_thresh": -100.0, "stability_score_thresh": 0.0, "stability_score_offset": offset},
+    ]
     results = []
     with torch.no_grad():
         probe = None
@@ -127,7 +135,7 @@ def main():
             setting = settings.pop(0)
             generator = SamAutomaticMaskGenerator(sam, points_per_side=args.points_per_side, **setting)
             torch_masks = generator.generate(image)
-            if probe is None:
+            if probe is None and "box_nms_thresh" not in setting:
                 probe = torch_masks
                 stabilities = sorted(m["stability_score"] for m in probe)
                 ious = sorted(m["predicted_iou"] for m in probe)

@@ -41,10 +41,10 @@ struct TextReport<'a> {
     embedding: Vec<f32>,
 }
 
-fn embed_texts(
-    args: &EmbedArgs,
+fn embed_texts<'a>(
+    args: &'a EmbedArgs,
     config: &core3d_models::SessionConfig,
-) -> anyhow::Result<Vec<TextReport<'_>>> {
+) -> anyhow::Result<Vec<TextReport<'a>>> {
     if args.text.is_empty() {
         return Ok(Vec::new());
     }
