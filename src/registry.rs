@@ -31,6 +31,9 @@ impl Registry {
         for descriptor in core3d_recording::descriptors() {
             registry.kinds.insert(descriptor.kind.clone(), descriptor);
         }
+        // Nodes run by other processes, e.g. Python operators (`crate::distributed::external`).
+        let external = crate::distributed::external::descriptor();
+        registry.kinds.insert(external.kind.clone(), external);
         registry
     }
 

@@ -5,6 +5,7 @@
 //! machines through status messages and liveliness tokens. See `docs/distributed.md`.
 
 pub mod cli;
+pub mod external;
 pub mod partition;
 mod remote;
 

@@ -80,6 +80,12 @@ pub enum PlanError {
         machine: String,
         known: String,
     },
+    #[error("{file}: machine `{machine}` holds the external node `{node}`, which core3d does not run; start the external operator there instead (python/README.md)")]
+    ExternalMachine {
+        file: String,
+        machine: String,
+        node: String,
+    },
 }
 
 /// Every machine some node or worker is placed on, sorted.
@@ -181,6 +187,17 @@ pub fn plan(graph: &Graph, machine: &str) -> Result<Plan, PlanError> {
     let local: Vec<usize> = (0..graph.nodes.len())
         .filter(|&n| machine_of(graph, n) == Some(machine))
         .collect();
+    // Validation gives an external node a machine of its own.
+    if let Some(&node) = local
+        .iter()
+        .find(|&&n| graph.nodes[n].descriptor.kind == super::external::KIND)
+    {
+        return Err(PlanError::ExternalMachine {
+            file,
+            machine: machine.to_string(),
+            node: graph.nodes[node].id.clone(),
+        });
+    }
     let mut outgoing: Vec<Outgoing> = Vec::new();
     let mut incoming: Vec<Incoming> = Vec::new();
     let mut neighbours = BTreeSet::new();

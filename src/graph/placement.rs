@@ -30,6 +30,7 @@ pub(crate) fn check(
             ));
         }
     }
+    check_external(spec, descriptors, &mut problems);
     let is_placed = |n: &NodeSpec| n.machine.is_some() || !n.replicas_by_machine.is_empty();
     if !spec.nodes.iter().any(is_placed) {
         return problems;
@@ -134,5 +135,89 @@ fn check_spread(
         report(format!(
             "its input comes from `{from}`, which is spread over machines too; place one of them on a single machine"
         ));
+    }
+}
+
+fn is_external(descriptor: Option<&OperatorDescriptor>) -> bool {
+    descriptor.is_some_and(|d| d.kind == crate::distributed::external::KIND)
+}
+
+/// An external node (`operator: external`) runs in a process of its own: it needs a machine
+/// that holds no other node, one worker, and plain streams in and out (no spread neighbours).
+fn check_external(
+    spec: &GraphSpec,
+    descriptors: &[Option<&OperatorDescriptor>],
+    problems: &mut Vec<(Location, Option<String>, String)>,
+) {
+    let spread = |id: &str| {
+        spec.find(id)
+            .is_some_and(|node| !node.replicas_by_machine.is_empty())
+    };
+    for (index, node) in spec.nodes.iter().enumerate() {
+        if !is_external(descriptors[index]) {
+            continue;
+        }
+        let mut report = |location: &Location, message: String| {
+            problems.push((location.clone(), Some(node.id.clone()), message));
+        };
+        if node.replicas != 1 || !node.replicas_by_machine.is_empty() {
+            report(
+                &node.replicas_location,
+                "an external node runs as one process: it takes no `replicas:`".into(),
+            );
+        }
+        let Some(machine) = &node.machine else {
+            report(
+                &node.location,
+                "an external node runs in a process of its own: place it with `machine:` (and every other node too)".into(),
+            );
+            continue;
+        };
+        let sharing: Vec<&str> = spec
+            .nodes
+            .iter()
+            .filter(|other| {
+                other.id != node.id
+                    && (other.machine.as_deref() == Some(machine)
+                        || other.replicas_by_machine.iter().any(|(m, _)| m == machine))
+            })
+            .map(|other| other.id.as_str())
+            .collect();
+        if !sharing.is_empty() {
+            report(
+                &node.machine_location,
+                format!(
+                    "an external node needs a machine of its own, but `{machine}` also holds {}",
+                    sharing
+                        .iter()
+                        .map(|id| format!("`{id}`"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            );
+        }
+        for edge in &node.inputs {
+            let from = edge.from.split('/').next().unwrap_or_default();
+            if spread(from) {
+                report(
+                    &edge.location,
+                    format!("an external node cannot read from `{from}`, which is spread over machines"),
+                );
+            }
+        }
+        let prefix = format!("{}/", node.id);
+        for consumer in &spec.nodes {
+            if !consumer.replicas_by_machine.is_empty()
+                && consumer.inputs.iter().any(|e| e.from.starts_with(&prefix))
+            {
+                report(
+                    &consumer.location,
+                    format!(
+                        "`{}` is spread over machines and cannot read from the external node `{}`",
+                        consumer.id, node.id
+                    ),
+                );
+            }
+        }
     }
 }

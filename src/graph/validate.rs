@@ -6,6 +6,7 @@ use super::spec::{GraphSpec, NodeSpec};
 use crate::registry::Registry;
 use core3d_api::OperatorDescriptor;
 use serde_json::{Map, Value};
+use std::borrow::Cow;
 use std::collections::{BTreeMap, HashMap};
 use std::path::PathBuf;
 
@@ -103,11 +104,13 @@ pub fn validate(spec: &GraphSpec, registry: &Registry) -> Result<Graph, GraphErr
         }
     }
 
-    let descriptors: Vec<Option<&OperatorDescriptor>> = spec
+    let owned: Vec<Option<Cow<OperatorDescriptor>>> = spec
         .nodes
         .iter()
         .map(|node| check_node(&mut checker, node, registry))
         .collect();
+    let descriptors: Vec<Option<&OperatorDescriptor>> =
+        owned.iter().map(|d| d.as_deref()).collect();
 
     let index_of: HashMap<&str, usize> = spec
         .nodes
@@ -193,7 +196,7 @@ fn check_node<'r>(
     checker: &mut Checker,
     node: &NodeSpec,
     registry: &'r Registry,
-) -> Option<&'r OperatorDescriptor> {
+) -> Option<Cow<'r, OperatorDescriptor>> {
     let Some(descriptor) = registry.get(&node.operator) else {
         let message = format!(
             "unknown operator `{}`; known kinds: {}",
@@ -208,7 +211,19 @@ fn check_node<'r>(
         .iter()
         .map(|(name, value)| (name.clone(), value.value.clone()))
         .collect();
-    for problem in descriptor.check_params(&params) {
+    let (descriptor, problems) = if descriptor.kind == crate::distributed::external::KIND {
+        // Its ports come from its params.
+        match crate::distributed::external::configure(descriptor, &params, registry) {
+            Ok(configured) => (Some(Cow::Owned(configured)), Vec::new()),
+            Err(problems) => (None, problems),
+        }
+    } else {
+        (
+            Some(Cow::Borrowed(descriptor)),
+            descriptor.check_params(&params),
+        )
+    };
+    for problem in problems {
         let location = problem
             .param
             .as_ref()
@@ -218,6 +233,8 @@ fn check_node<'r>(
             .unwrap_or_else(|| node.location.clone());
         checker.report(&location, Some(&node.id), problem.message);
     }
+    // An external node whose ports could not be read has nothing to check its wiring against.
+    let descriptor = descriptor?;
     if node.replicas == 0 {
         checker.report(
             &node.replicas_location,

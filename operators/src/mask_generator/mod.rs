@@ -6,10 +6,12 @@
 
 pub mod amg;
 pub mod automatic;
+mod depth_bands;
 mod felzenszwalb;
 mod geometric;
 pub mod progressive;
 
+pub use depth_bands::DepthBandsParams;
 pub use geometric::GeometricParams;
 
 use core3d_api::{Frame, MaskSet, OperatorDescriptor, PortSpec};
@@ -19,6 +21,14 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
         "mask_generator/geometric",
         "Learning-free masks: graph-based segmentation (Felzenszwalb-Huttenlocher) over depth discontinuities, surface normals and colour",
         |params, _| Ok(geometric::build(params)),
+    )
+    .input(PortSpec::of::<Frame>("frames", "RGB-D frames"))
+    .output(PortSpec::of::<MaskSet>("masks", "one mask set per frame"))
+    .replicable(),
+    OperatorDescriptor::new::<DepthBandsParams, _>(
+        "mask_generator/depth_bands",
+        "Learning-free masks: one mask per depth band of band_m metres (the back-projector's DBSCAN separates objects within a band)",
+        |params, _| Ok(depth_bands::build(params)),
     )
     .input(PortSpec::of::<Frame>("frames", "RGB-D frames"))
     .output(PortSpec::of::<MaskSet>("masks", "one mask set per frame"))
