@@ -3,52 +3,11 @@
 
 mod common;
 
-use std::io::Read;
+mod distributed_support;
+
+use distributed_support::{core3d, finish, free_port};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
-
-/// A port that was free a moment ago (Zenoh cannot report a `:0` port without `unstable`).
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
-fn core3d(args: &[&str]) -> Command {
-    let mut command = Command::new(env!("CARGO_BIN_EXE_core3d"));
-    command
-        .args(args)
-        .current_dir(common::root())
-        .env_remove("RUST_LOG")
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped());
-    command
-}
-
-/// Waits for `child` at most `limit`; kills it on overrun. Exit code (None: killed) and stderr.
-fn finish(mut child: Child, limit: Duration) -> (Option<i32>, String, Duration) {
-    let started = Instant::now();
-    let status = loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            break Some(status);
-        }
-        if started.elapsed() > limit {
-            let _ = child.kill();
-            let _ = child.wait();
-            break None;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
-    let mut stderr = String::new();
-    if let Some(mut pipe) = child.stderr.take() {
-        let _ = pipe.read_to_string(&mut stderr);
-    }
-    assert!(!stderr.contains("panicked"), "{stderr}");
-    (status.and_then(|s| s.code()), stderr, started.elapsed())
-}
+use std::time::Duration;
 
 /// Runs `graph` as two processes: `listener` listens, `connector` connects.
 fn run_pair(
