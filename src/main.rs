@@ -159,7 +159,8 @@ enum Command {
     /// Run the built-in benchmarks and print ratios against their baselines.
     Bench {
         /// Which benchmark: pipeline, merger, backproject, record, embed (CLIP crop embedder)
-        /// or masks (SAM; embed and masks need models, see docs/models.md, and are not in all), or all.
+        /// or masks (SAM; embed and masks need models, see docs/models.md, and are not in all),
+        /// zenoh (two processes over Zenoh; not in all), or all.
         #[arg(default_value = "all")]
         which: String,
         /// Frames for the pipeline benchmark.

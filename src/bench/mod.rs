@@ -9,6 +9,8 @@
 //! - `embed` (its own module, not part of `all`): the CLIP crop embedder on a ViT-B/32-shaped
 //!   encoder.
 //! - `backproject`: see `backproject.rs`.
+//! - `zenoh` (`zenoh.rs`, not part of `all`): frames between two processes over Zenoh
+//!   against one process and raw Zenoh; peak memory with a stalled consumer.
 //! - `masks` (`masks.rs`): SAM automatic masks with a random-weight SAM vit_b: decoder calls/s,
 //!   masks per frame, the share of time outside onnxruntime. Not part of `all` (needs a model).
 
@@ -16,6 +18,7 @@ mod backproject;
 mod embed;
 mod masks;
 mod record;
+mod zenoh;
 
 use crate::graph::{validate, GraphSpec, NodeSpec};
 use crate::registry::Registry;
@@ -42,6 +45,7 @@ pub fn run_named(which: &str, frames: u64) -> Result<String> {
         "embed" => report.push_str(&embed::embed()?),
         "backproject" => report.push_str(&backproject::run()?),
         "masks" => report.push_str(&masks::run()?),
+        "zenoh" => report.push_str(&zenoh::run_bench(frames)?),
         "all" => {
             report.push_str(&pipeline(frames)?);
             report.push('\n');
@@ -50,7 +54,7 @@ pub fn run_named(which: &str, frames: u64) -> Result<String> {
             report.push_str(&record::record_overhead(5)?);
         }
         other => bail!(
-            "unknown benchmark `{other}`; choose pipeline, merger, backproject, record, embed, masks or all"
+            "unknown benchmark `{other}`; choose pipeline, merger, backproject, record, embed, masks, zenoh or all"
         ),
     }
     Ok(report)

@@ -14,6 +14,7 @@ pub mod config;
 pub mod error;
 pub mod keys;
 pub mod peer;
+pub mod raw;
 pub mod stream;
 pub mod wire;
 
