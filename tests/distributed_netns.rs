@@ -53,8 +53,24 @@ impl Link {
         ip(&["link", "add", &va, "type", "veth", "peer", "name", &vb])?;
         ip(&["link", "set", &va, "netns", &link.a])?;
         ip(&["link", "set", &vb, "netns", &b])?;
-        ip(&["-n", &link.a, "addr", "add", &format!("{subnet}.1/24"), "dev", &va])?;
-        ip(&["-n", &b, "addr", "add", &format!("{subnet}.2/24"), "dev", &vb])?;
+        ip(&[
+            "-n",
+            &link.a,
+            "addr",
+            "add",
+            &format!("{subnet}.1/24"),
+            "dev",
+            &va,
+        ])?;
+        ip(&[
+            "-n",
+            &b,
+            "addr",
+            "add",
+            &format!("{subnet}.2/24"),
+            "dev",
+            &vb,
+        ])?;
         for (ns, dev) in [(&link.a, &va), (&b, &vb)] {
             ip(&["-n", ns, "link", "set", dev, "up"])?;
             ip(&["-n", ns, "link", "set", "lo", "up"])?;
@@ -112,7 +128,13 @@ fn two_namespaces_over_a_lossy_delayed_veth_write_the_single_process_map() {
     let dir = tempfile::tempdir().unwrap();
     let (single, mapper) = (dir.path().join("single"), dir.path().join("mapper"));
     let fast = ["--set", "masks.stride=8"];
-    let mut args = vec!["run", "graphs/distributed-2.yaml", "-q", "--out", single.to_str().unwrap()];
+    let mut args = vec![
+        "run",
+        "graphs/distributed-2.yaml",
+        "-q",
+        "--out",
+        single.to_str().unwrap(),
+    ];
     args.extend_from_slice(&fast);
     let (code, stderr, _) = finish(core3d(&args).spawn().unwrap(), Duration::from_secs(240));
     assert_eq!(code, Some(0), "{stderr}");
@@ -133,7 +155,11 @@ fn two_namespaces_over_a_lossy_delayed_veth_write_the_single_process_map() {
         ];
         args.push(out.to_str().unwrap());
         args.extend_from_slice(&fast);
-        let ns = if machine == "mapper" { &link.b } else { &link.a };
+        let ns = if machine == "mapper" {
+            &link.b
+        } else {
+            &link.a
+        };
         in_namespace(ns, &args)
     };
     let listener = side("mapper", "--listen", &mapper);

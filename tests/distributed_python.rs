@@ -171,7 +171,10 @@ fn killing_the_python_process_stops_core3d_naming_it() {
     py.kill().unwrap();
     let _ = py.wait();
     let (code, stderr, took) = finish(core, Duration::from_secs(10));
-    assert!(code.is_some(), "core3d still ran 10 s after the Python node died");
+    assert!(
+        code.is_some(),
+        "core3d still ran 10 s after the Python node died"
+    );
     assert_ne!(code, Some(0), "{stderr}");
     assert!(
         stderr.contains("lost machine `py`") && stderr.contains("core3d/endless-py/alive/py"),
@@ -253,8 +256,7 @@ fn a_python_operator_whose_ports_differ_from_the_graph_is_refused() {
     let (code, stderr, _) = finish(child, Duration::from_secs(30));
     assert_eq!(code, Some(2), "{stderr}");
     assert!(
-        stderr.contains("node `masks` declares inputs")
-            && stderr.contains("core3d.Segments3D"),
+        stderr.contains("node `masks` declares inputs") && stderr.contains("core3d.Segments3D"),
         "{stderr}"
     );
 }
@@ -281,7 +283,9 @@ fn core3d_does_not_run_an_external_machine_or_an_external_node_in_one_process() 
     ]);
     assert_eq!(code, 2, "{stderr}");
     assert!(
-        stderr.contains("machine `python` holds the external node `masks`, which core3d does not run"),
+        stderr.contains(
+            "machine `python` holds the external node `masks`, which core3d does not run"
+        ),
         "{stderr}"
     );
     let dir = tempfile::tempdir().unwrap();
@@ -377,7 +381,8 @@ fn external_wiring_is_validated_like_builtin_kinds() {
         "nodes:\n  - id: frames\n    operator: frame_source/blank\n  - id: masks\n    operator: external\n    inputs: {frames: frames/frames}\n    params: {inputs: {frames: core3d.Frame}}\n",
     );
     assert!(
-        unplaced.contains("an external node runs in a process of its own: place it with `machine:`"),
+        unplaced
+            .contains("an external node runs in a process of its own: place it with `machine:`"),
         "{unplaced}"
     );
 

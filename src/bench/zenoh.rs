@@ -37,7 +37,13 @@ fn peak_rss(pid: u32) -> u64 {
     status
         .lines()
         .find_map(|line| line.strip_prefix("VmHWM:"))
-        .and_then(|rest| rest.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
+        .and_then(|rest| {
+            rest.trim()
+                .trim_end_matches("kB")
+                .trim()
+                .parse::<u64>()
+                .ok()
+        })
         .map_or(0, |kb| kb * 1024)
 }
 
@@ -58,11 +64,27 @@ struct PairRun {
     peak_receiver: u64,
 }
 
-fn spawn_side(exe: &Path, graph: &Path, machine: &str, flag: &str, endpoint: &str, out: &Path) -> Result<Child> {
+fn spawn_side(
+    exe: &Path,
+    graph: &Path,
+    machine: &str,
+    flag: &str,
+    endpoint: &str,
+    out: &Path,
+) -> Result<Child> {
     Command::new(exe)
         .arg("run")
         .arg(graph)
-        .args(["-q", "--machine", machine, flag, endpoint, "--peer-timeout", "30", "--out"])
+        .args([
+            "-q",
+            "--machine",
+            machine,
+            flag,
+            endpoint,
+            "--peer-timeout",
+            "30",
+            "--out",
+        ])
         .arg(out)
         .env_remove("RUST_LOG")
         .stdout(Stdio::null())
@@ -169,11 +191,8 @@ pub fn run_bench(frames: u64) -> Result<String> {
     let dir = scratch_dir()?;
     let graph = dir.join("bench-zenoh.yaml");
     std::fs::write(&graph, graph_yaml(frames))?;
-    let payload = core3d_transport::wire::encode_data(
-        0,
-        0,
-        &core3d_api::codec::encode(&blank_frame())?,
-    );
+    let payload =
+        core3d_transport::wire::encode_data(0, 0, &core3d_api::codec::encode(&blank_frame())?);
     let result = (|| -> Result<String> {
         let pair = two_processes(&exe, &dir, &graph, None)?;
         let local = one_process(frames)?;

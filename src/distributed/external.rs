@@ -23,9 +23,18 @@ pub struct ExternalParams {
 
 impl Params for ExternalParams {
     const DOCS: &'static [(&'static str, &'static str)] = &[
-        ("inputs", "input ports and their message types, e.g. {frames: core3d.Frame}"),
-        ("outputs", "output ports and their message types, e.g. {masks: core3d.MaskSet}"),
-        ("config", "free-form settings handed to the external operator (core3d does not read them)"),
+        (
+            "inputs",
+            "input ports and their message types, e.g. {frames: core3d.Frame}",
+        ),
+        (
+            "outputs",
+            "output ports and their message types, e.g. {masks: core3d.MaskSet}",
+        ),
+        (
+            "config",
+            "free-form settings handed to the external operator (core3d does not read them)",
+        ),
     ];
 }
 

@@ -201,7 +201,9 @@ fn check_external(
             if spread(from) {
                 report(
                     &edge.location,
-                    format!("an external node cannot read from `{from}`, which is spread over machines"),
+                    format!(
+                        "an external node cannot read from `{from}`, which is spread over machines"
+                    ),
                 );
             }
         }

@@ -32,7 +32,10 @@ impl Default for DepthBandsParams {
 impl Params for DepthBandsParams {
     const DOCS: &'static [(&'static str, &'static str)] = &[
         ("band_m", "depth range of one band (m)"),
-        ("near_m", "bands start at this depth (m); nearer pixels are not masked"),
+        (
+            "near_m",
+            "bands start at this depth (m); nearer pixels are not masked",
+        ),
         ("far_m", "pixels at or beyond this depth (m) are not masked"),
         ("min_area", "bands covering fewer pixels give no mask"),
     ];
@@ -139,7 +142,12 @@ mod tests {
         assert_eq!(masks[0].area, 2);
         assert!(masks[0].contains(0, 0) && masks[0].contains(2, 0));
         assert_eq!(
-            (masks[0].bbox.x0, masks[0].bbox.y0, masks[0].bbox.x1, masks[0].bbox.y1),
+            (
+                masks[0].bbox.x0,
+                masks[0].bbox.y0,
+                masks[0].bbox.x1,
+                masks[0].bbox.y1
+            ),
             (0, 0, 3, 1)
         );
         assert_eq!(masks[1].area, 3);

@@ -4,14 +4,16 @@
 //! and its `score` its certainty; see [`super::progressive::progressive_filter`].
 
 use super::progressive::progressive_filter;
-use core3d_api::{Input, MaskSet, NodeInstance, Operator, OperatorError, Outputs, ParamProblem, Params};
+use core3d_api::{
+    Input, Mask, MaskSet, NodeInstance, Operator, OperatorError, Outputs, ParamProblem, Params,
+};
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ProgressiveFilterParams {
     pub certainty_threshold: f32,
-    pub overlap_thresholds: Vec<f32>,
+    pub overlap_thresholds: Vec<f64>,
 }
 
 impl Default for ProgressiveFilterParams {
@@ -32,10 +34,20 @@ impl Params for ProgressiveFilterParams {
     fn check(&self) -> Vec<ParamProblem> {
         let mut problems = Vec::new();
         if self.overlap_thresholds.is_empty() {
-            problems.push(ParamProblem::new("overlap_thresholds", "give at least one tau_k"));
+            problems.push(ParamProblem::new(
+                "overlap_thresholds",
+                "give at least one tau_k",
+            ));
         }
-        if self.overlap_thresholds.iter().any(|t| !(0.0..=1.0).contains(t)) {
-            problems.push(ParamProblem::new("overlap_thresholds", "each tau_k must lie in [0, 1]"));
+        if self
+            .overlap_thresholds
+            .iter()
+            .any(|t| !(0.0..=1.0).contains(t))
+        {
+            problems.push(ParamProblem::new(
+                "overlap_thresholds",
+                "each tau_k must lie in [0, 1]",
+            ));
         }
         problems
     }
@@ -52,26 +64,64 @@ struct LevelFilter {
 impl Operator for LevelFilter {
     fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
         let candidates = input.get::<MaskSet>()?;
-        let depth = self.params.overlap_thresholds.len();
-        let mut levels = vec![Vec::new(); depth];
-        for mask in &candidates.masks {
+        let frame = candidates.frame.clone();
+        let masks = self.filter(&candidates.masks);
+        outputs.send::<MaskSet>("masks", input.seq, MaskSet { frame, masks })
+    }
+}
+
+impl LevelFilter {
+    fn filter(&self, candidates: &[Mask]) -> Vec<Mask> {
+        let thresholds: Vec<f32> = self
+            .params
+            .overlap_thresholds
+            .iter()
+            .map(|&t| t as f32)
+            .collect();
+        let mut levels = vec![Vec::new(); thresholds.len()];
+        for mask in candidates {
             if let Some(level) = levels.get_mut(mask.level as usize) {
                 level.push(mask.clone());
             }
         }
-        let masks = progressive_filter(
-            levels,
-            self.params.certainty_threshold,
-            &self.params.overlap_thresholds,
-        );
-        let frame = candidates.frame.clone();
-        outputs.send::<MaskSet>("masks", input.seq, MaskSet { frame, masks })
+        progressive_filter(levels, self.params.certainty_threshold, &thresholds)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn rect(x0: u32, x1: u32, score: f32, level: u8) -> Mask {
+        let pixels: Vec<(u32, u32)> = (0..2).flat_map(|y| (x0..x1).map(move |x| (x, y))).collect();
+        Mask::from_pixels(&pixels, score, level).unwrap()
+    }
+
+    #[test]
+    fn candidates_are_filtered_level_by_level() {
+        let filter = LevelFilter {
+            params: ProgressiveFilterParams {
+                certainty_threshold: 0.5,
+                overlap_thresholds: vec![1.0, 0.5],
+            },
+        };
+        // Level 1 listed first: grouping by level must still filter it after level 0.
+        // Level 0: x 0..10 (kept) and an uncertain one (dropped). Level 1: x 0..4 lies wholly
+        // inside the level-0 mask (overlap 1 >= 0.5, dropped); x 8..20 overlaps 2/12 (kept);
+        // a level-2 mask has no tau and is dropped.
+        let kept = filter.filter(&[
+            rect(0, 4, 0.9, 1),
+            rect(8, 20, 0.9, 1),
+            rect(0, 10, 0.9, 0),
+            rect(30, 40, 0.4, 0),
+            rect(50, 60, 0.9, 2),
+        ]);
+        let boxes: Vec<(u32, u32, u8)> = kept
+            .iter()
+            .map(|m| (m.bbox.x0, m.bbox.x1, m.level))
+            .collect();
+        assert_eq!(boxes, [(0, 10, 0), (8, 20, 1)]);
+    }
 
     #[test]
     fn thresholds_must_be_fractions() {
