@@ -147,6 +147,13 @@ mod tests {
         serde_json::from_str(json).unwrap()
     }
 
+    fn problems_of(result: Result<OperatorDescriptor, Vec<ParamProblem>>) -> Vec<ParamProblem> {
+        match result {
+            Ok(descriptor) => panic!("`{}` was accepted", descriptor.kind),
+            Err(problems) => problems,
+        }
+    }
+
     #[test]
     fn declared_ports_get_the_registered_message_types() {
         let registry = Registry::builtin();
@@ -169,12 +176,11 @@ mod tests {
     fn unknown_types_bad_port_names_and_no_inputs_are_problems() {
         let registry = Registry::builtin();
         let generic = registry.get(KIND).unwrap();
-        let problems = configure(
+        let problems = problems_of(configure(
             generic,
             &params(r#"{"inputs": {"a/b": "core3d.Frame"}, "outputs": {"masks": "core3d.Masks"}}"#),
             &registry,
-        )
-        .unwrap_err();
+        ));
         let text: Vec<&str> = problems.iter().map(|p| p.message.as_str()).collect();
         assert!(text[0].contains("port name `a/b`"), "{text:?}");
         assert!(
@@ -182,9 +188,9 @@ mod tests {
                 && text[1].contains("core3d.MaskSet"),
             "{text:?}"
         );
-        let none = configure(generic, &params(r#"{"outputs": {}}"#), &registry).unwrap_err();
+        let none = problems_of(configure(generic, &params(r#"{"outputs": {}}"#), &registry));
         assert!(none[0].message.contains("at least one input"), "{none:?}");
-        let unknown = configure(generic, &params(r#"{"ports": {}}"#), &registry).unwrap_err();
+        let unknown = problems_of(configure(generic, &params(r#"{"ports": {}}"#), &registry));
         assert!(unknown[0].message.contains("unknown param `ports`"));
     }
 

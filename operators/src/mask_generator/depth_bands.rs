@@ -44,7 +44,8 @@ impl Params for DepthBandsParams {
         let mut problems = Vec::new();
         require_positive(&mut problems, "band_m", self.band_m as f64);
         require_non_negative(&mut problems, "near_m", self.near_m as f64);
-        if !(self.far_m > self.near_m) {
+        // NaN fails too.
+        if self.far_m.partial_cmp(&self.near_m) != Some(std::cmp::Ordering::Greater) {
             problems.push(ParamProblem::new("far_m", "far_m must be above near_m"));
         }
         problems
