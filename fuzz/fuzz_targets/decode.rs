@@ -6,8 +6,11 @@
 use core3d_api::{
     codec, EmbeddedMasks, Frame, MaskSet, ObjectMap, Query, QueryAnswer, Segments3D,
 };
-use core3d_transport::wire;
 use libfuzzer_sys::fuzz_target;
+
+#[path = "../../transport/src/wire.rs"]
+#[allow(dead_code)]
+mod wire;
 
 fuzz_target!(|bytes: &[u8]| {
     let _ = wire::decode_credit(bytes);
