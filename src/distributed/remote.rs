@@ -94,7 +94,7 @@ fn sent(result: Result<Sent, core3d_transport::TransportError>) -> Result<(), Op
 impl Operator for SenderNode {
     fn process(&mut self, input: &Input, _outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
         let bytes = self.port.message.encode(&input.data)?;
-        sent(self.sender.send(input.seq, &bytes))
+        sent(self.sender.send(input.seq, bytes))
     }
 
     fn finish(&mut self, _outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
@@ -130,7 +130,7 @@ impl Operator for DealNode {
         let bytes = self.port.message.encode(&input.data)?;
         let slot = self.dealt % self.senders.len();
         self.dealt += 1;
-        sent(self.senders[slot].send(input.seq, &bytes))
+        sent(self.senders[slot].send(input.seq, bytes))
     }
 
     fn finish(&mut self, _outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
@@ -183,7 +183,7 @@ impl core3d_api::OutputSink for WorkerSink<'_> {
             .and_then(|bytes| {
                 streams
                     .iter_mut()
-                    .try_for_each(|stream| sent(stream.send(seq, &bytes)))
+                    .try_for_each(|stream| sent(stream.send(seq, bytes.clone())))
             });
         outcome.map_err(|error| {
             self.error.get_or_insert(error);
@@ -224,7 +224,7 @@ impl Operator for WorkerNode {
     fn process(&mut self, input: &Input, _outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
         self.call(|operator, outputs| operator.process(input, outputs))?;
         for stream in self.streams.iter_mut().flatten() {
-            sent(stream.send(input.seq, &[]))?;
+            sent(stream.send(input.seq, Vec::new()))?;
         }
         Ok(())
     }

@@ -13,8 +13,10 @@ use crate::error::TransportError;
 use crate::keys::StreamKeys;
 use crate::peer::{Peer, Shared};
 use crate::wire::{self, Frame};
+use std::io::Write;
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
+use zenoh::bytes::ZBytes;
 use zenoh::handlers::FifoChannelHandler;
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::qos::CongestionControl;
@@ -142,7 +144,7 @@ impl RemoteSender {
         }
     }
 
-    fn put(&mut self, bytes: Vec<u8>) -> Result<Sent, TransportError> {
+    fn put(&mut self, bytes: impl Into<ZBytes>) -> Result<Sent, TransportError> {
         let needed = (self.sent + 1).saturating_sub(self.window);
         if self.wait_consumed(needed)? == Sent::ConsumerStopped {
             return Ok(Sent::ConsumerStopped);
@@ -155,10 +157,15 @@ impl RemoteSender {
         Ok(Sent::Delivered)
     }
 
-    /// Sends one message (codec bytes) of frame `seq`, waiting for credit first.
-    pub fn send(&mut self, seq: u64, payload: &[u8]) -> Result<Sent, TransportError> {
-        let bytes = wire::encode_data(self.sent, seq, payload);
-        self.put(bytes)
+    /// Sends one message (codec bytes) of frame `seq`, waiting for credit first. The header
+    /// and the payload travel as two slices of one sample: the payload is not copied here.
+    pub fn send(&mut self, seq: u64, payload: Vec<u8>) -> Result<Sent, TransportError> {
+        let mut sample = ZBytes::writer();
+        sample
+            .write_all(&wire::encode_data(self.sent, seq, &[]))
+            .map_err(TransportError::zenoh)?;
+        sample.append(ZBytes::from(payload));
+        self.put(sample.finish())
     }
 
     /// Sends the end of the stream and waits until the consumer has taken it.
@@ -176,6 +183,18 @@ impl RemoteSender {
 pub enum Received {
     Message { seq: u64, payload: Vec<u8> },
     End,
+}
+
+/// The first `DATA_HEADER_LEN` bytes of a sample (fewer when it is shorter) and the rest.
+fn split_header(bytes: &ZBytes) -> (Vec<u8>, Vec<u8>) {
+    let mut head = Vec::with_capacity(wire::DATA_HEADER_LEN);
+    let mut body = Vec::with_capacity(bytes.len().saturating_sub(wire::DATA_HEADER_LEN));
+    for slice in bytes.slices() {
+        let take = (wire::DATA_HEADER_LEN - head.len()).min(slice.len());
+        head.extend_from_slice(&slice[..take]);
+        body.extend_from_slice(&slice[take..]);
+    }
+    (head, body)
 }
 
 /// The consuming end of a remote edge.
@@ -272,14 +291,14 @@ impl RemoteReceiver {
                 self.shared.check_alive(&self.producer)?;
                 continue;
             };
-            let bytes = sample.payload().to_bytes();
-            let frame = wire::decode_frame(&bytes).map_err(|e| self.bad(e))?;
+            // One copy out of Zenoh's buffers: the header apart, the payload into its own Vec.
+            let (head, body) = split_header(sample.payload());
+            let frame = wire::decode_frame(&head).map_err(|e| self.bad(e))?;
             return match frame {
-                Frame::Data {
-                    index,
-                    seq,
-                    payload,
-                } => {
+                Frame::End { .. } if !body.is_empty() => {
+                    Err(self.bad(wire::WireError::TrailingBytes(body.len())))
+                }
+                Frame::Data { index, seq, .. } => {
                     if index != self.consumed {
                         return Err(self.bad(format!(
                             "message #{index} arrived where #{} was due (lost or reordered)",
@@ -287,10 +306,7 @@ impl RemoteReceiver {
                         )));
                     }
                     self.unacknowledged = true;
-                    Ok(Received::Message {
-                        seq,
-                        payload: payload.to_vec(),
-                    })
+                    Ok(Received::Message { seq, payload: body })
                 }
                 Frame::End { count } => {
                     if count != self.consumed {
@@ -305,5 +321,25 @@ impl RemoteReceiver {
                 }
             };
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_header_is_split_off_across_slices() {
+        // A 22-byte header split 3 + 19 + the first payload byte, then the rest of the payload.
+        let sample = wire::encode_data(5, 9, b"abc");
+        let mut bytes = ZBytes::writer();
+        bytes.append(ZBytes::from(sample[..3].to_vec()));
+        bytes.append(ZBytes::from(sample[3..23].to_vec()));
+        bytes.append(ZBytes::from(sample[23..].to_vec()));
+        let (head, body) = split_header(&bytes.finish());
+        assert_eq!(head, sample[..wire::DATA_HEADER_LEN]);
+        assert_eq!(body, b"abc");
+        let (head, body) = split_header(&ZBytes::from(b"C3DT".to_vec()));
+        assert_eq!((head.as_slice(), body.len()), (&b"C3DT"[..], 0));
     }
 }
