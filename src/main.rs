@@ -411,7 +411,7 @@ fn execute(command: Command) -> Result<ExitCode> {
                 }
                 Ok(())
             };
-            let graph = match load(&file, &registry, &sets, input.as_deref()) {
+            let mut graph = match load(&file, &registry, &sets, input.as_deref()) {
                 Ok(graph) => graph,
                 Err(error) => return Ok(report_graph_error(&error)),
             };
@@ -420,7 +420,7 @@ fn execute(command: Command) -> Result<ExitCode> {
             }
             let stop = StopHandle::new();
             install_interrupt_handler(stop.clone())?;
-            let recording = record.start(&graph)?;
+            let recording = record.start(&mut graph)?;
             let options = RunOptions {
                 out_dir: out.clone(),
                 channel_capacity: capacity,

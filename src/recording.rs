@@ -3,13 +3,65 @@
 
 use crate::graph::Graph;
 use crate::runtime::{EdgeTap, TapProbe, Taps};
-use core3d_api::MessageType;
+use core3d_api::{Message, MessageType, ObjectMap};
 use core3d_recording::{
-    Observer, RecordingError, RecordingHandle, RecordingSession, RecordingSummary,
+    ChunkCompression, Observer, RecordingError, RecordingHandle, RecordingSession,
+    RecordingSummary,
 };
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use std::time::Duration;
+
+/// The output port on which a merger emits the map so far (`snapshot_every`).
+const SNAPSHOT_PORT: &str = "snapshots";
+/// The output port of the final map, whose Foxglove channels the snapshots draw into.
+const MAP_PORT: &str = "map";
+/// The param that sets how often a node emits snapshots.
+const SNAPSHOT_PARAM: &str = "snapshot_every";
+/// `--snapshot-every` unless told: the map grows in the viewer every few frames, and a long run
+/// does not spend its time building maps nobody looks at.
+pub const DEFAULT_SNAPSHOT_EVERY: usize = 5;
+
+/// The Foxglove channel prefix of an edge: its own topic, except that a node's map snapshots
+/// draw into the channels of its final map, so one map channel grows through the run and ends
+/// on the final map. (The core3d channels stay one per edge.)
+fn viz_topic(node: &str, port: &str, message_type: MessageType) -> String {
+    if port == SNAPSHOT_PORT && message_type.name == ObjectMap::NAME {
+        format!("/{node}/{MAP_PORT}")
+    } else {
+        format!("/{node}/{port}")
+    }
+}
+
+/// Makes every node that can emit map snapshots, and whose `snapshot_every` the graph leaves
+/// unset, emit them every `every` frames, when its snapshots are recorded or shown. Returns
+/// the nodes changed.
+pub fn enable_snapshots(
+    graph: &mut Graph,
+    edges: Option<&BTreeSet<(String, String)>>,
+    every: usize,
+) -> Vec<String> {
+    let mut changed = Vec::new();
+    if every == 0 {
+        return changed;
+    }
+    for node in &mut graph.nodes {
+        let emits = node
+            .descriptor
+            .outputs
+            .iter()
+            .any(|p| p.name == SNAPSHOT_PORT && p.message.name == ObjectMap::NAME);
+        let has_param = node.descriptor.params.iter().any(|p| p.name == SNAPSHOT_PARAM);
+        let tapped = edges.is_none_or(|e| e.contains(&(node.id.clone(), SNAPSHOT_PORT.into())));
+        if emits && has_param && tapped && !node.params.contains_key(SNAPSHOT_PARAM) {
+            node.params
+                .insert(SNAPSHOT_PARAM.to_string(), serde_json::Value::from(every));
+            changed.push(node.id.clone());
+        }
+    }
+    changed
+}
 
 /// The edges to record: every output port of the graph, or those named `node/port`.
 pub fn select_edges(
@@ -59,7 +111,11 @@ impl EdgeTap for RecordTap {
                 return None;
             }
         }
-        let edge = self.session.edge(format!("/{node}/{port}"), message_type);
+        let edge = self.session.edge(
+            format!("/{node}/{port}"),
+            viz_topic(node, port, message_type),
+            message_type,
+        );
         let session = self.session.clone();
         Some(Box::new(move |seq, data| session.record(edge, seq, data)))
     }
@@ -77,11 +133,12 @@ impl Recording {
     /// sees those channels too (the live view).
     pub fn start(
         path: Option<&Path>,
+        compression: ChunkCompression,
         edges: Option<BTreeSet<(String, String)>>,
         foxglove: bool,
         observer: Option<Box<dyn Observer>>,
     ) -> Result<Self, RecordingError> {
-        let (session, handle) = RecordingSession::start(path, foxglove, observer)?;
+        let (session, handle) = RecordingSession::start(path, compression, foxglove, observer)?;
         Ok(Self {
             taps: Taps(Arc::new(RecordTap {
                 session,
@@ -126,11 +183,21 @@ pub struct RecordArgs {
         requires = "live"
     )]
     pub live_addr: String,
+    /// With --live, wait up to SECS for a viewer to connect before the graph starts, so it
+    /// sees the run from the first frame.
+    #[arg(long, value_name = "SECS", requires = "live")]
+    pub live_wait: Option<f64>,
+    /// With --record or --live: a merger whose `snapshot_every` the graph leaves unset emits
+    /// the map so far every N frames, drawn on the map's Foxglove channels, so the map grows
+    /// in the viewer while the graph runs (0: only the final map).
+    #[arg(long, value_name = "N", default_value_t = DEFAULT_SNAPSHOT_EVERY)]
+    pub snapshot_every: usize,
 }
 
 impl RecordArgs {
-    /// Starts the recording (and the live view) these flags ask for, if any.
-    pub fn start(&self, graph: &Graph) -> anyhow::Result<Option<Recording>> {
+    /// Starts the recording (and the live view) these flags ask for, if any. Turns on the
+    /// merger's snapshots (`--snapshot-every`) in `graph`.
+    pub fn start(&self, graph: &mut Graph) -> anyhow::Result<Option<Recording>> {
         if self.record.is_none() && !self.live {
             if !self.record_edges.is_empty() {
                 anyhow::bail!("--record-edges needs --record or --live");
@@ -138,6 +205,9 @@ impl RecordArgs {
             return Ok(None);
         }
         let edges = select_edges(graph, &self.record_edges).map_err(anyhow::Error::msg)?;
+        for node in enable_snapshots(graph, edges.as_ref(), self.snapshot_every) {
+            tracing::info!("{node}: map snapshots every {} frames", self.snapshot_every);
+        }
         let observer: Option<Box<dyn Observer>> = if self.live {
             let server = core3d_recording::live::LiveServer::start(&self.live_addr)
                 .map_err(|e| anyhow::anyhow!("--live-addr {}: {e}", self.live_addr))?;
@@ -146,12 +216,20 @@ impl RecordArgs {
                 eprintln!("warning: the live view is reachable from the network at {address}");
             }
             eprintln!("live view: ws://{address} (Foxglove WebSocket)");
+            if let Some(seconds) = self.live_wait {
+                let wait = Duration::try_from_secs_f64(seconds)
+                    .map_err(|_| anyhow::anyhow!("--live-wait {seconds}: expected seconds >= 0"))?;
+                if !server.wait_for_viewer(wait) {
+                    eprintln!("no viewer connected within {seconds} s; running anyway");
+                }
+            }
             Some(Box::new(server))
         } else {
             None
         };
         Ok(Some(Recording::start(
             self.record.as_deref(),
+            ChunkCompression::default(),
             edges,
             !self.no_foxglove,
             observer,

@@ -90,6 +90,8 @@ fn recorded() -> &'static Recorded {
             recorded.out().to_str().unwrap(),
             "--record",
             recorded.mcap().to_str().unwrap(),
+            "--snapshot-every",
+            "2",
         ]);
         recorded
     })
@@ -230,6 +232,8 @@ fn the_python_mcap_reader_reads_a_recording_and_its_foxglove_channels_decode() {
         ("/masks/masks", "core3d.MaskSet", "msgpack", 4),
         ("/segments/segments", "core3d.Segments3D", "msgpack", 4),
         ("/merge/map", "core3d.ObjectMap", "msgpack", 1),
+        // The merger's snapshots after frames 2 and 4.
+        ("/merge/snapshots", "core3d.ObjectMap", "msgpack", 2),
         ("/frames/frames/image", "foxglove.RawImage", "protobuf", 4),
         ("/frames/frames/depth", "foxglove.RawImage", "protobuf", 4),
         (
@@ -245,8 +249,9 @@ fn the_python_mcap_reader_reads_a_recording_and_its_foxglove_channels_decode() {
             4,
         ),
         ("/masks/masks/overlay", "foxglove.RawImage", "protobuf", 4),
-        ("/merge/map/points", "foxglove.PointCloud", "protobuf", 1),
-        ("/merge/map/objects", "foxglove.SceneUpdate", "protobuf", 1),
+        // The snapshots and the final map draw into the same channels: the map grows.
+        ("/merge/map/points", "foxglove.PointCloud", "protobuf", 3),
+        ("/merge/map/objects", "foxglove.SceneUpdate", "protobuf", 3),
     ];
     for (topic, schema, encoding, count) in expect {
         let entry = &topics[topic];
@@ -282,11 +287,21 @@ fn the_python_mcap_reader_reads_a_recording_and_its_foxglove_channels_decode() {
     assert!((translation[0].as_f64().unwrap() + 0.356_915_921_456_454_2).abs() < 1e-12);
     let map = core3d_operators::map_writer::read_map(&recorded().out()).unwrap();
     let points: usize = map.objects.iter().map(|o| o.point_count()).sum();
-    let cloud = &topics["/merge/map/points"]["first"];
+    let cloud = &topics["/merge/map/points"]["last"];
     assert_eq!(cloud["points"].as_u64(), Some(points as u64));
     assert_eq!(cloud["frame_id"], "world");
-    let scene = &topics["/merge/map/objects"]["first"];
+    let scene = &topics["/merge/map/objects"]["last"];
     assert_eq!(scene["entities"].as_u64(), Some(map.objects.len() as u64));
+    // The snapshot after frame 2 holds fewer points than the final map.
+    let first = topics["/merge/map/points"]["first"]["points"].as_u64().unwrap();
+    assert!(first < points as u64, "{first} vs {points}");
+    // Log times are the frames' timestamps: the snapshots at frames 2 and 4 (index / 30 fps).
+    let times = &topics["/merge/snapshots"]["log_times"];
+    let expected: Vec<u64> = [1u64, 3].iter().map(|i| i * 1_000_000_000 / 30).collect();
+    let found: Vec<u64> = times.as_array().unwrap().iter().map(|t| t.as_u64().unwrap()).collect();
+    for (f, e) in found.iter().zip(&expected) {
+        assert!(f.abs_diff(*e) <= 1, "{found:?} vs {expected:?}");
+    }
 }
 
 fn hex(text: &str) -> String {
@@ -477,7 +492,7 @@ fn assert_map_matches_replica(kind: &str, graph: &str, options: &[&str], sets: &
         }
         assert_eq!(
             a.colors, b.colors,
-            "{kind}: the same JPEG bytes decode alike"
+            "{kind} {options:?}: the same JPEG bytes (or decoded pixels) give the same colours"
         );
     }
     assert_eq!(found.cameras.len(), 4);
@@ -498,6 +513,69 @@ fn a_ros2_recording_gives_the_replica_map() {
 #[test]
 fn a_foxglove_sdk_recording_gives_the_replica_map() {
     assert_map_matches_replica("foxglove", "tests/graphs/foxglove-replica.yaml", &[], &[]);
+}
+
+/// Writer options for raw or re-encoded colour: the pixels frame_source/replica decoded from the
+/// JPEG files (held by the shared recording), so the maps compare the recording's encoding and
+/// not two JPEG decoders (PIL's and the image crate's differ by a few levels).
+fn decoded_colour(encoding: &str) -> [String; 4] {
+    [
+        "--color".into(),
+        encoding.into(),
+        "--pixels-from".into(),
+        recorded().mcap().to_str().unwrap().into(),
+    ]
+}
+
+fn strings(options: &[String]) -> Vec<&str> {
+    options.iter().map(String::as_str).collect()
+}
+
+#[test]
+fn a_ros2_rgb8_recording_gives_the_replica_map() {
+    assert_map_matches_replica(
+        "ros2",
+        "tests/graphs/ros2-replica.yaml",
+        &strings(&decoded_colour("rgb8")),
+        &["frames.color_topic=/camera/color/image_raw"],
+    );
+}
+
+#[test]
+fn a_ros2_bgr8_recording_with_float_depth_and_pose_stamped_gives_the_replica_map() {
+    let mut options = decoded_colour("bgr8").to_vec();
+    options.extend(["--depth-encoding", "32FC1", "--pose", "pose-stamped"].map(String::from));
+    assert_map_matches_replica(
+        "ros2",
+        "tests/graphs/ros2-replica.yaml",
+        &strings(&options),
+        &[
+            "frames.color_topic=/camera/color/image_raw",
+            "frames.pose_topic=/camera/pose",
+        ],
+    );
+}
+
+#[test]
+fn a_ros2_png_recording_gives_the_replica_map() {
+    assert_map_matches_replica(
+        "ros2",
+        "tests/graphs/ros2-replica.yaml",
+        &strings(&decoded_colour("png")),
+        &[],
+    );
+}
+
+#[test]
+fn a_foxglove_raw_rgb8_recording_with_float_depth_gives_the_replica_map() {
+    let mut options = decoded_colour("rgb8").to_vec();
+    options.extend(["--depth-encoding", "32FC1"].map(String::from));
+    assert_map_matches_replica(
+        "foxglove",
+        "tests/graphs/foxglove-replica.yaml",
+        &strings(&options),
+        &[],
+    );
 }
 
 fn build_error(mcap: &Path, graph: &str, sets: &[&str]) -> String {
@@ -521,6 +599,64 @@ fn build_error(mcap: &Path, graph: &str, sets: &[&str]) -> String {
         "names the file: {stderr}"
     );
     stderr
+}
+
+#[test]
+fn a_recording_of_a_tum_run_carries_the_tum_timestamps() {
+    let dir = tempfile::tempdir().unwrap();
+    let tum = dir.path().join("rgbd_dataset_freiburg1_replica");
+    let script = root().join("tests/recording/write_recordings.py");
+    let replica = replica_sample();
+    let stamps: Vec<String> = serde_json::from_str(&run_python(&[
+        script.to_str().unwrap(),
+        "tum",
+        replica.to_str().unwrap(),
+        tum.to_str().unwrap(),
+    ]))
+    .unwrap();
+    assert_eq!(stamps.len(), 4);
+    let graph = dir.path().join("tum.yaml");
+    let yaml = std::fs::read_to_string(root().join("graphs/geometric.yaml"))
+        .unwrap()
+        .replace("frame_source/replica", "frame_source/tum");
+    std::fs::write(&graph, yaml).unwrap();
+    let mcap = dir.path().join("tum.mcap");
+    run_ok(&[
+        "run",
+        graph.to_str().unwrap(),
+        "-q",
+        "--input",
+        tum.to_str().unwrap(),
+        "--out",
+        dir.path().join("out").to_str().unwrap(),
+        "--record",
+        mcap.to_str().unwrap(),
+    ]);
+    let script = root().join("tests/recording/read_recording.py");
+    let report: Value =
+        serde_json::from_str(&run_python(&[script.to_str().unwrap(), mcap.to_str().unwrap()]))
+            .unwrap();
+    // The stamps as written, to the microsecond, in integer nanoseconds (f64 seconds near
+    // 1.3e9 hold them to about 0.2 us).
+    let expected: Vec<u64> = stamps
+        .iter()
+        .map(|stamp| {
+            let (seconds, micros) = stamp.split_once('.').unwrap();
+            seconds.parse::<u64>().unwrap() * 1_000_000_000 + micros.parse::<u64>().unwrap() * 1000
+        })
+        .collect();
+    for topic in ["/frames/frames", "/masks/masks", "/frames/frames/image"] {
+        let times: Vec<u64> = report["topics"][topic]["log_times"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|t| t.as_u64().unwrap())
+            .collect();
+        assert_eq!(times.len(), 4, "{topic}");
+        for (found, stamp) in times.iter().zip(&expected) {
+            assert!(found.abs_diff(*stamp) < 1000, "{topic}: {times:?} vs {expected:?}");
+        }
+    }
 }
 
 #[test]
@@ -602,7 +738,7 @@ fn bad_recordings_give_clear_errors() {
 }
 
 #[test]
-fn the_live_view_serves_the_map_point_cloud_over_foxglove_websocket() {
+fn the_live_view_serves_the_growing_map_over_foxglove_websocket() {
     // A free loopback port.
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()
@@ -611,6 +747,7 @@ fn the_live_view_serves_the_map_point_cloud_over_foxglove_websocket() {
         .port();
     let address = format!("127.0.0.1:{port}");
     let dir = tempfile::tempdir().unwrap();
+    // The run waits for the client, and the merger sends the map after every frame.
     let run = Command::new(env!("CARGO_BIN_EXE_core3d"))
         .args([
             "run",
@@ -619,6 +756,10 @@ fn the_live_view_serves_the_map_point_cloud_over_foxglove_websocket() {
             "--live",
             "--live-addr",
             &address,
+            "--live-wait",
+            "60",
+            "--snapshot-every",
+            "1",
             "--out",
         ])
         .arg(dir.path())
@@ -644,13 +785,28 @@ fn the_live_view_serves_the_map_point_cloud_over_foxglove_websocket() {
         "{client_stdout}{}",
         String::from_utf8_lossy(&client.stderr)
     );
-    let cloud: Value = serde_json::from_str(client_stdout.lines().next().unwrap()).unwrap();
+    let clouds: Vec<Value> = client_stdout
+        .lines()
+        .map(|line| serde_json::from_str(line).unwrap())
+        .collect();
+    for cloud in &clouds {
+        assert_eq!(cloud["server"], "core3d");
+        assert_eq!(cloud["schema"], "foxglove.PointCloud");
+        assert_eq!(cloud["frame_id"], "world");
+    }
+    // The map grew while the graph ran: clouds of different content, in time order...
+    let digests: std::collections::BTreeSet<&str> = clouds
+        .iter()
+        .map(|c| c["digest"].as_str().unwrap())
+        .collect();
+    assert!(digests.len() >= 2, "{client_stdout}");
+    let times: Vec<u64> = clouds.iter().map(|c| c["log_time"].as_u64().unwrap()).collect();
+    assert!(times.windows(2).all(|w| w[0] <= w[1]), "{times:?}");
+    // ...and the last is the final map.
     let map = core3d_operators::map_writer::read_map(dir.path()).unwrap();
     let points: usize = map.objects.iter().map(|o| o.point_count()).sum();
-    assert_eq!(cloud["server"], "core3d");
-    assert_eq!(cloud["schema"], "foxglove.PointCloud");
-    assert_eq!(cloud["frame_id"], "world");
-    assert_eq!(cloud["points"].as_u64(), Some(points as u64));
+    let last = clouds.last().unwrap();
+    assert_eq!(last["points"].as_u64(), Some(points as u64));
 }
 
 #[test]

@@ -1,12 +1,14 @@
 //! `core3d bench record`: what `--record` costs. The geometric graph on the bundled Replica
 //! frames, run alternately without and with a recording of every edge (core3d channels and
-//! Foxglove channels), `repeats` times each; the median wall times and their ratio.
+//! Foxglove channels) with LZ4 chunks (the default) and with zstd chunks, `repeats` times
+//! each; the median wall times and their ratios.
 
 use crate::graph::{parse_graph_file, validate};
 use crate::recording::Recording;
 use crate::registry::Registry;
 use crate::runtime::{run, RunOptions};
 use anyhow::{Context, Result};
+use core3d_recording::ChunkCompression;
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -18,10 +20,14 @@ fn median(mut times: Vec<Duration>) -> Duration {
     times[times.len() / 2]
 }
 
-fn timed_run(graph: &crate::Graph, out: &Path, record: Option<&Path>) -> Result<(Duration, u64)> {
+fn timed_run(
+    graph: &crate::Graph,
+    out: &Path,
+    record: Option<(&Path, ChunkCompression)>,
+) -> Result<(Duration, u64)> {
     let started = Instant::now();
     let recording = record
-        .map(|path| Recording::start(Some(path), None, true, None))
+        .map(|(path, compression)| Recording::start(Some(path), compression, None, true, None))
         .transpose()?;
     let options = RunOptions {
         out_dir: out.to_path_buf(),
@@ -45,18 +51,23 @@ pub fn record_overhead(repeats: usize) -> Result<String> {
         std::env::temp_dir().join(format!("core3d-bench-record-{}", std::process::id()));
     std::fs::create_dir_all(&scratch)?;
     let mcap = scratch.join("run.mcap");
-    let (mut plain, mut recorded) = (Vec::new(), Vec::new());
+    let (mut plain, mut recorded, mut zstd) = (Vec::new(), Vec::new(), Vec::new());
     let mut frames = 0;
-    let mut bytes = 0;
+    let (mut bytes, mut zstd_bytes) = (0, 0);
+    let file_size = |path: &Path| std::fs::metadata(path).map_or(0, |m| m.len());
     for _ in 0..repeats {
         let (time, n) = timed_run(&graph, &scratch.join("plain"), None)?;
         plain.push(time);
         frames = n;
-        recorded.push(timed_run(&graph, &scratch.join("recorded"), Some(&mcap))?.0);
-        bytes = std::fs::metadata(&mcap).map_or(0, |m| m.len());
+        let lz4 = Some((mcap.as_path(), ChunkCompression::Lz4));
+        recorded.push(timed_run(&graph, &scratch.join("recorded"), lz4)?.0);
+        bytes = file_size(&mcap);
+        let zstd_run = Some((mcap.as_path(), ChunkCompression::Zstd));
+        zstd.push(timed_run(&graph, &scratch.join("zstd"), zstd_run)?.0);
+        zstd_bytes = file_size(&mcap);
     }
     let _ = std::fs::remove_dir_all(&scratch);
-    let (plain, recorded) = (median(plain), median(recorded));
+    let (plain, recorded, zstd) = (median(plain), median(recorded), median(zstd));
     let ratio = recorded.as_secs_f64() / plain.as_secs_f64();
     let mut text = String::new();
     let _ = writeln!(
@@ -71,9 +82,16 @@ pub fn record_overhead(repeats: usize) -> Result<String> {
     );
     let _ = writeln!(
         text,
-        "  --record (all edges + Foxglove)   {:>8.3} s   ratio = {ratio:.3}   ({:.1} MB written)",
+        "  --record (all edges + Foxglove)   {:>8.3} s   ratio = {ratio:.3}   ({:.1} MB written, LZ4)",
         recorded.as_secs_f64(),
         bytes as f64 / 1e6
+    );
+    let _ = writeln!(
+        text,
+        "  the same with zstd level 1        {:>8.3} s   ratio = {:.3}   ({:.1} MB written)",
+        zstd.as_secs_f64(),
+        zstd.as_secs_f64() / plain.as_secs_f64(),
+        zstd_bytes as f64 / 1e6
     );
     let _ = writeln!(
         text,

@@ -1,16 +1,18 @@
 """A Foxglove WebSocket client (the `websockets` package, an independent WebSocket
 implementation) for the live-view test: connects to ws://ADDR with the foxglove.websocket.v1
 subprotocol (retrying until the server is up), subscribes to TOPIC once advertised, and prints
-one JSON line per point cloud it receives (decoded with the published protobuf schema), then
-exits after the first.
+one JSON line per point cloud it receives (decoded with the published protobuf schema, with a
+digest of its bytes), until the server closes the connection at the end of the run.
 
     python live_client.py ADDR TOPIC
 """
+import hashlib
 import json
 import struct
 import sys
 import time
 
+from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
 import foxglove_schemas_protobuf.PointCloud_pb2 as cloud_pb2
@@ -33,7 +35,10 @@ def main():
         info = None
         channel = None
         while True:
-            message = socket.recv(timeout=60)
+            try:
+                message = socket.recv(timeout=120)
+            except ConnectionClosed:
+                return
             if isinstance(message, str):
                 request = json.loads(message)
                 if request["op"] == "serverInfo":
@@ -50,8 +55,8 @@ def main():
             cloud = cloud_pb2.PointCloud.FromString(message[13:])
             print(json.dumps({"server": info["name"], "schema": channel["schemaName"],
                               "points": len(cloud.data) // cloud.point_stride,
-                              "frame_id": cloud.frame_id, "log_time": log_time}), flush=True)
-            return
+                              "frame_id": cloud.frame_id, "log_time": log_time,
+                              "digest": hashlib.sha256(cloud.data).hexdigest()}), flush=True)
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """Reads an MCAP file with the official Python `mcap` reader and decodes its Foxglove channels
 with the published protobuf schemas (`foxglove-schemas-protobuf`); prints a JSON summary for
-the recording tests: per topic the schema, encodings, message count, and what the decoded
-messages hold.
+the recording tests: per topic the schema, encodings, message count, log times, and what the
+first and the last decoded message hold.
 
     python read_recording.py FILE.mcap
 """
@@ -58,11 +58,11 @@ def main():
             entry["log_times"].append(message.log_time)
             decoder = DECODERS.get(entry["schema"])
             if decoder is not None:
-                decoded = decoder.FromString(message.data)
-                if entry["first"] is None:
-                    entry["first"] = describe(entry["schema"], decoded)
-            elif entry["first"] is None:
-                entry["first"] = {"envelope_prefix": message.data[:40].hex()}
+                entry["last"] = describe(entry["schema"], decoder.FromString(message.data))
+            else:
+                entry["last"] = {"envelope_prefix": message.data[:40].hex()}
+            if entry["first"] is None:
+                entry["first"] = entry["last"]
     print(json.dumps({"topics": topics, "statistics_messages": summary.statistics.message_count}))
 
 

@@ -3,8 +3,15 @@ tools would record the same camera: `ros2` with the official `mcap` + `mcap-ros2
 packages (ROS 2 CDR, as `ros2 bag record` stores it), `foxglove` with the Foxglove SDK
 (`foxglove-sdk`, protobuf well-known schemas). The recording tests feed these to
 `frame_source/mcap` and compare the map with `frame_source/replica`'s on the same frames.
+`tum` writes the same frames as a TUM RGB-D folder (rgb.txt, depth.txt, groundtruth.txt with
+quaternions, depth in 1/5000 m) stamped at TUM-like epoch times, printed as JSON.
 
-    python write_recordings.py ros2|foxglove REPLICA_DIR OUT.mcap [options]
+    python write_recordings.py ros2|foxglove|tum REPLICA_DIR OUT.mcap|OUT_DIR [options]
+
+Raw colour (rgb8, bgr8) and png are written from the JPEG pixels as PIL decodes them, or, with
+`--pixels-from CORE3D.mcap`, from the decoded colour that a core3d recording of the same
+frames holds (`/frames/frames/image`): JPEG decoders differ by a few levels, and the map
+comparison should test the recording's encoding, not two JPEG decoders.
 
 Frame i is stamped 1 s + i * 100 ms (depth); colour 3 ms later. The camera pose goes through a
 two-link TF chain world -> base_link (moving) -> camera_optical (static, not the identity), so
@@ -54,7 +61,7 @@ def load(root):
         depth = root / "results" / f"depth{i:06d}.png"
         if not color.exists():
             break
-        frames.append((i, color.read_bytes(), np.array(Image.open(depth)).astype(np.uint16), pose))
+        frames.append((i, color.read_bytes(), np.array(Image.open(depth)).astype(np.uint16), pose, None))
     return cam, frames
 
 
@@ -65,8 +72,26 @@ def depth_bytes(raw, encoding, scale):
     return metres.tobytes(), 4
 
 
-def rgb_of(jpeg, encoding):
-    rgb = np.array(Image.open(io.BytesIO(jpeg)).convert("RGB"))
+def decoded_pixels(path):
+    """The colour of each frame as a core3d recording's foxglove.RawImage rgb8 channel holds it."""
+    from mcap.reader import make_reader
+    import foxglove_schemas_protobuf.RawImage_pb2 as raw_pb2
+
+    images = []
+    with open(path, "rb") as f:
+        for _, _, message in make_reader(f).iter_messages(topics=["/frames/frames/image"]):
+            image = raw_pb2.RawImage.FromString(message.data)
+            assert image.encoding == "rgb8", image.encoding
+            images.append(np.frombuffer(image.data, np.uint8).reshape(image.height, image.width, 3))
+    return images
+
+
+def rgb_of(frame, encoding):
+    rgb = frame[4] if frame[4] is not None else np.array(Image.open(io.BytesIO(frame[1])).convert("RGB"))
+    if encoding == "png":
+        out = io.BytesIO()
+        Image.fromarray(rgb).save(out, format="PNG")
+        return out.getvalue()
     if encoding == "bgr8":
         rgb = rgb[:, :, ::-1]
     return np.ascontiguousarray(rgb).tobytes()
@@ -98,6 +123,11 @@ def write_ros2(args, cam, frames):
         compressed_schema = writer.register_msgdef("sensor_msgs/msg/CompressedImage", compressed_def)
         info_schema = writer.register_msgdef("sensor_msgs/msg/CameraInfo", info_def)
         tf_schema = writer.register_msgdef("tf2_msgs/msg/TFMessage", tf_def)
+        pose_def = (f"std_msgs/Header header\ngeometry_msgs/Pose pose\n{sep}\nMSG: geometry_msgs/Pose\n"
+                    f"geometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n{sep}\n"
+                    f"MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n{sep}\n"
+                    f"MSG: geometry_msgs/Quaternion\nfloat64 x\nfloat64 y\nfloat64 z\nfloat64 w\n" + deps)
+        pose_schema = writer.register_msgdef("geometry_msgs/msg/PoseStamped", pose_def)
 
         def stamp(ns, frame_id):
             return {"stamp": {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000}, "frame_id": frame_id}
@@ -111,22 +141,32 @@ def write_ros2(args, cam, frames):
         static = transform(0, "base_link", args.camera_frame, STATIC)
         writer.write_message("/tf_static", tf_schema, {"transforms": [static]}, log_time=T0_NS - 1, publish_time=T0_NS - 1)
         k = [cam["fx"], 0.0, cam["cx"], 0.0, cam["fy"], cam["cy"], 0.0, 0.0, 1.0]
-        for i, jpeg, raw, pose in frames:
+        for frame in frames:
+            i, jpeg, raw, pose, _ = frame
             t = T0_NS + i * STEP_NS
             tc = t + COLOR_DELAY_NS
             t_depth = t + args.depth_offset_ms * 1_000_000
             base = pose @ np.linalg.inv(STATIC)
-            # Two samples of the moving link around the depth time.
-            for dt in (-5_000_000, 5_000_000):
-                writer.write_message("/tf", tf_schema, {"transforms": [transform(t + dt, "world", "base_link", base)]},
-                                     log_time=t + dt, publish_time=t + dt)
-            if args.color == "jpeg":
-                msg = {"header": stamp(tc, args.camera_frame), "format": "jpeg", "data": jpeg}
+            if args.pose == "tf":
+                # Two samples of the moving link around the depth time.
+                for dt in (-5_000_000, 5_000_000):
+                    writer.write_message("/tf", tf_schema, {"transforms": [transform(t + dt, "world", "base_link", base)]},
+                                         log_time=t + dt, publish_time=t + dt)
+            else:
+                # The camera's own pose in the world, at the depth time.
+                q = quaternion(pose)
+                msg = {"header": stamp(t_depth, "world"), "pose": {
+                    "position": {"x": pose[0, 3], "y": pose[1, 3], "z": pose[2, 3]},
+                    "orientation": {"x": q[0], "y": q[1], "z": q[2], "w": q[3]}}}
+                writer.write_message("/camera/pose", pose_schema, msg, log_time=t_depth, publish_time=t_depth)
+            if args.color in ("jpeg", "png"):
+                data = jpeg if args.color == "jpeg" else rgb_of(frame, "png")
+                msg = {"header": stamp(tc, args.camera_frame), "format": args.color, "data": data}
                 writer.write_message("/camera/color/compressed", compressed_schema, msg, log_time=tc, publish_time=tc)
             else:
                 h, w = raw.shape
                 msg = {"header": stamp(tc, args.camera_frame), "height": h, "width": w, "encoding": args.color,
-                       "is_bigendian": 0, "step": 3 * w, "data": rgb_of(jpeg, args.color)}
+                       "is_bigendian": 0, "step": 3 * w, "data": rgb_of(frame, args.color)}
                 writer.write_message("/camera/color/image_raw", image_schema, msg, log_time=tc, publish_time=tc)
             data, bpp = depth_bytes(raw, args.depth_encoding, cam["scale"])
             h, w = raw.shape
@@ -165,7 +205,8 @@ def write_foxglove(args, cam, frames):
     calibration = CameraCalibrationChannel("/camera/calibration")
     tf = FrameTransformChannel("/tf")
     tf.log(transform(0, "base_link", args.camera_frame, STATIC), log_time=T0_NS - 1)
-    for i, jpeg, raw, pose in frames:
+    for frame in frames:
+        i, jpeg, raw, pose, _ = frame
         t = T0_NS + i * STEP_NS
         tc = t + COLOR_DELAY_NS
         h, w = raw.shape
@@ -176,7 +217,7 @@ def write_foxglove(args, cam, frames):
                       log_time=tc)
         else:
             color.log(RawImage(timestamp=ts(tc), frame_id=args.camera_frame, width=w, height=h,
-                               encoding=args.color, step=3 * w, data=rgb_of(jpeg, args.color)), log_time=tc)
+                               encoding=args.color, step=3 * w, data=rgb_of(frame, args.color)), log_time=tc)
         data, bpp = depth_bytes(raw, args.depth_encoding, cam["scale"])
         depth.log(RawImage(timestamp=ts(t), frame_id=args.camera_frame, width=w, height=h,
                            encoding=args.depth_encoding, step=bpp * w, data=data), log_time=t)
@@ -189,17 +230,51 @@ def write_foxglove(args, cam, frames):
     writer.close()
 
 
+def write_tum(args, cam, frames):
+    """A TUM RGB-D folder: colour at epoch-like stamps, depth 4 ms later, ground truth at 100 Hz
+    around them; depth rescaled from Replica's units to TUM's 1/5000 m. Prints the colour
+    stamps (as written, to the microsecond) as JSON."""
+    out = pathlib.Path(args.out)
+    (out / "rgb").mkdir(parents=True, exist_ok=True)
+    (out / "depth").mkdir(exist_ok=True)
+    rgb_lines, depth_lines, truth_lines, stamps = ["# color images"], ["# depth maps"], ["# ground truth"], []
+    for i, jpeg, raw, pose, _ in frames:
+        t = 1305031102.175304 + i * 0.0331
+        stamps.append(f"{t:.6f}")
+        (out / "rgb" / f"{t:.6f}.jpg").write_bytes(jpeg)
+        metres = raw.astype(np.float64) / cam["scale"]
+        Image.fromarray(np.round(metres * 5000.0).astype(np.uint16)).save(out / "depth" / f"{t + 0.004:.6f}.png")
+        rgb_lines.append(f"{t:.6f} rgb/{t:.6f}.jpg")
+        depth_lines.append(f"{t + 0.004:.6f} depth/{t + 0.004:.6f}.png")
+        q = quaternion(pose)
+        truth_lines.append(f"{t - 0.003:.4f} {pose[0, 3]:.6f} {pose[1, 3]:.6f} {pose[2, 3]:.6f} "
+                           f"{q[0]:.8f} {q[1]:.8f} {q[2]:.8f} {q[3]:.8f}")
+    for name, lines in [("rgb.txt", rgb_lines), ("depth.txt", depth_lines), ("groundtruth.txt", truth_lines)]:
+        (out / name).write_text("\n".join(lines) + "\n")
+    print(json.dumps(stamps))
+
+
 def main():
     parser = argparse.ArgumentParser()
-    parser.add_argument("kind", choices=["ros2", "foxglove"])
+    parser.add_argument("kind", choices=["ros2", "foxglove", "tum"])
     parser.add_argument("replica")
     parser.add_argument("out")
     parser.add_argument("--color", default=None, help="jpeg (the original files, CompressedImage) or a raw encoding: rgb8, bgr8, or any name (to test rejection)")
     parser.add_argument("--depth-encoding", default="16UC1", help="16UC1 (raw Replica units) or 32FC1 (metres)")
     parser.add_argument("--depth-offset-ms", type=int, default=0, help="ros2: shift depth stamps (colour without depth)")
     parser.add_argument("--camera-frame", default="camera_optical")
+    parser.add_argument("--pose", choices=["tf", "pose-stamped"], default="tf",
+                        help="ros2: the TF chain on /tf, or the camera pose as PoseStamped on /camera/pose")
+    parser.add_argument("--pixels-from", default=None, help="a core3d recording whose decoded colour to write")
     args = parser.parse_args()
     cam, frames = load(args.replica)
+    if args.pixels_from:
+        pixels = decoded_pixels(args.pixels_from)
+        assert len(pixels) == len(frames), (len(pixels), len(frames))
+        frames = [(i, jpeg, raw, pose, rgb) for (i, jpeg, raw, pose, _), rgb in zip(frames, pixels)]
+    if args.kind == "tum":
+        write_tum(args, cam, frames)
+        return
     if args.kind == "ros2":
         args.color = args.color or "jpeg"
         write_ros2(args, cam, frames)

@@ -91,6 +91,7 @@ fn raw_image(
     data: &[u8],
 ) -> Vec<u8> {
     let mut w = ProtoWriter::new();
+    w.bytes.reserve(data.len() + 64);
     timestamp(&mut w, 1, time_ns);
     w.fixed32(2, width);
     w.fixed32(3, height);
@@ -125,12 +126,10 @@ pub fn frame_messages(frame: &Frame, time_ns: u64) -> Vec<VizMessage> {
             &frame.rgb,
         ),
     }];
-    let depth: Vec<u8> = frame
-        .depth_m
-        .0
-        .iter()
-        .flat_map(|d| d.to_le_bytes())
-        .collect();
+    let mut depth = Vec::with_capacity(4 * frame.depth_m.0.len());
+    for d in &frame.depth_m.0 {
+        depth.extend_from_slice(&d.to_le_bytes());
+    }
     messages.push(VizMessage {
         suffix: "depth",
         schema: RAW_IMAGE,

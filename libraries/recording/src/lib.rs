@@ -21,7 +21,7 @@ pub mod writer;
 pub use error::RecordingError;
 pub use info::{format_info, info, RecordingInfo};
 pub use session::{Observer, RecordingHandle, RecordingSession, RecordingSummary};
-pub use writer::McapRecorder;
+pub use writer::{ChunkCompression, McapRecorder};
 
 /// The operator kinds this crate adds: `frame_source/mcap` and the `replay/*` sources.
 pub fn descriptors() -> Vec<core3d_api::OperatorDescriptor> {

@@ -1,13 +1,14 @@
-//! A recording session: edges hand their messages (as `Arc`s) to a recorder thread, which
-//! encodes them with the codec, adds the Foxglove channels and writes the MCAP file, so the
-//! pipeline's own threads pay only for a queue push.
+//! A recording session: edges hand their messages (as `Arc`s) to an encoder thread, which
+//! encodes them with the codec and builds the Foxglove channels, and that hands the bytes to a
+//! writer thread, which compresses and writes the MCAP file. The pipeline's own threads pay only
+//! for a queue push; the two recorder threads share the rest, in the order the messages came.
 
 use crate::error::RecordingError;
 use crate::foxglove;
-use crate::writer::McapRecorder;
+use crate::writer::{ChunkCompression, McapRecorder};
 use core3d_api::{AnyMessage, Frame, MaskSet, MessageType};
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
@@ -29,10 +30,12 @@ pub trait Observer: Send {
     );
 }
 
-/// A tapped edge: the topic `/NODE/PORT` and its message type.
+/// A tapped edge: the topic `/NODE/PORT`, the prefix of its Foxglove channels (the topic
+/// itself, or the channel group it draws into) and its message type.
 #[derive(Clone, Debug)]
 pub struct Edge {
     pub topic: String,
+    pub viz_topic: String,
     pub message_type: MessageType,
 }
 
@@ -57,7 +60,9 @@ pub struct RecordingSession {
 
 /// The recorder thread; `finish` closes the file and returns what it wrote.
 pub struct RecordingHandle {
-    thread: JoinHandle<Result<RecordingSummary, RecordingError>>,
+    encoder: JoinHandle<Result<(), RecordingError>>,
+    /// None for a live view without a file.
+    writer: Option<JoinHandle<Result<RecordingSummary, RecordingError>>>,
 }
 
 /// What a finished recording holds.
@@ -71,32 +76,57 @@ impl RecordingSession {
     /// Creates the file (none for a live view alone) and starts the recorder thread.
     pub fn start(
         path: Option<&Path>,
+        compression: ChunkCompression,
         foxglove: bool,
         observer: Option<Box<dyn Observer>>,
     ) -> Result<(Self, RecordingHandle), RecordingError> {
-        let recorder = path.map(McapRecorder::create).transpose()?;
+        let recorder = path
+            .map(|path| McapRecorder::create(path, compression))
+            .transpose()?;
+        let spawn_error = |e| RecordingError::io(path.unwrap_or(Path::new("recording")), e);
         let (sender, receiver) = sync_channel(QUEUE);
+        let (encoded_sender, encoded_receiver) = sync_channel(QUEUE);
+        let writer = recorder
+            .map(|recorder| {
+                std::thread::Builder::new()
+                    .name("core3d-recorder-write".into())
+                    .spawn(move || write_loop(recorder, encoded_receiver))
+            })
+            .transpose()
+            .map_err(spawn_error)?;
         let edges = Arc::new(Mutex::new(Vec::new()));
         let thread_edges = edges.clone();
-        let thread = std::thread::Builder::new()
+        let file = path.map(Path::to_path_buf);
+        let encoder = std::thread::Builder::new()
             .name("core3d-recorder".into())
-            .spawn(move || record_loop(recorder, receiver, thread_edges, foxglove, observer))
-            .map_err(|e| RecordingError::io(path.unwrap_or(Path::new("recording")), e))?;
+            .spawn(move || {
+                encode_loop(
+                    receiver,
+                    encoded_sender,
+                    thread_edges,
+                    file,
+                    foxglove,
+                    observer,
+                )
+            })
+            .map_err(spawn_error)?;
         Ok((
             Self {
                 sender,
                 edges,
                 foxglove,
             },
-            RecordingHandle { thread },
+            RecordingHandle { encoder, writer },
         ))
     }
 
-    /// Registers an edge; the returned id goes with each of its messages.
-    pub fn edge(&self, topic: String, message_type: MessageType) -> usize {
+    /// Registers an edge whose core3d channel is `topic` and whose Foxglove channels are
+    /// `viz_topic/...`; the returned id goes with each of its messages.
+    pub fn edge(&self, topic: String, viz_topic: String, message_type: MessageType) -> usize {
         let mut edges = self.edges.lock().unwrap_or_else(|p| p.into_inner());
         edges.push(Edge {
             topic,
+            viz_topic,
             message_type,
         });
         let id = edges.len() - 1;
@@ -119,13 +149,19 @@ impl RecordingHandle {
     /// Waits for every queued message to be written (all sessions must be dropped first) and
     /// closes the file.
     pub fn finish(self) -> Result<RecordingSummary, RecordingError> {
-        match self.thread.join() {
-            Ok(result) => result,
-            Err(_) => Err(RecordingError::Content {
-                path: "recording".into(),
-                message: "the recorder thread panicked".into(),
-            }),
-        }
+        let panicked = || RecordingError::Content {
+            path: "recording".into(),
+            message: "the recorder thread panicked".into(),
+        };
+        let encoded = self.encoder.join().map_err(|_| panicked());
+        // The writer ends once the encoder has dropped its sender; its error comes first (an
+        // encoder that stopped because the writer did has nothing more to say).
+        let summary = match self.writer {
+            Some(writer) => writer.join().map_err(|_| panicked())??,
+            None => RecordingSummary::default(),
+        };
+        encoded??;
+        Ok(summary)
     }
 }
 
@@ -159,83 +195,126 @@ pub fn seconds_to_ns(seconds: f64) -> u64 {
     }
 }
 
-fn record_loop(
-    mut recorder: Option<McapRecorder>,
+/// What the encoder thread hands the writer thread: one message's envelope (when a file is
+/// written) and its Foxglove messages (when the file carries them), in the order they came.
+struct Encoded {
+    edge: usize,
+    spec: Edge,
+    time: u64,
+    envelope: Option<Vec<u8>>,
+    viz: Vec<foxglove::VizMessage>,
+}
+
+/// Encodes on its own thread (the envelope, the Foxglove images, the live view), so that the
+/// writer thread only compresses and writes: two cores share the recorder's work, in order.
+fn encode_loop(
     receiver: Receiver<Job>,
+    sender: SyncSender<Encoded>,
     edges: Arc<Mutex<Vec<Edge>>>,
+    file: Option<PathBuf>,
     foxglove: bool,
     mut observer: Option<Box<dyn Observer>>,
-) -> Result<RecordingSummary, RecordingError> {
+) -> Result<(), RecordingError> {
     let mut clock = Clock {
         by_seq: HashMap::new(),
         latest: 0,
     };
-    let mut summary = RecordingSummary::default();
-    let mut channel_of_edge: HashMap<usize, u16> = HashMap::new();
+    let edge_spec = |edge: usize| {
+        edges
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .get(edge)
+            .cloned()
+    };
     for job in receiver {
         let (edge, seq, data) = match job {
             Job::Edge(edge) => {
-                let spec = edges
-                    .lock()
-                    .unwrap_or_else(|p| p.into_inner())
-                    .get(edge)
-                    .cloned();
-                if let (Some(observer), Some(spec)) = (observer.as_mut(), spec) {
+                if let (Some(observer), Some(spec)) = (observer.as_mut(), edge_spec(edge)) {
                     for (suffix, schema) in foxglove::viz_channels(spec.message_type.name) {
-                        observer.plan(&format!("{}/{suffix}", spec.topic), *schema);
+                        observer.plan(&format!("{}/{suffix}", spec.viz_topic), *schema);
                     }
                 }
                 continue;
             }
             Job::Message { edge, seq, data } => (edge, seq, data),
         };
-        let Some(edge_spec) = edges
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .get(edge)
-            .cloned()
-        else {
+        let Some(spec) = edge_spec(edge) else {
             continue;
         };
         let time = clock.time_of(seq, &data);
-        if let Some(recorder) = recorder.as_mut() {
-            let channel = match channel_of_edge.get(&edge) {
+        let envelope = match &file {
+            Some(path) => Some(
+                spec.message_type
+                    .encode(&data)
+                    .map_err(|e| RecordingError::content(path, format!("{}: {e}", spec.topic)))?,
+            ),
+            None => None,
+        };
+        let file_viz = foxglove && file.is_some();
+        let mut viz = Vec::new();
+        if file_viz || observer.is_some() {
+            viz = foxglove::viz_messages(&data, time);
+            if let Some(observer) = observer.as_mut() {
+                for message in &viz {
+                    let topic = format!("{}/{}", spec.viz_topic, message.suffix);
+                    observer.foxglove(&topic, message.schema, time, &message.data);
+                }
+            }
+            if !file_viz {
+                viz.clear();
+            }
+        }
+        if envelope.is_none() && viz.is_empty() {
+            continue;
+        }
+        let encoded = Encoded {
+            edge,
+            spec,
+            time,
+            envelope,
+            viz,
+        };
+        if sender.send(encoded).is_err() {
+            // The writer stopped on an error, which `finish` reports.
+            break;
+        }
+    }
+    Ok(())
+}
+
+fn write_loop(
+    mut recorder: McapRecorder,
+    receiver: Receiver<Encoded>,
+) -> Result<RecordingSummary, RecordingError> {
+    let mut summary = RecordingSummary::default();
+    let mut channel_of_edge: HashMap<usize, u16> = HashMap::new();
+    for message in receiver {
+        if let Some(envelope) = &message.envelope {
+            let channel = match channel_of_edge.get(&message.edge) {
                 Some(&channel) => channel,
                 None => {
+                    let spec = &message.spec;
                     let channel = recorder.core3d_channel(
-                        &edge_spec.topic,
-                        edge_spec.message_type.name,
-                        edge_spec.message_type.version,
+                        &spec.topic,
+                        spec.message_type.name,
+                        spec.message_type.version,
                     )?;
-                    channel_of_edge.insert(edge, channel);
+                    channel_of_edge.insert(message.edge, channel);
                     channel
                 }
             };
-            let bytes = edge_spec.message_type.encode(&data).map_err(|e| {
-                RecordingError::content(recorder.path(), format!("{}: {e}", edge_spec.topic))
-            })?;
-            recorder.write(channel, time, &bytes)?;
+            recorder.write(channel, message.time, envelope)?;
             summary.messages += 1;
-            summary.bytes += bytes.len() as u64;
+            summary.bytes += envelope.len() as u64;
         }
-        let file_viz = foxglove && recorder.is_some();
-        if file_viz || observer.is_some() {
-            for viz in foxglove::viz_messages(&data, time) {
-                let topic = format!("{}/{}", edge_spec.topic, viz.suffix);
-                if let (true, Some(recorder)) = (file_viz, recorder.as_mut()) {
-                    let channel = recorder.foxglove_channel(&topic, viz.schema)?;
-                    recorder.write(channel, time, &viz.data)?;
-                    summary.messages += 1;
-                    summary.bytes += viz.data.len() as u64;
-                }
-                if let Some(observer) = observer.as_mut() {
-                    observer.foxglove(&topic, viz.schema, time, &viz.data);
-                }
-            }
+        for viz in &message.viz {
+            let topic = format!("{}/{}", message.spec.viz_topic, viz.suffix);
+            let channel = recorder.foxglove_channel(&topic, viz.schema)?;
+            recorder.write(channel, message.time, &viz.data)?;
+            summary.messages += 1;
+            summary.bytes += viz.data.len() as u64;
         }
     }
-    if let Some(recorder) = recorder.as_mut() {
-        recorder.finish()?;
-    }
+    recorder.finish()?;
     Ok(summary)
 }

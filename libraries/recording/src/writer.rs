@@ -1,7 +1,8 @@
 //! The MCAP file of a run: one channel per recorded edge (`/NODE/PORT`, schema named by the
 //! message type, each message the codec's full envelope) plus the Foxglove channels.
 //!
-//! Chunks are zstd-compressed and written as they fill, so a file cut short by a crash still
+//! Chunks are compressed (LZ4 by default: on a busy machine zstd's extra CPU time showed in the
+//! wall time of the run, see `core3d bench record`) and written as they fill, so a file cut short by a crash still
 //! holds every chunk written before (`core3d mcap info` and the replay read those).
 
 use crate::error::RecordingError;
@@ -22,6 +23,17 @@ pub const VERSION_KEY: &str = "core3d.version";
 /// Chunk size: large enough to compress well, small enough that little is lost on a crash.
 const CHUNK_BYTES: u64 = 4 << 20;
 
+/// How the chunks of a recording are compressed. Both are standard MCAP compressions that
+/// Foxglove and the official readers open.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ChunkCompression {
+    /// LZ4 frames: the cheapest in CPU time, the default.
+    #[default]
+    Lz4,
+    /// zstd at level 1: smaller files for about twice the CPU time.
+    Zstd,
+}
+
 pub struct McapRecorder {
     path: PathBuf,
     writer: Option<mcap::Writer<BufWriter<File>>>,
@@ -31,12 +43,19 @@ pub struct McapRecorder {
 }
 
 impl McapRecorder {
-    pub fn create(path: &Path) -> Result<Self, RecordingError> {
+    pub fn create(path: &Path, compression: ChunkCompression) -> Result<Self, RecordingError> {
         let file = File::create(path).map_err(|e| RecordingError::io(path, e))?;
+        let compression = match compression {
+            ChunkCompression::Lz4 => mcap::Compression::Lz4,
+            ChunkCompression::Zstd => mcap::Compression::Zstd,
+        };
         let writer = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
+            .compression(Some(compression))
             .compression_level(1)
             .chunk_size(Some(CHUNK_BYTES))
+            // Each chunk keeps its own CRC; one more over the whole data section would only
+            // repeat that check (a zero CRC means "not computed" in the spec).
+            .calculate_data_section_crc(false)
             .profile("")
             .library(concat!("core3d ", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::new(file))
@@ -144,12 +163,13 @@ impl McapRecorder {
             writer
                 .finish()
                 .map_err(|e| RecordingError::mcap(&self.path, e))?;
+            // Flushed, not synced: the file is complete for any reader once the process has
+            // written it, and an fsync of tens of MB would only guard against power loss, at
+            // the end of every run's wall time.
             writer
                 .into_inner()
                 .into_inner()
-                .map_err(|e| RecordingError::io(&self.path, e.into_error()))?
-                .sync_all()
-                .map_err(|e| RecordingError::io(&self.path, e))?;
+                .map_err(|e| RecordingError::io(&self.path, e.into_error()))?;
         }
         Ok(())
     }

@@ -53,7 +53,7 @@ impl Params for SourceParams {
         ("max_frames", "stop after this many frames (null: all)"),
         ("depth_scale", "raw depth units per metre (null: the layout's, e.g. 6553.5 Replica, 1000 ScanNet/3DMatch)"),
         ("depth_trunc", "depth beyond this many metres is invalid (0: no limit)"),
-        ("fps", "nominal frame rate for timestamps (these layouts store none)"),
+        ("fps", "nominal frame rate for timestamps of layouts that store none (all but TUM)"),
         ("on_bad_frame", "`error` stops at a missing or malformed frame; `skip` warns and goes on"),
     ];
 
@@ -92,6 +92,8 @@ pub enum PoseSource {
 #[derive(Clone, Debug)]
 pub struct FrameFiles {
     pub index: u64,
+    /// The recording's own time of the frame (TUM), in seconds; `None`: `index / fps`.
+    pub timestamp_s: Option<f64>,
     pub color: PathBuf,
     pub depth: PathBuf,
     pub pose: PoseSource,
@@ -221,7 +223,9 @@ impl DatasetSource {
         }
         Ok(Frame {
             index: files.index,
-            timestamp_s: files.index as f64 / self.params.fps,
+            timestamp_s: files
+                .timestamp_s
+                .unwrap_or(files.index as f64 / self.params.fps),
             width: depth.width,
             height: depth.height,
             rgb: color.rgb,

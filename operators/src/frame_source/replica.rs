@@ -70,6 +70,7 @@ pub fn layout(root: &Path) -> Result<Layout, OperatorError> {
         .into_iter()
         .map(|index| FrameFiles {
             index,
+            timestamp_s: None,
             color: results.join(format!("frame{index:06}.jpg")),
             depth: results.join(format!("depth{index:06}.png")),
             pose: match poses.get(index as usize) {

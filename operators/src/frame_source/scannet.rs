@@ -12,6 +12,7 @@ pub fn layout(root: &Path) -> Result<Layout, OperatorError> {
         .into_iter()
         .map(|index| FrameFiles {
             index,
+            timestamp_s: None,
             color: root.join("color").join(format!("{index}.jpg")),
             depth: depth_dir.join(format!("{index}.png")),
             pose: PoseSource::File(root.join("pose").join(format!("{index}.txt"))),

@@ -32,6 +32,7 @@ pub fn layout(root: &Path) -> Result<Layout, OperatorError> {
             };
             frames.push(FrameFiles {
                 index,
+                timestamp_s: None,
                 color: with(".color.png"),
                 depth: with(".depth.png"),
                 pose: PoseSource::File(with(".pose.txt")),

@@ -3,6 +3,8 @@
 //! the ground truth, are matched as TUM's `associate.py` does: every pair of timestamps closer
 //! than `MAX_DIFFERENCE_S`, taken greedily closest first, each timestamp used once, in colour
 //! time order. Frames without a ground-truth pose are left out (as `associate.py` leaves them).
+//! A frame's timestamp is its colour image's TUM stamp (the first column of `associate.py`'s
+//! output), so recordings and logs of a TUM run carry TUM's own times.
 //!
 //! TUM publishes no intrinsics file; they come from the sequence name (`freiburg1/2/3`, the
 //! calibrated values of TUM's file-format page) or the ROS default for others.
@@ -149,6 +151,7 @@ pub fn layout(root: &Path) -> Result<Layout, OperatorError> {
         };
         frames.push(FrameFiles {
             index: position as u64,
+            timestamp_s: Some(rgb[rgb_index].0),
             color: file(&rgb[rgb_index], "rgb.txt")?,
             depth: file(&depth[depth_index], "depth.txt")?,
             pose,
@@ -222,6 +225,9 @@ mod tests {
         assert_eq!(layout.frames[0].color, root.join("rgb/a.png"));
         assert_eq!(layout.frames[0].depth, root.join("depth/a.png"));
         assert_eq!(layout.frames[1].depth, root.join("depth/b.png"));
+        // The colour image's stamp is the frame's time.
+        let stamps: Vec<_> = layout.frames.iter().map(|f| f.timestamp_s).collect();
+        assert_eq!(stamps, [Some(10.000), Some(10.033)]);
         let PoseSource::Inline(pose, _) = &layout.frames[1].pose else {
             panic!("pose not inline");
         };

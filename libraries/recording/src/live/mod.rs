@@ -107,6 +107,21 @@ impl LiveServer {
         self.address
     }
 
+    /// Waits until a viewer has connected (finished its WebSocket handshake) or `timeout` has
+    /// passed; whether one did.
+    pub fn wait_for_viewer(&self, timeout: Duration) -> bool {
+        let deadline = std::time::Instant::now() + timeout;
+        loop {
+            if !lock(&self.state).clients.is_empty() {
+                return true;
+            }
+            if std::time::Instant::now() >= deadline {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
     fn channel_id(state: &mut State, topic: &str, schema: FoxgloveSchema) -> u32 {
         if let Some(channel) = state.channels.iter().find(|c| c.topic == topic) {
             return channel.id;
