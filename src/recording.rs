@@ -5,8 +5,7 @@ use crate::graph::Graph;
 use crate::runtime::{EdgeTap, TapProbe, Taps};
 use core3d_api::{Message, MessageType, ObjectMap};
 use core3d_recording::{
-    ChunkCompression, Observer, RecordingError, RecordingHandle, RecordingSession,
-    RecordingSummary,
+    ChunkCompression, Observer, RecordingError, RecordingHandle, RecordingSession, RecordingSummary,
 };
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -52,7 +51,11 @@ pub fn enable_snapshots(
             .outputs
             .iter()
             .any(|p| p.name == SNAPSHOT_PORT && p.message.name == ObjectMap::NAME);
-        let has_param = node.descriptor.params.iter().any(|p| p.name == SNAPSHOT_PARAM);
+        let has_param = node
+            .descriptor
+            .params
+            .iter()
+            .any(|p| p.name == SNAPSHOT_PARAM);
         let tapped = edges.is_none_or(|e| e.contains(&(node.id.clone(), SNAPSHOT_PORT.into())));
         if emits && has_param && tapped && !node.params.contains_key(SNAPSHOT_PARAM) {
             node.params
@@ -263,5 +266,52 @@ impl McapCommand {
                 Ok(std::process::ExitCode::SUCCESS)
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::graph::{parse_graph_file, validate};
+    use crate::registry::Registry;
+
+    fn geometric() -> Graph {
+        let spec = parse_graph_file(Path::new("graphs/geometric.yaml")).unwrap();
+        validate(&spec, &Registry::builtin()).unwrap()
+    }
+
+    fn snapshot_param(graph: &Graph) -> Option<serde_json::Value> {
+        let merge = &graph.nodes[graph.node_index("merge").unwrap()];
+        merge.params.get(SNAPSHOT_PARAM).cloned()
+    }
+
+    #[test]
+    fn snapshots_are_turned_on_only_where_the_graph_leaves_them_unset_and_they_are_tapped() {
+        let mut graph = geometric();
+        assert_eq!(enable_snapshots(&mut graph, None, 3), ["merge"]);
+        assert_eq!(snapshot_param(&graph), Some(3.into()));
+        // A value the graph (or --set) gives is kept, 0 included.
+        let mut graph = geometric();
+        let merge = graph.node_index("merge").unwrap();
+        graph.nodes[merge]
+            .params
+            .insert(SNAPSHOT_PARAM.into(), 0.into());
+        assert!(enable_snapshots(&mut graph, None, 3).is_empty());
+        assert_eq!(snapshot_param(&graph), Some(0.into()));
+        // Not when the snapshots are not recorded, nor with --snapshot-every 0.
+        let mut graph = geometric();
+        let only_masks = BTreeSet::from([("masks".to_string(), "masks".to_string())]);
+        assert!(enable_snapshots(&mut graph, Some(&only_masks), 3).is_empty());
+        assert!(enable_snapshots(&mut graph, None, 0).is_empty());
+        assert_eq!(snapshot_param(&graph), None);
+    }
+
+    #[test]
+    fn snapshots_draw_into_the_final_map_channels() {
+        let map = MessageType::of::<ObjectMap>();
+        assert_eq!(viz_topic("merge", "snapshots", map), "/merge/map");
+        assert_eq!(viz_topic("merge", "map", map), "/merge/map");
+        let frame = MessageType::of::<core3d_api::Frame>();
+        assert_eq!(viz_topic("frames", "snapshots", frame), "/frames/snapshots");
     }
 }

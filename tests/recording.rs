@@ -293,12 +293,19 @@ fn the_python_mcap_reader_reads_a_recording_and_its_foxglove_channels_decode() {
     let scene = &topics["/merge/map/objects"]["last"];
     assert_eq!(scene["entities"].as_u64(), Some(map.objects.len() as u64));
     // The snapshot after frame 2 holds fewer points than the final map.
-    let first = topics["/merge/map/points"]["first"]["points"].as_u64().unwrap();
+    let first = topics["/merge/map/points"]["first"]["points"]
+        .as_u64()
+        .unwrap();
     assert!(first < points as u64, "{first} vs {points}");
     // Log times are the frames' timestamps: the snapshots at frames 2 and 4 (index / 30 fps).
     let times = &topics["/merge/snapshots"]["log_times"];
     let expected: Vec<u64> = [1u64, 3].iter().map(|i| i * 1_000_000_000 / 30).collect();
-    let found: Vec<u64> = times.as_array().unwrap().iter().map(|t| t.as_u64().unwrap()).collect();
+    let found: Vec<u64> = times
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t.as_u64().unwrap())
+        .collect();
     for (f, e) in found.iter().zip(&expected) {
         assert!(f.abs_diff(*e) <= 1, "{found:?} vs {expected:?}");
     }
@@ -633,9 +640,11 @@ fn a_recording_of_a_tum_run_carries_the_tum_timestamps() {
         mcap.to_str().unwrap(),
     ]);
     let script = root().join("tests/recording/read_recording.py");
-    let report: Value =
-        serde_json::from_str(&run_python(&[script.to_str().unwrap(), mcap.to_str().unwrap()]))
-            .unwrap();
+    let report: Value = serde_json::from_str(&run_python(&[
+        script.to_str().unwrap(),
+        mcap.to_str().unwrap(),
+    ]))
+    .unwrap();
     // The stamps as written, to the microsecond, in integer nanoseconds (f64 seconds near
     // 1.3e9 hold them to about 0.2 us).
     let expected: Vec<u64> = stamps
@@ -654,7 +663,10 @@ fn a_recording_of_a_tum_run_carries_the_tum_timestamps() {
             .collect();
         assert_eq!(times.len(), 4, "{topic}");
         for (found, stamp) in times.iter().zip(&expected) {
-            assert!(found.abs_diff(*stamp) < 1000, "{topic}: {times:?} vs {expected:?}");
+            assert!(
+                found.abs_diff(*stamp) < 1000,
+                "{topic}: {times:?} vs {expected:?}"
+            );
         }
     }
 }
@@ -800,7 +812,10 @@ fn the_live_view_serves_the_growing_map_over_foxglove_websocket() {
         .map(|c| c["digest"].as_str().unwrap())
         .collect();
     assert!(digests.len() >= 2, "{client_stdout}");
-    let times: Vec<u64> = clouds.iter().map(|c| c["log_time"].as_u64().unwrap()).collect();
+    let times: Vec<u64> = clouds
+        .iter()
+        .map(|c| c["log_time"].as_u64().unwrap())
+        .collect();
     assert!(times.windows(2).all(|w| w[0] <= w[1]), "{times:?}");
     // ...and the last is the final map.
     let map = core3d_operators::map_writer::read_map(dir.path()).unwrap();
