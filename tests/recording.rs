@@ -260,6 +260,13 @@ fn the_python_mcap_reader_reads_a_recording_and_its_foxglove_channels_decode() {
         assert_eq!(entry["count"], count, "{topic}");
     }
     assert_eq!(topics.as_object().unwrap().len(), expect.len());
+    // Chunked, every chunk compressed.
+    assert!(
+        report["chunks"].as_u64().unwrap() > 1,
+        "{}",
+        report["chunks"]
+    );
+    assert_eq!(report["chunk_compressions"], serde_json::json!(["lz4"]));
     // Each core3d message is the full codec envelope.
     let prefix = topics["/frames/frames"]["first"]["envelope_prefix"]
         .as_str()
@@ -583,6 +590,40 @@ fn a_foxglove_raw_rgb8_recording_with_float_depth_gives_the_replica_map() {
         &strings(&options),
         &[],
     );
+}
+
+#[test]
+fn a_ros2_recording_with_a_body_axes_camera_frame_gives_the_replica_map() {
+    assert_map_matches_replica(
+        "ros2",
+        "tests/graphs/ros2-replica.yaml",
+        &["--body-axes"],
+        &["frames.camera_axes=body"],
+    );
+}
+
+#[test]
+fn frames_without_a_pose_within_the_tolerance_are_skipped_with_a_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let mcap = dir.path().join("gap.mcap");
+    write_recording("ros2", &mcap, &["--no-pose-for", "2"]);
+    let out = dir.path().join("out");
+    let stderr = run_ok(&[
+        "run",
+        "tests/graphs/ros2-replica.yaml",
+        "-q",
+        "--input",
+        mcap.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        stderr.contains("skipped 0 depth images with no colour image within 20 ms and 1 with no pose within 20 ms"),
+        "{stderr}"
+    );
+    let map = core3d_operators::map_writer::read_map(&out).unwrap();
+    let frames: Vec<u64> = map.cameras.iter().map(|c| c.frame_index).collect();
+    assert_eq!(frames.len(), 3, "{frames:?}");
 }
 
 fn build_error(mcap: &Path, graph: &str, sets: &[&str]) -> String {

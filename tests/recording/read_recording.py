@@ -63,7 +63,9 @@ def main():
                 entry["last"] = {"envelope_prefix": message.data[:40].hex()}
             if entry["first"] is None:
                 entry["first"] = entry["last"]
-    print(json.dumps({"topics": topics, "statistics_messages": summary.statistics.message_count}))
+    compressions = sorted({index.compression for index in summary.chunk_indexes})
+    print(json.dumps({"topics": topics, "statistics_messages": summary.statistics.message_count,
+                      "chunks": len(summary.chunk_indexes), "chunk_compressions": compressions}))
 
 
 if __name__ == "__main__":

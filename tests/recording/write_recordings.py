@@ -30,6 +30,9 @@ STEP_NS = 100_000_000
 COLOR_DELAY_NS = 3_000_000
 # base_link -> camera_optical: 10 cm forward, 5 cm up, turned 90 degrees about z.
 STATIC = np.array([[0.0, -1.0, 0.0, 0.10], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.05], [0, 0, 0, 1.0]])
+# Body axes (x forward, y left, z up) of a camera in optical axes (x right, y down, z forward):
+# the columns are the body axes written in optical coordinates.
+OPTICAL_FROM_BODY = np.array([[0.0, -1.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0], [1.0, 0.0, 0.0, 0.0], [0, 0, 0, 1.0]])
 
 
 def quaternion(matrix):
@@ -138,7 +141,9 @@ def write_ros2(args, cam, frames):
                 "translation": {"x": matrix[0, 3], "y": matrix[1, 3], "z": matrix[2, 3]},
                 "rotation": {"x": q[0], "y": q[1], "z": q[2], "w": q[3]}}}
 
-        static = transform(0, "base_link", args.camera_frame, STATIC)
+        # With --body-axes the camera frame in the TF tree is a body frame on the same camera.
+        camera_link = STATIC @ OPTICAL_FROM_BODY if args.body_axes else STATIC
+        static = transform(0, "base_link", args.camera_frame, camera_link)
         writer.write_message("/tf_static", tf_schema, {"transforms": [static]}, log_time=T0_NS - 1, publish_time=T0_NS - 1)
         k = [cam["fx"], 0.0, cam["cx"], 0.0, cam["fy"], cam["cy"], 0.0, 0.0, 1.0]
         for frame in frames:
@@ -147,7 +152,9 @@ def write_ros2(args, cam, frames):
             tc = t + COLOR_DELAY_NS
             t_depth = t + args.depth_offset_ms * 1_000_000
             base = pose @ np.linalg.inv(STATIC)
-            if args.pose == "tf":
+            if i in args.no_pose_for:
+                pass
+            elif args.pose == "tf":
                 # Two samples of the moving link around the depth time.
                 for dt in (-5_000_000, 5_000_000):
                     writer.write_message("/tf", tf_schema, {"transforms": [transform(t + dt, "world", "base_link", base)]},
@@ -265,6 +272,10 @@ def main():
     parser.add_argument("--camera-frame", default="camera_optical")
     parser.add_argument("--pose", choices=["tf", "pose-stamped"], default="tf",
                         help="ros2: the TF chain on /tf, or the camera pose as PoseStamped on /camera/pose")
+    parser.add_argument("--body-axes", action="store_true",
+                        help="ros2: the camera frame in the TF tree has body axes (x forward, y left, z up)")
+    parser.add_argument("--no-pose-for", type=int, action="append", default=[],
+                        help="ros2: write no pose for this frame index (repeatable)")
     parser.add_argument("--pixels-from", default=None, help="a core3d recording whose decoded colour to write")
     args = parser.parse_args()
     cam, frames = load(args.replica)

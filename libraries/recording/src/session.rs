@@ -15,6 +15,9 @@ use std::thread::JoinHandle;
 
 /// Messages waiting for the recorder thread; beyond this the producing edge waits.
 const QUEUE: usize = 64;
+/// Encoded messages waiting for the writer thread: each may be megabytes (a frame's envelope),
+/// so fewer; beyond this the encoder waits.
+const ENCODED_QUEUE: usize = 8;
 
 /// Receives what the recorder writes besides the file (the live view).
 pub trait Observer: Send {
@@ -85,7 +88,7 @@ impl RecordingSession {
             .transpose()?;
         let spawn_error = |e| RecordingError::io(path.unwrap_or(Path::new("recording")), e);
         let (sender, receiver) = sync_channel(QUEUE);
-        let (encoded_sender, encoded_receiver) = sync_channel(QUEUE);
+        let (encoded_sender, encoded_receiver) = sync_channel(ENCODED_QUEUE);
         let writer = recorder
             .map(|recorder| {
                 std::thread::Builder::new()

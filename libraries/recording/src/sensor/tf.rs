@@ -127,8 +127,9 @@ impl TfTree {
     }
 }
 
-/// A link at `time`: interpolated inside the sampled range, the nearest sample within the
-/// tolerance outside it, and the one sample of a static link.
+/// A link at `time`: interpolated inside the sampled range when the nearer of the two samples
+/// around it lies within the tolerance (a gap in the transforms is no pose), the nearest
+/// sample within the tolerance outside the range, and the one sample of a static link.
 pub fn sample_at(
     samples: &[(u64, Isometry3<f64>)],
     time: u64,
@@ -150,6 +151,9 @@ pub fn sample_at(
     let (t1, p1) = samples[after];
     if t1 == t0 {
         return Some(p1);
+    }
+    if (time - t0).min(t1 - time) > tolerance_ns {
+        return None;
     }
     let s = (time - t0) as f64 / (t1 - t0) as f64;
     let translation = p0.translation.vector.lerp(&p1.translation.vector, s);
@@ -202,14 +206,19 @@ mod tests {
             [0.0, 0.0, 0.0, 1.0],
         ));
         tree.seal();
-        let pose = tree.lookup("world", "cam", 5, 0).unwrap();
+        let pose = tree.lookup("world", "cam", 5, 5).unwrap();
         // Halfway: x = 1, turned 45°, camera 1 m above base.
         assert!((pose.translation.vector - nalgebra::Vector3::new(1.0, 0.0, 1.0)).norm() < 1e-12);
         assert!((pose.rotation.angle() - std::f64::consts::FRAC_PI_4).abs() < 1e-12);
         // Backward: cam -> world is the inverse.
-        let back = tree.lookup("cam", "world", 5, 0).unwrap();
+        let back = tree.lookup("cam", "world", 5, 5).unwrap();
         assert!((back * pose).translation.vector.norm() < 1e-12);
         assert_eq!(tree.root_of("cam"), "world");
+        // Inside a gap wider than twice the tolerance: no pose (nearest sample 5 away).
+        assert_eq!(
+            tree.lookup("world", "cam", 5, 4),
+            Err(TfProblem::NoSampleNear)
+        );
         // Outside the sampled range: only within the tolerance.
         assert!(tree.lookup("world", "cam", 12, 1).is_err());
         assert!(tree.lookup("world", "cam", 12, 2).is_ok());
