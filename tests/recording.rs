@@ -266,7 +266,7 @@ fn the_python_mcap_reader_reads_a_recording_and_its_foxglove_channels_decode() {
         "{}",
         report["chunks"]
     );
-    assert_eq!(report["chunk_compressions"], serde_json::json!(["lz4"]));
+    assert_eq!(report["chunk_compressions"], serde_json::json!(["zstd"]));
     // Each core3d message is the full codec envelope.
     let prefix = topics["/frames/frames"]["first"]["envelope_prefix"]
         .as_str()

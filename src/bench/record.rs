@@ -1,7 +1,7 @@
 //! `core3d bench record`: what `--record` costs. The geometric graph on the bundled Replica
 //! frames, run alternately without a recording and with a recording of every edge: the core3d
-//! channels alone (`--no-foxglove`), and with the Foxglove channels beside them, in LZ4 chunks
-//! (the default) and in zstd chunks; `repeats` times each, the median wall times and their
+//! channels alone (`--no-foxglove`), and with the Foxglove channels beside them, in zstd chunks
+//! (the default) and in LZ4 chunks; `repeats` times each, the median wall times and their
 //! ratios to the baseline. The recorded runs have the merger's default snapshots on, as
 //! `--record` has.
 
@@ -33,17 +33,17 @@ const VARIANTS: [Variant; 3] = [
     Variant {
         label: "--record --no-foxglove (all edges)",
         foxglove: false,
-        compression: ChunkCompression::Lz4,
+        compression: ChunkCompression::Zstd,
     },
     Variant {
         label: "--record (all edges + Foxglove)",
         foxglove: true,
-        compression: ChunkCompression::Lz4,
+        compression: ChunkCompression::Zstd,
     },
     Variant {
-        label: "the same in zstd level 1 chunks",
+        label: "the same in LZ4 chunks",
         foxglove: true,
-        compression: ChunkCompression::Zstd,
+        compression: ChunkCompression::Lz4,
     },
 ];
 

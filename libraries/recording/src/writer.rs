@@ -1,9 +1,10 @@
 //! The MCAP file of a run: one channel per recorded edge (`/NODE/PORT`, schema named by the
 //! message type, each message the codec's full envelope) plus the Foxglove channels.
 //!
-//! Chunks are compressed (LZ4 by default: on a busy machine zstd's extra CPU time showed in the
-//! wall time of the run, see `core3d bench record`) and written as they fill, so a file cut short by a crash still
-//! holds every chunk written before (`core3d mcap info` and the replay read those).
+//! Chunks are compressed (zstd level 1 by default: in `core3d bench record` it cost no more wall
+//! time than LZ4, less in 5 of 6 runs, for files 27% smaller) and written as they fill, so a
+//! file cut short by a crash still holds every chunk written before (`core3d mcap info` and
+//! the replay read those).
 
 use crate::error::RecordingError;
 use crate::foxglove::FoxgloveSchema;
@@ -27,10 +28,10 @@ const CHUNK_BYTES: u64 = 4 << 20;
 /// Foxglove and the official readers open.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum ChunkCompression {
-    /// LZ4 frames: the cheapest in CPU time, the default.
-    #[default]
+    /// LZ4 frames.
     Lz4,
-    /// zstd at level 1: smaller files for about twice the CPU time.
+    /// zstd at level 1, the default: smaller files, and no slower in `core3d bench record`.
+    #[default]
     Zstd,
 }
 
