@@ -2,7 +2,7 @@
 //! message type, each message the codec's full envelope) plus the Foxglove channels.
 //!
 //! Chunks are compressed (zstd level 1 by default: in `core3d bench record` it cost no more wall
-//! time than LZ4, less in 5 of 6 runs, for files 27% smaller) and written as they fill, so a
+//! time than LZ4 in 7 of 9 runs, for files 27% smaller) and written as they fill, so a
 //! file cut short by a crash still holds every chunk written before (`core3d mcap info` and
 //! the replay read those).
 
