@@ -444,8 +444,9 @@ fn execute(command: Command) -> Result<ExitCode> {
                     }
                     write_stats(&report)?;
                     if report.stopped_early {
+                        let dropped: u64 = report.nodes.iter().map(|n| n.dropped).sum();
                         eprintln!(
-                            "interrupted after {} frames; what was produced is in {}",
+                            "interrupted after {} frames ({dropped} queued messages dropped); what was produced is in {}",
                             report.frames,
                             out.display()
                         );
@@ -741,15 +742,16 @@ fn resolver_config(
     })
 }
 
-/// First Ctrl-C: stop gracefully (sinks flush). Second: exit at once.
+/// First Ctrl-C: stop at the next frame boundary (queued frames are dropped, the merger's map
+/// and the sinks are still written). Second: exit at once.
 fn install_interrupt_handler(stop: StopHandle) -> Result<()> {
     ctrlc::set_handler(move || {
         if stop.is_stop_requested() {
             eprintln!("\nsecond interrupt: exiting without flushing");
             std::process::exit(130);
         }
-        eprintln!("\ninterrupt: stopping after the frames in flight (Ctrl-C again to abort)");
-        stop.request_stop();
+        eprintln!("\ninterrupt: stopping at the next frame boundary (Ctrl-C again to abort)");
+        stop.interrupt();
     })
     .context("cannot install the Ctrl-C handler")
 }

@@ -114,6 +114,10 @@ pub struct QueryOutcome {
     pub chosen: Option<u32>,
     pub iou: f64,
     pub relation: String,
+    /// For view-dependent queries: the anchor whose front was used, and that front's yaw
+    /// (degrees counter-clockwise from +x) with where it came from.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub orientation: Option<core3d_operators::query::resolver::OrientationTrace>,
 }
 
 fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, EvalError> {
@@ -225,6 +229,7 @@ pub fn evaluate(
                 .map_err(|e| EvalError::Input(format!("{scene}: {e}")))
                 .ok();
             let chosen = answer.as_ref().and_then(|a| a.object.clone());
+            let orientation = answer.as_ref().and_then(|a| a.trace.orientation.clone());
             let iou = chosen.as_ref().map_or(0.0, |c| {
                 box_iou(c.bbox_min, c.bbox_max, target_min, target_max)
             });
@@ -250,6 +255,7 @@ pub fn evaluate(
                 chosen: chosen.map(|c| c.id),
                 iou,
                 relation,
+                orientation,
             });
         }
         progress(&scene, queries.len());

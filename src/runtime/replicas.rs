@@ -4,7 +4,7 @@
 
 use super::state::RunState;
 use super::stats::NodeStats;
-use super::wiring::Delivery;
+use super::wiring::{Delivery, Fanout};
 use super::worker::{run_operator, thread_name, NodeLabel, TimedSink};
 use super::NodeRun;
 use core3d_api::{AnyMessage, Disconnected, NodeInstance, OutputSink};
@@ -18,6 +18,7 @@ enum WorkerOutput {
         port: usize,
         seq: u64,
         data: AnyMessage,
+        closing: bool,
     },
     /// The worker finished one input; everything it sent for it came before.
     InputDone,
@@ -26,6 +27,7 @@ enum WorkerOutput {
 struct WorkerSink {
     outbox: Sender<WorkerOutput>,
     blocked: Duration,
+    closing: bool,
 }
 
 impl OutputSink for WorkerSink {
@@ -33,7 +35,12 @@ impl OutputSink for WorkerSink {
         let started = Instant::now();
         let sent = self
             .outbox
-            .send(WorkerOutput::Message { port, seq, data })
+            .send(WorkerOutput::Message {
+                port,
+                seq,
+                data,
+                closing: self.closing,
+            })
             .map_err(|_| Disconnected);
         self.blocked += started.elapsed();
         sent
@@ -43,6 +50,9 @@ impl OutputSink for WorkerSink {
 impl TimedSink for WorkerSink {
     fn blocked(&self) -> Duration {
         self.blocked
+    }
+    fn set_closing(&mut self, closing: bool) {
+        self.closing = closing;
     }
     fn input_done(&mut self) -> Result<(), Disconnected> {
         self.outbox
@@ -111,6 +121,7 @@ pub(crate) fn spawn(
             let mut sink = WorkerSink {
                 outbox,
                 blocked: Duration::ZERO,
+                closing: false,
             };
             if let NodeInstance::Operator(mut operator) = instance {
                 run_operator(
@@ -162,13 +173,19 @@ fn dispatch(inbound: &Receiver<Delivery>, inboxes: &[Sender<Delivery>]) {
     }
 }
 
-fn collect(outboxes: &[Receiver<WorkerOutput>], fanout: &mut dyn OutputSink) {
+fn collect(outboxes: &[Receiver<WorkerOutput>], fanout: &mut Fanout) {
     let mut position = 0usize;
     'inputs: loop {
         let outbox = &outboxes[position % outboxes.len()];
         loop {
             match outbox.recv() {
-                Ok(WorkerOutput::Message { port, seq, data }) => {
+                Ok(WorkerOutput::Message {
+                    port,
+                    seq,
+                    data,
+                    closing,
+                }) => {
+                    fanout.closing = closing;
                     if fanout.send(port, seq, data).is_err() {
                         return;
                     }
@@ -185,7 +202,14 @@ fn collect(outboxes: &[Receiver<WorkerOutput>], fanout: &mut dyn OutputSink) {
     // What the workers emitted from `finish`, in worker order.
     for outbox in outboxes {
         for output in outbox.iter() {
-            if let WorkerOutput::Message { port, seq, data } = output {
+            if let WorkerOutput::Message {
+                port,
+                seq,
+                data,
+                closing,
+            } = output
+            {
+                fanout.closing = closing;
                 if fanout.send(port, seq, data).is_err() {
                     return;
                 }

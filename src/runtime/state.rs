@@ -3,20 +3,38 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
-/// Asks a run to stop gracefully: sources stop reading, every node finishes what is in flight,
-/// sinks flush. Clone it into a Ctrl-C handler.
+/// Asks a run to stop. [`request_stop`](Self::request_stop) stops the sources and lets every
+/// node finish what is in flight (a failure does this). [`interrupt`](Self::interrupt) (Ctrl-C)
+/// stops at the next frame boundary: the sources stop, every node finishes the frame it is on,
+/// the frames still queued are dropped unprocessed, and then every node's `finish` runs as usual
+/// (the merger emits what it has, sinks flush). Clone it into a Ctrl-C handler.
 #[derive(Clone, Debug, Default)]
-pub struct StopHandle(Arc<AtomicBool>);
+pub struct StopHandle(Arc<StopFlags>);
+
+#[derive(Debug, Default)]
+struct StopFlags {
+    stop: AtomicBool,
+    interrupt: AtomicBool,
+}
 
 impl StopHandle {
     pub fn new() -> Self {
         Self::default()
     }
     pub fn request_stop(&self) {
-        self.0.store(true, Ordering::SeqCst);
+        self.0.stop.store(true, Ordering::SeqCst);
+    }
+    /// Stops at the next frame boundary, dropping queued frames (see the type's docs).
+    pub fn interrupt(&self) {
+        self.0.interrupt.store(true, Ordering::SeqCst);
+        self.0.stop.store(true, Ordering::SeqCst);
     }
     pub fn is_stop_requested(&self) -> bool {
-        self.0.load(Ordering::SeqCst)
+        self.0.stop.load(Ordering::SeqCst)
+    }
+    /// Whether queued frames are to be dropped rather than processed.
+    pub fn is_interrupted(&self) -> bool {
+        self.0.interrupt.load(Ordering::SeqCst)
     }
 }
 

@@ -19,6 +19,8 @@ pub struct NodeStats {
     pub blocked_on_output: Duration,
     /// Per-message processing latency, for percentiles.
     pub latencies: Vec<Duration>,
+    /// Queued inputs dropped unprocessed because the run was interrupted (Ctrl-C).
+    pub dropped: u64,
 }
 
 impl NodeStats {
@@ -43,6 +45,7 @@ impl NodeStats {
         self.blocked_on_input += other.blocked_on_input;
         self.blocked_on_output += other.blocked_on_output;
         self.latencies.extend(other.latencies);
+        self.dropped += other.dropped;
     }
 
     /// The `q`-quantile (0..=1) of the latencies, nearest rank.
@@ -143,6 +146,7 @@ pub fn to_json(stats: &[NodeStats], elapsed: Duration) -> serde_json::Value {
                 "p95_ms": ms(s.latency_quantile(0.95)),
                 "in_wait_ms": ms(s.blocked_on_input),
                 "out_wait_ms": ms(s.blocked_on_output),
+                "dropped": s.dropped,
             })
         })
         .collect();

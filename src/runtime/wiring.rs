@@ -12,6 +12,9 @@ pub(crate) struct Delivery {
     pub(crate) port: usize,
     pub(crate) seq: u64,
     pub(crate) data: AnyMessage,
+    /// Emitted at the end of the stream (from `finish`, or while handling such a message):
+    /// an interrupted run still delivers these, and drops the rest of what is queued.
+    pub(crate) closing: bool,
 }
 
 struct Target {
@@ -26,6 +29,8 @@ pub(crate) struct Fanout {
     /// Per output port, what sees its messages besides the consumers (a recorder).
     taps: Vec<Option<TapProbe>>,
     pub(crate) blocked: Duration,
+    /// Whether what is sent now is end-of-stream output (see [`Delivery::closing`]).
+    pub(crate) closing: bool,
 }
 
 impl Fanout {
@@ -34,6 +39,7 @@ impl Fanout {
             ports: (0..port_count).map(|_| Vec::new()).collect(),
             taps: (0..port_count).map(|_| None).collect(),
             blocked: Duration::ZERO,
+            closing: false,
         }
     }
 
@@ -72,6 +78,7 @@ impl OutputSink for Fanout {
                     port: target.port,
                     seq,
                     data: data.clone(),
+                    closing: self.closing,
                 };
                 if target.sender.send(delivery).is_err() {
                     // That consumer stopped; the others still get the stream.

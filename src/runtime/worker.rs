@@ -19,6 +19,8 @@ use std::time::{Duration, Instant};
 /// An output sink that knows how long it waited for room downstream.
 pub(crate) trait TimedSink: OutputSink {
     fn blocked(&self) -> Duration;
+    /// Marks what is sent from now on as end-of-stream output or not (see `Delivery::closing`).
+    fn set_closing(&mut self, closing: bool);
     /// Called after each input has been processed (replica workers mark it for reordering).
     fn input_done(&mut self) -> Result<(), Disconnected> {
         Ok(())
@@ -28,6 +30,9 @@ pub(crate) trait TimedSink: OutputSink {
 impl TimedSink for Fanout {
     fn blocked(&self) -> Duration {
         self.blocked
+    }
+    fn set_closing(&mut self, closing: bool) {
+        self.closing = closing;
     }
 }
 
@@ -217,6 +222,9 @@ fn run_source(
 }
 
 /// Feeds every delivery of `inbound` to `operator`, then calls `finish` at end of stream.
+/// Once the run is interrupted, the frames still queued are dropped unprocessed (only
+/// end-of-stream output, such as the merger's map, still goes through), so that the run
+/// ends at the next frame boundary instead of draining the pipeline.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn run_operator(
     operator: &mut dyn Operator,
@@ -235,6 +243,11 @@ pub(crate) fn run_operator(
         let Ok(delivery) = received else {
             break;
         };
+        if state.stop.is_interrupted() && !delivery.closing {
+            stats.dropped += 1;
+            continue;
+        }
+        sink.set_closing(delivery.closing);
         let seq = delivery.seq;
         let input = Input {
             port: input_names.get(delivery.port).copied().unwrap_or("?"),
@@ -266,6 +279,7 @@ pub(crate) fn run_operator(
             }
         }
     }
+    sink.set_closing(true);
     let mut outputs = Outputs::new(ports, &mut *sink);
     match guarded(|| operator.finish(&mut outputs)) {
         Ok(()) => Ending::Finished,

@@ -19,14 +19,39 @@ fn is_structure(object: &SceneObject, name: &str) -> bool {
         .is_some_and(|label| normalise_label(label).split(' ').any(|word| word == name))
 }
 
+/// An obstacle counts as behind the anchor only where it covers at least this fraction of the
+/// anchor's width: a wall that merely touches one corner of the box (the wall beside it) is
+/// not the one it stands against.
+const MIN_COVER_ACROSS: f32 = 0.5;
+
 /// Gap from `anchor`'s box to `obstacle`'s box along `direction`, when the obstacle lies that
 /// way and the two overlap across it; `None` otherwise.
-fn gap_towards(anchor: &SceneObject, obstacle: &SceneObject, direction: [f32; 2]) -> Option<f32> {
+///
+/// A wall (`is_wall`) is a slab: it can stand behind the anchor only across its thickness (its
+/// thinner horizontal axis), and not at all along an axis on which its box swallows the
+/// anchor, centre included (a box of several merged walls, or a thick wall box around the
+/// anchor, says nothing about which side it is on).
+fn gap_towards(
+    anchor: &SceneObject,
+    obstacle: &SceneObject,
+    direction: [f32; 2],
+    is_wall: bool,
+) -> Option<f32> {
     let (along, across) = if direction[0] != 0.0 { (0, 1) } else { (1, 0) };
+    if is_wall {
+        let extent = obstacle.extent();
+        let spans_anchor = obstacle.min[along] <= anchor.min[along]
+            && obstacle.max[along] >= anchor.max[along]
+            && (anchor.min[along]..=anchor.max[along]).contains(&obstacle.centroid[along]);
+        if extent[along] > extent[across] || spans_anchor {
+            return None;
+        }
+    }
     let overlap_across =
         anchor.max[across].min(obstacle.max[across]) - anchor.min[across].max(obstacle.min[across]);
+    let width = anchor.max[across] - anchor.min[across];
     let overlap_up = anchor.max[2].min(obstacle.max[2]) - anchor.min[2].max(obstacle.min[2]);
-    if overlap_across <= 0.0 || overlap_up <= 0.0 {
+    if overlap_across <= 0.0 || overlap_across < MIN_COVER_ACROSS * width || overlap_up <= 0.0 {
         return None;
     }
     let sign = if direction[along] > 0.0 { 1.0 } else { -1.0 };
@@ -51,13 +76,15 @@ fn contains_footprint(outer: &SceneObject, inner: &SceneObject) -> bool {
 /// `room_yaw_deg` (degrees counter-clockwise from +x; 0 for an axis-aligned room).
 pub fn geometric_front(anchor: &SceneObject, scene: &Scene, room_yaw_deg: f32) -> [f32; 2] {
     if room_yaw_deg == 0.0 {
-        return front_in_room_frame(anchor, scene);
+        return front_in_room_frame(anchor, scene, true);
     }
     let turn = -room_yaw_deg;
     let room_scene = Scene {
         objects: scene.objects.iter().map(|o| turned(o, turn)).collect(),
     };
-    let front = front_in_room_frame(&turned(anchor, turn), &room_scene);
+    // Turned boxes are the boxes of turned boxes, fatter than the walls they hold: the slab
+    // reading of walls (see `gap_towards`) would misread them.
+    let front = front_in_room_frame(&turned(anchor, turn), &room_scene, false);
     rotate(front, room_yaw_deg)
 }
 
@@ -94,12 +121,13 @@ fn turned(object: &SceneObject, degrees: f32) -> SceneObject {
     out
 }
 
-fn front_in_room_frame(anchor: &SceneObject, scene: &Scene) -> [f32; 2] {
+fn front_in_room_frame(anchor: &SceneObject, scene: &Scene, walls_as_slabs: bool) -> [f32; 2] {
     let walls: Vec<&SceneObject> = scene
         .objects
         .iter()
         .filter(|o| o.id != anchor.id && is_structure(o, "wall"))
         .collect();
+    let slabs = walls_as_slabs && !walls.is_empty();
     let obstacles: Vec<&SceneObject> = if walls.is_empty() {
         scene
             .objects
@@ -119,7 +147,7 @@ fn front_in_room_frame(anchor: &SceneObject, scene: &Scene) -> [f32; 2] {
         .filter_map(|&direction| {
             obstacles
                 .iter()
-                .filter_map(|o| gap_towards(anchor, o, direction))
+                .filter_map(|o| gap_towards(anchor, o, direction, slabs))
                 .min_by(f32::total_cmp)
                 .map(|gap| (gap, direction))
         })
@@ -271,5 +299,54 @@ mod tests {
             "{front:?}"
         );
         assert_eq!(rotate([1.0, 0.0], 90.0).map(|v| v.round()), [0.0, 1.0]);
+    }
+
+    #[test]
+    fn a_wall_is_behind_only_across_its_thickness() {
+        // A bed in the corner of a reconstructed room whose walls are planes: one at x = 0
+        // running along y (0..5), one at y = 5 running along x. The bed's head touches the x = 0
+        // wall (gap 0) and its side is 0.25 m from the y = 5 wall. The x = 0 wall also
+        // touches the bed's box at its -x edge across y, and its centroid (y = 2.5) lies at -y:
+        // read as a box it would be "behind" the bed at -y with a gap of 3.2 - 5 = -1.8. As a
+        // slab it can only be behind across x, so the bed's front is +x.
+        let scene = Scene {
+            objects: vec![
+                box_object(0, "bed", [1.0, 4.0, 0.5], [2.0, 1.5, 1.0]),
+                box_object(1, "wall", [0.0, 2.5, 1.2], [0.0, 5.0, 2.4]),
+                box_object(2, "wall", [3.5, 5.0, 1.2], [7.0, 0.0, 2.4]),
+                box_object(3, "wall", [3.5, 0.0, 1.2], [7.0, 0.0, 2.4]),
+            ],
+        };
+        assert_eq!(geometric_front(&scene.objects[0], &scene, 0.0), [1.0, 0.0]);
+    }
+
+    #[test]
+    fn a_wall_box_that_spans_the_anchor_says_nothing() {
+        // A toilet (0.5 x 0.55) against a wall at y = 3.9 behind it; a thick wall box (1.1 x
+        // 2.5, x from 3.0 to 4.1) swallows the toilet across x, its centre 0.04 m to the -x:
+        // read as a box, it would be behind at -x with a gap of -0.77. It spans the toilet's
+        // whole x range, so it is ignored, and the toilet faces away from the y = 3.9 wall.
+        let scene = Scene {
+            objects: vec![
+                box_object(0, "toilet", [3.59, 3.49, 0.4], [0.5, 0.55, 0.75]),
+                box_object(1, "wall", [3.55, 2.61, 1.2], [1.1, 2.5, 2.2]),
+                box_object(2, "wall", [3.6, 3.95, 1.2], [1.2, 0.2, 2.4]),
+            ],
+        };
+        assert_eq!(geometric_front(&scene.objects[0], &scene, 0.0), [0.0, -1.0]);
+    }
+
+    #[test]
+    fn an_obstacle_touching_one_corner_is_not_behind() {
+        // Without walls: a cabinet that overlaps the chair's width by 0.1 of 0.5 m at -y is
+        // beside it, not behind it; the bookshelf at +x covering its whole depth is behind.
+        let scene = Scene {
+            objects: vec![
+                box_object(0, "chair", [0.0, 0.0, 0.45], [0.5, 0.5, 0.9]),
+                box_object(1, "cabinet", [0.4, -0.5, 0.5], [0.3, 0.4, 1.0]),
+                box_object(2, "bookshelf", [0.6, 0.0, 1.0], [0.3, 1.0, 2.0]),
+            ],
+        };
+        assert_eq!(geometric_front(&scene.objects[0], &scene, 0.0), [-1.0, 0.0]);
     }
 }

@@ -174,7 +174,18 @@ fn support(top: &SceneObject, base: &SceneObject) -> f32 {
     gap + offset + if above { 0.0 } else { 100.0 }
 }
 
-/// Left / right / front / back of `anchor` as seen by an observer facing its front.
+/// Half-angle by which Sr3D's side regions widen away from the anchor's face, degrees.
+const SECTION_WIDENING_DEG: f32 = 10.0;
+/// Sr3D widens a side region over at most this distance from the face, metres (and over
+/// twice the anchor's depth on that side when that is less).
+const SECTION_WIDENING_REACH_M: f32 = 1.0;
+
+/// Left / right / front / back of `anchor` as seen by an observer facing its front, scored the
+/// way Sr3D defines the sides: the region on that side of the anchor's box, as wide as the box
+/// (widening by 10 degrees near it) and reaching away from its face. Candidates in the region
+/// rank first, by distance; then those merely on that side of the anchor, by how far their
+/// direction is from the side's (a candidate straight out to the side beats one that is
+/// mostly ahead); the ones on the other side last.
 fn side(target: &SceneObject, anchor: &SceneObject, relation: Relation, front: [f32; 2]) -> f32 {
     let right = super::orientation::observer_right(front);
     let direction = match relation {
@@ -183,13 +194,24 @@ fn side(target: &SceneObject, anchor: &SceneObject, relation: Relation, front: [
         Relation::Front => front,
         _ => [-front[0], -front[1]],
     };
+    let lateral_axis = [-direction[1], direction[0]];
     let offset = sub(target.centroid, anchor.centroid);
     let along = offset[0] * direction[0] + offset[1] * direction[1];
+    let lateral = (offset[0] * lateral_axis[0] + offset[1] * lateral_axis[1]).abs();
     let distance = (offset[0] * offset[0] + offset[1] * offset[1]).sqrt();
-    if along > 0.0 {
+    if along <= 0.0 {
+        return 200.0 + distance;
+    }
+    let extent = anchor.extent();
+    let depth = (direction[0] * extent[0]).abs() + (direction[1] * extent[1]).abs();
+    let width = (lateral_axis[0] * extent[0]).abs() + (lateral_axis[1] * extent[1]).abs();
+    let beyond_face = along - depth / 2.0;
+    let reach = (2.0 * depth).min(SECTION_WIDENING_REACH_M);
+    let widening = SECTION_WIDENING_DEG.to_radians().tan() * beyond_face.clamp(0.0, reach);
+    if beyond_face >= 0.0 && lateral <= width / 2.0 + widening {
         distance
     } else {
-        100.0 + distance
+        100.0 + 10.0 * (1.0 - along / distance) + 0.001 * distance
     }
 }
 

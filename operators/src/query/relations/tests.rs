@@ -136,3 +136,53 @@ fn box_geometry() {
     let d = box_object(3, "d", [0.5, 0.5, 3.0], [1.0, 1.0, 1.0]);
     assert_eq!(footprint_overlap(&a, &d), 1.0);
 }
+
+#[test]
+fn a_side_prefers_the_candidate_in_the_region_beside_the_anchor() {
+    // An armchair (1 x 1 m at the origin) whose front faces -y: the observer faces it looking
+    // along +y, so their right is +x. The region on its right runs from its face x = 0.5 along
+    // +x, between y = -0.5 and 0.5 (widening by tan 10 deg = 0.176 per metre over the first
+    // metre: half-width 0.5 + 0.176 at x >= 1.5).
+    let armchair = box_object(0, "armchair", [0.0, 0.0, 0.5], [1.0, 1.0, 1.0]);
+    // Straight out to the right, 5 m away: inside the region (|y| = 0.4 < 0.676).
+    let beside = box_object(1, "bookshelf", [5.0, 0.4, 0.5], [0.5, 1.0, 1.0]);
+    // Nearer (4.3 m), a little to the right but mostly ahead: outside the region.
+    let ahead = box_object(2, "bookshelf", [1.0, -4.2, 0.5], [1.0, 0.5, 1.0]);
+    // On the left: last.
+    let left = box_object(3, "bookshelf", [-1.0, 0.0, 0.5], [0.5, 0.5, 1.0]);
+    let all = [&ahead, &left, &beside];
+    let anchors = Anchors {
+        groups: vec![vec![&armchair]],
+        front: Some([0.0, -1.0]),
+    };
+    let ranked = rank(Relation::Right, &all, &anchors);
+    assert_eq!(ids(&ranked), [1, 2, 3]);
+    // In the region: the centroid distance, sqrt(25 + 0.16).
+    assert!((ranked[0].score - 25.16f32.sqrt()).abs() < 1e-5);
+    // Outside it but on the right: 100 + 10 (1 - cos) + distance / 1000, where the direction's
+    // cosine to +x is 1 / sqrt(1 + 4.2^2).
+    let distance = (1.0f32 + 4.2 * 4.2).sqrt();
+    let expected = 100.0 + 10.0 * (1.0 - 1.0 / distance) + 0.001 * distance;
+    assert!(
+        (ranked[1].score - expected).abs() < 1e-4,
+        "{}",
+        ranked[1].score
+    );
+    // On the other side: 200 + distance.
+    assert!((ranked[2].score - 201.0).abs() < 1e-5);
+}
+
+#[test]
+fn of_two_candidates_off_the_region_the_one_straight_out_wins() {
+    // Front +x: the observer's left is -y. Neither candidate is in the region beside the
+    // 0.4 m box; the one due -y beats a nearer one that is mostly ahead (+x).
+    let bookshelf = box_object(0, "bookshelf", [0.0, 0.0, 1.0], [0.4, 0.4, 2.0]);
+    let mostly_ahead = box_object(1, "trash can", [1.2, -0.1, 0.2], [0.3, 0.3, 0.4]);
+    let due_left = box_object(2, "trash can", [0.9, -3.0, 0.2], [0.3, 0.3, 0.4]);
+    let anchors = Anchors {
+        groups: vec![vec![&bookshelf]],
+        front: Some([1.0, 0.0]),
+    };
+    let ranked = rank(Relation::Left, &[&mostly_ahead, &due_left], &anchors);
+    assert_eq!(ids(&ranked), [2, 1]);
+}
