@@ -444,7 +444,7 @@ fn ctrl_c_stops_the_run_gracefully() {
     let (stdout, stderr) = text(&output);
     assert_eq!(output.status.code(), Some(130), "{stderr}");
     assert!(
-        stderr.contains("interrupt: stopping after the frames in flight"),
+        stderr.contains("interrupt: stopping at the next frame boundary"),
         "{stderr}"
     );
     assert!(stderr.contains("interrupted after"), "{stderr}");

@@ -398,6 +398,8 @@ fn ctrl_c_leaves_a_readable_recording() {
         .arg(&mcap)
         .arg("--out")
         .arg(dir.path().join("out"))
+        .arg("--stats-json")
+        .arg(dir.path().join("stats.json"))
         .current_dir(root())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -422,8 +424,22 @@ fn ctrl_c_leaves_a_readable_recording() {
             .map_or(0, |c| c["messages"].as_u64().unwrap())
     };
     assert!(sent("/source/frames") > 0, "{info}");
-    // Every frame the relay passed on was recorded too.
-    assert_eq!(sent("/relay/frames"), sent("/source/frames"), "{info}");
+    // Every frame each node sent was recorded. (Ctrl-C drops the frames still queued before
+    // the relay, so the relay may pass on fewer than the source sent.)
+    let stats: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("stats.json")).unwrap())
+            .unwrap();
+    let processed = |node: &str| {
+        stats["nodes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|n| n["node"] == node)
+            .map_or(0, |n| n["messages"].as_u64().unwrap())
+    };
+    assert_eq!(sent("/source/frames"), processed("source"), "{info}");
+    assert_eq!(sent("/relay/frames"), processed("relay"), "{info}");
+    assert!(sent("/relay/frames") <= sent("/source/frames"), "{info}");
 }
 
 #[test]
