@@ -91,3 +91,60 @@ fn ctrl_c_writes_the_map_within_a_second_or_so() {
     assert_eq!(node("write")["messages"].as_u64(), Some(1));
     assert!(out.join("scene.ply").exists());
 }
+
+/// Ctrl-C on the producing machine of a distributed run: it stops at the frame boundary and
+/// ends its stream, and the consuming machine finishes normally with what it received.
+#[test]
+fn ctrl_c_on_the_producer_ends_a_distributed_run_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let graph = dir.path().join("endless.yaml");
+    std::fs::write(
+        &graph,
+        "name: endless-interrupt\nmachines: [a, b]\nnodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: a\n    params: {count: 100000000, width: 64, height: 48}\n  - id: drop\n    operator: util/discard_frames\n    machine: b\n    inputs: {frames: frames/frames}\n",
+    )
+    .unwrap();
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let start = |machine: &str, flag: &str| {
+        Command::new(env!("CARGO_BIN_EXE_core3d"))
+            .args(["run", graph.to_str().unwrap(), "-q", "--machine", machine])
+            .args([flag, &endpoint, "--out"])
+            .arg(dir.path().join(machine))
+            .current_dir(root())
+            .env_remove("RUST_LOG")
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let producer = start("a", "--listen");
+    let consumer = start("b", "--connect");
+    std::thread::sleep(Duration::from_secs(3));
+    let status = Command::new("kill")
+        .args(["-INT", &producer.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let wait = |child: std::process::Child, limit: Duration| {
+        let id = child.id();
+        let (sender, receiver) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let _ = sender.send(child.wait_with_output());
+        });
+        receiver.recv_timeout(limit).unwrap_or_else(|_| {
+            let _ = Command::new("kill").args(["-9", &id.to_string()]).status();
+            panic!("process {id} still running after {limit:?}")
+        })
+    };
+    let produced = wait(producer, Duration::from_secs(10)).unwrap();
+    let consumed = wait(consumer, Duration::from_secs(10)).unwrap();
+    let producer_err = String::from_utf8_lossy(&produced.stderr);
+    let consumer_err = String::from_utf8_lossy(&consumed.stderr);
+    assert_eq!(produced.status.code(), Some(130), "{producer_err}");
+    assert!(producer_err.contains("interrupted after"), "{producer_err}");
+    assert_eq!(consumed.status.code(), Some(0), "{consumer_err}");
+    assert!(consumer_err.contains("done: "), "{consumer_err}");
+}
