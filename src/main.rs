@@ -271,11 +271,34 @@ fn main() -> ExitCode {
     install_panic_hook();
     match execute(cli.command) {
         Ok(code) => code,
+        Err(error) if is_broken_pipe(&error) => ExitCode::SUCCESS,
         Err(error) => {
             eprintln!("error: {error:#}");
             ExitCode::from(1)
         }
     }
+}
+
+/// Whether `error` is stdout's reader having gone away (`core3d ... | head -1`): not a failure
+/// of ours, so the command ends quietly, as `head`'s other writers do.
+fn is_broken_pipe(error: &anyhow::Error) -> bool {
+    error.chain().any(|cause| {
+        cause
+            .downcast_ref::<std::io::Error>()
+            .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
+    })
+}
+
+/// `print!` panics when stdout's reader has gone away; that panic means the same as
+/// [`is_broken_pipe`].
+fn is_broken_pipe_panic(info: &std::panic::PanicHookInfo<'_>) -> bool {
+    let payload = info.payload();
+    let text = payload
+        .downcast_ref::<&str>()
+        .copied()
+        .or_else(|| payload.downcast_ref::<String>().map(String::as_str))
+        .unwrap_or("");
+    text.starts_with("failed printing to stdout") && text.contains("Broken pipe")
 }
 
 fn init_logging(verbose: u8) {
@@ -300,6 +323,9 @@ fn install_panic_hook() {
         let in_operator = std::thread::current()
             .name()
             .is_some_and(|name| name.starts_with("core3d-node"));
+        if is_broken_pipe_panic(info) {
+            std::process::exit(0);
+        }
         if !in_operator {
             eprintln!("core3d: internal error: {info}");
         }
