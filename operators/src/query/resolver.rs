@@ -186,6 +186,9 @@ pub struct Resolver {
     llm: Option<ChatClient>,
     vlm: Option<ChatClient>,
     embedder: Option<Box<dyn TextEmbedder>>,
+    /// The wall direction of the last map seen, by its fingerprint: estimating it scans the
+    /// map's points at 90 angles, once per map rather than once per query.
+    wall_yaw: std::sync::Mutex<Option<(u64, f32)>>,
 }
 
 impl Resolver {
@@ -197,6 +200,7 @@ impl Resolver {
             llm,
             vlm,
             embedder: None,
+            wall_yaw: std::sync::Mutex::new(None),
         }
     }
 
@@ -406,7 +410,7 @@ impl Resolver {
             .find(|o| normalise_label(&o.object) == anchor_name)
             .or(parsed.orientation.first())
             .map_or(Side::Front, |o| o.side);
-        let room_yaw = super::walls::wall_yaw(map);
+        let room_yaw = self.wall_yaw_of(map);
         match (&self.vlm, self.config.orientation) {
             // The VLM picks the view of the requested side; the front follows from it.
             (Some(vlm), OrientationKind::Vlm) => {
@@ -426,6 +430,25 @@ impl Resolver {
                 "geometric".to_string(),
             ),
         }
+    }
+}
+
+impl Resolver {
+    /// `walls::wall_yaw` of `map`, computed once per map.
+    fn wall_yaw_of(&self, map: &ObjectMap) -> f32 {
+        let key = super::walls::fingerprint(map);
+        if let Ok(cached) = self.wall_yaw.lock() {
+            if let Some((seen, yaw)) = *cached {
+                if seen == key {
+                    return yaw;
+                }
+            }
+        }
+        let yaw = super::walls::wall_yaw(map);
+        if let Ok(mut cached) = self.wall_yaw.lock() {
+            *cached = Some((key, yaw));
+        }
+        yaw
     }
 }
 
@@ -482,5 +505,26 @@ impl core3d_api::Params for ResolverConfig {
             .into_iter()
             .map(|(param, message)| core3d_api::ParamProblem::new(param, message))
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::query::walls::tests::room_map;
+
+    #[test]
+    fn the_wall_yaw_is_kept_per_map() {
+        let resolver = Resolver::new(ResolverConfig::default());
+        let turned = room_map(30.0);
+        let aligned = room_map(0.0);
+        let yaw = |map: &ObjectMap| resolver.wall_yaw_of(map);
+        let first = yaw(&turned);
+        assert!((first - 30.0).abs() <= 1.0);
+        // Cached for that map, and not reused for another one.
+        let cached = resolver.wall_yaw.lock().unwrap().map(|(_, y)| y);
+        assert_eq!(cached, Some(first));
+        assert_eq!(yaw(&aligned), 0.0);
+        assert!((yaw(&turned) - 30.0).abs() <= 1.0);
     }
 }

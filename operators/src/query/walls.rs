@@ -76,13 +76,36 @@ pub fn wall_yaw(map: &ObjectMap) -> f32 {
     wall_yaw_of_points(&points)
 }
 
+/// A cheap fingerprint of what `wall_yaw` reads: every object's id, point count, box and a
+/// sample of its points, hashed. Two maps with the same fingerprint get the same wall yaw.
+pub fn fingerprint(map: &ObjectMap) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut hasher = std::collections::hash_map::DefaultHasher::new();
+    map.objects.len().hash(&mut hasher);
+    for object in &map.objects {
+        object.id.hash(&mut hasher);
+        object.points.0.len().hash(&mut hasher);
+        let points = &object.points.0;
+        let step = (points.len() / 64).max(1);
+        for value in object
+            .bbox_min
+            .iter()
+            .chain(&object.bbox_max)
+            .chain(points.iter().step_by(step))
+        {
+            value.to_bits().hash(&mut hasher);
+        }
+    }
+    hasher.finish()
+}
+
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// The outline of a 4 m x 3 m room (points every 2 cm) plus a 1.2 m x 0.6 m cabinet
     /// against one wall, turned by `yaw_deg` about (1, 2).
-    fn room(yaw_deg: f32) -> Vec<[f32; 2]> {
+    pub(crate) fn room(yaw_deg: f32) -> Vec<[f32; 2]> {
         let mut points = Vec::new();
         let mut segment = |from: [f32; 2], to: [f32; 2]| {
             let length = ((to[0] - from[0]).powi(2) + (to[1] - from[1]).powi(2)).sqrt();
@@ -132,6 +155,44 @@ mod tests {
                 "turned {turn}: {yaw}, expected {expected}"
             );
         }
+    }
+
+    /// A map of one object: the outline of `room(yaw_deg)` at 0.5 m.
+    pub(crate) fn room_map(yaw_deg: f32) -> ObjectMap {
+        let mut map = ObjectMap::default();
+        map.objects.push(core3d_api::MapObject {
+            id: 1,
+            points: points(yaw_deg),
+            colors: Vec::new(),
+            voxels: core3d_api::I32Array(Vec::new()),
+            embedding: None,
+            label: None,
+            score: None,
+            bbox_min: [0.0; 3],
+            bbox_max: [1.0; 3],
+            centroid: [0.5; 3],
+            views: Vec::new(),
+            top_labels: Vec::new(),
+        });
+        map
+    }
+
+    fn points(yaw_deg: f32) -> core3d_api::F32Array {
+        core3d_api::F32Array(
+            room(yaw_deg)
+                .into_iter()
+                .flat_map(|[x, y]| [x, y, 0.5])
+                .collect(),
+        )
+    }
+
+    #[test]
+    fn the_fingerprint_changes_with_the_points() {
+        let mut map = room_map(30.0);
+        let first = fingerprint(&map);
+        assert_eq!(first, fingerprint(&map.clone()));
+        map.objects[0].points = points(0.0);
+        assert_ne!(first, fingerprint(&map));
     }
 
     #[test]
