@@ -272,11 +272,34 @@ fn main() -> ExitCode {
     install_panic_hook();
     match execute(cli.command) {
         Ok(code) => code,
+        Err(error) if is_broken_pipe(&error) => ExitCode::SUCCESS,
         Err(error) => {
             eprintln!("error: {error:#}");
             ExitCode::from(1)
         }
     }
+}
+
+/// Whether `error` is stdout's reader having gone away (`core3d ... | head -1`): not a failure
+/// of ours, so the command ends quietly, as `head`'s other writers do.
+fn is_broken_pipe(error: &anyhow::Error) -> bool {
+    error.chain().any(|cause| {
+        cause
+            .downcast_ref::<std::io::Error>()
+            .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
+    })
+}
+
+/// `print!` panics when stdout's reader has gone away; that panic means the same as
+/// [`is_broken_pipe`].
+fn is_broken_pipe_panic(info: &std::panic::PanicHookInfo<'_>) -> bool {
+    let payload = info.payload();
+    let text = payload
+        .downcast_ref::<&str>()
+        .copied()
+        .or_else(|| payload.downcast_ref::<String>().map(String::as_str))
+        .unwrap_or("");
+    text.starts_with("failed printing to stdout") && text.contains("Broken pipe")
 }
 
 fn init_logging(verbose: u8) {
@@ -301,6 +324,9 @@ fn install_panic_hook() {
         let in_operator = std::thread::current()
             .name()
             .is_some_and(|name| name.starts_with("core3d-node"));
+        if is_broken_pipe_panic(info) {
+            std::process::exit(0);
+        }
         if !in_operator {
             eprintln!("core3d: internal error: {info}");
         }
@@ -445,8 +471,9 @@ fn execute(command: Command) -> Result<ExitCode> {
                     }
                     write_stats(&report)?;
                     if report.stopped_early {
+                        let dropped: u64 = report.nodes.iter().map(|n| n.dropped).sum();
                         eprintln!(
-                            "interrupted after {} frames; what was produced is in {}",
+                            "interrupted after {} frames ({dropped} queued messages dropped); what was produced is in {}",
                             report.frames,
                             out.display()
                         );
@@ -746,15 +773,16 @@ fn resolver_config(
     })
 }
 
-/// First Ctrl-C: stop gracefully (sinks flush). Second: exit at once.
+/// First Ctrl-C: stop at the next frame boundary (queued frames are dropped, the merger's map
+/// and the sinks are still written). Second: exit at once.
 fn install_interrupt_handler(stop: StopHandle) -> Result<()> {
     ctrlc::set_handler(move || {
         if stop.is_stop_requested() {
             eprintln!("\nsecond interrupt: exiting without flushing");
             std::process::exit(130);
         }
-        eprintln!("\ninterrupt: stopping after the frames in flight (Ctrl-C again to abort)");
-        stop.request_stop();
+        eprintln!("\ninterrupt: stopping at the next frame boundary (Ctrl-C again to abort)");
+        stop.interrupt();
     })
     .context("cannot install the Ctrl-C handler")
 }
