@@ -186,6 +186,7 @@ impl Link {
             process.wait().unwrap().success(),
             "{RELAY} failed: {report}"
         );
+        eprintln!("relay report: {}", report.trim());
         let words: Vec<&str> = report.split_whitespace().collect();
         match words.as_slice() {
             ["forwarded", forwarded, "dropped", dropped, ..] => {
@@ -332,7 +333,6 @@ fn two_namespaces_over_a_lossy_delayed_veth_write_the_single_process_map() {
     eprintln!("TCP segments retransmitted in the namespaces: {retransmitted}");
     assert!(retransmitted > 0, "TCP saw no loss on the link");
     if let Some((forwarded, dropped)) = link.relay_counts() {
-        eprintln!("relay: forwarded {forwarded} packets, dropped {dropped}");
         assert!(
             dropped > 0,
             "the relay dropped nothing ({forwarded} forwarded)"
