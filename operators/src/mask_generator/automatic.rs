@@ -94,9 +94,9 @@ pub trait PromptDecoder {
 /// The filters every candidate passes before NMS (SAM's `_process_batch`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CandidateFilter {
-    /// Keep a candidate only if its predicted IoU is above this.
+    /// Keep a candidate only if its predicted IoU is above this (no filter when <= 0).
     pub predicted_iou: f32,
-    /// Keep a candidate only if its stability score is above this.
+    /// Keep a candidate only if its stability score is at least this (no filter when <= 0).
     pub stability: f32,
     pub stability_offset: f32,
     pub mask_threshold: f32,
@@ -117,9 +117,16 @@ pub struct DecodeCounts {
     pub prompts: usize,
 }
 
-/// SAM's filters keep values strictly above their threshold; NaN never passes.
-fn strictly_above(value: f32, threshold: f32) -> bool {
-    value > threshold
+/// SAM's `_process_batch`: `iou_preds > pred_iou_thresh`, applied only when the threshold is
+/// above 0; NaN never passes an applied filter.
+fn passes_predicted_iou(value: f32, threshold: f32) -> bool {
+    threshold <= 0.0 || value > threshold
+}
+
+/// SAM's `_process_batch`: `stability_score >= stability_score_thresh`, applied only when the
+/// threshold is above 0.
+fn passes_stability(value: f32, threshold: f32) -> bool {
+    threshold <= 0.0 || value >= threshold
 }
 
 /// Runs SAM's point grid through `decoder`, `points_per_batch` prompts a call, and returns the
@@ -141,7 +148,7 @@ pub fn collect_candidates(
             decoded.check(batch.len(), width, height)?;
             for output in 0..batch.len() * decoded.channels {
                 let predicted_iou = decoded.predicted_iou[output];
-                if !strictly_above(predicted_iou, filter.predicted_iou) {
+                if !passes_predicted_iou(predicted_iou, filter.predicted_iou) {
                     continue;
                 }
                 let logits = &decoded.logits[output * plane..(output + 1) * plane];
@@ -152,7 +159,7 @@ pub fn collect_candidates(
                     filter.stability_offset,
                 );
                 let stability = stats.stability();
-                if !strictly_above(stability, filter.stability) {
+                if !passes_stability(stability, filter.stability) {
                     continue;
                 }
                 let channel = output % decoded.channels;
@@ -712,5 +719,82 @@ mod tests {
             .generate(&mut WrongShape, 64, 32)
             .unwrap_err();
         assert!(error.to_string().contains("64x32"), "{error}");
+    }
+
+    /// One prompt, one output: a fixed 3 x 2 plane of logits and a fixed predicted IoU.
+    struct FixedDecoder {
+        logits: [f32; 6],
+        predicted_iou: f32,
+    }
+
+    impl PromptDecoder for FixedDecoder {
+        fn decode(
+            &mut self,
+            points: &[[f32; 2]],
+            consume: &mut Consume<'_>,
+        ) -> Result<(), OperatorError> {
+            let batch = DecodedBatch {
+                prompts: points.len(),
+                channels: 1,
+                width: 3,
+                height: 2,
+                logits: self.logits.repeat(points.len()),
+                predicted_iou: vec![self.predicted_iou; points.len()],
+            };
+            consume(batch.view())
+        }
+    }
+
+    fn kept(decoder: &mut FixedDecoder, predicted_iou: f32, stability: f32) -> usize {
+        let filter = CandidateFilter {
+            predicted_iou,
+            stability,
+            stability_offset: 1.0,
+            mask_threshold: 0.0,
+        };
+        let (candidates, _) = collect_candidates(decoder, 3, 2, 1, 1, filter).expect("decode");
+        candidates.len()
+    }
+
+    #[test]
+    fn stability_exactly_at_its_threshold_is_kept() {
+        // > 1: 3.0, 2.0 (2 pixels); > -1: those and 0.5, -0.5 (4) -> stability 2 / 4 = 0.5.
+        let mut decoder = FixedDecoder {
+            logits: [3.0, 2.0, 0.5, -0.5, -2.0, -3.0],
+            predicted_iou: 0.9,
+        };
+        assert_eq!(
+            kept(&mut decoder, 0.88, 0.5),
+            1,
+            "SAM keeps stability >= thresh"
+        );
+        assert_eq!(kept(&mut decoder, 0.88, 0.500_001), 0);
+        // Predicted IoU stays strict: exactly at the threshold is dropped.
+        assert_eq!(kept(&mut decoder, 0.9, 0.5), 0, "SAM keeps iou > thresh");
+        assert_eq!(kept(&mut decoder, 0.899_99, 0.5), 1);
+    }
+
+    #[test]
+    fn a_threshold_at_or_below_zero_disables_its_filter() {
+        // Predicted IoU -5 fails any applied IoU filter; a threshold <= 0 applies none.
+        let mut decoder = FixedDecoder {
+            logits: [3.0, 2.0, 0.5, -0.5, -2.0, -3.0],
+            predicted_iou: -5.0,
+        };
+        assert_eq!(kept(&mut decoder, 0.0, 0.5), 1);
+        assert_eq!(
+            kept(&mut decoder, -1.0, 0.5),
+            1,
+            "iou -5 < -1 passes: filter off"
+        );
+        assert_eq!(kept(&mut decoder, 0.01, 0.5), 0);
+        // Stability 0 (every logit at or below +1) passes a disabled stability filter.
+        let mut flat = FixedDecoder {
+            logits: [0.5, 0.5, -3.0, -3.0, -3.0, -3.0],
+            predicted_iou: 0.9,
+        };
+        assert_eq!(kept(&mut flat, 0.5, 0.0), 1);
+        assert_eq!(kept(&mut flat, 0.5, -1.0), 1);
+        assert_eq!(kept(&mut flat, 0.5, 0.01), 0);
     }
 }
