@@ -292,4 +292,87 @@ mod tests {
         let error = check_mask(&mask, 10, 10).unwrap_err();
         assert!(error.to_string().contains("empty"), "{error}");
     }
+
+    /// The five crops of `mask` as the context embedder cuts them (boxes and zeroing).
+    fn five_crops(rgb: &[u8], width: u32, height: u32, mask: &Mask) -> Vec<(BBox2, RgbImage)> {
+        use crate::clip::{ContextParams, CropKind};
+        let boxes = ContextParams::default().boxes(mask.bbox, width, height);
+        CropKind::ALL
+            .iter()
+            .zip(boxes)
+            .map(|(kind, b)| (b, cut(rgb, width, b, mask, kind.zeroing())))
+            .collect()
+    }
+
+    #[test]
+    fn border_mask_all_five_boxes_by_hand() {
+        // A 3 x 5 mask in the top-left corner of a 7 x 12 frame: box [0,0,3,5), centre
+        // (1.5, 2.5).
+        let (width, height) = (7, 12);
+        let rgb = frame_rgb(width, height);
+        let pixels: Vec<(u32, u32)> = (0..5).flat_map(|y| (0..3).map(move |x| (x, y))).collect();
+        let mask = Mask::from_pixels(&pixels, 1.0, 0).unwrap();
+        let crops = five_crops(&rgb, width, height, &mask);
+        let boxes: Vec<BBox2> = crops.iter().map(|(b, _)| *b).collect();
+        assert_eq!(
+            boxes,
+            vec![
+                // mask and bbox: the tight box.
+                bbox(0, 0, 3, 5),
+                bbox(0, 0, 3, 5),
+                // large, s 2.5: half 3.75 x 6.25 -> [-2.25, -3.75, 5.25, 8.75)
+                //   -> [-3, -4, 6, 9) -> clamped [0, 0, 6, 9).
+                bbox(0, 0, 6, 9),
+                // huge, s 4: half 6 x 10 -> [-4.5, -7.5, 7.5, 12.5) -> [-5, -8, 8, 13)
+                //   -> clamped to 7 x 12: [0, 0, 7, 12).
+                bbox(0, 0, 7, 12),
+                // sur, s 3: half 4.5 x 7.5 -> [-3, -5, 6, 10) -> clamped [0, 0, 6, 10).
+                bbox(0, 0, 6, 10),
+            ]
+        );
+        let sizes: Vec<(u32, u32)> = crops.iter().map(|(_, c)| c.dimensions()).collect();
+        assert_eq!(sizes, vec![(3, 5), (3, 5), (6, 9), (7, 12), (6, 10)]);
+    }
+
+    #[test]
+    fn middle_mask_zeroed_pixels_by_hand() {
+        // Mask (4,3), (5,3), (5,4) in a 10 x 8 frame: box [4,3,6,5), centre (5, 4).
+        let (width, height) = (10, 8);
+        let rgb = frame_rgb(width, height);
+        let at = |x: u32, y: u32| {
+            let i = ((y * width + x) * 3) as usize;
+            [rgb[i], rgb[i + 1], rgb[i + 2]]
+        };
+        let mask = Mask::from_pixels(&[(4, 3), (5, 3), (5, 4)], 1.0, 0).unwrap();
+        let crops = five_crops(&rgb, width, height, &mask);
+        // mask crop: 2 x 2 from (4,3); only crop pixel (0,1) = frame (4,4) is outside the mask.
+        let (mask_box, mask_crop) = &crops[0];
+        assert_eq!(*mask_box, bbox(4, 3, 6, 5));
+        assert_eq!(mask_crop.get_pixel(0, 0).0, at(4, 3));
+        assert_eq!(mask_crop.get_pixel(1, 0).0, at(5, 3));
+        assert_eq!(mask_crop.get_pixel(0, 1).0, [0, 0, 0]);
+        assert_eq!(mask_crop.get_pixel(1, 1).0, at(5, 4));
+        // sur crop, s 3: half 3 x 3 about (5, 4) -> [2, 1, 8, 7), 6 x 6; the mask's pixels sit
+        // at frame minus (2, 1): crop (2,2), (3,2), (3,3) and are the only zeros.
+        let (sur_box, sur_crop) = &crops[4];
+        assert_eq!(*sur_box, bbox(2, 1, 8, 7));
+        assert_eq!(sur_crop.dimensions(), (6, 6));
+        let zeroed = [(2, 2), (3, 2), (3, 3)];
+        for y in 0..6 {
+            for x in 0..6 {
+                let expected = if zeroed.contains(&(x, y)) {
+                    [0, 0, 0]
+                } else {
+                    at(x + 2, y + 1)
+                };
+                assert_eq!(sur_crop.get_pixel(x, y).0, expected, "sur crop ({x},{y})");
+            }
+        }
+        // bbox, large and huge zero nothing (frame_rgb has no zero channel).
+        for (b, crop) in &crops[1..4] {
+            for (x, y, p) in crop.enumerate_pixels() {
+                assert_eq!(p.0, at(x + b.x0, y + b.y0), "{b:?} ({x},{y})");
+            }
+        }
+    }
 }
