@@ -1,17 +1,19 @@
 //! `core3d bench embed`: the crop embedder on a full-size ViT-B/32-shaped image encoder with
 //! random weights (written on demand by `tools/make_bench_vit.py` into
 //! `target/bench-models/`, never committed). Reports crops/s at batch 1 vs 32, the share of the
-//! embedder's wall time spent outside onnxruntime's `run`, 1 vs 2 replicas, and core3d's
-//! crops/s against onnxruntime-python running the same model on the same preprocessed batch.
+//! embedder's wall time spent outside onnxruntime's `run`, 1 vs 2 replicas of the embedder's
+//! per-frame call, and core3d's crops/s against onnxruntime-python running the same model on
+//! the same preprocessed batch (rounds interleaved, medians compared).
 
 use anyhow::{bail, Context, Result};
 use core3d_api::Mask;
 use core3d_models::clip::context::{ContextEmbedder, ContextParams, CropSet};
 use core3d_models::clip::ClipImageEncoder;
 use core3d_models::{Manifest, SessionConfig};
-use std::fmt::Write;
+use std::fmt::Write as _;
+use std::io::{BufRead, BufReader, Write as _};
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Child, ChildStdout, Command, Stdio};
 use std::time::Instant;
 
 const BATCH: usize = 32;
@@ -149,45 +151,60 @@ pub fn embed() -> Result<String> {
         100.0 * (wall - in_run) / wall
     );
 
-    // 1 vs 2 replicas: two workers, each its own session, each half the crops.
-    let mut workers: Vec<ClipImageEncoder> = (0..2)
-        .map(|_| encoder(&manifest, BATCH))
+    // 1 vs 2 replicas of the embedder node's per-frame call (`ContextEmbedder::embed`: five
+    // crops per mask, preprocessing, batches through onnxruntime): one replica embeds all the
+    // masks, then two replicas (each its own session, one thread each) half of them each.
+    let mut replicas: Vec<ContextEmbedder> = (0..2)
+        .map(|_| {
+            Ok(ContextEmbedder {
+                encoder: encoder(&manifest, BATCH)?,
+                crop_set: CropSet::Context(params),
+            })
+        })
         .collect::<Result<_>>()?;
+    replicas[0].embed(&rgb, WIDTH, HEIGHT, &mask_refs[..1])?; // warm-up
+    replicas[1].embed(&rgb, WIDTH, HEIGHT, &mask_refs[..1])?;
     let started = Instant::now();
-    workers[0].embed_preprocessed(&pixels, CROPS)?;
-    let one = crops_per_second(CROPS, started.elapsed().as_secs_f64());
-    let half = CROPS / 2;
+    replicas[0].embed(&rgb, WIDTH, HEIGHT, &mask_refs)?;
+    let one = crops_per_second(crops, started.elapsed().as_secs_f64());
+    let (first_masks, second_masks) = mask_refs.split_at(mask_refs.len() / 2);
     let started = Instant::now();
     std::thread::scope(|scope| -> Result<()> {
-        let (first, second) = workers.split_at_mut(1);
-        let (a, b) = pixels.split_at(half * crop_len);
-        let handle = scope.spawn(move || first[0].embed_preprocessed(a, half).map(|_| ()));
-        second[0].embed_preprocessed(b, CROPS - half)?;
+        let (first, second) = replicas.split_at_mut(1);
+        let rgb = &rgb;
+        let handle =
+            scope.spawn(move || first[0].embed(rgb, WIDTH, HEIGHT, first_masks).map(|_| ()));
+        second[0].embed(rgb, WIDTH, HEIGHT, second_masks)?;
         handle
             .join()
             .map_err(|_| anyhow::anyhow!("replica thread panicked"))??;
         Ok(())
     })?;
-    let two = crops_per_second(CROPS, started.elapsed().as_secs_f64());
+    let two = crops_per_second(crops, started.elapsed().as_secs_f64());
     let _ = writeln!(
         report,
-        "  replicas: 1 = {one:.1} crops/s, 2 = {two:.1} crops/s; speed-up {:.2}",
+        "  replicas (embedder path, preprocessing included, {crops} crops of {} masks): 1 = {one:.1} crops/s, 2 = {two:.1} crops/s; speed-up {:.2}",
+        mask_refs.len(),
         two / one
     );
 
-    // onnxruntime-python on the same preprocessed batch, same threads: ROUNDS timed rounds
-    // of CROPS crops on each side, medians compared (one round is at the mercy of the load).
+    // onnxruntime-python on the same preprocessed batch, same threads: ROUNDS rounds of CROPS
+    // crops per side, interleaved (core3d, python, core3d, python, ...) so that a change of
+    // load hits both sides; each side's median compared.
+    let mut python = PythonRunner::start(&folder.join("image.onnx"), &pixels)?;
     let mut core3d_rounds = Vec::with_capacity(ROUNDS);
+    let mut python_rounds = Vec::with_capacity(ROUNDS);
     for _ in 0..ROUNDS {
         let started = Instant::now();
         batched.embed_preprocessed(&pixels, CROPS)?;
         core3d_rounds.push(crops_per_second(CROPS, started.elapsed().as_secs_f64()));
+        python_rounds.push(python.round()?);
     }
-    let python_rounds = python_crops_per_second(&folder.join("image.onnx"), &pixels, ROUNDS)?;
+    python.finish()?;
     let (core3d_rate, python_rate) = (median(&core3d_rounds), median(&python_rounds));
     let _ = writeln!(
         report,
-        "  onnxruntime-python: {python_rate:.1} crops/s at batch {BATCH} (median of {ROUNDS} rounds of {CROPS}: {}); core3d {core3d_rate:.1} ({}); core3d/python {:.2} (target >= 0.95)",
+        "  onnxruntime-python: {python_rate:.1} crops/s at batch {BATCH} (median of {ROUNDS} rounds of {CROPS}, interleaved with core3d's: {}); core3d {core3d_rate:.1} ({}); core3d/python {:.2} (target >= 0.95)",
         rates_text(&python_rounds),
         rates_text(&core3d_rounds),
         core3d_rate / python_rate
@@ -211,44 +228,100 @@ fn rates_text(values: &[f64]) -> String {
         .join(", ")
 }
 
-/// Crops/s of each of `rounds` timed rounds of onnxruntime-python over all of `crops` in
-/// batches of BATCH (after one warm-up batch).
-fn python_crops_per_second(model: &Path, crops: &[f32], rounds: usize) -> Result<Vec<f64>> {
-    let dir = tempfile_dir()?;
-    let input = dir.join("crops.f32");
-    let bytes: Vec<u8> = crops.iter().flat_map(|v| v.to_le_bytes()).collect();
-    std::fs::write(&input, bytes)?;
-    let script = r#"
+/// onnxruntime-python kept running on the bench's crops: each line "round" on its stdin runs
+/// one timed round over all the crops in batches of BATCH and answers its crops/s.
+struct PythonRunner {
+    child: Child,
+    stdout: BufReader<ChildStdout>,
+    dir: PathBuf,
+}
+
+const PYTHON_ROUNDS: &str = r#"
 import sys, time, numpy as np, onnxruntime as ort
-model, path, rounds, batch = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+model, path, batch = sys.argv[1], sys.argv[2], int(sys.argv[3])
 options = ort.SessionOptions(); options.intra_op_num_threads = 1
 session = ort.InferenceSession(model, options, providers=['CPUExecutionProvider'])
 x = np.fromfile(path, dtype='<f4').reshape(-1, 3, 224, 224)
 session.run(None, {'pixel_values': x[:batch]})
-for _ in range(rounds):
+print('ready', flush=True)
+for line in sys.stdin:
     started = time.perf_counter()
     for start in range(0, x.shape[0], batch):
         session.run(None, {'pixel_values': x[start:start + batch]})
-    print(x.shape[0] / (time.perf_counter() - started))
+    print(x.shape[0] / (time.perf_counter() - started), flush=True)
 "#;
-    let output = Command::new(python()?)
-        .args(["-c", script])
-        .arg(model)
-        .arg(&input)
-        .arg(rounds.to_string())
-        .arg(BATCH.to_string())
-        .output()?;
-    let _ = std::fs::remove_dir_all(&dir);
-    if !output.status.success() {
-        bail!(
-            "onnxruntime-python failed: {}",
-            String::from_utf8_lossy(&output.stderr)
-        );
+
+impl PythonRunner {
+    /// Starts the process, loads the model and warms it up (one batch).
+    fn start(model: &Path, crops: &[f32]) -> Result<Self> {
+        let dir = tempfile_dir()?;
+        let input = dir.join("crops.f32");
+        let bytes: Vec<u8> = crops.iter().flat_map(|v| v.to_le_bytes()).collect();
+        std::fs::write(&input, bytes)?;
+        let mut child = Command::new(python()?)
+            .args(["-c", PYTHON_ROUNDS])
+            .arg(model)
+            .arg(&input)
+            .arg(BATCH.to_string())
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .spawn()
+            .context("cannot start onnxruntime-python")?;
+        let stdout = child
+            .stdout
+            .take()
+            .context("onnxruntime-python has no stdout")?;
+        let mut runner = Self {
+            child,
+            stdout: BufReader::new(stdout),
+            dir,
+        };
+        let ready = runner.read_line()?;
+        if ready != "ready" {
+            bail!("onnxruntime-python did not start: {ready:?}");
+        }
+        Ok(runner)
     }
-    String::from_utf8_lossy(&output.stdout)
-        .lines()
-        .map(|line| Ok(line.trim().parse::<f64>()?))
-        .collect()
+
+    fn read_line(&mut self) -> Result<String> {
+        let mut line = String::new();
+        if self.stdout.read_line(&mut line)? == 0 {
+            bail!("onnxruntime-python exited early (its error is above)");
+        }
+        Ok(line.trim().to_string())
+    }
+
+    /// One timed round; its crops/s.
+    fn round(&mut self) -> Result<f64> {
+        let stdin = self
+            .child
+            .stdin
+            .as_mut()
+            .context("onnxruntime-python has no stdin")?;
+        stdin.write_all(b"round\n")?;
+        stdin.flush()?;
+        let line = self.read_line()?;
+        line.parse::<f64>()
+            .with_context(|| format!("onnxruntime-python answered {line:?}"))
+    }
+
+    /// Closes its stdin and waits for it to exit.
+    fn finish(mut self) -> Result<()> {
+        drop(self.child.stdin.take());
+        let status = self.child.wait()?;
+        if !status.success() {
+            bail!("onnxruntime-python failed ({status})");
+        }
+        Ok(())
+    }
+}
+
+impl Drop for PythonRunner {
+    fn drop(&mut self) {
+        drop(self.child.stdin.take());
+        let _ = self.child.wait();
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
 }
 
 fn tempfile_dir() -> Result<PathBuf> {

@@ -236,3 +236,45 @@ fn input_the_model_cannot_take_is_an_error() {
         "{error}"
     );
 }
+
+#[test]
+fn wrong_output_name_names_field_and_files() {
+    let dir = copy_clip_tiny();
+    edit_manifest(dir.path(), "name: text_embeds", "name: text_features");
+    let error = open(dir.path(), Task::ClipText).unwrap_err();
+    let text = error.to_string();
+    assert!(matches!(error, ModelError::OnnxMismatch { .. }), "{text}");
+    assert!(text.contains("outputs[0].name"), "{text}");
+    assert!(
+        text.contains("`text_features`") && text.contains("text_embeds"),
+        "{text}"
+    );
+    assert!(
+        text.contains("model.yaml") && text.contains("text.onnx"),
+        "{text}"
+    );
+}
+
+/// The committed clip-tiny models are what `tools/make_test_models.py` writes, byte for byte.
+#[test]
+fn committed_clip_tiny_matches_its_generator() {
+    let out = tempfile::tempdir().expect("temp dir");
+    let status = std::process::Command::new(python())
+        .arg(repo_root().join("tools/make_test_models.py"))
+        .arg("--out")
+        .arg(out.path())
+        .status()
+        .expect("run the generator");
+    assert!(
+        status.success(),
+        "tools/make_test_models.py failed; run scripts/setup"
+    );
+    for file in ["image.onnx", "text.onnx", "model.yaml"] {
+        let made = std::fs::read(out.path().join("clip-tiny").join(file)).expect("generated");
+        let committed = std::fs::read(clip_tiny().join(file)).expect("committed");
+        assert!(
+            made == committed,
+            "clip-tiny/{file} differs from tools/make_test_models.py's output"
+        );
+    }
+}
