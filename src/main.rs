@@ -679,7 +679,19 @@ fn execute(command: Command) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Doctor(args) => core3d::cli::doctor::run(&args),
-        Command::Embed(args) => core3d::cli::embed::run(&args),
+        Command::Embed(args) => {
+            let context = match (&args.graph, &args.node) {
+                (Some(file), Some(node)) => {
+                    let graph = match load(file, &registry, &args.sets, None) {
+                        Ok(graph) => graph,
+                        Err(error) => return Ok(report_graph_error(&error)),
+                    };
+                    core3d::cli::embed::node_params(&graph, node)?
+                }
+                _ => Default::default(),
+            };
+            core3d::cli::embed::run(&args, context)
+        }
         Command::Bench { which, frames } => {
             let text = core3d::bench::run_named(&which, frames)?;
             print!("{text}");

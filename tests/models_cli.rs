@@ -635,3 +635,50 @@ fn model_free_query_resolver_rejects_a_model_param() {
         .build(params.as_object().unwrap(), &context);
     assert!(built.is_ok());
 }
+
+#[test]
+fn embed_takes_crop_params_from_a_graph_node() {
+    let dir = tempfile::tempdir().unwrap();
+    let mask = write_mask(dir.path(), false, (1200, 680));
+    let base = [
+        "embed",
+        "--model",
+        "tests/models/clip-tiny",
+        "--image",
+        FRAME,
+        "--mask",
+        &mask,
+        "--json",
+        "--graph",
+        "graphs/core3d.yaml",
+    ];
+    let mut args = base.to_vec();
+    args.extend([
+        "--node",
+        "embed",
+        "--set",
+        "embed.scale_large=2",
+        "--set",
+        "embed.w_sur=0.5",
+    ]);
+    let (code, stdout, stderr) = core3d(&args, &[]);
+    assert_eq!(code, 0, "{stderr}");
+    let report: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    // Mask box [100,50,200,150), centre (150, 100); scale 2: half 100 x 100.
+    assert_eq!(
+        report["crops"]["large"],
+        serde_json::json!([50, 0, 250, 200])
+    );
+    assert_eq!(report["weights"]["sur"], serde_json::json!(0.5));
+    // Default huge (4): half 200 -> [-50, -100, 350, 300) -> clamped.
+    assert_eq!(report["crops"]["huge"], serde_json::json!([0, 0, 350, 300]));
+
+    let mut args = base.to_vec();
+    args.extend(["--node", "merge"]);
+    let (code, _, stderr) = core3d(&args, &[]);
+    assert_ne!(code, 0);
+    assert!(
+        stderr.contains("`merge`") && stderr.contains("crop_embedder/context_clip"),
+        "{stderr}"
+    );
+}

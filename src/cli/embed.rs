@@ -2,6 +2,7 @@
 
 use anyhow::Context;
 use core3d_models::clip::context::ContextParams;
+use core3d_models::ops::embedder::ContextClipParams;
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -32,6 +33,41 @@ pub struct EmbedArgs {
     /// "texts": [{"text", "tokens" (the 77 ids), "embedding"}] (for comparing the text tower).
     #[arg(long, value_name = "TEXT")]
     pub text: Vec<String>,
+    /// Take the crop scales and weights from node --node of this graph (with --set applied);
+    /// --model still names the model folder.
+    #[arg(long, value_name = "FILE", requires = "node")]
+    pub graph: Option<PathBuf>,
+    /// The `crop_embedder/context_clip` node of --graph whose params to use.
+    #[arg(long, value_name = "NODE", requires = "graph")]
+    pub node: Option<String>,
+    /// Override a param of --graph (repeatable), as `core3d run --set`.
+    #[arg(long = "set", value_name = "NODE.PARAM=VALUE", requires = "graph")]
+    pub sets: Vec<String>,
+}
+
+/// The crop scales and weights of node `node` of `graph`, which must be a
+/// `crop_embedder/context_clip` node.
+pub fn node_params(graph: &crate::graph::Graph, node: &str) -> anyhow::Result<ContextParams> {
+    let Some(index) = graph.node_index(node) else {
+        let ids: Vec<&str> = graph.nodes.iter().map(|n| n.id.as_str()).collect();
+        anyhow::bail!(
+            "{}: no node `{node}` (nodes: {})",
+            graph.file.display(),
+            ids.join(", ")
+        );
+    };
+    let found = &graph.nodes[index];
+    if found.descriptor.kind != "crop_embedder/context_clip" {
+        anyhow::bail!(
+            "{}: node `{node}` is {}, not crop_embedder/context_clip",
+            graph.file.display(),
+            found.descriptor.kind
+        );
+    }
+    let params: ContextClipParams =
+        serde_json::from_value(serde_json::Value::Object(found.params.clone()))
+            .with_context(|| format!("{}: params of node `{node}`", graph.file.display()))?;
+    Ok(params.context())
 }
 
 #[derive(serde::Serialize)]
@@ -64,7 +100,8 @@ fn embed_texts<'a>(
         .collect())
 }
 
-pub fn run(args: &EmbedArgs) -> anyhow::Result<std::process::ExitCode> {
+/// Runs `core3d embed` with crop scales and weights `context`.
+pub fn run(args: &EmbedArgs, context: ContextParams) -> anyhow::Result<std::process::ExitCode> {
     let config = core3d_models::SessionConfig {
         intra_op_threads: args.threads,
         ..Default::default()
@@ -74,7 +111,7 @@ pub fn run(args: &EmbedArgs) -> anyhow::Result<std::process::ExitCode> {
         &args.image,
         &args.mask,
         args.labels.as_deref(),
-        ContextParams::default(),
+        context,
         &config,
     )?;
     if let Some(path) = &args.dump_crops {
