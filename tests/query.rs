@@ -74,6 +74,12 @@ fn oracle_sr3d_accuracy_is_at_least_95_percent() {
         report.overall.a_025
     );
     assert!(report.overall.a_01 >= report.overall.a_025);
+    // Issue 9's target for the view-dependent subset on the shared oracle maps.
+    assert!(
+        report.view_dep.a_025 >= 90.0,
+        "view-dependent A@0.25 = {}",
+        report.view_dep.a_025
+    );
     for relation in [
         "closest",
         "farthest",

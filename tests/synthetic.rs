@@ -242,6 +242,49 @@ fn the_oracle_graph_recovers_instances_and_classes() {
     assert!(overall[3].parse::<f64>().unwrap() >= 80.0, "{stdout}");
 }
 
+/// Issue 9's target: view-dependent A@0.25 >= 80% on a reconstructed synthetic map (60 frames,
+/// oracle masks, the Sr3D protocol over `--map`). Seed 3 was the hardest of seeds 1-3.
+#[test]
+fn a_reconstructed_map_answers_view_dependent_queries() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("scene");
+    let maps = dir.path().join("maps");
+    synth(&scene, "3", "60", None);
+    let (code, _, stderr) = core3d(&[
+        "run",
+        "graphs/synthetic-oracle.yaml",
+        "-q",
+        "--input",
+        scene.to_str().unwrap(),
+        "--out",
+        maps.join("synth0003_00").to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let report = dir.path().join("sr3d.json");
+    let (code, stdout, stderr) = core3d(&[
+        "eval",
+        "sr3d",
+        "--queries",
+        scene.join("sr3d/queries").to_str().unwrap(),
+        "--scenes",
+        scene.join("sr3d/scenes").to_str().unwrap(),
+        "--map",
+        maps.to_str().unwrap(),
+        "--json",
+        report.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let view_dep = &report["view_dep"];
+    assert!(view_dep["n"].as_u64().unwrap() >= 20, "{stdout}");
+    let accuracy = view_dep["A@0.25"].as_f64().unwrap();
+    assert!(
+        accuracy >= 80.0,
+        "view-dependent A@0.25 = {accuracy}\n{stdout}"
+    );
+}
+
 #[test]
 fn bad_input_is_reported() {
     let dir = tempfile::tempdir().unwrap();
