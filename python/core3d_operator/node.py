@@ -77,17 +77,28 @@ def operator(inputs: Dict[str, str], outputs: Dict[str, str], finish: Optional[C
     return wrap
 
 
+# core3d's defaults, as (Zenoh key, JSON5 value); the same as the Rust transport's.
+_DEFAULTS = (
+    ("mode", '"peer"'),
+    ("scouting/multicast/enabled", "false"),
+    ("scouting/gossip/enabled", "false"),
+    # Zenoh's default peer listener is every interface: listen only where told.
+    ("listen/endpoints", "[]"),
+    ("connect/retry", "{period_init_ms: 100, period_max_ms: 1000, period_increase_factor: 2}"),
+)
+
+
 def zenoh_config(listen, connect, config_file=None) -> "zenoh.Config":
-    """core3d's default: peer mode, no multicast or gossip scouting, listen only where told."""
+    """core3d's default: peer mode, no multicast or gossip scouting, listen only where told.
+
+    A config file overrides only the keys it sets: a key whose value in the file is still
+    Zenoh's built-in default (e.g. no ``listen`` given) gets core3d's default instead."""
     config = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
-    if not config_file:
-        config.insert_json5("mode", '"peer"')
-        config.insert_json5("scouting/multicast/enabled", "false")
-        config.insert_json5("scouting/gossip/enabled", "false")
-        config.insert_json5(
-            "connect/retry", "{period_init_ms: 100, period_max_ms: 1000, period_increase_factor: 2}"
-        )
-    if listen or not config_file:
+    zenoh_default = zenoh.Config()
+    for key, value in _DEFAULTS:
+        if config.get_json(key) == zenoh_default.get_json(key):
+            config.insert_json5(key, value)
+    if listen:
         config.insert_json5("listen/endpoints", json.dumps(list(listen)))
     if connect:
         config.insert_json5("connect/endpoints", json.dumps(list(connect)))
