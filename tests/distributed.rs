@@ -295,9 +295,12 @@ fn spread_replicas_are_validated() {
         "{base}    machine: a\n  - id: merge\n    operator: merger\n    inputs: {{segments: segments/segments}}\n    replicas: {{a: 1, b: 1}}\n"
     ));
     assert!(
-        stateful.contains("`merger` is stateful and cannot have replicas (replicas: 2)"),
+        stateful.contains(
+            "`merger` is stateful and cannot be spread over machines (replicas: {a: 1, b: 1})"
+        ),
         "{stateful}"
     );
+    assert_eq!(stateful.matches("is stateful").count(), 1, "{stateful}");
 
     let unknown = problems(&format!("{base}    replicas: {{a: 1, z: 2}}\n"));
     assert!(unknown.contains("unknown machine `z`"), "{unknown}");
@@ -322,4 +325,64 @@ fn spread_replicas_are_validated() {
         chained.contains("its input comes from `masks`, which is spread over machines too"),
         "{chained}"
     );
+}
+
+#[test]
+fn a_spread_map_of_any_total_is_rejected_on_sources_and_stateful_nodes() {
+    // `{a: 1}` totals one worker, which the plain replica check lets through.
+    let source = problems(
+        "name: placed\nmachines: [a]\nnodes:\n  - id: frames\n    operator: frame_source/blank\n    replicas: {a: 1}\n  - id: masks\n    operator: mask_generator/geometric\n    machine: a\n    inputs: {frames: frames/frames}\n",
+    );
+    assert!(
+        source.contains(
+            "`frame_source/blank` is a source and cannot be spread over machines (replicas: {a: 1})"
+        ),
+        "{source}"
+    );
+
+    let base = "name: placed\nmachines: [a, b]\nnodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: a\n  - id: masks\n    operator: mask_generator/geometric\n    machine: a\n    inputs: {frames: frames/frames}\n  - id: segments\n    operator: back_projector\n    machine: a\n    inputs: {masks: masks/masks}\n";
+    let stateful = problems(&format!(
+        "{base}  - id: merge\n    operator: merger\n    inputs: {{segments: segments/segments}}\n    replicas: {{b: 1}}\n"
+    ));
+    assert!(
+        stateful
+            .contains("`merger` is stateful and cannot be spread over machines (replicas: {b: 1})"),
+        "{stateful}"
+    );
+}
+
+#[test]
+fn a_spread_node_with_several_inputs_is_rejected_whatever_its_kind() {
+    // `pair/frame_segments` reads two inputs; a spread worker would be fed only the first.
+    let yaml = "name: placed\nmachines: [a, b]\nnodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: a\n  - id: masks\n    operator: mask_generator/geometric\n    machine: a\n    inputs: {frames: frames/frames}\n  - id: segments\n    operator: back_projector\n    machine: a\n    inputs: {masks: masks/masks}\n  - id: pair\n    operator: pair/frame_segments\n    inputs: {frames: frames/frames, segments: segments/segments}\n    replicas: {b: 1}\n";
+    let several = problems(yaml);
+    assert!(
+        several.contains("a node spread over machines takes exactly one wired input (2 are wired)"),
+        "{several}"
+    );
+}
+
+#[test]
+fn without_a_machines_list_a_misspelt_machine_fails_fast_with_the_graph_s_machines() {
+    // No `machines:` list, so validation cannot catch `mappr`; `--machine mapper` must not
+    // wait for peers (default peer timeout 30 s) but name the machines the nodes use.
+    let dir = std::env::temp_dir().join(format!("core3d-typo-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let graph = dir.join("typo.yaml");
+    std::fs::write(
+        &graph,
+        "name: typo\nnodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: sensor\n  - id: masks\n    operator: mask_generator/geometric\n    machine: mappr\n    inputs: {frames: frames/frames}\n",
+    )
+    .unwrap();
+    let started = std::time::Instant::now();
+    let (code, _, stderr) =
+        common::run_core3d(&["run", graph.to_str().unwrap(), "--machine", "mapper"]);
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert_eq!(code, 2, "{stderr}");
+    assert!(
+        stderr
+            .contains("no node is placed on machine `mapper`; the graph's machines: mappr, sensor"),
+        "{stderr}"
+    );
+    assert!(started.elapsed() < Duration::from_secs(10), "{stderr}");
 }

@@ -116,9 +116,28 @@ fn check_spread(
             ));
         }
     }
-    // Sources and stateful kinds are rejected by the replica checks of `validate`.
-    if descriptor.is_some_and(|d| d.is_source() || !d.replicable) {
-        return;
+    // Any spread map, even `{a: 1}`: a spread node's workers only read their one input's
+    // share, so a source would never run and a stateful node would lose all but one input.
+    if let Some(descriptor) = descriptor {
+        let spread = node
+            .replicas_by_machine
+            .iter()
+            .map(|(machine, count)| format!("{machine}: {count}"))
+            .collect::<Vec<_>>()
+            .join(", ");
+        if descriptor.is_source() {
+            report(format!(
+                "`{}` is a source and cannot be spread over machines (replicas: {{{spread}}}); place it with `machine:`",
+                descriptor.kind
+            ));
+            return;
+        }
+        if !descriptor.replicable {
+            report(format!(
+                "`{}` is stateful and cannot be spread over machines (replicas: {{{spread}}}); place it with `machine:`",
+                descriptor.kind
+            ));
+        }
     }
     if node.inputs.len() != 1 {
         report(format!(

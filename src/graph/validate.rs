@@ -241,6 +241,8 @@ fn check_node<'r>(
             Some(&node.id),
             "replicas must be at least 1".into(),
         );
+    } else if !node.replicas_by_machine.is_empty() {
+        // A spread map, whatever its total, is checked by `placement::check_spread`.
     } else if node.replicas > 1 && descriptor.is_source() {
         checker.report(
             &node.replicas_location,
