@@ -386,3 +386,21 @@ fn without_a_machines_list_a_misspelt_machine_fails_fast_with_the_graph_s_machin
     );
     assert!(started.elapsed() < Duration::from_secs(10), "{stderr}");
 }
+
+#[test]
+fn an_infinite_or_huge_peer_timeout_is_a_clear_error_not_a_panic() {
+    for bad in ["inf", "1e20", "-1", "NaN"] {
+        let (code, _, stderr) = common::run_core3d(&[
+            "run",
+            "graphs/distributed-2.yaml",
+            "--machine",
+            "sensor",
+            &format!("--peer-timeout={bad}"),
+        ]);
+        assert_eq!(code, 2, "{bad}: {stderr}");
+        assert!(
+            stderr.contains("--peer-timeout") && stderr.contains("out of range"),
+            "{bad}: {stderr}"
+        );
+    }
+}

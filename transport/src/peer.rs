@@ -218,7 +218,7 @@ impl Peer {
 
     /// Waits until every machine in `machines` is alive, or `--peer-timeout` passes.
     pub fn wait_for(&self, machines: &[String]) -> Result<(), TransportError> {
-        let deadline = Instant::now() + self.shared.peer_timeout;
+        let deadline = deadline_after(self.shared.peer_timeout);
         let mut state = self.shared.lock();
         loop {
             let missing = machines
@@ -228,7 +228,7 @@ impl Peer {
                 return Ok(());
             };
             let now = Instant::now();
-            if now >= deadline {
+            if deadline.is_some_and(|deadline| now >= deadline) {
                 return Err(TransportError::PeerTimeout {
                     machine: missing.clone(),
                     what: format!(
@@ -241,7 +241,12 @@ impl Peer {
             state = self
                 .shared
                 .changed
-                .wait_timeout(state, (deadline - now).min(Duration::from_millis(100)))
+                .wait_timeout(
+                    state,
+                    deadline
+                        .map_or(Duration::MAX, |deadline| deadline - now)
+                        .min(Duration::from_millis(100)),
+                )
                 .unwrap_or_else(|poison| poison.into_inner())
                 .0;
         }
@@ -319,9 +324,23 @@ impl Drop for Peer {
     }
 }
 
+/// `timeout` from now; `None` (wait without end) where that instant is beyond what the
+/// clock can represent.
+fn deadline_after(timeout: Duration) -> Option<Instant> {
+    Instant::now().checked_add(timeout)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_deadline_beyond_the_clock_is_none_not_an_overflow() {
+        assert_eq!(deadline_after(Duration::MAX), None);
+        let soon = deadline_after(Duration::from_secs(2)).unwrap();
+        let left = soon - Instant::now();
+        assert!(left <= Duration::from_secs(2) && left > Duration::from_secs(1));
+    }
 
     #[test]
     fn status_json_is_the_documented_form() {
