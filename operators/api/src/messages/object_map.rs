@@ -1,5 +1,6 @@
 use crate::buffers::{F32Array, I32Array};
 use crate::message::Message;
+use crate::messages::segments::{check_embedding, check_points_and_colors};
 use crate::messages::{BBox2, CameraView};
 use serde::{Deserialize, Serialize};
 
@@ -66,4 +67,53 @@ pub struct ObjectMap {
 impl Message for ObjectMap {
     const NAME: &'static str = "core3d.ObjectMap";
     const VERSION: u16 = 1;
+
+    fn check(&self) -> Result<(), String> {
+        if !self.voxel_size.is_finite() || self.voxel_size < 0.0 {
+            return Err(format!(
+                "voxel size {} must be finite and not negative",
+                self.voxel_size
+            ));
+        }
+        let mut embedding_len = None;
+        self.objects.iter().try_for_each(|object| {
+            object
+                .check(&mut embedding_len)
+                .map_err(|problem| format!("object {}: {problem}", object.id))
+        })
+    }
+}
+
+impl MapObject {
+    fn check(&self, embedding_len: &mut Option<usize>) -> Result<(), String> {
+        check_points_and_colors(&self.points, &self.colors)?;
+        if self.voxels.len() % 3 != 0 {
+            return Err(format!(
+                "{} voxel coordinates, not a multiple of 3",
+                self.voxels.len()
+            ));
+        }
+        if let Some(embedding) = &self.embedding {
+            check_embedding(embedding, embedding_len)?;
+        }
+        let corners = self
+            .bbox_min
+            .iter()
+            .chain(&self.bbox_max)
+            .chain(&self.centroid);
+        if corners.into_iter().any(|v| !v.is_finite()) {
+            return Err("bounding box or centroid is not finite".into());
+        }
+        if let Some(view) = self
+            .views
+            .iter()
+            .find(|view| view.bbox.x0 > view.bbox.x1 || view.bbox.y0 > view.bbox.y1)
+        {
+            return Err(format!(
+                "view of frame {} has an inverted box {:?}",
+                view.frame_index, view.bbox
+            ));
+        }
+        Ok(())
+    }
 }

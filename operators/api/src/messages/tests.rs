@@ -187,3 +187,173 @@ fn back_projection_of_known_pixels() {
         .unwrap();
     assert!((u - 1.0).abs() < 1e-12 && (v - 1.0).abs() < 1e-12);
 }
+
+fn segment() -> Segment3D {
+    Segment3D {
+        mask: mask(),
+        points: F32Array(vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]),
+        colors: vec![10, 20, 30, 40, 50, 60],
+        pixel_count: 2,
+        mean_depth_m: 1.75,
+        embedding: Some(F32Array(vec![0.6, 0.8])),
+        semantic_weight: 1.0,
+        source_mask: 0,
+        touching: vec![1],
+    }
+}
+
+fn two_segments() -> Segments3D {
+    Segments3D {
+        camera: frame().camera_view(),
+        segments: vec![segment(), segment()],
+    }
+}
+
+/// The `Inconsistent` message decoding `message` gives (it must not decode).
+fn inconsistency<T: crate::message::Message + std::fmt::Debug>(message: &T) -> String {
+    match codec::decode::<T>(&codec::encode(message).unwrap()) {
+        Err(CodecError::Inconsistent { message, .. }) => message,
+        other => panic!("expected Inconsistent, got {other:?}"),
+    }
+}
+
+#[test]
+fn consistent_segments_decode() {
+    let segments = two_segments();
+    let back: Segments3D = codec::decode(&codec::encode(&segments).unwrap()).unwrap();
+    assert_eq!(back, segments);
+}
+
+#[test]
+fn segments_with_contradicting_buffers_are_decode_errors() {
+    let mut bad = two_segments();
+    bad.segments[1].colors.pop();
+    assert_eq!(
+        inconsistency(&bad),
+        "segment 1: 5 colour bytes for 2 points, expected 6"
+    );
+
+    let mut bad = two_segments();
+    bad.segments[0].points.0.pop();
+    assert_eq!(
+        inconsistency(&bad),
+        "segment 0: 5 point coordinates, not a multiple of 3"
+    );
+
+    let mut bad = two_segments();
+    bad.segments[0].points.0[4] = f32::NAN;
+    assert_eq!(
+        inconsistency(&bad),
+        "segment 0: a point coordinate is not finite"
+    );
+
+    let mut bad = two_segments();
+    bad.segments[1].touching = vec![2];
+    assert_eq!(
+        inconsistency(&bad),
+        "segment 1: touches segment 2, but the message has 2 segments"
+    );
+
+    let mut bad = two_segments();
+    bad.segments[1].embedding = Some(F32Array(vec![1.0, 0.0, 0.0]));
+    assert_eq!(
+        inconsistency(&bad),
+        "segment 1: embedding has 3 values, another in the same message 2"
+    );
+
+    let mut bad = two_segments();
+    bad.segments[0].mean_depth_m = f32::INFINITY;
+    assert!(inconsistency(&bad).contains("must be finite"));
+}
+
+#[test]
+fn a_segment_mask_outside_the_camera_frame_is_a_decode_error() {
+    // The test frame is 2x2; a box reaching x = 3 indexes past every row.
+    let mut bad = two_segments();
+    bad.segments[0].mask.bbox.x1 = 3;
+    let problem = inconsistency(&bad);
+    assert!(
+        problem.starts_with("segment 0: mask box") && problem.contains("does not fit a 2x2 frame"),
+        "{problem}"
+    );
+}
+
+fn map() -> ObjectMap {
+    ObjectMap {
+        voxel_size: 0.05,
+        cameras: vec![frame().camera_view()],
+        objects: vec![MapObject {
+            id: 3,
+            points: F32Array(vec![0.0, 1.0, 2.0]),
+            colors: vec![1, 2, 3],
+            voxels: I32Array(vec![0, 20, 40]),
+            embedding: Some(F32Array(vec![1.0])),
+            bbox_min: [0.0, 1.0, 2.0],
+            bbox_max: [0.0, 1.0, 2.0],
+            centroid: [0.0, 1.0, 2.0],
+            views: vec![ObjectView {
+                frame_index: 7,
+                pixel_count: 2,
+                bbox: mask().bbox,
+                weight: 2.0,
+            }],
+            ..Default::default()
+        }],
+    }
+}
+
+#[test]
+fn object_maps_with_contradicting_buffers_are_decode_errors() {
+    let mut bad = map();
+    bad.objects[0].colors = vec![1, 2, 3, 4, 5, 6];
+    assert_eq!(
+        inconsistency(&bad),
+        "object 3: 6 colour bytes for 1 points, expected 3"
+    );
+
+    let mut bad = map();
+    bad.objects[0].voxels.0.push(1);
+    assert_eq!(
+        inconsistency(&bad),
+        "object 3: 4 voxel coordinates, not a multiple of 3"
+    );
+
+    let mut bad = map();
+    let mut second = bad.objects[0].clone();
+    second.id = 4;
+    second.embedding = Some(F32Array(vec![0.6, 0.8]));
+    bad.objects.push(second);
+    assert_eq!(
+        inconsistency(&bad),
+        "object 4: embedding has 2 values, another in the same message 1"
+    );
+
+    let mut bad = map();
+    bad.objects[0].embedding = Some(F32Array(Vec::new()));
+    assert!(inconsistency(&bad).contains("empty or not finite"));
+
+    let mut bad = map();
+    bad.objects[0].centroid[1] = f32::NAN;
+    assert_eq!(
+        inconsistency(&bad),
+        "object 3: bounding box or centroid is not finite"
+    );
+
+    let mut bad = map();
+    bad.objects[0].views[0].bbox.x0 = 9;
+    assert!(inconsistency(&bad).contains("inverted box"));
+
+    let mut bad = map();
+    bad.voxel_size = -0.05;
+    assert_eq!(
+        inconsistency(&bad),
+        "voxel size -0.05 must be finite and not negative"
+    );
+}
+
+#[test]
+fn an_empty_default_map_decodes() {
+    let map = ObjectMap::default();
+    let back: ObjectMap = codec::decode(&codec::encode(&map).unwrap()).unwrap();
+    assert_eq!(back, map);
+}
