@@ -87,7 +87,7 @@ impl Message for ObjectMap {
 impl MapObject {
     fn check(&self, embedding_len: &mut Option<usize>) -> Result<(), String> {
         check_points_and_colors(&self.points, &self.colors)?;
-        if self.voxels.len() % 3 != 0 {
+        if !self.voxels.len().is_multiple_of(3) {
             return Err(format!(
                 "{} voxel coordinates, not a multiple of 3",
                 self.voxels.len()

@@ -98,7 +98,7 @@ impl Segment3D {
 
 /// `points` are finite x y z triples and `colors` holds 3 bytes for each.
 pub(crate) fn check_points_and_colors(points: &F32Array, colors: &[u8]) -> Result<(), String> {
-    if points.len() % 3 != 0 {
+    if !points.len().is_multiple_of(3) {
         return Err(format!(
             "{} point coordinates, not a multiple of 3",
             points.len()
@@ -123,7 +123,7 @@ pub(crate) fn check_embedding(
     embedding: &F32Array,
     expected_len: &mut Option<usize>,
 ) -> Result<(), String> {
-    if embedding.len() == 0 || embedding.0.iter().any(|v| !v.is_finite()) {
+    if embedding.is_empty() || embedding.0.iter().any(|v| !v.is_finite()) {
         return Err(format!(
             "embedding of {} values is empty or not finite",
             embedding.len()
