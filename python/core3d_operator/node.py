@@ -436,6 +436,22 @@ def run(
     Runner(node, the_plan, zenoh_config(listen, connect, zenoh_config_file), peer_timeout).run()
 
 
+MAX_PEER_TIMEOUT_S = 7 * 24 * 3600.0
+
+
+def peer_timeout_seconds(text: str) -> float:
+    """``--peer-timeout``: a finite number of seconds from 0 to a week (as ``core3d run``)."""
+    try:
+        seconds = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"`{text}` is not a number of seconds") from None
+    if not 0.0 <= seconds <= MAX_PEER_TIMEOUT_S:  # also false for NaN
+        raise argparse.ArgumentTypeError(
+            f"`{text}` is out of range: give a finite number of seconds from 0 to {MAX_PEER_TIMEOUT_S:g} (a week)"
+        )
+    return seconds
+
+
 def main(node: Node, argv=None, description: Optional[str] = None) -> None:
     """Command line of an operator script: ``--graph FILE --node ID`` and the network options of
     ``core3d run`` (``--listen``, ``--connect``, ``--zenoh-config``, ``--peer-timeout``,
@@ -448,7 +464,7 @@ def main(node: Node, argv=None, description: Optional[str] = None) -> None:
     parser.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
                         help="connect to another machine's endpoint (repeatable)")
     parser.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 config (TLS, auth, ACL)")
-    parser.add_argument("--peer-timeout", type=float, default=30.0, metavar="SECONDS",
+    parser.add_argument("--peer-timeout", type=peer_timeout_seconds, default=30.0, metavar="SECONDS",
                         help="how long to wait for a machine that has not appeared (default 30)")
     parser.add_argument("--capacity", type=int, metavar="N",
                         help="the credit window, if the core3d processes run with --capacity N")

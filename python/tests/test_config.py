@@ -43,5 +43,23 @@ class ZenohConfigTest(unittest.TestCase):
         self.assertIs(value(config, "scouting/multicast/enabled"), False)
 
 
+
+class PeerTimeoutTest(unittest.TestCase):
+    def test_finite_seconds_in_range_are_read(self):
+        from core3d_operator.node import peer_timeout_seconds
+
+        self.assertEqual(peer_timeout_seconds("2.5"), 2.5)
+        self.assertEqual(peer_timeout_seconds("604800"), 604800.0)
+
+    def test_infinite_huge_negative_and_nan_are_usage_errors(self):
+        import argparse
+
+        from core3d_operator.node import peer_timeout_seconds
+
+        for bad in ["inf", "1e20", "-1", "nan", "abc"]:
+            with self.assertRaises(argparse.ArgumentTypeError, msg=bad):
+                peer_timeout_seconds(bad)
+
+
 if __name__ == "__main__":
     unittest.main()
