@@ -77,17 +77,28 @@ def operator(inputs: Dict[str, str], outputs: Dict[str, str], finish: Optional[C
     return wrap
 
 
+# core3d's defaults, as (Zenoh key, JSON5 value); the same as the Rust transport's.
+_DEFAULTS = (
+    ("mode", '"peer"'),
+    ("scouting/multicast/enabled", "false"),
+    ("scouting/gossip/enabled", "false"),
+    # Zenoh's default peer listener is every interface: listen only where told.
+    ("listen/endpoints", "[]"),
+    ("connect/retry", "{period_init_ms: 100, period_max_ms: 1000, period_increase_factor: 2}"),
+)
+
+
 def zenoh_config(listen, connect, config_file=None) -> "zenoh.Config":
-    """core3d's default: peer mode, no multicast or gossip scouting, listen only where told."""
+    """core3d's default: peer mode, no multicast or gossip scouting, listen only where told.
+
+    A config file overrides only the keys it sets: a key whose value in the file is still
+    Zenoh's built-in default (e.g. no ``listen`` given) gets core3d's default instead."""
     config = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
-    if not config_file:
-        config.insert_json5("mode", '"peer"')
-        config.insert_json5("scouting/multicast/enabled", "false")
-        config.insert_json5("scouting/gossip/enabled", "false")
-        config.insert_json5(
-            "connect/retry", "{period_init_ms: 100, period_max_ms: 1000, period_increase_factor: 2}"
-        )
-    if listen or not config_file:
+    zenoh_default = zenoh.Config()
+    for key, value in _DEFAULTS:
+        if config.get_json(key) == zenoh_default.get_json(key):
+            config.insert_json5(key, value)
+    if listen:
         config.insert_json5("listen/endpoints", json.dumps(list(listen)))
     if connect:
         config.insert_json5("connect/endpoints", json.dumps(list(connect)))
@@ -425,6 +436,22 @@ def run(
     Runner(node, the_plan, zenoh_config(listen, connect, zenoh_config_file), peer_timeout).run()
 
 
+MAX_PEER_TIMEOUT_S = 7 * 24 * 3600.0
+
+
+def peer_timeout_seconds(text: str) -> float:
+    """``--peer-timeout``: a finite number of seconds from 0 to a week (as ``core3d run``)."""
+    try:
+        seconds = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"`{text}` is not a number of seconds") from None
+    if not 0.0 <= seconds <= MAX_PEER_TIMEOUT_S:  # also false for NaN
+        raise argparse.ArgumentTypeError(
+            f"`{text}` is out of range: give a finite number of seconds from 0 to {MAX_PEER_TIMEOUT_S:g} (a week)"
+        )
+    return seconds
+
+
 def main(node: Node, argv=None, description: Optional[str] = None) -> None:
     """Command line of an operator script: ``--graph FILE --node ID`` and the network options of
     ``core3d run`` (``--listen``, ``--connect``, ``--zenoh-config``, ``--peer-timeout``,
@@ -437,7 +464,7 @@ def main(node: Node, argv=None, description: Optional[str] = None) -> None:
     parser.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
                         help="connect to another machine's endpoint (repeatable)")
     parser.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 config (TLS, auth, ACL)")
-    parser.add_argument("--peer-timeout", type=float, default=30.0, metavar="SECONDS",
+    parser.add_argument("--peer-timeout", type=peer_timeout_seconds, default=30.0, metavar="SECONDS",
                         help="how long to wait for a machine that has not appeared (default 30)")
     parser.add_argument("--capacity", type=int, metavar="N",
                         help="the credit window, if the core3d processes run with --capacity N")
