@@ -44,6 +44,20 @@ fn synth(out: &Path, seed: &str, frames: &str, size: Option<(&str, &str)>) {
     assert_eq!(code, 0, "{stderr}");
 }
 
+/// Runs `graphs/synthetic-oracle.yaml` on the recording in `scene`, writing into `out`.
+fn run_oracle(scene: &Path, out: &Path) {
+    let (code, _, stderr) = core3d(&[
+        "run",
+        "graphs/synthetic-oracle.yaml",
+        "-q",
+        "--input",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+}
+
 #[test]
 fn the_same_seed_gives_the_same_bytes() {
     let dir = tempfile::tempdir().unwrap();
@@ -85,16 +99,7 @@ fn the_oracle_graph_recovers_instances_and_classes() {
     let scene = dir.path().join("scene");
     let out = dir.path().join("out");
     synth(&scene, "8", "30", None);
-    let (code, _, stderr) = core3d(&[
-        "run",
-        "graphs/synthetic-oracle.yaml",
-        "-q",
-        "--input",
-        scene.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert_eq!(code, 0, "{stderr}");
+    run_oracle(&scene, &out);
 
     let instances_json = dir.path().join("instances.json");
     let (code, stdout, stderr) = core3d(&[
@@ -250,16 +255,7 @@ fn a_reconstructed_map_answers_view_dependent_queries() {
     let scene = dir.path().join("scene");
     let maps = dir.path().join("maps");
     synth(&scene, "3", "60", None);
-    let (code, _, stderr) = core3d(&[
-        "run",
-        "graphs/synthetic-oracle.yaml",
-        "-q",
-        "--input",
-        scene.to_str().unwrap(),
-        "--out",
-        maps.join("synth0003_00").to_str().unwrap(),
-    ]);
-    assert_eq!(code, 0, "{stderr}");
+    run_oracle(&scene, &maps.join("synth0003_00"));
     let report = dir.path().join("sr3d.json");
     let (code, stdout, stderr) = core3d(&[
         "eval",
