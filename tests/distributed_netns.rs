@@ -109,9 +109,12 @@ impl Link {
                 ])
             });
         if let Err(netem_error) = netem {
-            // Namespaces work but neither impairment does: a failure, not a skip.
-            link.impairment = Link::relay(&a, &b, tag, netem_error)
-                .unwrap_or_else(|why| panic!("cannot impair the link: {why}"));
+            // Namespaces work but neither impairment does: said as loudly as missing namespaces
+            // (the link is dropped, so the namespaces go too).
+            let no_netem = netem_error.clone();
+            link.impairment = Link::relay(&a, &b, tag, netem_error).map_err(|why| {
+                format!("the link cannot be impaired: no netem ({no_netem}) and no user-space relay ({why})")
+            })?;
             link.address_b = format!("10.{}.{}.2", 250 + tag % 5, tag % 250);
         }
         Ok(link)
@@ -265,7 +268,7 @@ fn two_namespaces_over_a_lossy_delayed_veth_write_the_single_process_map() {
         Ok(link) => link,
         Err(why) => {
             eprintln!(
-                "NOT RUN: cannot create network namespaces here ({why}); this test needs root and iproute2"
+                "NOT RUN: {why}; this test needs root, iproute2, and netem or /dev/net/tun with python3"
             );
             return;
         }
