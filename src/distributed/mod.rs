@@ -132,7 +132,16 @@ pub fn run_on_machine(
             tracing::warn!("cannot announce the end of the run: {error}");
         }
     }
-    result.map_err(DistributedError::from)
+    // A peer's stop only ends this machine's sources, and whether that came before or after
+    // this machine's streams ended is a race: the run counts as interrupted here only when this
+    // machine was interrupted itself (its own Ctrl-C), so the exit status does not depend on it.
+    let interrupted_here = options.stop.is_interrupted();
+    result
+        .map(|mut report| {
+            report.stopped_early &= interrupted_here;
+            report
+        })
+        .map_err(DistributedError::from)
 }
 
 /// Declares the remote streams of one machine's stand-in nodes on its Zenoh session.
