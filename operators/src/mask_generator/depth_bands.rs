@@ -80,11 +80,7 @@ impl DepthBands {
                 }
             }
         }
-        pixels
-            .values()
-            .filter(|p| p.len() >= self.params.min_area as usize)
-            .filter_map(|p| Mask::from_pixels(p, 1.0, 0))
-            .collect()
+        super::region_masks(pixels.values(), self.params.min_area)
     }
 }
 

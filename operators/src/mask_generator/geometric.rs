@@ -231,11 +231,7 @@ impl GeometricMasks {
                 pixels[slot].push((x, y));
             }
         }
-        pixels
-            .iter()
-            .filter(|p| p.len() >= self.params.min_area as usize)
-            .filter_map(|p| Mask::from_pixels(p, 1.0, 0))
-            .collect()
+        super::region_masks(&pixels, self.params.min_area)
     }
 }
 

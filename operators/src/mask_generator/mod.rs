@@ -15,6 +15,19 @@ pub mod progressive;
 pub use depth_bands::DepthBandsParams;
 pub use geometric::GeometricParams;
 
+/// One mask (score 1, level 0) per pixel region of at least `min_area` pixels: the output of
+/// every generator that partitions a frame into regions (geometric, depth bands, oracle labels).
+pub(crate) fn region_masks<'a>(
+    regions: impl IntoIterator<Item = &'a Vec<(u32, u32)>>,
+    min_area: u32,
+) -> Vec<core3d_api::Mask> {
+    regions
+        .into_iter()
+        .filter(|pixels| pixels.len() >= min_area as usize)
+        .filter_map(|pixels| core3d_api::Mask::from_pixels(pixels, 1.0, 0))
+        .collect()
+}
+
 use core3d_api::{Frame, MaskSet, OperatorDescriptor, PortSpec};
 
 pub fn descriptors() -> Vec<OperatorDescriptor> {

@@ -4,8 +4,8 @@
 use crate::geometry::kdtree::KdTree;
 use crate::ground_truth::{instance_label_path, read_ground_truth, recording_root, GroundTruth};
 use core3d_api::{
-    Frame, Input, Mask, MaskSet, NodeInstance, ObjectMap, Operator, OperatorDescriptor,
-    OperatorError, Outputs, Params, PortSpec,
+    Frame, Input, MaskSet, NodeInstance, ObjectMap, Operator, OperatorDescriptor, OperatorError,
+    Outputs, Params, PortSpec,
 };
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -102,11 +102,7 @@ impl Operator for OracleMasks {
                 pixels.entry(value.0[0]).or_default().push((x, y));
             }
         }
-        let masks = pixels
-            .values()
-            .filter(|p| p.len() >= self.params.min_area as usize)
-            .filter_map(|p| Mask::from_pixels(p, 1.0, 0))
-            .collect();
+        let masks = crate::mask_generator::region_masks(pixels.values(), self.params.min_area);
         outputs.send::<MaskSet>("masks", input.seq, MaskSet { frame, masks })
     }
 }
