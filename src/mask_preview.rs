@@ -1,8 +1,10 @@
 //! `core3d masks`: runs one mask-generator node of a graph on one image and writes what it
 //! found: `mask_NNN.png` per mask (255 = in the mask, full image size), `overlay.png` (every
 //! mask tinted over the image) and `masks.json` (`{"params": {...}, "masks": [{"file", "bbox",
-//! "area", "score", "level"}]}`, masks in the order the generator kept them, `bbox` as
-//! `[x0, y0, x1, y1]` with x1, y1 exclusive, levels from 0 = coarsest).
+//! "area", "score", "stability", "level"}]}`, masks in the order the generator kept them,
+//! `bbox` as `[x0, y0, x1, y1]` with x1, y1 exclusive, `score` the generator's confidence (the
+//! predicted IoU for the SAM-based generators), `stability` SAM's stability score or null
+//! where the generator has none, levels from 0 = coarsest).
 
 use crate::graph::Graph;
 use anyhow::{bail, Context, Result};
@@ -219,6 +221,7 @@ fn mask_entry(file: &str, mask: &Mask) -> Value {
         "bbox": [mask.bbox.x0, mask.bbox.y0, mask.bbox.x1, mask.bbox.y1],
         "area": mask.area,
         "score": mask.score,
+        "stability": mask.stability,
         "level": mask.level,
     })
 }

@@ -7,7 +7,7 @@ mod common;
 
 use common::root;
 use core3d::graph::{parse_graph_file, GraphSpec, NodeSpec};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 const PAPER: &str = "graphs/core3d.yaml";
@@ -191,29 +191,52 @@ fn square(x: i64, y: i64, half: i64) -> [i64; 4] {
     ]
 }
 
-#[test]
-fn masks_command_writes_the_hand_computed_progressive_masks() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let image = dir.path().join("image.png");
+/// Runs `core3d masks` on the progressive test graph over the 32 x 32 test image with a 4 x 4
+/// grid and tau_k = [1.0, 0.5, 0.8] (plus `extra` settings); returns masks.json and its folder.
+fn progressive_masks_json(dir: &Path, extra: &[&str]) -> (serde_json::Value, PathBuf) {
+    let image = dir.join("image.png");
     write_test_image(&image, 32, 32);
-    let out = dir.path().join("masks");
-    let (code, stdout, stderr) = core3d(&[
+    let out = dir.join("masks");
+    let image_arg = image.display().to_string();
+    let out_arg = out.display().to_string();
+    let mut args = vec![
         "masks",
         MASKS_ONLY,
         "masks",
         "--image",
-        &image.display().to_string(),
+        &image_arg,
         "--out",
-        &out.display().to_string(),
+        &out_arg,
         "--set",
         "masks.points_per_side=4",
         "--set",
         "masks.overlap_thresholds=[1.0, 0.5, 0.8]",
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    let (code, stdout, stderr) = core3d(&args);
     assert_eq!(code, 0, "{stdout}{stderr}");
-    let report: serde_json::Value =
+    let report =
         serde_json::from_str(&std::fs::read_to_string(out.join("masks.json")).expect("json"))
             .expect("masks.json is JSON");
+    (report, out)
+}
+
+/// Level 0: the 17x17 squares of cells (8, 8) and (8, 24); level 1: all inside them;
+/// level 2: the 5x5 squares at x = 20 and 28 (those at x = 4, 12 lie inside level 0).
+fn expected_progressive_masks() -> Vec<([i64; 4], i64)> {
+    let mut expected = vec![(square(8, 8, 8), 0), (square(8, 24, 8), 0)];
+    for y in [4, 12, 20] {
+        for x in [20, 28] {
+            expected.push((square(x, y, 2), 2));
+        }
+    }
+    expected
+}
+
+#[test]
+fn masks_command_writes_the_hand_computed_progressive_masks() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let (report, out) = progressive_masks_json(dir.path(), &[]);
     // The effective params: what was set and every default.
     let params = &report["params"];
     assert_eq!(params["points_per_side"], 4);
@@ -224,14 +247,7 @@ fn masks_command_writes_the_hand_computed_progressive_masks() {
             .map(|v| (v * 100.0).round()),
         Some(70.0)
     );
-    // Level 0: the 17x17 squares of cells (8, 8) and (8, 24); level 1: all inside them;
-    // level 2: the 5x5 squares at x = 20 and 28 (those at x = 4, 12 lie inside level 0).
-    let mut expected = vec![(square(8, 8, 8), 0), (square(8, 24, 8), 0)];
-    for y in [4, 12, 20] {
-        for x in [20, 28] {
-            expected.push((square(x, y, 2), 2));
-        }
-    }
+    let expected = expected_progressive_masks();
     let masks = report["masks"].as_array().expect("masks list");
     assert_eq!(masks.len(), expected.len());
     for (index, (mask, (bbox, level))) in masks.iter().zip(&expected).enumerate() {
@@ -242,6 +258,9 @@ fn masks_command_writes_the_hand_computed_progressive_masks() {
         let area = (bbox[2] - bbox[0]) * (bbox[3] - bbox[1]);
         assert_eq!(mask["area"], area);
         assert!(mask["score"].as_f64().is_some_and(|s| s > 0.88));
+        // Logits 10 (h - d) at L-inf distance d (integer) from the centre, h = 2.5, 4.5 or 8.5:
+        // above +1 and above -1 are the same pixels (d <= h - 0.5), so stability 1.
+        assert_eq!(mask["stability"], 1.0, "{file}");
         let picture = image::open(out.join(&file)).expect("mask png").to_luma8();
         assert_eq!(picture.dimensions(), (32, 32));
         let set = picture.pixels().filter(|p| p[0] != 0).count() as i64;
@@ -252,6 +271,37 @@ fn masks_command_writes_the_hand_computed_progressive_masks() {
         .expect("overlay")
         .to_rgb8();
     assert_eq!(overlay.dimensions(), (32, 32));
+}
+
+#[test]
+fn masks_command_writes_each_masks_stability_score() {
+    // Offset 6 on logits 10 (h - d): above +6 is d <= h - 0.6, above -6 is d <= h + 0.6
+    // (clipped to the frame), so by hand:
+    //   17x17 at (8, 8), h = 8.5:  15 x 15 / (18 x 18 clipped at 0) = 225 / 324;
+    //   17x17 at (8, 24):          15 x 15 / (18 x 17, clipped at 0 and 32) = 225 / 306;
+    //   5x5, h = 2.5:              3 x 3 / 7 x 7 = 9 / 49.
+    // The unstable bottom row (gain 0.5, logits <= 1.25) has stability 0 and stays out at
+    // threshold 0.1, so the masks are those of the default run.
+    let dir = tempfile::tempdir().expect("temp dir");
+    let (report, _) = progressive_masks_json(
+        dir.path(),
+        &[
+            "--set",
+            "masks.stability_score_offset=6",
+            "--set",
+            "masks.stability_score_thresh=0.1",
+        ],
+    );
+    let expected = expected_progressive_masks();
+    let masks = report["masks"].as_array().expect("masks list");
+    assert_eq!(masks.len(), expected.len());
+    let mut want = vec![225.0 / 324.0, 225.0 / 306.0];
+    want.resize(expected.len(), 9.0 / 49.0);
+    for ((mask, (bbox, _)), want) in masks.iter().zip(&expected).zip(want) {
+        assert_eq!(mask["bbox"], serde_json::json!(bbox));
+        let got = mask["stability"].as_f64().expect("a stability score");
+        assert!((got - want).abs() < 1e-6, "{bbox:?}: {got} vs {want}");
+    }
 }
 
 #[test]

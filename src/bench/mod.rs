@@ -219,6 +219,7 @@ fn synthetic_views(objects: usize, views: usize) -> Vec<Arc<Segments3D>> {
         area: 0,
         score: 1.0,
         level: 0,
+        stability: None,
     });
     (0..views)
         .map(|view| {

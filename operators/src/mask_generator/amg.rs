@@ -88,6 +88,7 @@ pub fn mask_from_plane(
         area,
         score,
         level,
+        stability: None,
     })
 }
 
@@ -203,6 +204,7 @@ pub fn binarize_in_box(
         area: stats.area,
         score,
         level,
+        stability: None,
     })
 }
 
@@ -304,7 +306,13 @@ pub fn remove_small_regions(
     };
     let cleaned = mask_from_plane(width, height, new_inside, mask.score, mask.level);
     match cleaned {
-        Some(cleaned) => (cleaned, true),
+        Some(cleaned) => (
+            Mask {
+                stability: mask.stability,
+                ..cleaned
+            },
+            true,
+        ),
         None => (mask.clone(), false),
     }
 }

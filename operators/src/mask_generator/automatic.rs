@@ -102,12 +102,12 @@ pub struct CandidateFilter {
     pub mask_threshold: f32,
 }
 
-/// One candidate: its binary mask (score = predicted IoU) and the output channel it came from.
+/// One candidate: its binary mask (score = predicted IoU, with its stability score) and the
+/// output channel it came from.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Candidate {
     pub mask: Mask,
     pub channel: usize,
-    pub stability: f32,
 }
 
 /// What one frame cost: decoder calls and prompts decoded.
@@ -172,9 +172,11 @@ pub fn collect_candidates(
                     0,
                 ) {
                     candidates.push(Candidate {
-                        mask,
+                        mask: Mask {
+                            stability: Some(stability),
+                            ..mask
+                        },
                         channel,
-                        stability,
                     });
                 }
             }
@@ -769,6 +771,23 @@ mod tests {
             "SAM keeps stability >= thresh"
         );
         assert_eq!(kept(&mut decoder, 0.88, 0.500_001), 0);
+        // The candidate carries its stability score (and keeps score = predicted IoU).
+        let filter = CandidateFilter {
+            predicted_iou: 0.0,
+            stability: 0.0,
+            stability_offset: 1.0,
+            mask_threshold: 0.0,
+        };
+        let (candidates, _) = collect_candidates(&mut decoder, 3, 2, 1, 1, filter).expect("decode");
+        assert_eq!(candidates[0].mask.stability, Some(0.5));
+        assert_eq!(candidates[0].mask.score, 0.9);
+        // With offset 2.5: > 2.5 only 3.0; > -2.5 all but -3.0 (5) -> 1 / 5.
+        let wide = CandidateFilter {
+            stability_offset: 2.5,
+            ..filter
+        };
+        let (candidates, _) = collect_candidates(&mut decoder, 3, 2, 1, 1, wide).expect("decode");
+        assert_eq!(candidates[0].mask.stability, Some(0.2));
         // Predicted IoU stays strict: exactly at the threshold is dropped.
         assert_eq!(kept(&mut decoder, 0.9, 0.5), 0, "SAM keeps iou > thresh");
         assert_eq!(kept(&mut decoder, 0.899_99, 0.5), 1);

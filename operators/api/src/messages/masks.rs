@@ -35,6 +35,11 @@ pub struct Mask {
     pub score: f32,
     /// Granularity level the mask came from (0 for single-level generators).
     pub level: u8,
+    /// SAM's stability score (IoU of the logits thresholded at +- the offset), for generators
+    /// that decode logits; `None` for the others. Absent on the wire when `None`, so older
+    /// senders (and the Python codec) stay compatible.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stability: Option<f32>,
 }
 
 impl Mask {
@@ -69,6 +74,7 @@ impl Mask {
             area,
             score,
             level,
+            stability: None,
         })
     }
 

@@ -61,6 +61,32 @@ fn mask_set_and_embedded_masks_round_trip() {
 }
 
 #[test]
+fn a_masks_stability_round_trips_and_may_be_absent() {
+    let stable = Mask {
+        stability: Some(0.75),
+        ..mask()
+    };
+    let set = MaskSet {
+        frame: Arc::new(frame()),
+        masks: vec![stable, mask()],
+    };
+    let bytes = codec::encode(&set).unwrap();
+    let back: MaskSet = codec::decode(&bytes).unwrap();
+    assert_eq!(back.masks[0].stability, Some(0.75));
+    assert_eq!(back.masks[1].stability, None);
+    // None is left off the wire (the key is named in MessagePack maps), so a mask without a
+    // stability score looks as it did before the field, to the Python codec too.
+    let has_key = |mask: &Mask| {
+        rmp_serde::to_vec_named(mask)
+            .unwrap()
+            .windows(9)
+            .any(|w| w == b"stability")
+    };
+    assert!(!has_key(&mask()));
+    assert!(has_key(&set.masks[0]));
+}
+
+#[test]
 fn segments_and_map_round_trip() {
     let segments = Segments3D {
         camera: frame().camera_view(),

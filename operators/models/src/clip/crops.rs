@@ -288,6 +288,7 @@ mod tests {
             area: 0,
             score: 1.0,
             level: 0,
+            stability: None,
         };
         let error = check_mask(&mask, 10, 10).unwrap_err();
         assert!(error.to_string().contains("empty"), "{error}");
