@@ -8,10 +8,12 @@ segment-anything's SamAutomaticMaskGenerator in PyTorch on the same image, weigh
 
 Needs torch and segment-anything (not the project's .venv; see docs/models.md). For every
 setting of the thresholds it runs `core3d masks` and the PyTorch generator, matches each PyTorch
-mask to the core3d mask of highest pixel IoU and prints: mask counts, how many PyTorch masks
-have a core3d twin with IoU >= 0.99, the mean matched IoU, the largest difference of predicted
-IoU between twins, and how many masks of each side pass a stability threshold the other side
-applied (which shows that the stability scores agree where they decide).
+mask to a core3d twin (the mask of nearest predicted IoU) and prints: mask counts, how many
+PyTorch masks have a core3d twin with IoU >= 0.99, the mean and lowest twin IoU, the largest
+difference of predicted IoU between twins, and the stability scores compared as numbers:
+core3d's (masks.json `stability`) against SamAutomaticMaskGenerator's `stability_score`, which
+is segment-anything's own `calculate_stability_score` of the same mask's logits (max and mean
+absolute difference over the twins, and over the twins with pixel IoU >= 0.99).
 """
 import argparse
 import json
@@ -55,7 +57,7 @@ def core3d_masks(core3d, graph, image, out, params):
     masks = []
     for entry in report["masks"]:
         pixels = np.array(Image.open(os.path.join(out, entry["file"]))) > 0
-        masks.append((pixels, entry["score"]))
+        masks.append((pixels, entry["score"], entry.get("stability")))
     return masks
 
 
@@ -67,26 +69,46 @@ def iou(a, b):
 def compare(torch_masks, core_masks):
     """Each PyTorch mask's twin is the core3d mask with the nearest predicted IoU (random
     weights give near-identical masks for many prompts, so the scores, not the pixels, say
-    which prompt and output a mask came from); reports the pixel IoU and score gap of twins."""
-    matched, ious, score_diffs = 0, [], []
-    scores = np.array([score for _, score in core_masks])
+    which prompt and output a mask came from); reports the pixel IoU, score gap and stability
+    gap of twins."""
+    matched, ious, score_diffs, stability_diffs, close_stability_diffs = 0, [], [], [], []
+    scores = np.array([score for _, score, _ in core_masks])
     for record in torch_masks:
         if not core_masks:
             ious.append(0.0)
             continue
         index = int(np.argmin(np.abs(scores - record["predicted_iou"])))
-        pixels, score = core_masks[index]
+        pixels, score, stability = core_masks[index]
         value = iou(record["segmentation"], pixels)
         ious.append(value)
         score_diffs.append(abs(score - record["predicted_iou"]))
+        if stability is None:
+            raise SystemExit("core3d's masks.json has no stability score: rebuild core3d")
+        gap = abs(stability - record["stability_score"])
+        stability_diffs.append(gap)
+        if value >= 0.99:
+            close_stability_diffs.append(gap)
         matched += int(value >= 0.99)
+
+    def stat(values, reduce):
+        return float(reduce(values)) if values else None
+
     return {
         "pytorch_masks": len(torch_masks),
         "core3d_masks": len(core_masks),
         "pytorch_masks_with_core3d_twin_iou_0.99": matched,
-        "mean_twin_iou": float(np.mean(ious)) if ious else None,
-        "min_twin_iou": float(np.min(ious)) if ious else None,
-        "max_predicted_iou_difference": float(np.max(score_diffs)) if score_diffs else None,
+        "mean_twin_iou": stat(ious, np.mean),
+        "min_twin_iou": stat(ious, np.min),
+        "max_predicted_iou_difference": stat(score_diffs, np.max),
+        "stability_pairs": len(stability_diffs),
+        "max_stability_difference": stat(stability_diffs, np.max),
+        "mean_stability_difference": stat(stability_diffs, np.mean),
+        "max_stability_difference_iou_0.99_twins": stat(close_stability_diffs, np.max),
+        "mean_stability_difference_iou_0.99_twins": stat(close_stability_diffs, np.mean),
+        "pytorch_stability_range": [
+            stat([r["stability_score"] for r in torch_masks], np.min),
+            stat([r["stability_score"] for r in torch_masks], np.max),
+        ],
     }
 
 

@@ -14,6 +14,7 @@ pub mod manifest;
 pub mod messages;
 pub mod ops;
 pub mod probe;
+pub mod resample;
 pub mod runtime;
 pub mod sam;
 pub mod session;

@@ -2,11 +2,14 @@
 //! normalisation) against an independent implementation: Pillow's zero canvas, paste centred,
 //! `resize(BICUBIC)` and normalise, in the project venv (scripts/setup installs Pillow). The
 //! 8-bit values agree exactly (float noise only); before the resampler rounded between its two
-//! passes as Pillow does, a Replica crop was up to 2 steps off.
+//! passes as Pillow does, a Replica crop was up to 2 steps off. SAM's preprocessing
+//! (`ResizeLongestSide`: torchvision's resize of a PIL image = Pillow BILINEAR) is checked the
+//! same way, byte for byte; with the `image` crate's triangle filter it was not.
 
 mod support;
 
 use core3d_models::clip::crops::preprocess_into;
+use core3d_models::sam::preprocess::{preprocess, resized_shape};
 use std::process::Command;
 use support::*;
 
@@ -76,5 +79,71 @@ print(json.dumps([float(diff.max()), float(diff.mean())]))
             *mean < 1e-3,
             "crop {w}x{h} at ({x},{y}): mean {mean} steps from Pillow"
         );
+    }
+}
+
+#[test]
+fn sam_preprocessing_matches_pillow_bilinear_byte_for_byte() {
+    let frame =
+        image::open(repo_root().join("examples/data/replica-office0-4f/results/frame000000.jpg"))
+            .unwrap()
+            .to_rgb8();
+    let dir = tempfile::tempdir().unwrap();
+    let small = image::imageops::crop_imm(&frame, 500, 300, 50, 31).to_image();
+    // SAM's 1024 from 1200 x 680, an odd shrink, and an enlargement of a small crop.
+    let cases = [(&frame, 1024u32), (&frame, 333), (&small, 64)];
+    for (i, (picture, target)) in cases.into_iter().enumerate() {
+        let (width, height) = picture.dimensions();
+        let png = dir.path().join(format!("sam{i}.png"));
+        picture.save(&png).unwrap();
+        // mean 0, std 1: the tensor holds v / 255.
+        let tensor = preprocess(picture.as_raw(), width, height, target, [0.0; 3], [1.0; 3])
+            .expect("preprocess");
+        let (new_h, new_w) = resized_shape(height, width, target);
+        let plane = (target * target) as usize;
+        let mut ours = Vec::with_capacity((new_w * new_h * 3) as usize);
+        for y in 0..new_h as usize {
+            for x in 0..new_w as usize {
+                for c in 0..3 {
+                    let v = tensor[c * plane + y * target as usize + x] * 255.0;
+                    ours.push(v.round() as u8);
+                }
+            }
+        }
+        let raw = dir.path().join(format!("sam{i}.u8"));
+        std::fs::write(&raw, &ours).unwrap();
+        let script = r#"
+import sys, json, numpy as np
+from PIL import Image
+png, raw, w, h = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+want = np.asarray(Image.open(png).convert('RGB').resize((w, h), Image.BILINEAR)).astype(np.int32)
+got = np.fromfile(raw, dtype=np.uint8).reshape(h, w, 3).astype(np.int32)
+diff = np.abs(got - want)
+print(json.dumps([int(diff.max()), int((diff > 0).sum())]))
+"#;
+        let output = Command::new(python())
+            .args([
+                "-c",
+                script,
+                png.to_str().unwrap(),
+                raw.to_str().unwrap(),
+                &new_w.to_string(),
+                &new_h.to_string(),
+            ])
+            .output()
+            .unwrap();
+        assert!(
+            output.status.success(),
+            "{} (Pillow comes from scripts/setup)",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        let [max, count]: [u64; 2] = serde_json::from_slice(&output.stdout).unwrap();
+        assert_eq!(
+            [max, count],
+            [0, 0],
+            "{width}x{height} -> {new_w}x{new_h}: max step and values off Pillow"
+        );
+        // The padding right of and below the resized image stays 0.
+        assert_eq!(tensor[plane - 1], 0.0);
     }
 }

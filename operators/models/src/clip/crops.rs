@@ -1,8 +1,8 @@
 //! The crops a CLIP image encoder sees: boxes scaled about a mask's centre, masked pixels
 //! zeroed, zero-padded to a square, bicubic-resized, normalised to CHW floats.
 
-use super::resample::resample_square_into;
 use crate::error::ModelError;
+use crate::resample::resample_square_into;
 use core3d_api::{BBox2, Mask};
 use image::{imageops, RgbImage};
 

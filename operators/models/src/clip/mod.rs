@@ -4,7 +4,6 @@
 pub mod context;
 pub mod crops;
 pub mod encoders;
-pub mod resample;
 pub mod tokenizer;
 
 pub use context::{ContextEmbedder, ContextParams, CropKind, MaskEmbedding};

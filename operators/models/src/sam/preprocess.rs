@@ -1,11 +1,11 @@
 //! SAM's image preprocessing (`ResizeLongestSide` + `Sam.preprocess`): the longest side
-//! resized to the encoder's resolution (bilinear with antialiasing, as PIL resizes), RGB
+//! resized to the encoder's resolution (torchvision's resize of a PIL image, i.e. Pillow's
+//! BILINEAR with antialiasing, reproduced to the 8-bit value by [`crate::resample`]), RGB
 //! normalised with the manifest's mean and std, zero-padded at the bottom and right to a
 //! square, channels first.
 
 use crate::error::ModelError;
-use image::imageops::FilterType;
-use image::RgbImage;
+use crate::resample::{resize_rgb, Filter};
 
 /// SAM's `get_preprocess_shape`: the `(height, width)` of a frame whose longest side is
 /// scaled to `target`, each side rounded half up.
@@ -39,14 +39,24 @@ pub fn preprocess(
             rgb.len()
         )));
     }
-    let image = RgbImage::from_raw(width, height, rgb.to_vec())
-        .ok_or_else(|| ModelError::Input("RGB buffer does not match the frame size".into()))?;
     let (new_h, new_w) = resized_shape(height, width, target);
-    let resized = image::imageops::resize(&image, new_w, new_h, FilterType::Triangle);
+    if new_h == 0 || new_w == 0 || new_h > target || new_w > target {
+        return Err(ModelError::Input(format!(
+            "an image of {width}x{height} resizes to {new_w}x{new_h} for the SAM encoder's {target}x{target}: too elongated"
+        )));
+    }
+    let resized = resize_rgb(
+        rgb,
+        width as usize,
+        height as usize,
+        [new_w as usize, new_h as usize],
+        Filter::Bilinear,
+    );
     let plane = target as usize * target as usize;
     let mut tensor = vec![0.0f32; 3 * plane];
-    for (x, y, pixel) in resized.enumerate_pixels() {
-        let at = y as usize * target as usize + x as usize;
+    for (index, pixel) in resized.chunks_exact(3).enumerate() {
+        let (x, y) = (index % new_w as usize, index / new_w as usize);
+        let at = y * target as usize + x;
         for c in 0..3 {
             tensor[c * plane + at] = (pixel[c] as f32 / 255.0 - mean[c]) / std[c];
         }
@@ -80,5 +90,8 @@ mod tests {
         assert!(tensor[8..16].iter().all(|&v| v == 0.0));
         let error = preprocess(&rgb, 3, 1, 4, [0.5; 3], [0.25; 3]).unwrap_err();
         assert!(error.to_string().contains("3x1"), "{error}");
+        // 20 x 1 into 4 x 4: the short side would be 0.2 + 0.5 -> 0 rows.
+        let error = preprocess(&[0; 60], 20, 1, 4, [0.5; 3], [0.25; 3]).unwrap_err();
+        assert!(error.to_string().contains("20x1 resizes to 4x0"), "{error}");
     }
 }
