@@ -38,26 +38,96 @@ fn spec(file: &str) -> GraphSpec {
     parse_graph_file(&root().join(file)).expect("graph parses")
 }
 
-/// What makes two nodes the same node: kind, params, inputs, replicas, placement.
-fn node_key(node: &NodeSpec) -> String {
-    let params: Vec<String> = node
-        .params
+/// A node as written, every field but its places in the file. The destructuring names every
+/// field, so a field added to `NodeSpec` must be added here (or the test stops compiling).
+/// `swappable` leaves out what an ablation may swap: the operator and its params.
+fn node_key(node: &NodeSpec, swappable: bool) -> String {
+    let NodeSpec {
+        id,
+        operator,
+        params,
+        inputs,
+        replicas,
+        replicas_by_machine,
+        machine,
+        machine_location: _,
+        location: _,
+        operator_location: _,
+        replicas_location: _,
+    } = node;
+    let params: Vec<String> = params
         .iter()
         .map(|(name, value)| format!("{name}={:?}", value.value))
         .collect();
-    let inputs: Vec<String> = node
-        .inputs
+    let inputs: Vec<String> = inputs
         .iter()
         .map(|edge| format!("{}<-{}", edge.port, edge.from))
         .collect();
+    let (operator, params) = if swappable {
+        (String::new(), Vec::new())
+    } else {
+        (operator.clone(), params)
+    };
     format!(
-        "{} [{}] ({}) x{} @{:?}",
-        node.operator,
+        "{id}: {operator} [{}] ({}) x{replicas} {replicas_by_machine:?} @{machine:?}",
         params.join(", "),
         inputs.join(", "),
-        node.replicas,
-        node.machine
     )
+}
+
+#[test]
+fn node_key_sees_every_field_but_the_places_in_the_file() {
+    let base = || NodeSpec::new("masks", "mask_generator/sam").param("points_per_side", 8);
+    let key = |node: &NodeSpec| node_key(node, false);
+    let mut other_place = base();
+    other_place.location.line = 40;
+    assert_eq!(key(&base()), key(&other_place));
+    let changes: Vec<(&str, NodeSpec)> = vec![
+        (
+            "operator",
+            NodeSpec::new("masks", "mask_generator/semantic_sam").param("points_per_side", 8),
+        ),
+        ("param", base().param("points_per_side", 16)),
+        (
+            "replicas",
+            NodeSpec {
+                replicas: 2,
+                ..base()
+            },
+        ),
+        (
+            "replicas_by_machine",
+            NodeSpec {
+                replicas_by_machine: vec![("gpu".into(), 1)],
+                ..base()
+            },
+        ),
+        (
+            "machine",
+            NodeSpec {
+                machine: Some("gpu".into()),
+                ..base()
+            },
+        ),
+        ("input", {
+            let mut node = base();
+            node.inputs.push(core3d::graph::EdgeSpec {
+                port: "frames".into(),
+                from: "frames/frames".into(),
+                location: Default::default(),
+            });
+            node
+        }),
+    ];
+    for (what, changed) in &changes {
+        assert_ne!(key(&base()), key(changed), "a different {what} must count");
+    }
+    // The swappable key ignores the operator and params only.
+    assert_eq!(node_key(&base(), true), node_key(&changes[0].1, true));
+    assert_eq!(node_key(&base(), true), node_key(&changes[1].1, true));
+    for (what, changed) in &changes[2..] {
+        assert_ne!(node_key(&base(), true), node_key(changed, true), "{what}");
+    }
 }
 
 #[test]
@@ -77,16 +147,28 @@ fn each_ablation_differs_from_the_paper_graph_only_in_its_swapped_nodes() {
     );
     for (file, swapped) in ABLATIONS {
         let ablation = spec(file);
+        // Graph-wide settings stay (the name and description say which graph it is).
+        assert_eq!(ablation.channel_capacity, paper.channel_capacity, "{file}");
+        assert_eq!(ablation.machines, paper.machines, "{file}");
         let ids: Vec<&str> = ablation.nodes.iter().map(|n| n.id.as_str()).collect();
         assert_eq!(ids, paper_ids, "{file}: same nodes in the same order");
         let differing: Vec<&str> = paper
             .nodes
             .iter()
             .zip(&ablation.nodes)
-            .filter(|(a, b)| node_key(a) != node_key(b))
+            .filter(|(a, b)| node_key(a, false) != node_key(b, false))
             .map(|(a, _)| a.id.as_str())
             .collect();
         assert_eq!(differing, swapped.to_vec(), "{file}");
+        // A swapped node keeps its wiring, replicas and placement.
+        for (a, b) in paper.nodes.iter().zip(&ablation.nodes) {
+            assert_eq!(
+                node_key(a, true),
+                node_key(b, true),
+                "{file}: node `{}`",
+                a.id
+            );
+        }
     }
     let kinds = |file: &str, id: &str| {
         spec(file)
@@ -107,6 +189,62 @@ fn each_ablation_differs_from_the_paper_graph_only_in_its_swapped_nodes() {
         kinds("graphs/ablation-single-granularity.yaml", "masks").as_deref(),
         Some("mask_generator/semantic_sam")
     );
+}
+
+/// masks.json of `core3d masks FILE masks` on Replica frame 0 with a 6 x 6 grid.
+fn replica_masks_json(dir: &Path, file: &str) -> serde_json::Value {
+    let out = dir.join("masks");
+    let out_arg = out.display().to_string();
+    let (code, stdout, stderr) = core3d(&[
+        "masks",
+        file,
+        "masks",
+        "--image",
+        "examples/data/replica-office0-4f/results/frame000000.jpg",
+        "--out",
+        &out_arg,
+        "--set",
+        "masks.points_per_side=6",
+    ]);
+    assert_eq!(code, 0, "{file}: {stdout}{stderr}");
+    serde_json::from_str(&std::fs::read_to_string(out.join("masks.json")).expect("json"))
+        .expect("masks.json is JSON")
+}
+
+fn levels_of(report: &serde_json::Value) -> Vec<u64> {
+    let mut levels: Vec<u64> = report["masks"]
+        .as_array()
+        .expect("masks list")
+        .iter()
+        .map(|m| m["level"].as_u64().expect("a level"))
+        .collect();
+    levels.sort_unstable();
+    levels.dedup();
+    levels
+}
+
+#[test]
+fn the_single_granularity_ablation_produces_exactly_one_level() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let single = replica_masks_json(dir.path(), "graphs/ablation-single-granularity.yaml");
+    let params = &single["params"];
+    let levels = params["levels"].as_array().expect("levels");
+    assert_eq!(levels.len(), 1, "{params}");
+    assert_eq!(
+        params["overlap_thresholds"].as_array().map(Vec::len),
+        Some(1)
+    );
+    assert!(!single["masks"].as_array().expect("masks").is_empty());
+    // Every mask is of the one level asked for (the decoder's level number).
+    assert_eq!(
+        levels_of(&single),
+        vec![levels[0].as_u64().expect("a level")]
+    );
+    // The paper's graph on the same frame and grid gives masks of several levels: the check
+    // above can tell the two apart.
+    let dir = tempfile::tempdir().expect("temp dir");
+    let paper = replica_masks_json(dir.path(), PAPER);
+    assert!(levels_of(&paper).len() > 1, "{:?}", levels_of(&paper));
 }
 
 #[test]
