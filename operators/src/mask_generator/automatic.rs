@@ -226,44 +226,105 @@ impl Default for SamAmgSettings {
     }
 }
 
-fn check_common(
-    problems: &mut Vec<ParamProblem>,
+/// What SAM's generator and the progressive one share: the prompt grid and its batching, the
+/// candidate filter but for its predicted-IoU threshold (SAM's `pred_iou_thresh`, the paper's
+/// tau_cer), and the clean-up of a set of masks.
+#[derive(Clone, Copy, Debug)]
+struct Shared {
     points_per_side: u32,
     points_per_batch: usize,
+    stability_score_thresh: f32,
     stability_score_offset: f32,
+    mask_threshold: f32,
     box_nms_thresh: f32,
-) {
-    if points_per_side == 0 {
-        problems.push(ParamProblem::new(
-            "points_per_side",
-            "points_per_side must be at least 1",
-        ));
+    min_mask_region_area: u32,
+}
+
+/// `fn shared(&self) -> Shared` for settings that carry every field of [`Shared`].
+macro_rules! shared_settings {
+    ($($settings:ty),*) => {$(
+        impl $settings {
+            fn shared(&self) -> Shared {
+                Shared {
+                    points_per_side: self.points_per_side,
+                    points_per_batch: self.points_per_batch,
+                    stability_score_thresh: self.stability_score_thresh,
+                    stability_score_offset: self.stability_score_offset,
+                    mask_threshold: self.mask_threshold,
+                    box_nms_thresh: self.box_nms_thresh,
+                    min_mask_region_area: self.min_mask_region_area,
+                }
+            }
+        }
+    )*};
+}
+
+shared_settings!(SamAmgSettings, ProgressiveSettings);
+
+impl Shared {
+    fn check(&self) -> Vec<ParamProblem> {
+        let mut problems = Vec::new();
+        if self.points_per_side == 0 {
+            problems.push(ParamProblem::new(
+                "points_per_side",
+                "points_per_side must be at least 1",
+            ));
+        }
+        if self.points_per_batch == 0 {
+            problems.push(ParamProblem::new(
+                "points_per_batch",
+                "points_per_batch must be at least 1",
+            ));
+        }
+        require_non_negative(
+            &mut problems,
+            "stability_score_offset",
+            self.stability_score_offset as f64,
+        );
+        require_positive(&mut problems, "box_nms_thresh", self.box_nms_thresh as f64);
+        problems
     }
-    if points_per_batch == 0 {
-        problems.push(ParamProblem::new(
-            "points_per_batch",
-            "points_per_batch must be at least 1",
-        ));
+
+    /// The grid's candidates that pass the filters, `predicted_iou` the IoU threshold.
+    fn candidates(
+        &self,
+        decoder: &mut dyn PromptDecoder,
+        width: u32,
+        height: u32,
+        predicted_iou: f32,
+    ) -> Result<(Vec<Candidate>, DecodeCounts), OperatorError> {
+        let filter = CandidateFilter {
+            predicted_iou,
+            stability: self.stability_score_thresh,
+            stability_offset: self.stability_score_offset,
+            mask_threshold: self.mask_threshold,
+        };
+        collect_candidates(
+            decoder,
+            width,
+            height,
+            self.points_per_side,
+            self.points_per_batch,
+            filter,
+        )
     }
-    require_non_negative(
-        problems,
-        "stability_score_offset",
-        stability_score_offset as f64,
-    );
-    require_positive(problems, "box_nms_thresh", box_nms_thresh as f64);
+
+    /// Box NMS, then SAM's minimum-region clean-up.
+    fn select(&self, masks: Vec<Mask>, width: u32, height: u32) -> Vec<Mask> {
+        let masks = nms_masks(masks, self.box_nms_thresh);
+        postprocess_small_regions(
+            masks,
+            width,
+            height,
+            self.min_mask_region_area,
+            self.box_nms_thresh,
+        )
+    }
 }
 
 impl SamAmgSettings {
     pub fn check(&self) -> Vec<ParamProblem> {
-        let mut problems = Vec::new();
-        check_common(
-            &mut problems,
-            self.points_per_side,
-            self.points_per_batch,
-            self.stability_score_offset,
-            self.box_nms_thresh,
-        );
-        problems
+        self.shared().check()
     }
 
     /// SAM's masks of one frame, highest predicted IoU first; every mask has level 0.
@@ -273,32 +334,11 @@ impl SamAmgSettings {
         width: u32,
         height: u32,
     ) -> Result<(Vec<Mask>, DecodeCounts), OperatorError> {
-        let filter = CandidateFilter {
-            predicted_iou: self.pred_iou_thresh,
-            stability: self.stability_score_thresh,
-            stability_offset: self.stability_score_offset,
-            mask_threshold: self.mask_threshold,
-        };
-        let (candidates, counts) = collect_candidates(
-            decoder,
-            width,
-            height,
-            self.points_per_side,
-            self.points_per_batch,
-            filter,
-        )?;
-        let masks = nms_masks(
-            candidates.into_iter().map(|c| c.mask).collect(),
-            self.box_nms_thresh,
-        );
-        let masks = postprocess_small_regions(
-            masks,
-            width,
-            height,
-            self.min_mask_region_area,
-            self.box_nms_thresh,
-        );
-        Ok((masks, counts))
+        let shared = self.shared();
+        let (candidates, counts) =
+            shared.candidates(decoder, width, height, self.pred_iou_thresh)?;
+        let masks = candidates.into_iter().map(|c| c.mask).collect();
+        Ok((shared.select(masks, width, height), counts))
     }
 }
 
@@ -341,14 +381,7 @@ impl Default for ProgressiveSettings {
 
 impl ProgressiveSettings {
     pub fn check(&self) -> Vec<ParamProblem> {
-        let mut problems = Vec::new();
-        check_common(
-            &mut problems,
-            self.points_per_side,
-            self.points_per_batch,
-            self.stability_score_offset,
-            self.box_nms_thresh,
-        );
+        let mut problems = self.shared().check();
         if self.levels.is_empty() {
             problems.push(ParamProblem::new(
                 "levels",
@@ -405,20 +438,9 @@ impl ProgressiveSettings {
             })?;
             channels.push(*channel);
         }
-        let filter = CandidateFilter {
-            predicted_iou: self.certainty_threshold,
-            stability: self.stability_score_thresh,
-            stability_offset: self.stability_score_offset,
-            mask_threshold: self.mask_threshold,
-        };
-        let (candidates, counts) = collect_candidates(
-            decoder,
-            width,
-            height,
-            self.points_per_side,
-            self.points_per_batch,
-            filter,
-        )?;
+        let shared = self.shared();
+        let (candidates, counts) =
+            shared.candidates(decoder, width, height, self.certainty_threshold)?;
         let mut per_level: Vec<Vec<Mask>> = vec![Vec::new(); self.levels.len()];
         for candidate in candidates {
             for (index, &channel) in channels.iter().enumerate() {
@@ -431,16 +453,7 @@ impl ProgressiveSettings {
         }
         let per_level = per_level
             .into_iter()
-            .map(|masks| {
-                let masks = nms_masks(masks, self.box_nms_thresh);
-                postprocess_small_regions(
-                    masks,
-                    width,
-                    height,
-                    self.min_mask_region_area,
-                    self.box_nms_thresh,
-                )
-            })
+            .map(|masks| shared.select(masks, width, height))
             .collect();
         let taus: Vec<f32> = self.overlap_thresholds.iter().map(|&t| t as f32).collect();
         let kept = progressive_filter(per_level, self.certainty_threshold, &taus);
