@@ -28,15 +28,30 @@ fn read_json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
+/// `core3d run GRAPH --out TMP EXTRA...` with extra environment: the exit code, stderr and
+/// the (temporary) output folder.
+fn run_graph(
+    graph: &str,
+    extra: &[&str],
+    env: &[(&str, &str)],
+) -> (i32, String, tempfile::TempDir) {
+    let out = tempfile::tempdir().unwrap();
+    let out_dir = out.path().to_str().unwrap().to_string();
+    let mut args = vec!["run", graph, "--out", &out_dir];
+    args.extend_from_slice(extra);
+    let (code, _, stderr) = core3d(&args, env);
+    (code, stderr, out)
+}
+
 #[test]
 fn clip_graph_labels_and_embeds_every_object() {
-    let out = tempfile::tempdir().unwrap();
-    let out_dir = out.path().to_str().unwrap();
-    let (code, _, stderr) = core3d(
-        &["run", "graphs/clip-geometric.yaml", "--out", out_dir, "-q"],
+    let (code, stderr, out) = run_graph(
+        "graphs/clip-geometric.yaml",
+        &["-q"],
         &[("CORE3D_MODELS", "tests/models")],
     );
     assert_eq!(code, 0, "{stderr}");
+    let out_dir = out.path().to_str().unwrap();
     let objects = read_json(&out.path().join("objects.json"));
     let objects = objects["objects"].as_array().unwrap();
     assert!(objects.len() >= 3, "{} objects", objects.len());
@@ -143,14 +158,9 @@ fn ablation_graph_differs_only_in_the_embedder() {
 
 #[test]
 fn maskcrop_graph_runs() {
-    let out = tempfile::tempdir().unwrap();
-    let (code, _, stderr) = core3d(
-        &[
-            "run",
-            "graphs/clip-geometric-maskcrop.yaml",
-            "--out",
-            out.path().to_str().unwrap(),
-        ],
+    let (code, stderr, out) = run_graph(
+        "graphs/clip-geometric-maskcrop.yaml",
+        &[],
         &[("CORE3D_MODELS", "tests/models")],
     );
     assert_eq!(code, 0, "{stderr}");
@@ -164,16 +174,7 @@ fn maskcrop_graph_runs() {
 
 #[test]
 fn model_graph_without_model_folder_says_what_to_set() {
-    let out = tempfile::tempdir().unwrap();
-    let (code, _, stderr) = core3d(
-        &[
-            "run",
-            "graphs/clip-geometric.yaml",
-            "--out",
-            out.path().to_str().unwrap(),
-        ],
-        &[],
-    );
+    let (code, stderr, _) = run_graph("graphs/clip-geometric.yaml", &[], &[]);
     assert_ne!(code, 0);
     assert!(
         stderr.contains("CORE3D_MODELS") && stderr.contains("`model`"),
@@ -184,16 +185,9 @@ fn model_graph_without_model_folder_says_what_to_set() {
 
 #[test]
 fn model_graph_with_a_missing_folder_names_it() {
-    let out = tempfile::tempdir().unwrap();
-    let (code, _, stderr) = core3d(
-        &[
-            "run",
-            "graphs/clip-geometric.yaml",
-            "--out",
-            out.path().to_str().unwrap(),
-            "--set",
-            "embed.model=/no/such/clip",
-        ],
+    let (code, stderr, _) = run_graph(
+        "graphs/clip-geometric.yaml",
+        &["--set", "embed.model=/no/such/clip"],
         &[("CORE3D_MODELS", "tests/models")],
     );
     assert_ne!(code, 0);
@@ -205,14 +199,9 @@ fn model_graph_with_a_missing_folder_names_it() {
 
 #[test]
 fn model_graph_without_onnxruntime_names_the_setup_command() {
-    let out = tempfile::tempdir().unwrap();
-    let (code, _, stderr) = core3d(
-        &[
-            "run",
-            "graphs/clip-geometric.yaml",
-            "--out",
-            out.path().to_str().unwrap(),
-        ],
+    let (code, stderr, _) = run_graph(
+        "graphs/clip-geometric.yaml",
+        &[],
         &[
             ("CORE3D_MODELS", "tests/models"),
             ("ORT_DYLIB_PATH", "/nonexistent/libonnxruntime.so"),
@@ -224,14 +213,9 @@ fn model_graph_without_onnxruntime_names_the_setup_command() {
 
 #[test]
 fn learning_free_graph_never_needs_onnxruntime() {
-    let out = tempfile::tempdir().unwrap();
-    let (code, _, stderr) = core3d(
-        &[
-            "run",
-            "graphs/geometric.yaml",
-            "--out",
-            out.path().to_str().unwrap(),
-        ],
+    let (code, stderr, _) = run_graph(
+        "graphs/geometric.yaml",
+        &[],
         &[("ORT_DYLIB_PATH", "/nonexistent/libonnxruntime.so")],
     );
     assert_eq!(code, 0, "{stderr}");
@@ -363,42 +347,29 @@ print(json.dumps({'crop_diff': crop_diff, 'diff': float(np.max(np.abs(np.array(r
     assert!((values[0] - black_red).abs() < 1e-4, "{}", values[0]);
 }
 
+/// `core3d embed --model MODEL --image IMAGE --mask MASK`, which must fail: its stderr.
+fn embed_failure(model: &str, image: &str, mask: &str) -> String {
+    let (code, _, stderr) = core3d(
+        &["embed", "--model", model, "--image", image, "--mask", mask],
+        &[],
+    );
+    assert_ne!(code, 0, "{stderr}");
+    stderr
+}
+
 #[test]
 fn embed_bad_inputs_name_what_to_fix() {
     let dir = tempfile::tempdir().unwrap();
+    let tiny = "tests/models/clip-tiny";
     let empty = write_mask(dir.path(), true, (1200, 680));
-    let (code, _, stderr) = core3d(
-        &[
-            "embed",
-            "--model",
-            "tests/models/clip-tiny",
-            "--image",
-            FRAME,
-            "--mask",
-            &empty,
-        ],
-        &[],
-    );
-    assert_ne!(code, 0);
+    let stderr = embed_failure(tiny, FRAME, &empty);
     assert!(
         stderr.contains("mask.png") && stderr.contains("empty"),
         "{stderr}"
     );
 
     let small = write_mask(dir.path(), false, (64, 64));
-    let (code, _, stderr) = core3d(
-        &[
-            "embed",
-            "--model",
-            "tests/models/clip-tiny",
-            "--image",
-            FRAME,
-            "--mask",
-            &small,
-        ],
-        &[],
-    );
-    assert_ne!(code, 0);
+    let stderr = embed_failure(tiny, FRAME, &small);
     assert!(
         stderr.contains("64x64") && stderr.contains("1200x680"),
         "{stderr}"
@@ -407,37 +378,13 @@ fn embed_bad_inputs_name_what_to_fix() {
     let mask = write_mask(dir.path(), false, (1200, 680));
     let not_image = dir.path().join("frame.jpg");
     std::fs::write(&not_image, b"not a jpeg").unwrap();
-    let (code, _, stderr) = core3d(
-        &[
-            "embed",
-            "--model",
-            "tests/models/clip-tiny",
-            "--image",
-            not_image.to_str().unwrap(),
-            "--mask",
-            &mask,
-        ],
-        &[],
-    );
-    assert_ne!(code, 0);
+    let stderr = embed_failure(tiny, not_image.to_str().unwrap(), &mask);
     assert!(
         stderr.contains("frame.jpg") && stderr.contains("cannot read the image"),
         "{stderr}"
     );
 
-    let (code, _, stderr) = core3d(
-        &[
-            "embed",
-            "--model",
-            "/no/such/model",
-            "--image",
-            FRAME,
-            "--mask",
-            &mask,
-        ],
-        &[],
-    );
-    assert_ne!(code, 0);
+    let stderr = embed_failure("/no/such/model", FRAME, &mask);
     assert!(stderr.contains("/no/such/model"), "{stderr}");
 }
 
@@ -511,24 +458,24 @@ fn clip_query_graph(dir: &Path, model: &str) -> std::path::PathBuf {
     path
 }
 
+/// `core3d run` of [`clip_query_graph`] with `model` (graph in `dir`), quiet, with
+/// `CORE3D_MODELS=tests/models`: the exit code, stderr and the output folder.
+fn run_clip_query(dir: &Path, model: &str) -> (i32, String, tempfile::TempDir) {
+    let graph = clip_query_graph(dir, model);
+    run_graph(
+        graph.to_str().unwrap(),
+        &["-q"],
+        &[("CORE3D_MODELS", "tests/models")],
+    )
+}
+
 #[test]
 fn query_resolver_node_mines_by_clip_text_similarity_with_a_model() {
     let work = tempfile::tempdir().unwrap();
-    let graph = clip_query_graph(work.path(), "tests/models/clip-tiny");
-    let out = work.path().join("out");
-    let (code, _, stderr) = core3d(
-        &[
-            "run",
-            graph.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "-q",
-        ],
-        &[("CORE3D_MODELS", "tests/models")],
-    );
+    let (code, stderr, out) = run_clip_query(work.path(), "tests/models/clip-tiny");
     assert_eq!(code, 0, "{stderr}");
-    let map = core3d_operators::map_writer::read_map(&out).unwrap();
-    let answers = std::fs::read_to_string(out.join("answers.jsonl")).unwrap();
+    let map = core3d_operators::map_writer::read_map(out.path()).unwrap();
+    let answers = std::fs::read_to_string(out.path().join("answers.jsonl")).unwrap();
     let answers: Vec<serde_json::Value> = answers
         .lines()
         .map(|l| serde_json::from_str(l).unwrap())
@@ -571,20 +518,9 @@ fn query_resolver_node_mines_by_clip_text_similarity_with_a_model() {
 #[test]
 fn query_resolver_node_without_model_mines_by_label() {
     let work = tempfile::tempdir().unwrap();
-    let graph = clip_query_graph(work.path(), "");
-    let out = work.path().join("out");
-    let (code, _, stderr) = core3d(
-        &[
-            "run",
-            graph.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "-q",
-        ],
-        &[("CORE3D_MODELS", "tests/models")],
-    );
+    let (code, stderr, out) = run_clip_query(work.path(), "");
     assert_eq!(code, 0, "{stderr}");
-    let answers = std::fs::read_to_string(out.join("answers.jsonl")).unwrap();
+    let answers = std::fs::read_to_string(out.path().join("answers.jsonl")).unwrap();
     let first: serde_json::Value = serde_json::from_str(answers.lines().next().unwrap()).unwrap();
     assert_ne!(
         first["trace"]["candidates"][0]["mode"], "embedding",
@@ -595,16 +531,7 @@ fn query_resolver_node_without_model_mines_by_label() {
 #[test]
 fn query_resolver_node_with_a_missing_model_folder_names_it() {
     let work = tempfile::tempdir().unwrap();
-    let graph = clip_query_graph(work.path(), "/no/such/clip-text");
-    let (code, _, stderr) = core3d(
-        &[
-            "run",
-            graph.to_str().unwrap(),
-            "--out",
-            work.path().join("out").to_str().unwrap(),
-        ],
-        &[("CORE3D_MODELS", "tests/models")],
-    );
+    let (code, stderr, _) = run_clip_query(work.path(), "/no/such/clip-text");
     assert_ne!(code, 0);
     assert!(
         stderr.contains("resolve") && stderr.contains("/no/such/clip-text"),

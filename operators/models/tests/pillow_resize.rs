@@ -16,12 +16,32 @@ use support::*;
 const MEAN: [f32; 3] = [0.481_454_66, 0.457_827_5, 0.408_210_73];
 const STD: [f32; 3] = [0.268_629_54, 0.261_302_6, 0.275_777_1];
 
+fn replica_frame() -> image::RgbImage {
+    image::open(repo_root().join("examples/data/replica-office0-4f/results/frame000000.jpg"))
+        .unwrap()
+        .to_rgb8()
+}
+
+/// Runs a Python `script` with `args` in the project venv (Pillow from scripts/setup) and
+/// reads the JSON it prints.
+fn run_pillow<T: serde::de::DeserializeOwned>(script: &str, args: &[&str]) -> T {
+    let output = Command::new(python())
+        .arg("-c")
+        .arg(script)
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{} (Pillow comes from scripts/setup)",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    serde_json::from_slice(&output.stdout).unwrap()
+}
+
 #[test]
 fn preprocessing_matches_pillow_to_the_8bit_value() {
-    let frame =
-        image::open(repo_root().join("examples/data/replica-office0-4f/results/frame000000.jpg"))
-            .unwrap()
-            .to_rgb8();
+    let frame = replica_frame();
     let dir = tempfile::tempdir().unwrap();
     // Wide, tall, upscaled and square crops of a real frame.
     let boxes = [
@@ -57,16 +77,7 @@ got = np.fromfile(raw, dtype='<f4').reshape(3, 32, 32).astype(np.float64)
 diff = np.abs(got - want) * std[:, None, None] * 255.0
 print(json.dumps([float(diff.max()), float(diff.mean())]))
 "#;
-        let output = Command::new(python())
-            .args(["-c", script, png.to_str().unwrap(), raw.to_str().unwrap()])
-            .output()
-            .unwrap();
-        assert!(
-            output.status.success(),
-            "{} (Pillow comes from scripts/setup)",
-            String::from_utf8_lossy(&output.stderr)
-        );
-        let step: [f64; 2] = serde_json::from_slice(&output.stdout).unwrap();
+        let step: [f64; 2] = run_pillow(script, &[png.to_str().unwrap(), raw.to_str().unwrap()]);
         steps.push(step);
     }
     eprintln!("[max, mean] difference from Pillow in 8-bit steps per crop: {steps:?}");
@@ -84,10 +95,7 @@ print(json.dumps([float(diff.max()), float(diff.mean())]))
 
 #[test]
 fn sam_preprocessing_matches_pillow_bilinear_byte_for_byte() {
-    let frame =
-        image::open(repo_root().join("examples/data/replica-office0-4f/results/frame000000.jpg"))
-            .unwrap()
-            .to_rgb8();
+    let frame = replica_frame();
     let dir = tempfile::tempdir().unwrap();
     let small = image::imageops::crop_imm(&frame, 500, 300, 50, 31).to_image();
     // SAM's 1024 from 1200 x 680, an odd shrink, and an enlargement of a small crop.
@@ -121,23 +129,15 @@ got = np.fromfile(raw, dtype=np.uint8).reshape(h, w, 3).astype(np.int32)
 diff = np.abs(got - want)
 print(json.dumps([int(diff.max()), int((diff > 0).sum())]))
 "#;
-        let output = Command::new(python())
-            .args([
-                "-c",
-                script,
+        let [max, count]: [u64; 2] = run_pillow(
+            script,
+            &[
                 png.to_str().unwrap(),
                 raw.to_str().unwrap(),
                 &new_w.to_string(),
                 &new_h.to_string(),
-            ])
-            .output()
-            .unwrap();
-        assert!(
-            output.status.success(),
-            "{} (Pillow comes from scripts/setup)",
-            String::from_utf8_lossy(&output.stderr)
+            ],
         );
-        let [max, count]: [u64; 2] = serde_json::from_slice(&output.stdout).unwrap();
         assert_eq!(
             [max, count],
             [0, 0],
