@@ -705,8 +705,18 @@ mod tests {
         assert_eq!(bad.check()[0].param.as_deref(), Some("points_per_side"));
     }
 
-    struct WrongShape;
-    impl PromptDecoder for WrongShape {
+    /// Answers every prompt with the same canned `logits` (meant as `channels` planes of
+    /// `width` x `height`; any other length tests the size check) and `predicted_iou` for each
+    /// of its outputs.
+    struct CannedDecoder {
+        channels: usize,
+        width: u32,
+        height: u32,
+        logits: Vec<f32>,
+        predicted_iou: f32,
+    }
+
+    impl PromptDecoder for CannedDecoder {
         fn decode(
             &mut self,
             points: &[[f32; 2]],
@@ -714,11 +724,11 @@ mod tests {
         ) -> Result<(), OperatorError> {
             let batch = DecodedBatch {
                 prompts: points.len(),
-                channels: 3,
-                width: 32,
-                height: 32,
-                logits: vec![0.0; 10],
-                predicted_iou: vec![1.0; points.len() * 3],
+                channels: self.channels,
+                width: self.width,
+                height: self.height,
+                logits: self.logits.repeat(points.len()),
+                predicted_iou: vec![self.predicted_iou; points.len() * self.channels],
             };
             consume(batch.view())
         }
@@ -726,41 +736,35 @@ mod tests {
 
     #[test]
     fn a_decoder_answer_of_the_wrong_size_is_an_error() {
+        let mut wrong = CannedDecoder {
+            channels: 3,
+            width: 32,
+            height: 32,
+            logits: vec![0.0; 10],
+            predicted_iou: 1.0,
+        };
         let error = SamAmgSettings::default()
-            .generate(&mut WrongShape, 32, 32)
+            .generate(&mut wrong, 32, 32)
             .unwrap_err();
         assert!(error.to_string().contains("mask values"), "{error}");
         let error = SamAmgSettings::default()
-            .generate(&mut WrongShape, 64, 32)
+            .generate(&mut wrong, 64, 32)
             .unwrap_err();
         assert!(error.to_string().contains("64x32"), "{error}");
     }
 
     /// One prompt, one output: a fixed 3 x 2 plane of logits and a fixed predicted IoU.
-    struct FixedDecoder {
-        logits: [f32; 6],
-        predicted_iou: f32,
-    }
-
-    impl PromptDecoder for FixedDecoder {
-        fn decode(
-            &mut self,
-            points: &[[f32; 2]],
-            consume: &mut Consume<'_>,
-        ) -> Result<(), OperatorError> {
-            let batch = DecodedBatch {
-                prompts: points.len(),
-                channels: 1,
-                width: 3,
-                height: 2,
-                logits: self.logits.repeat(points.len()),
-                predicted_iou: vec![self.predicted_iou; points.len()],
-            };
-            consume(batch.view())
+    fn fixed(logits: [f32; 6], predicted_iou: f32) -> CannedDecoder {
+        CannedDecoder {
+            channels: 1,
+            width: 3,
+            height: 2,
+            logits: logits.to_vec(),
+            predicted_iou,
         }
     }
 
-    fn kept(decoder: &mut FixedDecoder, predicted_iou: f32, stability: f32) -> usize {
+    fn kept(decoder: &mut CannedDecoder, predicted_iou: f32, stability: f32) -> usize {
         let filter = CandidateFilter {
             predicted_iou,
             stability,
@@ -774,10 +778,7 @@ mod tests {
     #[test]
     fn stability_exactly_at_its_threshold_is_kept() {
         // > 1: 3.0, 2.0 (2 pixels); > -1: those and 0.5, -0.5 (4) -> stability 2 / 4 = 0.5.
-        let mut decoder = FixedDecoder {
-            logits: [3.0, 2.0, 0.5, -0.5, -2.0, -3.0],
-            predicted_iou: 0.9,
-        };
+        let mut decoder = fixed([3.0, 2.0, 0.5, -0.5, -2.0, -3.0], 0.9);
         assert_eq!(
             kept(&mut decoder, 0.88, 0.5),
             1,
@@ -809,10 +810,7 @@ mod tests {
     #[test]
     fn a_threshold_at_or_below_zero_disables_its_filter() {
         // Predicted IoU -5 fails any applied IoU filter; a threshold <= 0 applies none.
-        let mut decoder = FixedDecoder {
-            logits: [3.0, 2.0, 0.5, -0.5, -2.0, -3.0],
-            predicted_iou: -5.0,
-        };
+        let mut decoder = fixed([3.0, 2.0, 0.5, -0.5, -2.0, -3.0], -5.0);
         assert_eq!(kept(&mut decoder, 0.0, 0.5), 1);
         assert_eq!(
             kept(&mut decoder, -1.0, 0.5),
@@ -821,10 +819,7 @@ mod tests {
         );
         assert_eq!(kept(&mut decoder, 0.01, 0.5), 0);
         // Stability 0 (every logit at or below +1) passes a disabled stability filter.
-        let mut flat = FixedDecoder {
-            logits: [0.5, 0.5, -3.0, -3.0, -3.0, -3.0],
-            predicted_iou: 0.9,
-        };
+        let mut flat = fixed([0.5, 0.5, -3.0, -3.0, -3.0, -3.0], 0.9);
         assert_eq!(kept(&mut flat, 0.5, 0.0), 1);
         assert_eq!(kept(&mut flat, 0.5, -1.0), 1);
         assert_eq!(kept(&mut flat, 0.5, 0.01), 0);
