@@ -343,7 +343,9 @@ mod tests {
             53, 168, 177, 58, 173, 182, 64, 180, 188, 69, 121, 193, 199, 173, 162, 78, 178, 167,
             63, 185, 173, 74, 154, 178, 193, 158, 167, 201, 163, 172, 95, 169, 178, 56, 179, 183,
         ];
-        let cases: [(usize, usize, [usize; 2], Filter, &[u8]); 3] = [
+        /// Input width and height, output size, filter, Pillow's bytes.
+        type Case<'a> = (usize, usize, [usize; 2], Filter, &'a [u8]);
+        let cases: [Case; 3] = [
             (7, 5, [4, 3], Filter::Bilinear, &shrink_bilinear),
             (3, 2, [8, 3], Filter::Bilinear, &grow_bilinear),
             (7, 5, [4, 3], Filter::Bicubic, &shrink_bicubic),
