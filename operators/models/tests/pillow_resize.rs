@@ -4,7 +4,8 @@
 //! 8-bit values agree exactly (float noise only); before the resampler rounded between its two
 //! passes as Pillow does, a Replica crop was up to 2 steps off. SAM's preprocessing
 //! (`ResizeLongestSide`: torchvision's resize of a PIL image = Pillow BILINEAR) is checked the
-//! same way, byte for byte; with the `image` crate's triangle filter it was not.
+//! same way, byte for byte (before, the `image` crate's triangle filter resized for SAM, and one
+//! random-weight vit_b mask pair had pixel IoU 0.71 with PyTorch's; see docs/models.md).
 
 mod support;
 
