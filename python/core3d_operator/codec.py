@@ -141,6 +141,7 @@ class Mask:
     area: int
     score: float = 1.0
     level: int = 0
+    stability: Optional[float] = None
 
     @classmethod
     def from_array(cls, mask: np.ndarray, score: float = 1.0, level: int = 0) -> Optional["Mask"]:
@@ -176,17 +177,23 @@ class Mask:
         level = _uint(body, "level", what)
         if level > 255:
             raise CodecError(f"{what}: level {level} does not fit a byte")
-        return cls((x0, y0, x1, y1), bits, _uint(body, "area", what), _get(body, "score", float, what), level)
+        stability = _get(body, "stability", float, what) if "stability" in body else None
+        return cls(
+            (x0, y0, x1, y1), bits, _uint(body, "area", what), _get(body, "score", float, what), level, stability
+        )
 
     def to_body(self):
         x0, y0, x1, y1 = (int(v) for v in self.bbox)
-        return {
+        body = {
             "bbox": {"x0": x0, "y0": y0, "x1": x1, "y1": y1},
             "bits": bytes(self.bits),
             "area": int(self.area),
             "score": float(self.score),
             "level": int(self.level),
         }
+        if self.stability is not None:
+            body["stability"] = float(self.stability)
+        return body
 
 
 @dataclass

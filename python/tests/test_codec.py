@@ -65,6 +65,20 @@ class CodecTest(unittest.TestCase):
         np.testing.assert_array_equal(decoded.frame.depth_m, f.depth_m)
         self.assertEqual((decoded.frame.width, decoded.frame.height, decoded.frame.index), (4, 2, 3))
 
+    def test_a_masks_stability_round_trips_and_may_be_absent(self):
+        f = frame(np.ones((2, 4)))
+        with_score = Mask((0, 0, 2, 1), bytes([0b11]), 2, 0.5, 1, 0.75)
+        without = Mask((1, 0, 4, 2), bytes([0b111111]), 6, 0.25, 0)
+        self.assertNotIn("stability", without.to_body())
+        self.assertEqual(with_score.to_body()["stability"], 0.75)
+        decoded = decode(encode(MaskSet(f, [with_score, without])), "core3d.MaskSet")
+        self.assertEqual([m.stability for m in decoded.masks], [0.75, None])
+        self.assertEqual(decoded.masks, [with_score, without])
+        body = with_score.to_body()
+        body["stability"] = "high"
+        with self.assertRaisesRegex(CodecError, "field `stability` has the wrong type"):
+            Mask.from_body(body, 4, 2)
+
     def test_envelope_and_sizes_are_checked(self):
         f = frame(np.ones((2, 2)))
         data = encode(f)
