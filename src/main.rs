@@ -130,7 +130,7 @@ enum Command {
     Render(core3d::render::RenderArgs),
     /// Run one mask-generator node of a graph on one image: writes mask_NNN.png per mask,
     /// overlay.png and masks.json (the node's effective params and every mask's box, area,
-    /// score and level) to DIR.
+    /// score and level, plus its stability score where the generator has one: SAM's) to DIR.
     Masks {
         /// The graph file (YAML).
         file: PathBuf,

@@ -1,10 +1,10 @@
 //! `core3d masks`: runs one mask-generator node of a graph on one image and writes what it
 //! found: `mask_NNN.png` per mask (255 = in the mask, full image size), `overlay.png` (every
 //! mask tinted over the image) and `masks.json` (`{"params": {...}, "masks": [{"file", "bbox",
-//! "area", "score", "stability", "level"}]}`, masks in the order the generator kept them,
-//! `bbox` as `[x0, y0, x1, y1]` with x1, y1 exclusive, `score` the generator's confidence (the
-//! predicted IoU for the SAM-based generators), `stability` SAM's stability score or null
-//! where the generator has none, levels from 0 = coarsest).
+//! "area", "score", "level", "stability"}]}` in that key order, masks in the order the
+//! generator kept them, `bbox` as `[x0, y0, x1, y1]` with x1, y1 exclusive, `score` the
+//! generator's confidence (the predicted IoU for the SAM-based generators), levels from 0 =
+//! coarsest, `stability` SAM's stability score, present only where the generator has one).
 
 use crate::graph::Graph;
 use anyhow::{bail, Context, Result};
@@ -215,15 +215,35 @@ fn colour(index: usize) -> [u8; 3] {
     [(r * 255.0) as u8, (g * 255.0) as u8, (b * 255.0) as u8]
 }
 
-fn mask_entry(file: &str, mask: &Mask) -> Value {
-    json!({
-        "file": file,
-        "bbox": [mask.bbox.x0, mask.bbox.y0, mask.bbox.x1, mask.bbox.y1],
-        "area": mask.area,
-        "score": mask.score,
-        "stability": mask.stability,
-        "level": mask.level,
-    })
+/// One mask of masks.json, its keys in the issue's order (serde writes struct fields in
+/// declaration order; a `json!` map would sort them).
+#[derive(serde::Serialize)]
+struct MaskEntry<'a> {
+    file: &'a str,
+    bbox: [u32; 4],
+    area: u32,
+    score: Value,
+    level: u8,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    stability: Option<Value>,
+}
+
+fn mask_entry<'a>(file: &'a str, mask: &Mask) -> MaskEntry<'a> {
+    MaskEntry {
+        file,
+        bbox: [mask.bbox.x0, mask.bbox.y0, mask.bbox.x1, mask.bbox.y1],
+        area: mask.area,
+        score: shortest_f32(&json!(mask.score)),
+        level: mask.level,
+        stability: mask.stability.map(|value| shortest_f32(&json!(value))),
+    }
+}
+
+/// masks.json: the node's effective params, then the masks.
+#[derive(serde::Serialize)]
+struct Report<'a> {
+    params: &'a Map<String, Value>,
+    masks: Vec<MaskEntry<'a>>,
 }
 
 fn write_outputs(set: &MaskSet, params: &Map<String, Value>, out: &Path) -> Result<()> {
@@ -232,9 +252,11 @@ fn write_outputs(set: &MaskSet, params: &Map<String, Value>, out: &Path) -> Resu
     let (width, height) = (frame.width, frame.height);
     let mut overlay = image::RgbImage::from_raw(width, height, frame.rgb.clone())
         .context("frame RGB does not match its size")?;
+    let files: Vec<String> = (0..set.masks.len())
+        .map(|index| format!("mask_{index:03}.png"))
+        .collect();
     let mut entries = Vec::with_capacity(set.masks.len());
-    for (index, mask) in set.masks.iter().enumerate() {
-        let file = format!("mask_{index:03}.png");
+    for (index, (mask, file)) in set.masks.iter().zip(&files).enumerate() {
         let mut picture = image::GrayImage::new(width, height);
         let tint = colour(index);
         for (x, y) in mask.pixels() {
@@ -246,15 +268,47 @@ fn write_outputs(set: &MaskSet, params: &Map<String, Value>, out: &Path) -> Resu
                 }
             }
         }
-        save(&image::DynamicImage::ImageLuma8(picture), &out.join(&file))?;
-        entries.push(mask_entry(&file, mask));
+        save(&image::DynamicImage::ImageLuma8(picture), &out.join(file))?;
+        entries.push(mask_entry(file, mask));
     }
     save(
         &image::DynamicImage::ImageRgb8(overlay),
         &out.join("overlay.png"),
     )?;
-    let report = json!({ "params": params, "masks": entries });
+    let report = Report {
+        params,
+        masks: entries,
+    };
     let path = out.join("masks.json");
     std::fs::write(&path, serde_json::to_string_pretty(&report)? + "\n")
         .with_context(|| format!("cannot write {}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn entry_text(mask: &Mask) -> String {
+        serde_json::to_string(&mask_entry("mask_000.png", mask)).expect("an entry serialises")
+    }
+
+    #[test]
+    fn a_mask_entry_keeps_the_issue_key_order_and_prints_f32_without_noise() {
+        let mut mask = Mask::from_pixels(&[(1, 2), (2, 2)], 0.7, 1).expect("a mask");
+        mask.stability = Some(0.9);
+        // 0.7f32 as f64 is 0.699999988079071; the shortest f32 decimal is 0.7.
+        assert_eq!(
+            entry_text(&mask),
+            r#"{"file":"mask_000.png","bbox":[1,2,3,3],"area":2,"score":0.7,"level":1,"stability":0.9}"#
+        );
+    }
+
+    #[test]
+    fn a_mask_without_a_stability_score_has_no_stability_key() {
+        let mask = Mask::from_pixels(&[(0, 0)], 0.25, 0).expect("a mask");
+        assert_eq!(
+            entry_text(&mask),
+            r#"{"file":"mask_000.png","bbox":[0,0,1,1],"area":1,"score":0.25,"level":0}"#
+        );
+    }
 }

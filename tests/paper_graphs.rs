@@ -409,6 +409,17 @@ fn masks_command_writes_the_hand_computed_progressive_masks() {
         .expect("overlay")
         .to_rgb8();
     assert_eq!(overlay.dimensions(), (32, 32));
+    // The file keeps the key order: params, then masks with file, bbox, area, score,
+    // level and (SAM's) stability.
+    let text = std::fs::read_to_string(out.join("masks.json")).expect("masks.json");
+    let masks_at = text.find("\"masks\"").expect("a masks key");
+    assert!(text.find("\"params\"").is_some_and(|at| at < masks_at));
+    let first = &text[masks_at..];
+    let positions: Vec<usize> = ["file", "bbox", "area", "score", "level", "stability"]
+        .iter()
+        .map(|key| first.find(&format!("\"{key}\"")).expect(key))
+        .collect();
+    assert!(positions.windows(2).all(|w| w[0] < w[1]), "{first}");
 }
 
 #[test]
