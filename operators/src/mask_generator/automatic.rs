@@ -6,7 +6,7 @@
 //! (ONNX Runtime, a test double) is not this module's business.
 
 use super::amg::{binarize_in_box, box_nms, plane_stats, point_grid, postprocess_small_regions};
-use super::progressive::progressive_filter;
+use super::progressive::{check_overlap_thresholds, passes_certainty, progressive_filter};
 use core3d_api::{
     require_non_negative, require_positive, BBox2, Mask, OperatorError, ParamProblem,
 };
@@ -117,12 +117,6 @@ pub struct DecodeCounts {
     pub prompts: usize,
 }
 
-/// SAM's `_process_batch`: `iou_preds > pred_iou_thresh`, applied only when the threshold is
-/// above 0; NaN never passes an applied filter.
-fn passes_predicted_iou(value: f32, threshold: f32) -> bool {
-    threshold <= 0.0 || value > threshold
-}
-
 /// SAM's `_process_batch`: `stability_score >= stability_score_thresh`, applied only when the
 /// threshold is above 0.
 fn passes_stability(value: f32, threshold: f32) -> bool {
@@ -148,7 +142,7 @@ pub fn collect_candidates(
             decoded.check(batch.len(), width, height)?;
             for output in 0..batch.len() * decoded.channels {
                 let predicted_iou = decoded.predicted_iou[output];
-                if !passes_predicted_iou(predicted_iou, filter.predicted_iou) {
+                if !passes_certainty(predicted_iou, filter.predicted_iou) {
                     continue;
                 }
                 let logits = &decoded.logits[output * plane..(output + 1) * plane];
@@ -404,16 +398,7 @@ impl ProgressiveSettings {
                 ),
             ));
         }
-        if self
-            .overlap_thresholds
-            .iter()
-            .any(|tau| !(0.0..=1.0).contains(tau))
-        {
-            problems.push(ParamProblem::new(
-                "overlap_thresholds",
-                "every tau_k must lie in [0, 1]",
-            ));
-        }
+        problems.extend(check_overlap_thresholds(&self.overlap_thresholds));
         problems
     }
 
@@ -653,6 +638,31 @@ mod tests {
         }
         assert_eq!(boxes(&progressive(0.86, [1.0, 0.2, 0.8])), expected_loose);
         assert_eq!(boxes(&progressive(0.86, [1.0, 0.1, 0.8])), expected);
+    }
+
+    #[test]
+    fn a_first_tau_of_zero_keeps_the_coarse_level() {
+        // Nothing is kept before level 0, so tau_0 = 0 keeps A and B as tau_0 = 1 does.
+        assert_eq!(
+            boxes(&progressive(0.88, [0.0, 0.5, 0.8])),
+            boxes(&progressive(0.88, [1.0, 0.5, 0.8]))
+        );
+        assert_eq!(boxes(&progressive(0.88, [0.0, 0.5, 0.8])).len(), 8);
+        let later_zero = ProgressiveSettings {
+            overlap_thresholds: vec![0.3, 0.0, 0.7],
+            ..ProgressiveSettings::default()
+        };
+        let params: Vec<String> = later_zero
+            .check()
+            .into_iter()
+            .filter_map(|p| p.param)
+            .collect();
+        assert_eq!(params, vec!["overlap_thresholds"]);
+        let first_zero = ProgressiveSettings {
+            overlap_thresholds: vec![0.0, 0.5, 0.7],
+            ..ProgressiveSettings::default()
+        };
+        assert!(first_zero.check().is_empty());
     }
 
     #[test]

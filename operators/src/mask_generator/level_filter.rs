@@ -3,7 +3,7 @@
 //! `python/examples/semantic_sam.py`): each mask's `level` is its granularity (0 = coarsest)
 //! and its `score` its certainty; see [`super::progressive::progressive_filter`].
 
-use super::progressive::progressive_filter;
+use super::progressive::{check_overlap_thresholds, progressive_filter};
 use core3d_api::{
     Input, Mask, MaskSet, NodeInstance, Operator, OperatorError, Outputs, ParamProblem, Params,
 };
@@ -27,8 +27,8 @@ impl Default for ProgressiveFilterParams {
 
 impl Params for ProgressiveFilterParams {
     const DOCS: &'static [(&'static str, &'static str)] = &[
-        ("certainty_threshold", "tau_cer: candidates whose score (certainty) is not above this are dropped"),
-        ("overlap_thresholds", "tau_k for level k = 0, 1, ...: a candidate of level k is kept only if max |m ∩ m'| / |m| over the masks kept at earlier levels is below it; levels without one are dropped"),
+        ("certainty_threshold", "tau_cer: candidates whose score (certainty) is not above this are dropped (<= 0 = off)"),
+        ("overlap_thresholds", "tau_k for level k = 0, 1, ...: a candidate of level k is kept only if max |m ∩ m'| / |m| over the masks kept at earlier levels is below it (no test while nothing is kept earlier); levels without one are dropped; only the first may be 0"),
     ];
 
     fn check(&self) -> Vec<ParamProblem> {
@@ -39,16 +39,7 @@ impl Params for ProgressiveFilterParams {
                 "give at least one tau_k",
             ));
         }
-        if self
-            .overlap_thresholds
-            .iter()
-            .any(|t| !(0.0..=1.0).contains(t))
-        {
-            problems.push(ParamProblem::new(
-                "overlap_thresholds",
-                "each tau_k must lie in [0, 1]",
-            ));
-        }
+        problems.extend(check_overlap_thresholds(&self.overlap_thresholds));
         problems
     }
 }

@@ -2,10 +2,41 @@
 //! each granularity level k, coarse to fine, keep the candidates whose certainty exceeds
 //! tau_cer, then keep a candidate m only if `max over m' kept at earlier levels of
 //! |m ∩ m'| / |m| < tau_k`. Masks of the same level never suppress each other here (the
-//! within-level de-duplication is SAM's box NMS, applied before).
+//! within-level de-duplication is SAM's box NMS, applied before). While no mask has been kept
+//! at an earlier level the maximum is over nothing and the overlap test does not apply, so
+//! tau_0 (or a tau_k after empty levels) of 0 does not empty a level.
 
 use super::amg::intersection_area;
-use core3d_api::Mask;
+use core3d_api::{Mask, ParamProblem};
+
+/// The certainty test of tau_cer and of SAM's `pred_iou_thresh` (`iou_preds > thresh`),
+/// applied only when the threshold is above 0; NaN never passes an applied test.
+pub fn passes_certainty(score: f32, threshold: f32) -> bool {
+    threshold <= 0.0 || score > threshold
+}
+
+/// Problems of a tau_k list: each in [0, 1], and none but the first 0 (a later tau_k of 0
+/// would drop every mask of its level once anything is kept earlier).
+pub fn check_overlap_thresholds(taus: &[f64]) -> Vec<ParamProblem> {
+    let mut problems = Vec::new();
+    if taus.iter().any(|tau| !(0.0..=1.0).contains(tau)) {
+        problems.push(ParamProblem::new(
+            "overlap_thresholds",
+            "every tau_k must lie in [0, 1]",
+        ));
+    }
+    if let Some(level) = taus.iter().skip(1).position(|&tau| tau == 0.0) {
+        problems.push(ParamProblem::new(
+            "overlap_thresholds",
+            format!(
+                "tau_k of level {} is 0: no mask overlaps less than nothing, so that level would \
+                 always be empty; leave the level out instead",
+                level + 1
+            ),
+        ));
+    }
+    problems
+}
 
 /// The masks kept, in the order they were kept: level by level, each level in its input order.
 /// `levels[k]` holds level k's candidates; `overlap_thresholds[k]` is tau_k (levels without a
@@ -22,10 +53,10 @@ pub fn progressive_filter(
         };
         let earlier = kept.len();
         for mask in candidates {
-            if mask.area == 0 || mask.score <= certainty_threshold {
+            if mask.area == 0 || !passes_certainty(mask.score, certainty_threshold) {
                 continue;
             }
-            if max_overlap_fraction(&mask, &kept[..earlier]) < tau {
+            if earlier == 0 || max_overlap_fraction(&mask, &kept[..earlier]) < tau {
                 kept.push(mask);
             }
         }
@@ -138,6 +169,47 @@ mod tests {
         let above = rect(5, 5, 7, 7, 0.81, 0);
         let kept = progressive_filter(vec![vec![at, above.clone()]], 0.8, &[1.0]);
         assert_eq!(kept, vec![above]);
+    }
+
+    #[test]
+    fn a_certainty_threshold_of_zero_or_less_keeps_every_score() {
+        // As the candidate filter: threshold <= 0 is no filter, so scores 0 and -0.5 stay.
+        let zero = rect(0, 0, 2, 2, 0.0, 0);
+        let negative = rect(5, 5, 7, 7, -0.5, 0);
+        let both = vec![zero, negative];
+        assert_eq!(progressive_filter(vec![both.clone()], 0.0, &[1.0]), both);
+        assert_eq!(progressive_filter(vec![both.clone()], -1.0, &[1.0]), both);
+        assert!(passes_certainty(0.5, 0.0) && !passes_certainty(f32::NAN, 0.1));
+    }
+
+    #[test]
+    fn a_first_tau_of_zero_keeps_the_first_level() {
+        // Nothing is kept before level 0, so tau_0 = 0 cannot drop it; level 1's x 10..12
+        // overlaps nothing (0 < 0.5, kept), its x 0..2 lies inside A (1 >= 0.5, dropped).
+        let a = rect(0, 0, 4, 4, 0.9, 0);
+        let inside = rect(0, 0, 2, 2, 0.9, 1);
+        let apart = rect(10, 10, 12, 12, 0.9, 1);
+        let kept = progressive_filter(
+            vec![vec![a.clone()], vec![inside, apart.clone()]],
+            0.5,
+            &[0.0, 0.5],
+        );
+        assert_eq!(kept, vec![a, apart]);
+        // Level 0 empty: level 1 has nothing earlier either, so its tau does not apply.
+        let lone = rect(0, 0, 2, 2, 0.9, 1);
+        assert_eq!(
+            progressive_filter(vec![vec![], vec![lone.clone()]], 0.5, &[0.3, 0.0]),
+            vec![lone]
+        );
+    }
+
+    #[test]
+    fn a_later_tau_of_zero_is_a_param_problem() {
+        assert!(check_overlap_thresholds(&[0.0, 0.5, 0.7]).is_empty());
+        let problems = check_overlap_thresholds(&[0.3, 0.5, 0.0]);
+        assert_eq!(problems.len(), 1);
+        assert!(problems[0].message.contains("level 2"), "{:?}", problems[0]);
+        assert_eq!(check_overlap_thresholds(&[0.3, 1.5]).len(), 1);
     }
 
     #[test]
