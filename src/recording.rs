@@ -5,7 +5,8 @@ use crate::graph::Graph;
 use crate::runtime::{EdgeTap, TapProbe, Taps};
 use core3d_api::{Message, MessageType, ObjectMap};
 use core3d_recording::{
-    ChunkCompression, Observer, RecordingError, RecordingHandle, RecordingSession, RecordingSummary,
+    ChunkCompression, Observer, RecorderPriority, RecordingError, RecordingHandle, RecordingSession,
+    RecordingSummary,
 };
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -137,11 +138,13 @@ impl Recording {
     pub fn start(
         path: Option<&Path>,
         compression: ChunkCompression,
+        priority: RecorderPriority,
         edges: Option<BTreeSet<(String, String)>>,
         foxglove: bool,
         observer: Option<Box<dyn Observer>>,
     ) -> Result<Self, RecordingError> {
-        let (session, handle) = RecordingSession::start(path, compression, foxglove, observer)?;
+        let (session, handle) =
+            RecordingSession::start(path, compression, priority, foxglove, observer)?;
         Ok(Self {
             taps: Taps(Arc::new(RecordTap {
                 session,
@@ -233,6 +236,7 @@ impl RecordArgs {
         Ok(Some(Recording::start(
             self.record.as_deref(),
             ChunkCompression::default(),
+            RecorderPriority::default(),
             edges,
             !self.no_foxglove,
             observer,

@@ -10,7 +10,7 @@ use crate::recording::{enable_snapshots, Recording, DEFAULT_SNAPSHOT_EVERY};
 use crate::registry::Registry;
 use crate::runtime::{run, RunOptions};
 use anyhow::{Context, Result};
-use core3d_recording::ChunkCompression;
+use core3d_recording::{ChunkCompression, RecorderPriority, RecordingSummary};
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -22,42 +22,76 @@ fn median(mut times: Vec<Duration>) -> Duration {
     times[times.len() / 2]
 }
 
-/// A recorded variant: its label, whether it adds the Foxglove channels, its compression.
+/// A recorded variant: its label, whether it adds the Foxglove channels, its compression and
+/// the recorder threads' priority.
 struct Variant {
     label: &'static str,
     foxglove: bool,
     compression: ChunkCompression,
+    priority: RecorderPriority,
 }
 
-const VARIANTS: [Variant; 3] = [
+const VARIANTS: [Variant; 4] = [
     Variant {
         label: "--record --no-foxglove (all edges)",
         foxglove: false,
         compression: ChunkCompression::Zstd,
+        priority: RecorderPriority::Lowered,
     },
     Variant {
         label: "--record (all edges + Foxglove)",
         foxglove: true,
         compression: ChunkCompression::Zstd,
+        priority: RecorderPriority::Lowered,
     },
     Variant {
         label: "the same in LZ4 chunks",
         foxglove: true,
         compression: ChunkCompression::Lz4,
+        priority: RecorderPriority::Lowered,
+    },
+    Variant {
+        label: "all edges, recorder at graph priority",
+        foxglove: false,
+        compression: ChunkCompression::Zstd,
+        priority: RecorderPriority::Graph,
     },
 ];
+
+/// One run: its wall time, the process's CPU time, its frames and what the recorder did.
+struct Timed {
+    wall: Duration,
+    cpu: Duration,
+    frames: u64,
+    recording: Option<RecordingSummary>,
+}
+
+/// CPU time (user + system) of this process so far, from `/proc/self/stat` in clock ticks
+/// (100 a second on Linux); zero where unavailable.
+fn process_cpu_time() -> Duration {
+    let ticks = std::fs::read_to_string("/proc/self/stat").ok().and_then(|text| {
+        // The fields after the command name, which is in parentheses and may hold spaces.
+        let fields: Vec<&str> = text.rsplit_once(')')?.1.split_whitespace().collect();
+        let user: u64 = fields.get(11)?.parse().ok()?;
+        let system: u64 = fields.get(12)?.parse().ok()?;
+        Some(user + system)
+    });
+    Duration::from_millis(ticks.unwrap_or(0) * 10)
+}
 
 fn timed_run(
     graph: &crate::Graph,
     out: &Path,
     record: Option<(&Path, &Variant)>,
-) -> Result<(Duration, u64)> {
+) -> Result<Timed> {
+    let cpu = process_cpu_time();
     let started = Instant::now();
     let recording = record
         .map(|(path, variant)| {
             Recording::start(
                 Some(path),
                 variant.compression,
+                variant.priority,
                 None,
                 variant.foxglove,
                 None,
@@ -71,10 +105,43 @@ fn timed_run(
     };
     let report = run(graph, &options)?;
     drop(options);
-    if let Some(recording) = recording {
-        recording.finish()?;
-    }
-    Ok((started.elapsed(), report.frames))
+    let recording = recording.map(|r| r.finish()).transpose()?;
+    Ok(Timed {
+        wall: started.elapsed(),
+        cpu: process_cpu_time().saturating_sub(cpu),
+        frames: report.frames,
+        recording,
+    })
+}
+
+/// The 1-minute load average (`/proc/loadavg`), or "?" where unavailable.
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|text| text.split_whitespace().next().map(str::to_string))
+        .unwrap_or_else(|| "?".into())
+}
+
+/// Milliseconds per frame of a total over `runs` runs of `frames` frames.
+fn per_frame_ms(total: Duration, runs: usize, frames: u64) -> f64 {
+    total.as_secs_f64() * 1e3 / (runs as f64 * frames.max(1) as f64)
+}
+
+/// The recorder's time per frame, averaged over a variant's runs.
+fn recorder_line(summaries: &[RecordingSummary], frames: u64) -> String {
+    let runs = summaries.len();
+    let sum = |f: fn(&RecordingSummary) -> Duration| -> f64 {
+        per_frame_ms(summaries.iter().map(f).sum(), runs, frames)
+    };
+    format!(
+        "recorder per frame: encode {:.1} ms, foxglove {:.1} ms, write (compress + CRC + file) {:.1} ms, finish {:.1} ms; CPU: encoder thread {:.1} ms, writer thread {:.1} ms",
+        sum(|s| s.times.encode),
+        sum(|s| s.times.foxglove),
+        sum(|s| s.times.write),
+        sum(|s| s.times.finish),
+        sum(|s| s.times.encoder_cpu),
+        sum(|s| s.times.writer_cpu),
+    )
 }
 
 pub fn record_overhead(repeats: usize) -> Result<String> {
@@ -89,17 +156,25 @@ pub fn record_overhead(repeats: usize) -> Result<String> {
         std::env::temp_dir().join(format!("core3d-bench-record-{}", std::process::id()));
     std::fs::create_dir_all(&scratch)?;
     let mcap = scratch.join("run.mcap");
+    let load_before = load_average();
     let mut plain = Vec::new();
+    let mut plain_cpu = Duration::ZERO;
     let mut recorded: Vec<Vec<Duration>> = VARIANTS.iter().map(|_| Vec::new()).collect();
+    let mut recorded_cpu = [Duration::ZERO; VARIANTS.len()];
+    let mut summaries: Vec<Vec<RecordingSummary>> = VARIANTS.iter().map(|_| Vec::new()).collect();
     let mut bytes = [0u64; VARIANTS.len()];
     let mut frames = 0;
     for _ in 0..repeats {
-        let (time, n) = timed_run(&graph, &scratch.join("plain"), None)?;
-        plain.push(time);
-        frames = n;
+        let timed = timed_run(&graph, &scratch.join("plain"), None)?;
+        plain.push(timed.wall);
+        plain_cpu += timed.cpu;
+        frames = timed.frames;
         for (index, variant) in VARIANTS.iter().enumerate() {
             let out = scratch.join(format!("recorded-{index}"));
-            recorded[index].push(timed_run(&recorded_graph, &out, Some((&mcap, variant)))?.0);
+            let timed = timed_run(&recorded_graph, &out, Some((&mcap, variant)))?;
+            recorded[index].push(timed.wall);
+            recorded_cpu[index] += timed.cpu;
+            summaries[index].extend(timed.recording);
             bytes[index] = std::fs::metadata(&mcap).map_or(0, |m| m.len());
         }
     }
@@ -108,26 +183,30 @@ pub fn record_overhead(repeats: usize) -> Result<String> {
     let mut text = String::new();
     let _ = writeln!(
         text,
-        "record: {GRAPH} ({frames} frames, median of {repeats} alternating runs, {})",
-        super::machine()
+        "record: {GRAPH} ({frames} frames, median of {repeats} alternating runs, {}, load average {load_before} before, {} after)",
+        super::machine(),
+        load_average()
     );
     let _ = writeln!(
         text,
-        "  baseline: without --record            {:>8.3} s",
-        plain.as_secs_f64()
+        "  baseline: without --record            {:>8.3} s   (process CPU {:.0} ms a frame)",
+        plain.as_secs_f64(),
+        per_frame_ms(plain_cpu, repeats, frames)
     );
     let mut ratios = Vec::new();
-    for ((variant, times), bytes) in VARIANTS.iter().zip(recorded).zip(bytes) {
+    for (index, (variant, times)) in VARIANTS.iter().zip(recorded).enumerate() {
         let time = median(times);
         let ratio = time.as_secs_f64() / plain.as_secs_f64();
         ratios.push(ratio);
         let _ = writeln!(
             text,
-            "  {:<37} {:>8.3} s   ratio = {ratio:.3}   ({:.1} MB written)",
+            "  {:<37} {:>8.3} s   ratio = {ratio:.3}   ({:.1} MB written, process CPU {:.0} ms a frame)",
             variant.label,
             time.as_secs_f64(),
-            bytes as f64 / 1e6
+            bytes[index] as f64 / 1e6,
+            per_frame_ms(recorded_cpu[index], repeats, frames)
         );
+        let _ = writeln!(text, "    {}", recorder_line(&summaries[index], frames));
     }
     let verdict = |ratio: f64| if ratio <= 1.10 { "met" } else { "NOT met" };
     let _ = writeln!(

@@ -20,7 +20,9 @@ pub mod writer;
 
 pub use error::RecordingError;
 pub use info::{format_info, info, RecordingInfo};
-pub use session::{Observer, RecordingHandle, RecordingSession, RecordingSummary};
+pub use session::{
+    Observer, RecorderPriority, RecorderTimes, RecordingHandle, RecordingSession, RecordingSummary,
+};
 pub use writer::{ChunkCompression, McapRecorder};
 
 /// The operator kinds this crate adds: `frame_source/mcap` and the `replay/*` sources.

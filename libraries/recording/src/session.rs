@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
 
 /// Messages waiting for the recorder thread; beyond this the producing edge waits.
 const QUEUE: usize = 64;
@@ -63,16 +64,79 @@ pub struct RecordingSession {
 
 /// The recorder thread; `finish` closes the file and returns what it wrote.
 pub struct RecordingHandle {
-    encoder: JoinHandle<Result<(), RecordingError>>,
+    encoder: JoinHandle<Result<EncoderTimes, RecordingError>>,
     /// None for a live view without a file.
     writer: Option<JoinHandle<Result<RecordingSummary, RecordingError>>>,
 }
 
-/// What a finished recording holds.
+/// What a finished recording holds, and where the recorder's time went.
 #[derive(Clone, Debug, Default)]
 pub struct RecordingSummary {
     pub messages: u64,
     pub bytes: u64,
+    pub times: RecorderTimes,
+}
+
+/// The recorder threads' time per step (wall time inside the step, which includes waiting
+/// for a core when the machine is busy) and each thread's CPU time (from
+/// `/proc/thread-self/schedstat`; zero where the system has none).
+#[derive(Clone, Debug, Default)]
+pub struct RecorderTimes {
+    /// Encoding the codec envelopes.
+    pub encode: Duration,
+    /// Building the Foxglove messages (the file's and the live view's).
+    pub foxglove: Duration,
+    /// Handing messages to the MCAP writer: chunk compression, CRCs, the file writes.
+    pub write: Duration,
+    /// The last chunk and the summary section.
+    pub finish: Duration,
+    pub encoder_cpu: Duration,
+    pub writer_cpu: Duration,
+}
+
+#[derive(Default)]
+struct EncoderTimes {
+    encode: Duration,
+    foxglove: Duration,
+    cpu: Duration,
+}
+
+/// The scheduling priority of the recorder threads.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum RecorderPriority {
+    /// [`RECORDER_NICENESS`] steps below the thread that starts the recording (the default).
+    #[default]
+    Lowered,
+    /// The same as the graph's threads (`core3d bench record` compares the two).
+    Graph,
+}
+
+/// How many nice steps below the calling thread the recorder threads run: the graph's own
+/// threads get the cores first, and the recorder catches up in their idle time and at the
+/// end of the run (its queues hold `Arc`s, not copies, while it waits).
+pub const RECORDER_NICENESS: i32 = 5;
+
+/// Lowers the calling thread's priority by [`RECORDER_NICENESS`] (Linux, where the nice value
+/// is per thread; elsewhere the recorder runs at the graph's priority).
+fn lower_thread_priority() {
+    #[cfg(target_os = "linux")]
+    {
+        use rustix::process::{getpriority_process, setpriority_process};
+        let thread = Some(rustix::thread::gettid());
+        let lowered = getpriority_process(thread)
+            .and_then(|nice| setpriority_process(thread, (nice + RECORDER_NICENESS).min(19)));
+        if let Err(error) = lowered {
+            tracing::debug!("recorder thread keeps its priority: {error}");
+        }
+    }
+}
+
+/// CPU time of the calling thread so far (Linux; zero where unavailable).
+fn thread_cpu_time() -> Duration {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|text| text.split_whitespace().next()?.parse().ok())
+        .map_or(Duration::ZERO, Duration::from_nanos)
 }
 
 impl RecordingSession {
@@ -80,9 +144,11 @@ impl RecordingSession {
     pub fn start(
         path: Option<&Path>,
         compression: ChunkCompression,
+        priority: RecorderPriority,
         foxglove: bool,
         observer: Option<Box<dyn Observer>>,
     ) -> Result<(Self, RecordingHandle), RecordingError> {
+        let lower = priority == RecorderPriority::Lowered;
         let recorder = path
             .map(|path| McapRecorder::create(path, compression))
             .transpose()?;
@@ -93,7 +159,12 @@ impl RecordingSession {
             .map(|recorder| {
                 std::thread::Builder::new()
                     .name("core3d-recorder-write".into())
-                    .spawn(move || write_loop(recorder, encoded_receiver))
+                    .spawn(move || {
+                        if lower {
+                            lower_thread_priority();
+                        }
+                        write_loop(recorder, encoded_receiver)
+                    })
             })
             .transpose()
             .map_err(spawn_error)?;
@@ -103,6 +174,9 @@ impl RecordingSession {
         let encoder = std::thread::Builder::new()
             .name("core3d-recorder".into())
             .spawn(move || {
+                if lower {
+                    lower_thread_priority();
+                }
                 encode_loop(
                     receiver,
                     encoded_sender,
@@ -159,11 +233,14 @@ impl RecordingHandle {
         let encoded = self.encoder.join().map_err(|_| panicked());
         // The writer ends once the encoder has dropped its sender; its error comes first (an
         // encoder that stopped because the writer did has nothing more to say).
-        let summary = match self.writer {
+        let mut summary = match self.writer {
             Some(writer) => writer.join().map_err(|_| panicked())??,
             None => RecordingSummary::default(),
         };
-        encoded??;
+        let encoder = encoded??;
+        summary.times.encode = encoder.encode;
+        summary.times.foxglove = encoder.foxglove;
+        summary.times.encoder_cpu = encoder.cpu;
         Ok(summary)
     }
 }
@@ -217,7 +294,8 @@ fn encode_loop(
     file: Option<PathBuf>,
     foxglove: bool,
     mut observer: Option<Box<dyn Observer>>,
-) -> Result<(), RecordingError> {
+) -> Result<EncoderTimes, RecordingError> {
+    let mut times = EncoderTimes::default();
     let mut clock = Clock {
         by_seq: HashMap::new(),
         latest: 0,
@@ -245,6 +323,7 @@ fn encode_loop(
             continue;
         };
         let time = clock.time_of(seq, &data);
+        let started = Instant::now();
         let envelope = match &file {
             Some(path) => Some(
                 spec.message_type
@@ -253,6 +332,8 @@ fn encode_loop(
             ),
             None => None,
         };
+        times.encode += started.elapsed();
+        let started = Instant::now();
         let file_viz = foxglove && file.is_some();
         let mut viz = Vec::new();
         if file_viz || observer.is_some() {
@@ -267,6 +348,7 @@ fn encode_loop(
                 viz.clear();
             }
         }
+        times.foxglove += started.elapsed();
         if envelope.is_none() && viz.is_empty() {
             continue;
         }
@@ -282,7 +364,8 @@ fn encode_loop(
             break;
         }
     }
-    Ok(())
+    times.cpu = thread_cpu_time();
+    Ok(times)
 }
 
 fn write_loop(
@@ -292,6 +375,7 @@ fn write_loop(
     let mut summary = RecordingSummary::default();
     let mut channel_of_edge: HashMap<usize, u16> = HashMap::new();
     for message in receiver {
+        let started = Instant::now();
         if let Some(envelope) = &message.envelope {
             let channel = match channel_of_edge.get(&message.edge) {
                 Some(&channel) => channel,
@@ -317,7 +401,12 @@ fn write_loop(
             summary.messages += 1;
             summary.bytes += viz.data.len() as u64;
         }
+        summary.times.write += started.elapsed();
     }
+    let started = Instant::now();
     recorder.finish()?;
+    summary.times.finish = started.elapsed();
+    summary.times.writer_cpu = thread_cpu_time();
     Ok(summary)
 }
+
