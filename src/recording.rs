@@ -5,8 +5,8 @@ use crate::graph::Graph;
 use crate::runtime::{EdgeTap, TapProbe, Taps};
 use core3d_api::{Message, MessageType, ObjectMap};
 use core3d_recording::{
-    ChunkCompression, Observer, RecorderPriority, RecordingError, RecordingHandle, RecordingSession,
-    RecordingSummary,
+    ChunkCompression, Observer, RecorderPriority, RecordingError, RecordingHandle,
+    RecordingSession, RecordingSummary,
 };
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};

@@ -56,6 +56,22 @@ fn write_recording(kind: &str, out: &Path, options: &[&str]) {
     run_python(&args);
 }
 
+/// A quiet run of `graph` (a path from the repository root) into `out`, reading `input` if
+/// given, with `extra` arguments: `core3d run GRAPH -q [--input INPUT] --out OUT EXTRA...`.
+fn quiet_run(graph: &Path, input: Option<&Path>, out: &Path, extra: &[&str]) -> Vec<String> {
+    let mut args = vec!["run".to_string(), graph.display().to_string(), "-q".into()];
+    if let Some(input) = input {
+        args.extend(["--input".to_string(), input.display().to_string()]);
+    }
+    args.extend(["--out".to_string(), out.display().to_string()]);
+    args.extend(extra.iter().map(|arg| arg.to_string()));
+    args
+}
+
+fn strings(options: &[String]) -> Vec<&str> {
+    options.iter().map(String::as_str).collect()
+}
+
 fn run_ok(args: &[&str]) -> String {
     let (code, _, stderr) = run_core3d(args);
     assert_eq!(code, 0, "core3d {args:?}: {stderr}");
@@ -159,13 +175,7 @@ fn record_then_replay_gives_a_byte_identical_map() {
         .replace("examples/data/replica-office0-4f", mcap.to_str().unwrap());
     std::fs::write(&frames, text).unwrap();
     let out_frames = dir.path().join("from-frames");
-    run_ok(&[
-        "run",
-        frames.to_str().unwrap(),
-        "-q",
-        "--out",
-        out_frames.to_str().unwrap(),
-    ]);
+    run_ok(&strings(&quiet_run(&frames, None, &out_frames, &[])));
     assert_same_files(&recorded.out(), &out_frames, &MAP_FILES);
 
     // The recorded masks stand in for the mask generator: the later stages alone re-run.
@@ -175,13 +185,7 @@ fn record_then_replay_gives_a_byte_identical_map() {
     );
     let graph = write_graph(dir.path(), "from-masks", &source, "masks");
     let out_masks = dir.path().join("from-masks");
-    run_ok(&[
-        "run",
-        graph.to_str().unwrap(),
-        "-q",
-        "--out",
-        out_masks.to_str().unwrap(),
-    ]);
+    run_ok(&strings(&quiet_run(&graph, None, &out_masks, &[])));
     assert_same_files(&recorded.out(), &out_masks, &MAP_FILES);
 }
 
@@ -364,13 +368,12 @@ fn a_truncated_recording_reports_what_is_readable_and_replays_it() {
         ),
     )
     .unwrap();
-    let stderr = run_ok(&[
-        "run",
-        graph.to_str().unwrap(),
-        "-q",
-        "--out",
-        dir.path().join("o").to_str().unwrap(),
-    ]);
+    let stderr = run_ok(&strings(&quiet_run(
+        &graph,
+        None,
+        &dir.path().join("o"),
+        &[],
+    )));
     assert!(stderr.contains("truncated"), "{stderr}");
     assert!(
         stderr.contains(&format!("done: {frames} frames")),
@@ -385,19 +388,17 @@ fn a_failing_run_leaves_a_complete_recording_of_what_came_before() {
     copy_tree(&replica_sample(), &data);
     std::fs::write(data.join("results/depth000002.png"), b"not a png").unwrap();
     let mcap = dir.path().join("failed.mcap");
-    let (code, _, stderr) = run_core3d(&[
-        "run",
-        "graphs/geometric.yaml",
-        "-q",
-        "--input",
-        data.to_str().unwrap(),
-        "--out",
-        dir.path().join("out").to_str().unwrap(),
-        "--record",
-        mcap.to_str().unwrap(),
-        "--record-edges",
-        "frames/frames,merge/map",
-    ]);
+    let (code, _, stderr) = run_core3d(&strings(&quiet_run(
+        Path::new("graphs/geometric.yaml"),
+        Some(&data),
+        &dir.path().join("out"),
+        &[
+            "--record",
+            mcap.to_str().unwrap(),
+            "--record-edges",
+            "frames/frames,merge/map",
+        ],
+    )));
     assert_eq!(code, 1, "{stderr}");
     let (_, stdout, _) = run_core3d(&["mcap", "info", mcap.to_str().unwrap(), "--json"]);
     let info: Value = serde_json::from_str(&stdout).unwrap();
@@ -474,17 +475,17 @@ fn ctrl_c_leaves_a_readable_recording() {
 #[test]
 fn record_edges_names_an_unknown_edge() {
     let dir = tempfile::tempdir().unwrap();
-    let (code, _, stderr) = run_core3d(&[
-        "run",
-        "graphs/geometric.yaml",
-        "-q",
-        "--out",
-        dir.path().to_str().unwrap(),
-        "--record",
-        dir.path().join("x.mcap").to_str().unwrap(),
-        "--record-edges",
-        "masks/frames",
-    ]);
+    let (code, _, stderr) = run_core3d(&strings(&quiet_run(
+        Path::new("graphs/geometric.yaml"),
+        None,
+        dir.path(),
+        &[
+            "--record",
+            dir.path().join("x.mcap").to_str().unwrap(),
+            "--record-edges",
+            "masks/frames",
+        ],
+    )));
     assert_ne!(code, 0);
     assert!(
         stderr.contains("masks/frames") && stderr.contains("masks/masks"),
@@ -498,19 +499,13 @@ fn assert_map_matches_replica(kind: &str, graph: &str, options: &[&str], sets: &
     let mcap = dir.path().join(format!("{kind}.mcap"));
     write_recording(kind, &mcap, options);
     let out = dir.path().join("out");
-    let mut args = vec![
-        "run",
-        graph,
-        "-q",
-        "--input",
-        mcap.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    for set in sets {
-        args.extend_from_slice(&["--set", set]);
-    }
-    run_ok(&args);
+    let sets: Vec<&str> = sets.iter().flat_map(|set| ["--set", set]).collect();
+    run_ok(&strings(&quiet_run(
+        Path::new(graph),
+        Some(&mcap),
+        &out,
+        &sets,
+    )));
     let expected = core3d_operators::map_writer::read_map(&recorded().out()).unwrap();
     let found = core3d_operators::map_writer::read_map(&out).unwrap();
     assert_eq!(found.objects.len(), expected.objects.len(), "{kind}");
@@ -555,10 +550,6 @@ fn decoded_colour(encoding: &str) -> [String; 4] {
         "--pixels-from".into(),
         recorded().mcap().to_str().unwrap().into(),
     ]
-}
-
-fn strings(options: &[String]) -> Vec<&str> {
-    options.iter().map(String::as_str).collect()
 }
 
 #[test]
@@ -624,15 +615,12 @@ fn frames_without_a_pose_within_the_tolerance_are_skipped_with_a_count() {
     let mcap = dir.path().join("gap.mcap");
     write_recording("ros2", &mcap, &["--no-pose-for", "2"]);
     let out = dir.path().join("out");
-    let stderr = run_ok(&[
-        "run",
-        "tests/graphs/ros2-replica.yaml",
-        "-q",
-        "--input",
-        mcap.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let stderr = run_ok(&strings(&quiet_run(
+        Path::new("tests/graphs/ros2-replica.yaml"),
+        Some(&mcap),
+        &out,
+        &[],
+    )));
     assert!(
         stderr.contains("skipped 0 depth images with no colour image within 20 ms and 1 with no pose within 20 ms"),
         "{stderr}"
@@ -644,19 +632,13 @@ fn frames_without_a_pose_within_the_tolerance_are_skipped_with_a_count() {
 
 fn build_error(mcap: &Path, graph: &str, sets: &[&str]) -> String {
     let dir = tempfile::tempdir().unwrap();
-    let mut args = vec![
-        "run",
-        graph,
-        "-q",
-        "--input",
-        mcap.to_str().unwrap(),
-        "--out",
-        dir.path().to_str().unwrap(),
-    ];
-    for set in sets {
-        args.extend_from_slice(&["--set", set]);
-    }
-    let (code, _, stderr) = run_core3d(&args);
+    let sets: Vec<&str> = sets.iter().flat_map(|set| ["--set", set]).collect();
+    let (code, _, stderr) = run_core3d(&strings(&quiet_run(
+        Path::new(graph),
+        Some(mcap),
+        dir.path(),
+        &sets,
+    )));
     assert_ne!(code, 0, "{stderr}");
     assert!(
         stderr.contains(mcap.to_str().unwrap()),
@@ -685,17 +667,12 @@ fn a_recording_of_a_tum_run_carries_the_tum_timestamps() {
         .replace("frame_source/replica", "frame_source/tum");
     std::fs::write(&graph, yaml).unwrap();
     let mcap = dir.path().join("tum.mcap");
-    run_ok(&[
-        "run",
-        graph.to_str().unwrap(),
-        "-q",
-        "--input",
-        tum.to_str().unwrap(),
-        "--out",
-        dir.path().join("out").to_str().unwrap(),
-        "--record",
-        mcap.to_str().unwrap(),
-    ]);
+    run_ok(&strings(&quiet_run(
+        &graph,
+        Some(&tum),
+        &dir.path().join("out"),
+        &["--record", mcap.to_str().unwrap()],
+    )));
     let script = root().join("tests/recording/read_recording.py");
     let report: Value = serde_json::from_str(&run_python(&[
         script.to_str().unwrap(),
@@ -786,15 +763,12 @@ fn bad_recordings_give_clear_errors() {
     assert_eq!(code, 0);
     let _ = stderr;
     let dir_out = dir.path().join("cut-out");
-    let (code, _, stderr) = run_core3d(&[
-        "run",
-        graph,
-        "-q",
-        "--input",
-        cut.to_str().unwrap(),
-        "--out",
-        dir_out.to_str().unwrap(),
-    ]);
+    let (code, _, stderr) = run_core3d(&strings(&quiet_run(
+        Path::new(graph),
+        Some(&cut),
+        &dir_out,
+        &[],
+    )));
     assert!(stderr.contains("truncated"), "{stderr}");
     assert!(code == 0 && stderr.contains("done: "), "{stderr}");
 

@@ -69,21 +69,23 @@ struct Timed {
 /// CPU time (user + system) of this process so far, from `/proc/self/stat` in clock ticks
 /// (100 a second on Linux); zero where unavailable.
 fn process_cpu_time() -> Duration {
-    let ticks = std::fs::read_to_string("/proc/self/stat").ok().and_then(|text| {
-        // The fields after the command name, which is in parentheses and may hold spaces.
-        let fields: Vec<&str> = text.rsplit_once(')')?.1.split_whitespace().collect();
-        let user: u64 = fields.get(11)?.parse().ok()?;
-        let system: u64 = fields.get(12)?.parse().ok()?;
-        Some(user + system)
-    });
+    let ticks = std::fs::read_to_string("/proc/self/stat")
+        .ok()
+        .and_then(|text| cpu_ticks(&text));
     Duration::from_millis(ticks.unwrap_or(0) * 10)
 }
 
-fn timed_run(
-    graph: &crate::Graph,
-    out: &Path,
-    record: Option<(&Path, &Variant)>,
-) -> Result<Timed> {
+/// utime + stime of a `/proc/PID/stat` line (its 14th and 15th fields).
+fn cpu_ticks(stat: &str) -> Option<u64> {
+    // The fields after the command name, which is in parentheses and may hold spaces and
+    // parentheses itself: the first after the last `)` is the 3rd field.
+    let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    let user: u64 = fields.get(11)?.parse().ok()?;
+    let system: u64 = fields.get(12)?.parse().ok()?;
+    Some(user + system)
+}
+
+fn timed_run(graph: &crate::Graph, out: &Path, record: Option<(&Path, &Variant)>) -> Result<Timed> {
     let cpu = process_cpu_time();
     let started = Instant::now();
     let recording = record
@@ -216,4 +218,24 @@ pub fn record_overhead(repeats: usize) -> Result<String> {
         verdict(ratios[1])
     );
     Ok(text)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cpu_ticks_are_user_plus_system_after_a_command_name_with_parentheses() {
+        // Fields 3..13 are 1..11 here; utime (14) is 250 and stime (15) is 30.
+        let stat = "42 (core3d (x) y) R 1 2 3 4 5 6 7 8 9 10 250 30 0 0";
+        assert_eq!(cpu_ticks(stat), Some(280));
+        assert_eq!(cpu_ticks("42 (cut) R 1 2"), None);
+    }
+
+    #[test]
+    fn per_frame_times_divide_by_runs_and_frames() {
+        // 1.2 s over 3 runs of 4 frames: 100 ms a frame.
+        let ms = per_frame_ms(Duration::from_millis(1200), 3, 4);
+        assert!((ms - 100.0).abs() < 1e-9, "{ms}");
+    }
 }

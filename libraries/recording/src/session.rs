@@ -1,7 +1,8 @@
 //! A recording session: edges hand their messages (as `Arc`s) to an encoder thread, which
 //! encodes them with the codec and builds the Foxglove channels, and that hands the bytes to a
 //! writer thread, which compresses and writes the MCAP file. The pipeline's own threads pay only
-//! for a queue push; the two recorder threads share the rest, in the order the messages came.
+//! for a queue push; the two recorder threads share the rest, in the order the messages came,
+//! at a lower scheduling priority than the graph's threads ([`RECORDER_NICENESS`]).
 
 use crate::error::RecordingError;
 use crate::foxglove;
@@ -111,10 +112,11 @@ pub enum RecorderPriority {
     Graph,
 }
 
-/// How many nice steps below the calling thread the recorder threads run: the graph's own
-/// threads get the cores first, and the recorder catches up in their idle time and at the
-/// end of the run (its queues hold `Arc`s, not copies, while it waits).
-pub const RECORDER_NICENESS: i32 = 5;
+/// How many nice steps below the calling thread the recorder threads run: where a recorder
+/// thread and a graph thread want the same core, the graph's gets about 90% of it (Linux CFS
+/// weights 1024 and 110), so the recorder fills the graph's idle time and catches up at the
+/// end of the run instead of delaying its stages (its queues hold `Arc`s, not copies).
+pub const RECORDER_NICENESS: i32 = 10;
 
 /// Lowers the calling thread's priority by [`RECORDER_NICENESS`] (Linux, where the nice value
 /// is per thread; elsewhere the recorder runs at the graph's priority).
@@ -410,3 +412,84 @@ fn write_loop(
     Ok(summary)
 }
 
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use core3d_api::{F32Array, Intrinsics};
+
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn a_lowered_recorder_thread_runs_ten_nice_steps_below_its_starter() {
+        use rustix::process::getpriority_process;
+        let (before, after) = std::thread::spawn(|| {
+            let thread = Some(rustix::thread::gettid());
+            let before = getpriority_process(thread).unwrap();
+            lower_thread_priority();
+            (before, getpriority_process(thread).unwrap())
+        })
+        .join()
+        .unwrap();
+        assert_eq!(after, (before + RECORDER_NICENESS).min(19));
+        // Only that thread: the test's own thread keeps its nice value.
+        let own = getpriority_process(Some(rustix::thread::gettid())).unwrap();
+        assert_eq!(own, before);
+    }
+
+    #[test]
+    fn a_finished_recording_reports_its_messages_and_where_its_time_went() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("run.mcap");
+        let (session, handle) = RecordingSession::start(
+            Some(&path),
+            ChunkCompression::Zstd,
+            RecorderPriority::Lowered,
+            true,
+            None,
+        )
+        .unwrap();
+        let frame = Frame {
+            index: 0,
+            timestamp_s: 1.5,
+            width: 64,
+            height: 48,
+            rgb: vec![90; 64 * 48 * 3],
+            depth_m: F32Array(vec![2.0; 64 * 48]),
+            camera_to_world: [
+                1.0, 0., 0., 0., 0., 1., 0., 0., 0., 0., 1., 0., 0., 0., 0., 1.,
+            ],
+            intrinsics: Intrinsics {
+                fx: 50.0,
+                fy: 50.0,
+                cx: 31.5,
+                cy: 23.5,
+            },
+            source: "test".into(),
+        };
+        let edge = session.edge(
+            "/frames/frames".into(),
+            "/frames/frames".into(),
+            MessageType::of::<Frame>(),
+        );
+        let message: AnyMessage = Arc::new(frame);
+        session.record(edge, 0, &message);
+        drop(session);
+        let summary = handle.finish().unwrap();
+        // The envelope and the four Foxglove messages of a frame (image, depth, pose,
+        // calibration).
+        assert_eq!(summary.messages, 5);
+        assert!(summary.bytes > (64 * 48 * (3 + 3 + 4 + 4)) as u64);
+        let times = &summary.times;
+        for (step, time) in [
+            ("encode", times.encode),
+            ("foxglove", times.foxglove),
+            ("write", times.write),
+            ("finish", times.finish),
+        ] {
+            assert!(time > Duration::ZERO, "{step}: {times:?}");
+        }
+        if cfg!(target_os = "linux") {
+            assert!(times.encoder_cpu > Duration::ZERO, "{times:?}");
+            assert!(times.writer_cpu > Duration::ZERO, "{times:?}");
+        }
+    }
+}
