@@ -1,9 +1,10 @@
 //! `core3d bench record`: what `--record` costs. The geometric graph on the bundled Replica
 //! frames, run alternately without a recording and with a recording of every edge: the core3d
 //! channels alone (`--no-foxglove`), and with the Foxglove channels beside them, in zstd chunks
-//! (the default) and in LZ4 chunks; `repeats` times each, the median wall times and their
-//! ratios to the baseline. The recorded runs have the merger's default snapshots on, as
-//! `--record` has.
+//! (the default) and in LZ4 chunks, and the core3d channels with the recorder threads 10 nice
+//! steps down; `repeats` times each, the median wall times and their ratios to the baseline,
+//! the process's CPU time and the recorder's per step. The recorded runs have the merger's
+//! default snapshots on, as `--record` has, and each writes a new file.
 
 use crate::graph::{parse_graph_file, validate};
 use crate::recording::{enable_snapshots, Recording, DEFAULT_SNAPSHOT_EVERY};
@@ -36,25 +37,25 @@ const VARIANTS: [Variant; 4] = [
         label: "--record --no-foxglove (all edges)",
         foxglove: false,
         compression: ChunkCompression::Zstd,
-        priority: RecorderPriority::Lowered,
+        priority: RecorderPriority::Graph,
     },
     Variant {
         label: "--record (all edges + Foxglove)",
         foxglove: true,
         compression: ChunkCompression::Zstd,
-        priority: RecorderPriority::Lowered,
+        priority: RecorderPriority::Graph,
     },
     Variant {
         label: "the same in LZ4 chunks",
         foxglove: true,
         compression: ChunkCompression::Lz4,
-        priority: RecorderPriority::Lowered,
+        priority: RecorderPriority::Graph,
     },
     Variant {
-        label: "all edges, recorder at graph priority",
+        label: "all edges, recorder 10 nice steps down",
         foxglove: false,
         compression: ChunkCompression::Zstd,
-        priority: RecorderPriority::Graph,
+        priority: RecorderPriority::Lowered,
     },
 ];
 
@@ -157,7 +158,6 @@ pub fn record_overhead(repeats: usize) -> Result<String> {
     let scratch: PathBuf =
         std::env::temp_dir().join(format!("core3d-bench-record-{}", std::process::id()));
     std::fs::create_dir_all(&scratch)?;
-    let mcap = scratch.join("run.mcap");
     let load_before = load_average();
     let mut plain = Vec::new();
     let mut plain_cpu = Duration::ZERO;
@@ -166,13 +166,17 @@ pub fn record_overhead(repeats: usize) -> Result<String> {
     let mut summaries: Vec<Vec<RecordingSummary>> = VARIANTS.iter().map(|_| Vec::new()).collect();
     let mut bytes = [0u64; VARIANTS.len()];
     let mut frames = 0;
-    for _ in 0..repeats {
+    for repeat in 0..repeats {
         let timed = timed_run(&graph, &scratch.join("plain"), None)?;
         plain.push(timed.wall);
         plain_cpu += timed.cpu;
         frames = timed.frames;
         for (index, variant) in VARIANTS.iter().enumerate() {
             let out = scratch.join(format!("recorded-{index}"));
+            // A new file each time, as a new recording is: overwriting the last one would add
+            // the file system's truncation of tens of MB (with `discard`, their trim) to the
+            // recorded run. They are all deleted at the end.
+            let mcap = scratch.join(format!("run-{repeat}-{index}.mcap"));
             let timed = timed_run(&recorded_graph, &out, Some((&mcap, variant)))?;
             recorded[index].push(timed.wall);
             recorded_cpu[index] += timed.cpu;

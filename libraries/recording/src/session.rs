@@ -1,8 +1,8 @@
 //! A recording session: edges hand their messages (as `Arc`s) to an encoder thread, which
 //! encodes them with the codec and builds the Foxglove channels, and that hands the bytes to a
 //! writer thread, which compresses and writes the MCAP file. The pipeline's own threads pay only
-//! for a queue push; the two recorder threads share the rest, in the order the messages came,
-//! at a lower scheduling priority than the graph's threads ([`RECORDER_NICENESS`]).
+//! for a queue push; the two recorder threads share the rest, in the order the messages came
+//! (at the graph's priority, or [`RECORDER_NICENESS`] steps below it).
 
 use crate::error::RecordingError;
 use crate::foxglove;
@@ -105,17 +105,19 @@ struct EncoderTimes {
 /// The scheduling priority of the recorder threads.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum RecorderPriority {
-    /// [`RECORDER_NICENESS`] steps below the thread that starts the recording (the default).
+    /// The same as the graph's threads (the default).
     #[default]
-    Lowered,
-    /// The same as the graph's threads (`core3d bench record` compares the two).
     Graph,
+    /// [`RECORDER_NICENESS`] steps below the thread that starts the recording. On the shared
+    /// 2-core machine `core3d bench record` measured it no better than `Graph` (README), so it
+    /// is not the default; the bench keeps comparing the two.
+    Lowered,
 }
 
-/// How many nice steps below the calling thread the recorder threads run: where a recorder
+/// How many nice steps below the calling thread a lowered recorder runs: where a recorder
 /// thread and a graph thread want the same core, the graph's gets about 90% of it (Linux CFS
 /// weights 1024 and 110), so the recorder fills the graph's idle time and catches up at the
-/// end of the run instead of delaying its stages (its queues hold `Arc`s, not copies).
+/// end of the run (its queues hold `Arc`s, not copies).
 pub const RECORDER_NICENESS: i32 = 10;
 
 /// Lowers the calling thread's priority by [`RECORDER_NICENESS`] (Linux, where the nice value
