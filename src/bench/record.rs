@@ -1,8 +1,8 @@
 //! `core3d bench record`: what `--record` costs. The geometric graph on the bundled Replica
 //! frames, run alternately without a recording and with a recording of every edge: the core3d
 //! channels alone (`--no-foxglove`), and with the Foxglove channels beside them, in zstd chunks
-//! (the default) and in LZ4 chunks, and the core3d channels with the recorder threads 10 nice
-//! steps down; `repeats` times each, the median wall times and their ratios to the baseline,
+//! (the default) and in LZ4 chunks, and the core3d channels with the recorder threads at the
+//! graph's priority rather than 10 nice steps down; `repeats` times each, the median wall times and their ratios to the baseline,
 //! the process's CPU time and the recorder's per step. The recorded runs have the merger's
 //! default snapshots on, as `--record` has, and each writes a new file.
 
@@ -37,25 +37,25 @@ const VARIANTS: [Variant; 4] = [
         label: "--record --no-foxglove (all edges)",
         foxglove: false,
         compression: ChunkCompression::Zstd,
-        priority: RecorderPriority::Graph,
+        priority: RecorderPriority::Lowered,
     },
     Variant {
         label: "--record (all edges + Foxglove)",
         foxglove: true,
         compression: ChunkCompression::Zstd,
-        priority: RecorderPriority::Graph,
+        priority: RecorderPriority::Lowered,
     },
     Variant {
         label: "the same in LZ4 chunks",
         foxglove: true,
         compression: ChunkCompression::Lz4,
-        priority: RecorderPriority::Graph,
+        priority: RecorderPriority::Lowered,
     },
     Variant {
-        label: "all edges, recorder 10 nice steps down",
+        label: "all edges, recorder at graph priority",
         foxglove: false,
         compression: ChunkCompression::Zstd,
-        priority: RecorderPriority::Lowered,
+        priority: RecorderPriority::Graph,
     },
 ];
 

@@ -1,8 +1,8 @@
 //! A recording session: edges hand their messages (as `Arc`s) to an encoder thread, which
 //! encodes them with the codec and builds the Foxglove channels, and that hands the bytes to a
 //! writer thread, which compresses and writes the MCAP file. The pipeline's own threads pay only
-//! for a queue push; the two recorder threads share the rest, in the order the messages came
-//! (at the graph's priority, or [`RECORDER_NICENESS`] steps below it).
+//! for a queue push; the two recorder threads share the rest, in the order the messages came,
+//! [`RECORDER_NICENESS`] steps below the graph's priority (so they use the graph's idle time).
 
 use crate::error::RecordingError;
 use crate::foxglove;
@@ -105,16 +105,16 @@ struct EncoderTimes {
 /// The scheduling priority of the recorder threads.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum RecorderPriority {
-    /// The same as the graph's threads (the default).
+    /// [`RECORDER_NICENESS`] steps below the thread that starts the recording (the default:
+    /// in `core3d bench record` it cost less wall time than `Graph` whenever the machine had
+    /// idle time, and the same, within the noise, when other processes kept it busy).
     #[default]
-    Graph,
-    /// [`RECORDER_NICENESS`] steps below the thread that starts the recording. On the shared
-    /// 2-core machine `core3d bench record` measured it no better than `Graph` (README), so it
-    /// is not the default; the bench keeps comparing the two.
     Lowered,
+    /// The same as the graph's threads (`core3d bench record` compares the two).
+    Graph,
 }
 
-/// How many nice steps below the calling thread a lowered recorder runs: where a recorder
+/// How many nice steps below the calling thread the recorder runs (by default): where a recorder
 /// thread and a graph thread want the same core, the graph's gets about 90% of it (Linux CFS
 /// weights 1024 and 110), so the recorder fills the graph's idle time and catches up at the
 /// end of the run (its queues hold `Arc`s, not copies).
