@@ -1,7 +1,8 @@
 //! A recording session: edges hand their messages (as `Arc`s) to an encoder thread, which
 //! encodes them with the codec and builds the Foxglove channels, and that hands the bytes to a
 //! writer thread, which compresses and writes the MCAP file. The pipeline's own threads pay only
-//! for a queue push; the two recorder threads share the rest, in the order the messages came.
+//! for a queue push; the two recorder threads share the rest, in the order the messages came,
+//! [`RECORDER_NICENESS`] steps below the graph's priority (so they use the graph's idle time).
 
 use crate::error::RecordingError;
 use crate::foxglove;
@@ -12,6 +13,7 @@ use std::path::{Path, PathBuf};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
 
 /// Messages waiting for the recorder thread; beyond this the producing edge waits.
 const QUEUE: usize = 64;
@@ -63,16 +65,82 @@ pub struct RecordingSession {
 
 /// The recorder thread; `finish` closes the file and returns what it wrote.
 pub struct RecordingHandle {
-    encoder: JoinHandle<Result<(), RecordingError>>,
+    encoder: JoinHandle<Result<EncoderTimes, RecordingError>>,
     /// None for a live view without a file.
     writer: Option<JoinHandle<Result<RecordingSummary, RecordingError>>>,
 }
 
-/// What a finished recording holds.
+/// What a finished recording holds, and where the recorder's time went.
 #[derive(Clone, Debug, Default)]
 pub struct RecordingSummary {
     pub messages: u64,
     pub bytes: u64,
+    pub times: RecorderTimes,
+}
+
+/// The recorder threads' time per step (wall time inside the step, which includes waiting
+/// for a core when the machine is busy) and each thread's CPU time (from
+/// `/proc/thread-self/schedstat`; zero where the system has none).
+#[derive(Clone, Debug, Default)]
+pub struct RecorderTimes {
+    /// Encoding the codec envelopes.
+    pub encode: Duration,
+    /// Building the Foxglove messages (the file's and the live view's).
+    pub foxglove: Duration,
+    /// Handing messages to the MCAP writer: chunk compression, CRCs, the file writes.
+    pub write: Duration,
+    /// The last chunk and the summary section.
+    pub finish: Duration,
+    pub encoder_cpu: Duration,
+    pub writer_cpu: Duration,
+}
+
+#[derive(Default)]
+struct EncoderTimes {
+    encode: Duration,
+    foxglove: Duration,
+    cpu: Duration,
+}
+
+/// The scheduling priority of the recorder threads.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum RecorderPriority {
+    /// [`RECORDER_NICENESS`] steps below the thread that starts the recording (the default:
+    /// in `core3d bench record` it cost less wall time than `Graph` whenever the machine had
+    /// idle time, and the same, within the noise, when other processes kept it busy).
+    #[default]
+    Lowered,
+    /// The same as the graph's threads (`core3d bench record` compares the two).
+    Graph,
+}
+
+/// How many nice steps below the calling thread the recorder runs (by default): where a recorder
+/// thread and a graph thread want the same core, the graph's gets about 90% of it (Linux CFS
+/// weights 1024 and 110), so the recorder fills the graph's idle time and catches up at the
+/// end of the run (its queues hold `Arc`s, not copies).
+pub const RECORDER_NICENESS: i32 = 10;
+
+/// Lowers the calling thread's priority by [`RECORDER_NICENESS`] (Linux, where the nice value
+/// is per thread; elsewhere the recorder runs at the graph's priority).
+fn lower_thread_priority() {
+    #[cfg(target_os = "linux")]
+    {
+        use rustix::process::{getpriority_process, setpriority_process};
+        let thread = Some(rustix::thread::gettid());
+        let lowered = getpriority_process(thread)
+            .and_then(|nice| setpriority_process(thread, (nice + RECORDER_NICENESS).min(19)));
+        if let Err(error) = lowered {
+            tracing::debug!("recorder thread keeps its priority: {error}");
+        }
+    }
+}
+
+/// CPU time of the calling thread so far (Linux; zero where unavailable).
+fn thread_cpu_time() -> Duration {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|text| text.split_whitespace().next()?.parse().ok())
+        .map_or(Duration::ZERO, Duration::from_nanos)
 }
 
 impl RecordingSession {
@@ -80,9 +148,11 @@ impl RecordingSession {
     pub fn start(
         path: Option<&Path>,
         compression: ChunkCompression,
+        priority: RecorderPriority,
         foxglove: bool,
         observer: Option<Box<dyn Observer>>,
     ) -> Result<(Self, RecordingHandle), RecordingError> {
+        let lower = priority == RecorderPriority::Lowered;
         let recorder = path
             .map(|path| McapRecorder::create(path, compression))
             .transpose()?;
@@ -93,7 +163,12 @@ impl RecordingSession {
             .map(|recorder| {
                 std::thread::Builder::new()
                     .name("core3d-recorder-write".into())
-                    .spawn(move || write_loop(recorder, encoded_receiver))
+                    .spawn(move || {
+                        if lower {
+                            lower_thread_priority();
+                        }
+                        write_loop(recorder, encoded_receiver)
+                    })
             })
             .transpose()
             .map_err(spawn_error)?;
@@ -103,6 +178,9 @@ impl RecordingSession {
         let encoder = std::thread::Builder::new()
             .name("core3d-recorder".into())
             .spawn(move || {
+                if lower {
+                    lower_thread_priority();
+                }
                 encode_loop(
                     receiver,
                     encoded_sender,
@@ -159,11 +237,14 @@ impl RecordingHandle {
         let encoded = self.encoder.join().map_err(|_| panicked());
         // The writer ends once the encoder has dropped its sender; its error comes first (an
         // encoder that stopped because the writer did has nothing more to say).
-        let summary = match self.writer {
+        let mut summary = match self.writer {
             Some(writer) => writer.join().map_err(|_| panicked())??,
             None => RecordingSummary::default(),
         };
-        encoded??;
+        let encoder = encoded??;
+        summary.times.encode = encoder.encode;
+        summary.times.foxglove = encoder.foxglove;
+        summary.times.encoder_cpu = encoder.cpu;
         Ok(summary)
     }
 }
@@ -217,7 +298,8 @@ fn encode_loop(
     file: Option<PathBuf>,
     foxglove: bool,
     mut observer: Option<Box<dyn Observer>>,
-) -> Result<(), RecordingError> {
+) -> Result<EncoderTimes, RecordingError> {
+    let mut times = EncoderTimes::default();
     let mut clock = Clock {
         by_seq: HashMap::new(),
         latest: 0,
@@ -245,6 +327,7 @@ fn encode_loop(
             continue;
         };
         let time = clock.time_of(seq, &data);
+        let started = Instant::now();
         let envelope = match &file {
             Some(path) => Some(
                 spec.message_type
@@ -253,6 +336,8 @@ fn encode_loop(
             ),
             None => None,
         };
+        times.encode += started.elapsed();
+        let started = Instant::now();
         let file_viz = foxglove && file.is_some();
         let mut viz = Vec::new();
         if file_viz || observer.is_some() {
@@ -267,6 +352,7 @@ fn encode_loop(
                 viz.clear();
             }
         }
+        times.foxglove += started.elapsed();
         if envelope.is_none() && viz.is_empty() {
             continue;
         }
@@ -282,7 +368,8 @@ fn encode_loop(
             break;
         }
     }
-    Ok(())
+    times.cpu = thread_cpu_time();
+    Ok(times)
 }
 
 fn write_loop(
@@ -292,6 +379,7 @@ fn write_loop(
     let mut summary = RecordingSummary::default();
     let mut channel_of_edge: HashMap<usize, u16> = HashMap::new();
     for message in receiver {
+        let started = Instant::now();
         if let Some(envelope) = &message.envelope {
             let channel = match channel_of_edge.get(&message.edge) {
                 Some(&channel) => channel,
@@ -317,7 +405,93 @@ fn write_loop(
             summary.messages += 1;
             summary.bytes += viz.data.len() as u64;
         }
+        summary.times.write += started.elapsed();
     }
+    let started = Instant::now();
     recorder.finish()?;
+    summary.times.finish = started.elapsed();
+    summary.times.writer_cpu = thread_cpu_time();
     Ok(summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use core3d_api::{F32Array, Intrinsics};
+
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn a_lowered_recorder_thread_runs_ten_nice_steps_below_its_starter() {
+        use rustix::process::getpriority_process;
+        let (before, after) = std::thread::spawn(|| {
+            let thread = Some(rustix::thread::gettid());
+            let before = getpriority_process(thread).unwrap();
+            lower_thread_priority();
+            (before, getpriority_process(thread).unwrap())
+        })
+        .join()
+        .unwrap();
+        assert_eq!(after, (before + RECORDER_NICENESS).min(19));
+        // Only that thread: the test's own thread keeps its nice value.
+        let own = getpriority_process(Some(rustix::thread::gettid())).unwrap();
+        assert_eq!(own, before);
+    }
+
+    #[test]
+    fn a_finished_recording_reports_its_messages_and_where_its_time_went() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("run.mcap");
+        let (session, handle) = RecordingSession::start(
+            Some(&path),
+            ChunkCompression::Zstd,
+            RecorderPriority::Lowered,
+            true,
+            None,
+        )
+        .unwrap();
+        let frame = Frame {
+            index: 0,
+            timestamp_s: 1.5,
+            width: 64,
+            height: 48,
+            rgb: vec![90; 64 * 48 * 3],
+            depth_m: F32Array(vec![2.0; 64 * 48]),
+            camera_to_world: [
+                1.0, 0., 0., 0., 0., 1., 0., 0., 0., 0., 1., 0., 0., 0., 0., 1.,
+            ],
+            intrinsics: Intrinsics {
+                fx: 50.0,
+                fy: 50.0,
+                cx: 31.5,
+                cy: 23.5,
+            },
+            source: "test".into(),
+        };
+        let edge = session.edge(
+            "/frames/frames".into(),
+            "/frames/frames".into(),
+            MessageType::of::<Frame>(),
+        );
+        let message: AnyMessage = Arc::new(frame);
+        session.record(edge, 0, &message);
+        drop(session);
+        let summary = handle.finish().unwrap();
+        // The envelope and the four Foxglove messages of a frame (image, depth, pose,
+        // calibration).
+        assert_eq!(summary.messages, 5);
+        assert!(summary.bytes > (64 * 48 * (3 + 3 + 4 + 4)) as u64);
+        let times = &summary.times;
+        for (step, time) in [
+            ("encode", times.encode),
+            ("foxglove", times.foxglove),
+            ("write", times.write),
+            ("finish", times.finish),
+        ] {
+            assert!(time > Duration::ZERO, "{step}: {times:?}");
+        }
+        if cfg!(target_os = "linux") {
+            assert!(times.encoder_cpu > Duration::ZERO, "{times:?}");
+            assert!(times.writer_cpu > Duration::ZERO, "{times:?}");
+        }
+    }
 }
