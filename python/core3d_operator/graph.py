@@ -83,8 +83,9 @@ def _type_map(value, what: str) -> Dict[str, str]:
 
 
 def plan(path: str, node_id: str, capacity: Optional[int] = None) -> Plan:
-    """The plan of external node ``node_id`` in graph file ``path``. ``capacity`` must be the
-    ``--capacity`` the core3d processes run with, when they are given one."""
+    """The plan of external node ``node_id`` in graph file ``path``. ``capacity`` is the credit
+    window this node announces on its input streams (default: the graph's ``channel_capacity``);
+    its senders obey the window each receiver announces."""
     try:
         with open(path, encoding="utf-8") as handle:
             spec = yaml.safe_load(handle)

@@ -7,11 +7,11 @@ protocol of docs/distributed.md exactly as a core3d process does:
   neighbour whose token disappears before it said ``finished`` ends the run (exit 1);
 - JSON status on ``core3d/<graph>/status/<machine>`` (failed / stopped / finished), and a watch
   on the others': a failure or stop anywhere stops this node too;
-- per input stream, the consumer's credit (``consumed``, a running count), published after each
-  message is handed on and repeated every 200 ms while waiting; ``index`` and end ``count``
+- per input stream, the consumer's credit (``consumed``, a running count, and this node's
+  ``window``), published after each message is handed on and repeated every 200 ms while waiting; ``index`` and end ``count``
   checked, so nothing is lost or reordered silently;
 - per output stream, the producer's rule: sample ``n`` (data or end) is put only once
-  ``n < consumed + window``, with ``Block`` congestion control; at the end an end sample, and
+  ``n < consumed + window`` (the window the receiver announced), with ``Block`` congestion control; at the end an end sample, and
   the node finishes only when the consumer has taken it.
 """
 
@@ -177,8 +177,10 @@ class _Peers:
 class _Sender:
     """The producing end of one output stream, with credit flow control."""
 
-    def __init__(self, session, stream, window: int, peers: _Peers, timeout: float):
-        self.stream, self.window, self.peers, self.timeout = stream, window, peers, timeout
+    def __init__(self, session, stream, peers: _Peers, timeout: float):
+        self.stream, self.peers, self.timeout = stream, peers, timeout
+        # The receiver's window, from its latest credit.
+        self.window = 0
         self.sent = 0
         self.seen = False
         self.consumed = 0
@@ -193,19 +195,20 @@ class _Sender:
     def _on_credit(self, sample):
         with self.cond:
             try:
-                consumed = wire.decode_credit(sample.payload.to_bytes())
+                credit = wire.decode_credit(sample.payload.to_bytes())
                 self.seen = True
-                self.consumed = max(self.consumed, consumed)
+                self.consumed = max(self.consumed, credit.consumed)
+                self.window = credit.window
             except wire.WireError as error:
                 self.bad = self.bad or f"{self.stream.credit}: {error}"
             self.cond.notify_all()
 
-    def _wait(self, needed: int):
+    def _wait(self, ready):
         with self.cond:
             while True:
                 if self.bad:
                     raise RunError(f"bad sample from machine `{self.stream.consumer}`: {self.bad}")
-                if self.seen and self.consumed >= needed:
+                if self.seen and ready():
                     return
                 self.peers.check(self.stream.consumer)
                 if self.peers.stopping_machine(self.stream.consumer):
@@ -218,7 +221,7 @@ class _Sender:
                 self.cond.wait(POLL)
 
     def _put(self, payload: bytes):
-        self._wait(max(self.sent + 1 - self.window, 0))
+        self._wait(lambda: self.sent < self.consumed + self.window)
         self.publisher.put(payload)
         self.sent += 1
 
@@ -228,14 +231,14 @@ class _Sender:
     def finish(self):
         count = self.sent
         self._put(wire.encode_end(count))
-        self._wait(count + 1)
+        self._wait(lambda: self.consumed >= count + 1)
 
 
 class _Receiver:
     """The consuming end of one input stream; samples go to the node's single inbound queue."""
 
-    def __init__(self, session, stream, number: int, inbound: "queue.Queue"):
-        self.stream = stream
+    def __init__(self, session, stream, number: int, inbound: "queue.Queue", window: int):
+        self.stream, self.window = stream, window
         self.consumed = 0
         self.ended = False
         self.last_credit = None
@@ -247,7 +250,7 @@ class _Receiver:
         )
 
     def publish_credit(self):
-        self.credit.put(wire.encode_credit(self.consumed))
+        self.credit.put(wire.encode_credit(self.consumed, self.window))
         self.last_credit = time.monotonic()
 
     def refresh(self):
@@ -393,11 +396,11 @@ class Runner:
             )
             self.inbound = queue.Queue()
             self.receivers = [
-                _Receiver(session, stream, number, self.inbound) for number, stream in enumerate(plan.streams_in)
+                _Receiver(session, stream, number, self.inbound, plan.window) for number, stream in enumerate(plan.streams_in)
             ]
             self.senders = {port: [] for port in plan.outputs}
             for stream in plan.streams_out:
-                self.senders[stream.port].append(_Sender(session, stream, plan.window, self.peers, self.timeout))
+                self.senders[stream.port].append(_Sender(session, stream, self.peers, self.timeout))
             self._token = session.liveliness().declare_token(alive_key(plan.graph, plan.machine))
             self.peers.wait_for(plan.neighbours, self.timeout)
             try:
@@ -467,7 +470,7 @@ def main(node: Node, argv=None, description: Optional[str] = None) -> None:
     parser.add_argument("--peer-timeout", type=peer_timeout_seconds, default=30.0, metavar="SECONDS",
                         help="how long to wait for a machine that has not appeared (default 30)")
     parser.add_argument("--capacity", type=int, metavar="N",
-                        help="the credit window, if the core3d processes run with --capacity N")
+                        help="the credit window this node announces on its inputs (default: the graph's channel_capacity)")
     args = parser.parse_args(argv)
     # Zenoh's own log: warnings and errors only, unless RUST_LOG says otherwise.
     zenoh.init_log_from_env_or("error")

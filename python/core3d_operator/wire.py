@@ -2,9 +2,11 @@
 
 Little-endian fixed headers::
 
-    data:   "C3DT" u8 version=1  u8 kind=1  u64 index  u64 seq  payload (core3d codec bytes)
-    end:    "C3DT" u8 version=1  u8 kind=2  u64 count  u64 0
-    credit: "C3DT" u8 version=1  u8 kind=3  u64 consumed
+    data:   "C3DT" u8 version=2  u8 kind=1  u64 index  u64 seq  payload (core3d codec bytes)
+    end:    "C3DT" u8 version=2  u8 kind=2  u64 count  u64 0
+    credit: "C3DT" u8 version=2  u8 kind=3  u64 consumed  u64 window
+
+The window is the receiver's: it announces it in every credit and the sender obeys it.
 """
 
 import struct
@@ -12,10 +14,10 @@ from dataclasses import dataclass
 from typing import Union
 
 MAGIC = b"C3DT"
-VERSION = 1
+VERSION = 2
 KIND_DATA, KIND_END, KIND_CREDIT = 1, 2, 3
 _HEADER = struct.Struct("<4sBBQQ")
-_CREDIT = struct.Struct("<4sBBQ")
+_CREDIT = struct.Struct("<4sBBQQ")
 DATA_HEADER_LEN = _HEADER.size
 
 
@@ -43,8 +45,14 @@ def encode_end(count: int) -> bytes:
     return _HEADER.pack(MAGIC, VERSION, KIND_END, count, 0)
 
 
-def encode_credit(consumed: int) -> bytes:
-    return _CREDIT.pack(MAGIC, VERSION, KIND_CREDIT, consumed)
+@dataclass(frozen=True)
+class Credit:
+    consumed: int
+    window: int
+
+
+def encode_credit(consumed: int, window: int) -> bytes:
+    return _CREDIT.pack(MAGIC, VERSION, KIND_CREDIT, consumed, window)
 
 
 def _check(data: bytes, min_len: int) -> int:
@@ -71,10 +79,13 @@ def decode_frame(data: bytes) -> Union[Data, End]:
     raise WireError(f"unknown sample kind {kind}")
 
 
-def decode_credit(data: bytes) -> int:
+def decode_credit(data: bytes) -> Credit:
     kind = _check(data, _CREDIT.size)
     if kind != KIND_CREDIT:
         raise WireError(f"unknown sample kind {kind}")
     if len(data) != _CREDIT.size:
         raise WireError(f"a credit sample carries {len(data) - _CREDIT.size} trailing bytes")
-    return _CREDIT.unpack_from(data)[3]
+    _, _, _, consumed, window = _CREDIT.unpack_from(data)
+    if window == 0:
+        raise WireError("a credit sample announces a window of 0 (it must be at least 1)")
+    return Credit(consumed, window)

@@ -26,16 +26,18 @@ class WireTest(unittest.TestCase):
     def test_data_header_is_the_documented_layout(self):
         self.assertEqual(
             wire.encode_data(2, 7, b"xy"),
-            b"C3DT\x01\x01" + bytes([2, 0, 0, 0, 0, 0, 0, 0, 7, 0, 0, 0, 0, 0, 0, 0]) + b"xy",
+            b"C3DT\x02\x01" + bytes([2, 0, 0, 0, 0, 0, 0, 0, 7, 0, 0, 0, 0, 0, 0, 0]) + b"xy",
         )
         data = wire.decode_frame(wire.encode_data(2, 7, b"xy"))
         self.assertEqual((data.index, data.seq, bytes(data.payload)), (2, 7, b"xy"))
         self.assertEqual(wire.decode_frame(wire.encode_end(5)), wire.End(5))
-        self.assertEqual(wire.encode_credit(9), b"C3DT\x01\x03" + struct.pack("<Q", 9))
-        self.assertEqual(wire.decode_credit(wire.encode_credit(9)), 9)
+        self.assertEqual(wire.encode_credit(9, 4), b"C3DT\x02\x03" + struct.pack("<QQ", 9, 4))
+        self.assertEqual(wire.decode_credit(wire.encode_credit(9, 4)), wire.Credit(9, 4))
+        with self.assertRaises(wire.WireError):
+            wire.decode_credit(wire.encode_credit(9, 0))
 
     def test_bad_samples_are_errors(self):
-        for bad in (b"C3DT", b"X3DT" + bytes(18), b"C3DT\x09\x01" + bytes(16), b"C3DT\x01\x2a" + bytes(16),
+        for bad in (b"C3DT", b"X3DT" + bytes(18), b"C3DT\x09\x01" + bytes(16), b"C3DT\x02\x2a" + bytes(16),
                     wire.encode_end(1) + b"\x00"):
             with self.assertRaises(wire.WireError):
                 wire.decode_frame(bad)

@@ -68,7 +68,8 @@ pub fn run_on_machine(
         graph,
         peer: &peer,
         options,
-        // A remote stream holds as many messages in flight as a local channel.
+        // A remote stream holds as many messages in flight as a local channel of the receiving
+        // machine: each receiver announces this window, and the sender obeys it.
         window: options
             .channel_capacity
             .unwrap_or(graph.channel_capacity)
@@ -198,7 +199,7 @@ impl StandIns for Streams<'_> {
         let port = self.output(stream.from, stream.from_port);
         let id = &self.graph.nodes[stream.from].id;
         let path = [id.as_str(), port.name, stream.consumer.as_str()];
-        let sender = self.peer.sender(&path, &stream.consumer, self.window)?;
+        let sender = self.peer.sender(&path, &stream.consumer)?;
         Ok(remote::sender(port, sender, &stream.consumer))
     }
 
@@ -209,7 +210,7 @@ impl StandIns for Streams<'_> {
             .iter()
             .map(|slot| {
                 let path = self.deal_path(spread, slot);
-                self.peer.sender(&chunks(&path), &slot.machine, self.window)
+                self.peer.sender(&chunks(&path), &slot.machine)
             })
             .collect::<Result<Vec<_>, _>>()?;
         let port = node.descriptor.inputs[spread.to_port].clone();
@@ -260,7 +261,7 @@ impl StandIns for Streams<'_> {
             let path = self.worker_path(spread, &spread.slots[slot], output);
             let sender = self
                 .peer
-                .sender(&chunks(&path), &output.consumer, self.window)?;
+                .sender(&chunks(&path), &output.consumer)?;
             streams[output.port].push(sender);
         }
         let input = descriptor.inputs[spread.to_port].clone();

@@ -292,17 +292,14 @@ impl Peer {
     }
 
     /// The sending end of stream `path` (see [`keys::stream`]), consumed on machine `consumer`.
-    pub fn sender(
-        &self,
-        path: &[&str],
-        consumer: &str,
-        window: u64,
-    ) -> Result<RemoteSender, TransportError> {
+    /// Its window is the one the receiver announces.
+    pub fn sender(&self, path: &[&str], consumer: &str) -> Result<RemoteSender, TransportError> {
         let keys = keys::stream(&self.shared.graph, path);
-        RemoteSender::declare(self, keys, consumer, window)
+        RemoteSender::declare(self, keys, consumer)
     }
 
-    /// The receiving end, on this machine, of stream `path` produced on machine `producer`.
+    /// The receiving end, on this machine, of stream `path` produced on machine `producer`;
+    /// it lets at most `window` samples be in flight (announced to the sender).
     pub fn receiver(
         &self,
         path: &[&str],

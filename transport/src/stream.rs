@@ -2,8 +2,10 @@
 //!
 //! Flow control is by credit. The consumer publishes on the stream's credit key how many
 //! samples it has taken and handed on (`consumed`, a running count, so a repeated or late
-//! credit is harmless); it repeats it every [`CREDIT_REFRESH`] while it waits. The producer
-//! may send sample number `n` (data or end, counted from 0) only once `n < consumed + window`.
+//! credit is harmless) and its `window`; it repeats the credit every [`CREDIT_REFRESH`] while
+//! it waits. The producer may send sample number `n` (data or end, counted from 0) only once
+//! `n < consumed + window`. The window is the receiver's: it sized its queue for it, so the
+//! sender obeys what the receiver announces, whatever capacity the sending process runs with.
 //! So at most `window` samples are ever in flight or queued at the consumer, whatever Zenoh's
 //! own queues do, and a slow consumer makes the producer wait. The first credit also tells
 //! the producer that the consumer is subscribed, so nothing is put before it can be received.
@@ -41,6 +43,8 @@ struct Credit {
     /// Whether any credit arrived (the consumer is subscribed).
     seen: bool,
     consumed: u64,
+    /// The window the consumer announced last.
+    window: u64,
     /// A credit sample that could not be read.
     bad: Option<String>,
 }
@@ -53,10 +57,11 @@ pub struct RemoteSender {
     publisher: Publisher<'static>,
     credit: Arc<(Mutex<Credit>, Condvar)>,
     _credit_subscriber: Subscriber<()>,
-    window: u64,
     /// Samples sent so far (data and end).
     sent: u64,
     created: Instant,
+    /// Time spent waiting for credit so far.
+    waited: Duration,
 }
 
 impl RemoteSender {
@@ -64,7 +69,6 @@ impl RemoteSender {
         peer: &Peer,
         keys: StreamKeys,
         consumer: &str,
-        window: u64,
     ) -> Result<RemoteSender, TransportError> {
         let publisher = peer
             .session
@@ -82,9 +86,10 @@ impl RemoteSender {
                 let (lock, changed) = &*on_credit;
                 let mut credit = lock.lock().unwrap_or_else(|poison| poison.into_inner());
                 match wire::decode_credit(&sample.payload().to_bytes()) {
-                    Ok(consumed) => {
+                    Ok(announced) => {
                         credit.seen = true;
-                        credit.consumed = credit.consumed.max(consumed);
+                        credit.consumed = credit.consumed.max(announced.consumed);
+                        credit.window = announced.window;
                     }
                     Err(error) => {
                         credit.bad.get_or_insert(format!("{credit_key}: {error}"));
@@ -101,9 +106,9 @@ impl RemoteSender {
             publisher,
             credit,
             _credit_subscriber: credit_subscriber,
-            window: window.max(1),
             sent: 0,
             created: Instant::now(),
+            waited: Duration::ZERO,
         })
     }
 
@@ -111,8 +116,34 @@ impl RemoteSender {
         &self.keys.data
     }
 
-    /// Waits until the consumer has taken at least `needed` samples.
-    fn wait_consumed(&self, needed: u64) -> Result<Sent, TransportError> {
+    /// The window the consumer announced (`None` before its first credit).
+    pub fn window(&self) -> Option<u64> {
+        let credit = self.credit.0.lock().unwrap_or_else(|p| p.into_inner());
+        credit.seen.then_some(credit.window)
+    }
+
+    /// How long the sends so far waited for credit, in total.
+    pub fn waited(&self) -> Duration {
+        self.waited
+    }
+
+    /// Waits until the consumer has taken enough samples for sample number `self.sent` to fit
+    /// its window (`ahead = 1`), or until it has taken them all (`ahead = 0`, after the end).
+    fn wait_credit(&mut self, ahead: u64) -> Result<Sent, TransportError> {
+        let started = Instant::now();
+        let outcome = self.wait_consumed(|credit| {
+            if ahead == 0 {
+                credit.consumed >= self.sent
+            } else {
+                self.sent < credit.consumed.saturating_add(credit.window)
+            }
+        });
+        self.waited += started.elapsed();
+        outcome
+    }
+
+    /// Waits until `ready` holds for the consumer's latest credit.
+    fn wait_consumed(&self, ready: impl Fn(&Credit) -> bool) -> Result<Sent, TransportError> {
         let (lock, changed) = &*self.credit;
         let mut credit = lock.lock().unwrap_or_else(|poison| poison.into_inner());
         loop {
@@ -123,7 +154,7 @@ impl RemoteSender {
                     message: message.clone(),
                 });
             }
-            if credit.seen && credit.consumed >= needed {
+            if credit.seen && ready(&credit) {
                 return Ok(Sent::Delivered);
             }
             self.shared.check_alive(&self.consumer)?;
@@ -145,8 +176,7 @@ impl RemoteSender {
     }
 
     fn put(&mut self, bytes: impl Into<ZBytes>) -> Result<Sent, TransportError> {
-        let needed = (self.sent + 1).saturating_sub(self.window);
-        if self.wait_consumed(needed)? == Sent::ConsumerStopped {
+        if self.wait_credit(1)? == Sent::ConsumerStopped {
             return Ok(Sent::ConsumerStopped);
         }
         self.publisher
@@ -174,7 +204,7 @@ impl RemoteSender {
         if self.put(wire::encode_end(count))? == Sent::ConsumerStopped {
             return Ok(Sent::ConsumerStopped);
         }
-        self.wait_consumed(count + 1)
+        self.wait_credit(0)
     }
 }
 
@@ -204,6 +234,8 @@ pub struct RemoteReceiver {
     keys: StreamKeys,
     subscriber: Subscriber<FifoChannelHandler<Sample>>,
     credit_publisher: Publisher<'static>,
+    /// The window this receiver announces (its queue is sized for it).
+    window: u64,
     /// Samples taken and handed on.
     consumed: u64,
     /// Whether the last sample returned is still to be acknowledged.
@@ -241,6 +273,7 @@ impl RemoteReceiver {
             keys,
             subscriber,
             credit_publisher,
+            window: window.max(1),
             consumed: 0,
             unacknowledged: false,
             last_credit: None,
@@ -253,7 +286,10 @@ impl RemoteReceiver {
 
     fn publish_credit(&mut self) -> Result<(), TransportError> {
         self.credit_publisher
-            .put(wire::encode_credit(self.consumed))
+            .put(wire::encode_credit(wire::Credit {
+                consumed: self.consumed,
+                window: self.window,
+            }))
             .wait()
             .map_err(TransportError::zenoh)?;
         self.last_credit = Some(Instant::now());

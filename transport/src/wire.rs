@@ -1,23 +1,25 @@
 //! The framing of samples on a remote edge. Little-endian, fixed headers:
 //!
 //! ```text
-//! data:   "C3DT" u8 version=1  u8 kind=1  u64 index  u64 seq  payload (core3d codec bytes)
-//! end:    "C3DT" u8 version=1  u8 kind=2  u64 count  u64 0
-//! credit: "C3DT" u8 version=1  u8 kind=3  u64 consumed
+//! data:   "C3DT" u8 version=2  u8 kind=1  u64 index  u64 seq  payload (core3d codec bytes)
+//! end:    "C3DT" u8 version=2  u8 kind=2  u64 count  u64 0
+//! credit: "C3DT" u8 version=2  u8 kind=3  u64 consumed  u64 window
 //! ```
 //!
 //! `index` counts the stream's data samples from 0; `count` is how many there were; `consumed`
-//! is how many samples (data and end) the consumer has taken so far. Decoding checks every
-//! length and never panics.
+//! is how many samples (data and end) the consumer has taken so far; `window` is how many
+//! samples the consumer lets be in flight (its own channel capacity: the receiver sets the
+//! window, the sender obeys it). Decoding checks every length and never panics.
 
 pub const MAGIC: [u8; 4] = *b"C3DT";
-pub const VERSION: u8 = 1;
+/// Version 2 added the credit's window (version 1 credits had only `consumed`).
+pub const VERSION: u8 = 2;
 const KIND_DATA: u8 = 1;
 const KIND_END: u8 = 2;
 const KIND_CREDIT: u8 = 3;
 /// Bytes before the payload of a data sample.
 pub const DATA_HEADER_LEN: usize = 4 + 1 + 1 + 8 + 8;
-const CREDIT_LEN: usize = 4 + 1 + 1 + 8;
+const CREDIT_LEN: usize = 4 + 1 + 1 + 8 + 8;
 
 /// A decoded sample of a data key.
 #[derive(Debug, PartialEq, Eq)]
@@ -44,6 +46,15 @@ pub enum WireError {
     UnknownKind(u8),
     #[error("an end-of-stream sample carries {0} trailing bytes")]
     TrailingBytes(usize),
+    #[error("a credit sample announces a window of 0 (it must be at least 1)")]
+    ZeroWindow,
+}
+
+/// A decoded credit sample.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Credit {
+    pub consumed: u64,
+    pub window: u64,
 }
 
 fn header(kind: u8, capacity: usize) -> Vec<u8> {
@@ -69,9 +80,10 @@ pub fn encode_end(count: u64) -> Vec<u8> {
     bytes
 }
 
-pub fn encode_credit(consumed: u64) -> Vec<u8> {
+pub fn encode_credit(credit: Credit) -> Vec<u8> {
     let mut bytes = header(KIND_CREDIT, CREDIT_LEN);
-    bytes.extend_from_slice(&consumed.to_le_bytes());
+    bytes.extend_from_slice(&credit.consumed.to_le_bytes());
+    bytes.extend_from_slice(&credit.window.to_le_bytes());
     bytes
 }
 
@@ -109,9 +121,15 @@ pub fn decode_frame(bytes: &[u8]) -> Result<Frame<'_>, WireError> {
     }
 }
 
-pub fn decode_credit(bytes: &[u8]) -> Result<u64, WireError> {
+pub fn decode_credit(bytes: &[u8]) -> Result<Credit, WireError> {
     match check_header(bytes, CREDIT_LEN)? {
-        KIND_CREDIT if bytes.len() == CREDIT_LEN => Ok(u64_at(bytes, 6)),
+        KIND_CREDIT if bytes.len() == CREDIT_LEN => match u64_at(bytes, 14) {
+            0 => Err(WireError::ZeroWindow),
+            window => Ok(Credit {
+                consumed: u64_at(bytes, 6),
+                window,
+            }),
+        },
         KIND_CREDIT => Err(WireError::TrailingBytes(bytes.len() - CREDIT_LEN)),
         other => Err(WireError::UnknownKind(other)),
     }
@@ -127,7 +145,7 @@ mod tests {
         assert_eq!(
             bytes,
             [
-                b'C', b'3', b'D', b'T', 1, 1, 2, 0, 0, 0, 0, 0, 0, 0, 7, 0, 0, 0, 0, 0, 0, 0, b'x',
+                b'C', b'3', b'D', b'T', 2, 1, 2, 0, 0, 0, 0, 0, 0, 0, 7, 0, 0, 0, 0, 0, 0, 0, b'x',
                 b'y'
             ]
         );
@@ -147,7 +165,37 @@ mod tests {
             decode_frame(&encode_end(5)).unwrap(),
             Frame::End { count: 5 }
         );
-        assert_eq!(decode_credit(&encode_credit(9)).unwrap(), 9);
+        let credit = Credit {
+            consumed: 9,
+            window: 4,
+        };
+        assert_eq!(decode_credit(&encode_credit(credit)).unwrap(), credit);
+    }
+
+    #[test]
+    fn credit_header_is_the_documented_layout() {
+        let bytes = encode_credit(Credit {
+            consumed: 3,
+            window: 258,
+        });
+        assert_eq!(
+            bytes,
+            [
+                b'C', b'3', b'D', b'T', 2, 3, 3, 0, 0, 0, 0, 0, 0, 0, 2, 1, 0, 0, 0, 0, 0, 0
+            ]
+        );
+        let zero = encode_credit(Credit {
+            consumed: 3,
+            window: 0,
+        });
+        assert_eq!(decode_credit(&zero), Err(WireError::ZeroWindow));
+        // A version-1 credit (14 bytes, no window) is refused, never misread.
+        let mut old = bytes[..14].to_vec();
+        old[4] = 1;
+        assert_eq!(decode_credit(&old), Err(WireError::TooShort(14)));
+        let mut old = bytes.clone();
+        old[4] = 1;
+        assert_eq!(decode_credit(&old), Err(WireError::UnsupportedVersion(1)));
     }
 
     #[test]
@@ -169,7 +217,10 @@ mod tests {
             decode_credit(&encode_end(1)),
             Err(WireError::UnknownKind(2))
         );
-        let mut credit = encode_credit(1);
+        let mut credit = encode_credit(Credit {
+            consumed: 1,
+            window: 1,
+        });
         credit.push(0);
         assert_eq!(decode_credit(&credit), Err(WireError::TrailingBytes(1)));
         assert!(decode_credit(&encode_data(0, 0, b"")).is_err());
