@@ -164,6 +164,47 @@ fn the_producer_notices_a_killed_consumer() {
     kill_one_side("b", "a");
 }
 
+/// Ctrl-C on the consuming machine: it exits 130, and the producer, which would otherwise wait
+/// for credit that never comes, exits 130 within a few seconds naming the interrupted machine.
+#[test]
+fn ctrl_c_on_the_consumer_stops_the_producer_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let graph = endless_graph(dir.path());
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let start = |machine: &str, flag: &str| {
+        core3d(&[
+            "run",
+            graph.to_str().unwrap(),
+            "-q",
+            "--machine",
+            machine,
+            flag,
+            &endpoint,
+            "--out",
+            dir.path().join(machine).to_str().unwrap(),
+        ])
+        .spawn()
+        .unwrap()
+    };
+    let producer = start("a", "--listen");
+    let consumer = start("b", "--connect");
+    std::thread::sleep(Duration::from_secs(3));
+    let interrupted = std::process::Command::new("kill")
+        .args(["-INT", &consumer.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(interrupted.success());
+    let (b, b_err, _) = finish(consumer, Duration::from_secs(10));
+    let (a, a_err, took) = finish(producer, Duration::from_secs(5));
+    assert_eq!(b, Some(130), "consumer: {b_err}");
+    assert!(b_err.contains("interrupted after"), "consumer: {b_err}");
+    assert_eq!(a, Some(130), "producer (after {took:?}): {a_err}");
+    assert!(
+        a_err.contains("machine `b` was interrupted (Ctrl-C) before this machine's streams were taken to the end"),
+        "producer: {a_err}"
+    );
+}
+
 #[test]
 fn one_side_alone_gives_up_after_the_peer_timeout() {
     let dir = tempfile::tempdir().unwrap();

@@ -81,7 +81,8 @@ impl DistributedArgs {
     }
 }
 
-/// Prints a distributed run's failure; the exit code is 2 for a bad placement, 1 otherwise.
+/// Prints a distributed run's failure; the exit code is 2 for a bad placement, 130 when a
+/// peer's Ctrl-C cut this machine's part short, 1 otherwise.
 pub fn report_error(error: &DistributedError, out: &Path) -> ExitCode {
     eprintln!("error: {error}");
     if let Some(report) = error.report() {
@@ -93,6 +94,7 @@ pub fn report_error(error: &DistributedError, out: &Path) -> ExitCode {
     }
     match error {
         DistributedError::Plan(_) => ExitCode::from(2),
+        DistributedError::PeerInterrupted { .. } => ExitCode::from(130),
         _ => ExitCode::from(1),
     }
 }

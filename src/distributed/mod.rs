@@ -41,6 +41,14 @@ pub enum DistributedError {
         lost: TransportError,
         report: Box<RunReport>,
     },
+    /// A consumer stopped before it took everything this machine sent it because machine
+    /// `machine` was interrupted (Ctrl-C there); this machine stopped too (exit 130, like the
+    /// interrupted one).
+    #[error("machine `{machine}` was interrupted (Ctrl-C) before this machine's streams were taken to the end; this machine stopped too")]
+    PeerInterrupted {
+        machine: String,
+        report: Box<RunReport>,
+    },
 }
 
 impl DistributedError {
@@ -49,7 +57,8 @@ impl DistributedError {
         match self {
             DistributedError::Run(RunError::NodeFailed { report, .. })
             | DistributedError::RemoteFailed { report, .. }
-            | DistributedError::PeerLost { report, .. } => Some(report),
+            | DistributedError::PeerLost { report, .. }
+            | DistributedError::PeerInterrupted { report, .. } => Some(report),
             _ => None,
         }
     }
@@ -100,7 +109,12 @@ pub fn run_on_machine(
     let watcher = announce_stop(peer.clone(), options.stop.clone(), finished.clone());
     let result = runtime::run(&local, &run_options);
     finished.store(true, Ordering::SeqCst);
-    let _ = watcher.join();
+    let announced = watcher.join().unwrap_or(false);
+    // A stop that came just before the end of the run still reaches the others: a producer
+    // waiting for this machine's credit must not wait for ever.
+    if !announced && options.stop.is_stop_requested() {
+        publish_stopped(&peer, &options.stop);
+    }
     drop(run_options);
 
     let report = match &result {
@@ -125,7 +139,21 @@ pub fn run_on_machine(
             });
         }
     }
-    if result.is_ok() {
+    // A peer's stop only ends this machine's sources, and whether that came before or after
+    // this machine's streams ended is a race: the run counts as interrupted here only when this
+    // machine was interrupted itself (its own Ctrl-C), or when a stopped consumer left some of
+    // what it sent undelivered, so the exit status does not depend on it.
+    let interrupted_here = options.stop.is_interrupted();
+    if result.is_ok() && !interrupted_here && peer.cut_short_by().is_some() {
+        if let Some(machine) = peer.interrupted_machine() {
+            return Err(DistributedError::PeerInterrupted {
+                machine,
+                report: Box::new(report),
+            });
+        }
+    }
+    // A machine that was stopped did not run every node to the end: it stays `stopped`.
+    if result.is_ok() && !options.stop.is_stop_requested() {
         let status = PeerStatus::Finished {
             machine: machine.to_string(),
         };
@@ -133,10 +161,6 @@ pub fn run_on_machine(
             tracing::warn!("cannot announce the end of the run: {error}");
         }
     }
-    // A peer's stop only ends this machine's sources, and whether that came before or after
-    // this machine's streams ended is a race: the run counts as interrupted here only when this
-    // machine was interrupted itself (its own Ctrl-C), so the exit status does not depend on it.
-    let interrupted_here = options.stop.is_interrupted();
     result
         .map(|mut report| {
             report.stopped_early &= interrupted_here;
@@ -300,24 +324,31 @@ impl StandIns for Streams<'_> {
     }
 }
 
-/// Tells the other machines when this one is asked to stop (Ctrl-C, or a failure anywhere).
+fn publish_stopped(peer: &Peer, stop: &runtime::StopHandle) {
+    let status = PeerStatus::Stopped {
+        machine: peer.machine().to_string(),
+        interrupted: stop.is_interrupted(),
+    };
+    if let Err(error) = peer.publish_status(&status) {
+        tracing::warn!("cannot announce the stop: {error}");
+    }
+}
+
+/// Tells the other machines when this one is asked to stop (Ctrl-C, or a failure anywhere);
+/// `true` when it did.
 fn announce_stop(
     peer: Arc<Peer>,
     stop: runtime::StopHandle,
     finished: Arc<AtomicBool>,
-) -> std::thread::JoinHandle<()> {
+) -> std::thread::JoinHandle<bool> {
     std::thread::spawn(move || {
         while !finished.load(Ordering::SeqCst) {
             if stop.is_stop_requested() {
-                let status = PeerStatus::Stopped {
-                    machine: peer.machine().to_string(),
-                };
-                if let Err(error) = peer.publish_status(&status) {
-                    tracing::warn!("cannot announce the stop: {error}");
-                }
-                return;
+                publish_stopped(&peer, &stop);
+                return true;
             }
             std::thread::sleep(Duration::from_millis(50));
         }
+        false
     })
 }

@@ -31,8 +31,13 @@ pub struct RemoteFailure {
 pub enum PeerStatus {
     /// A node failed; the machine drains and stops.
     Failed(RemoteFailure),
-    /// The machine was asked to stop (Ctrl-C or a failure elsewhere).
-    Stopped { machine: String },
+    /// The machine was asked to stop: `interrupted` when by its own Ctrl-C, otherwise by a
+    /// stop or failure elsewhere that it passes on.
+    Stopped {
+        machine: String,
+        #[serde(default)]
+        interrupted: bool,
+    },
     /// Every node ran to the end; the machine is about to leave.
     Finished { machine: String },
 }
@@ -55,6 +60,10 @@ pub(crate) struct Shared {
     changed: Condvar,
     on_remote_stop: Mutex<Option<StopCallback>>,
     first_failure: Mutex<Option<RemoteFailure>>,
+    /// The first machine that said it was interrupted (its own Ctrl-C).
+    first_interrupted: Mutex<Option<String>>,
+    /// The first consumer that stopped before it took everything this machine sent it.
+    cut_short_by: Mutex<Option<String>>,
 }
 
 impl Shared {
@@ -83,6 +92,11 @@ impl Shared {
         )
     }
 
+    /// Records that consumer `machine` stopped with messages of this one undelivered.
+    pub(crate) fn cut_short(&self, machine: &str) {
+        first_of(&self.cut_short_by, machine);
+    }
+
     fn on_liveliness(&self, machine: &str, kind: SampleKind) {
         let mut machines = self.lock();
         let state = machines.entry(machine.to_string()).or_default();
@@ -108,6 +122,12 @@ impl Shared {
                 .unwrap_or_else(|poison| poison.into_inner());
             first.get_or_insert_with(|| failure.clone());
         }
+        if let PeerStatus::Stopped {
+            interrupted: true, ..
+        } = &status
+        {
+            first_of(&self.first_interrupted, machine);
+        }
         self.lock().entry(machine.to_string()).or_default().status = Some(status);
         self.changed.notify_all();
         if stopping {
@@ -121,6 +141,18 @@ impl Shared {
             }
         }
     }
+}
+
+fn first_of(slot: &Mutex<Option<String>>, machine: &str) {
+    slot.lock()
+        .unwrap_or_else(|poison| poison.into_inner())
+        .get_or_insert_with(|| machine.to_string());
+}
+
+fn read(slot: &Mutex<Option<String>>) -> Option<String> {
+    slot.lock()
+        .unwrap_or_else(|poison| poison.into_inner())
+        .clone()
 }
 
 /// The last chunk of a key expression (the machine name of alive and status keys).
@@ -159,6 +191,8 @@ impl Peer {
             changed: Condvar::new(),
             on_remote_stop: Mutex::new(None),
             first_failure: Mutex::new(None),
+            first_interrupted: Mutex::new(None),
+            cut_short_by: Mutex::new(None),
         });
         let watcher = shared.clone();
         let liveliness = session
@@ -270,6 +304,17 @@ impl Peer {
             .clone()
     }
 
+    /// The first consumer that stopped (it failed, or was asked to stop) before it had taken
+    /// every message this machine sent it: this machine's part of the run was cut short.
+    pub fn cut_short_by(&self) -> Option<String> {
+        read(&self.shared.cut_short_by)
+    }
+
+    /// The first other machine that reported it was interrupted (Ctrl-C there).
+    pub fn interrupted_machine(&self) -> Option<String> {
+        read(&self.shared.first_interrupted)
+    }
+
     /// The machines whose liveliness token disappeared before they finished.
     pub fn lost_machines(&self) -> Vec<String> {
         let mut lost: Vec<String> = self
@@ -352,6 +397,24 @@ mod tests {
         assert_eq!(
             json,
             r#"{"state":"failed","machine":"a","node":"masks","kind":"mask_generator/geometric","frame":3,"message":"bad depth"}"#
+        );
+        let stopped = PeerStatus::Stopped {
+            machine: "b".into(),
+            interrupted: true,
+        };
+        assert_eq!(
+            serde_json::to_string(&stopped).unwrap(),
+            r#"{"state":"stopped","machine":"b","interrupted":true}"#
+        );
+        // A peer that does not say (a Python operator, an older build) passes a stop on.
+        let relayed: PeerStatus =
+            serde_json::from_str(r#"{"state":"stopped","machine":"b"}"#).unwrap();
+        assert_eq!(
+            relayed,
+            PeerStatus::Stopped {
+                machine: "b".into(),
+                interrupted: false
+            }
         );
         let finished: PeerStatus =
             serde_json::from_str(r#"{"state":"finished","machine":"b"}"#).unwrap();

@@ -157,10 +157,12 @@ impl RemoteSender {
             if credit.seen && ready(&credit) {
                 return Ok(Sent::Delivered);
             }
-            self.shared.check_alive(&self.consumer)?;
+            // Before liveliness: a consumer that stopped and then exited left on purpose.
             if self.shared.is_stopping(&self.consumer) {
+                self.shared.cut_short(&self.consumer);
                 return Ok(Sent::ConsumerStopped);
             }
+            self.shared.check_alive(&self.consumer)?;
             if !credit.seen && self.created.elapsed() > self.shared.peer_timeout {
                 return Err(TransportError::PeerTimeout {
                     machine: self.consumer.clone(),
