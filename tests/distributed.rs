@@ -104,6 +104,79 @@ fn workers_on_two_machines_write_the_single_process_map() {
     assert_same_map(&single, &mapper);
 }
 
+/// `replicas: {a: 2, b: 1}` with the spread node's producer and consumer on `a`: `b` hosts
+/// one worker and listens too, so that a spy peer connected to both sees every data key
+/// either of them puts on Zenoh.
+const SPREAD_GRAPH: &str = "name: spread\nmachines: [a, b]\nnodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: a\n    params: {count: 150, width: 64, height: 48}\n  - id: masks\n    operator: mask_generator/geometric\n    machine: a\n    inputs: {frames: frames/frames}\n  - id: segments\n    operator: back_projector\n    inputs: {masks: masks/masks}\n    replicas: {a: 2, b: 1}\n  - id: merge\n    operator: merger\n    machine: a\n    inputs: {segments: segments/segments}\n  - id: write\n    operator: map_writer\n    machine: a\n    inputs: {map: merge/map}\n";
+
+/// Only the lanes to and from `b`'s worker cross Zenoh: the deal to `a`'s two workers and
+/// their outputs to `a`'s merger are in-process channels (no key carries them), and the map
+/// is still the single-process one.
+#[test]
+fn same_machine_lanes_of_a_spread_node_stay_in_process() {
+    use std::io::{BufRead, BufReader, Read};
+    let dir = tempfile::tempdir().unwrap();
+    let graph = dir.path().join("spread.yaml");
+    std::fs::write(&graph, SPREAD_GRAPH).unwrap();
+    let graph = graph.to_str().unwrap();
+    let (single, split) = (dir.path().join("single"), dir.path().join("a"));
+    single_process(graph, &single, &[]);
+    let (port_a, port_b) = (free_port(), free_port());
+    let (at_a, at_b) = (
+        format!("tcp/127.0.0.1:{port_a}"),
+        format!("tcp/127.0.0.1:{port_b}"),
+    );
+    let script = distributed_support::root().join("tests/distributed_support/spy.py");
+    let mut spy = distributed_support::python_process(&script, &["spread", &at_a, &at_b])
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut spy_out = BufReader::new(spy.stdout.take().unwrap());
+    let mut ready = String::new();
+    spy_out.read_line(&mut ready).unwrap();
+    assert_eq!(ready.trim(), "READY");
+    let start = |machine: &str, network: &[&str], out: &Path| {
+        let mut args = vec!["run", graph, "-q", "--machine", machine];
+        args.extend_from_slice(network);
+        args.extend_from_slice(&["--peer-timeout", "20", "--out", out.to_str().unwrap()]);
+        core3d(&args).spawn().unwrap()
+    };
+    let a = start("a", &["--listen", &at_a], &split);
+    let b = start(
+        "b",
+        &["--listen", &at_b, "--connect", &at_a],
+        &dir.path().join("b"),
+    );
+    let (a_code, a_err, _) = finish(a, Duration::from_secs(120));
+    let (b_code, b_err, _) = finish(b, Duration::from_secs(120));
+    drop(spy.stdin.take());
+    let mut counts = String::new();
+    spy_out.read_to_string(&mut counts).unwrap();
+    let _ = spy.wait();
+    assert_eq!(a_code, Some(0), "a: {a_err}");
+    assert_eq!(b_code, Some(0), "b: {b_err}");
+    assert_same_map(&single, &split);
+    let counts: std::collections::BTreeMap<String, u64> =
+        serde_json::from_str(counts.trim()).unwrap_or_else(|e| panic!("{e}: {counts}"));
+    let keys: Vec<&str> = counts.keys().map(String::as_str).collect();
+    // Worker 0 of `b` is slot 2 of 3: frames 2, 5, ... 149, i.e. 50 inputs, then the end (51
+    // samples); its outputs add an input-done mark per input (101). The spy may join a moment
+    // after the first samples, hence the margins.
+    assert_eq!(
+        keys,
+        [
+            "core3d/spread/data/segments/masks/b/0",
+            "core3d/spread/data/segments/segments/a/b/0",
+        ],
+        "{counts:?}"
+    );
+    let deal = counts["core3d/spread/data/segments/masks/b/0"];
+    let outputs = counts["core3d/spread/data/segments/segments/a/b/0"];
+    assert!((40..=51).contains(&deal), "{counts:?}");
+    assert!((80..=101).contains(&outputs), "{counts:?}");
+}
+
 /// A graph that runs until killed: blank frames on `a`, dropped on `b`.
 fn endless_graph(dir: &Path) -> PathBuf {
     let path = dir.join("endless.yaml");

@@ -6,6 +6,7 @@
 
 pub mod cli;
 pub mod external;
+mod lanes;
 pub mod partition;
 mod remote;
 
@@ -17,6 +18,8 @@ use crate::runtime::{self, FailureHook, RunError, RunOptions, RunReport};
 use core3d_api::{BuildContext, NodeInstance, OperatorDescriptor, PortSpec};
 use core3d_transport::Peer;
 use partition::{Incoming, Outgoing, Slot, Spread, SpreadOutput, StandIns};
+use lanes::{InLane, LocalReceiver, OutLane};
+use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
@@ -83,6 +86,8 @@ pub fn run_on_machine(
             .channel_capacity
             .unwrap_or(graph.channel_capacity)
             .max(1) as u64,
+        deal_lanes: HashMap::new(),
+        output_lanes: HashMap::new(),
     };
     let local = partition::local_graph(graph, &plan, &mut stand_ins)?;
     peer.wait_for(&plan.neighbours)?;
@@ -169,15 +174,45 @@ pub fn run_on_machine(
         .map_err(DistributedError::from)
 }
 
-/// Declares the remote streams of one machine's stand-in nodes on its Zenoh session.
+/// Declares the remote streams of one machine's stand-in nodes on its Zenoh session, and
+/// joins the lanes of spread nodes that stay on this machine with in-process channels.
 struct Streams<'a> {
     graph: &'a Graph,
     peer: &'a Peer,
     options: &'a RunOptions,
     window: u64,
+    /// The receiving ends of in-process deal lanes, by (spread node, slot), until the worker
+    /// input takes them.
+    deal_lanes: HashMap<(usize, usize), LocalReceiver>,
+    /// The receiving ends of in-process worker output lanes, by (spread node, slot, spread
+    /// output), until the gather takes them.
+    output_lanes: HashMap<(usize, usize, usize), LocalReceiver>,
 }
 
 impl Streams<'_> {
+    fn here(&self) -> &str {
+        self.peer.machine()
+    }
+
+    /// An in-process lane's receiving end that a stand-in built earlier left in `lanes`.
+    fn take_lane<K: std::hash::Hash + Eq>(
+        &self,
+        lanes: &mut HashMap<K, LocalReceiver>,
+        key: K,
+        spread: &Spread,
+        what: &str,
+    ) -> Result<LocalReceiver, DistributedError> {
+        let node = &self.graph.nodes[spread.node];
+        lanes.remove(&key).ok_or_else(|| {
+            RunError::Build {
+                node: node.id.clone(),
+                kind: node.descriptor.kind.clone(),
+                message: format!("the in-process {what} lane was not built"),
+            }
+            .into()
+        })
+    }
+
     fn output(&self, node: usize, port: usize) -> PortSpec {
         self.graph.nodes[node].descriptor.outputs[port].clone()
     }
@@ -229,16 +264,21 @@ impl StandIns for Streams<'_> {
 
     fn deal(&mut self, spread: &Spread) -> Result<OperatorDescriptor, DistributedError> {
         let node = &self.graph.nodes[spread.node];
-        let senders = spread
-            .slots
-            .iter()
-            .map(|slot| {
+        let mut lanes = Vec::new();
+        for (index, slot) in spread.slots.iter().enumerate() {
+            if slot.machine == self.here() {
+                let (sender, receiver) = lanes::local(self.window);
+                self.deal_lanes.insert((spread.node, index), receiver);
+                lanes.push(OutLane::Local(sender));
+            } else {
                 let path = self.deal_path(spread, slot);
-                self.peer.sender(&chunks(&path), &slot.machine)
-            })
-            .collect::<Result<Vec<_>, _>>()?;
+                lanes.push(OutLane::Remote(
+                    self.peer.sender(&chunks(&path), &slot.machine)?,
+                ));
+            }
+        }
         let port = node.descriptor.inputs[spread.to_port].clone();
-        Ok(remote::deal(port, senders, &node.id))
+        Ok(remote::deal(port, lanes, &node.id))
     }
 
     fn worker_input(
@@ -247,12 +287,25 @@ impl StandIns for Streams<'_> {
         slot: usize,
     ) -> Result<OperatorDescriptor, DistributedError> {
         let node = &self.graph.nodes[spread.node];
-        let path = self.deal_path(spread, &spread.slots[slot]);
-        let receiver = self
-            .peer
-            .receiver(&chunks(&path), &spread.producer, self.window)?;
+        let lane = if spread.producer == self.here() {
+            let mut pending = std::mem::take(&mut self.deal_lanes);
+            let receiver = self.take_lane(&mut pending, (spread.node, slot), spread, "deal");
+            self.deal_lanes = pending;
+            InLane::Local {
+                receiver: receiver?,
+                from: format!("the deal of `{}`", node.id),
+            }
+        } else {
+            let path = self.deal_path(spread, &spread.slots[slot]);
+            InLane::Remote {
+                receiver: self
+                    .peer
+                    .receiver(&chunks(&path), &spread.producer, self.window)?,
+                producer: spread.producer.clone(),
+            }
+        };
         let port = node.descriptor.inputs[spread.to_port].clone();
-        Ok(remote::receiver(port, receiver, &spread.producer))
+        Ok(remote::worker_input(port, lane))
     }
 
     fn worker(
@@ -280,13 +333,17 @@ impl StandIns for Streams<'_> {
             }
             Err(error) => return Err(build_error(error.to_string()).into()),
         };
-        let mut streams: Vec<Vec<_>> = descriptor.outputs.iter().map(|_| Vec::new()).collect();
-        for output in &spread.outputs {
-            let path = self.worker_path(spread, &spread.slots[slot], output);
-            let sender = self
-                .peer
-                .sender(&chunks(&path), &output.consumer)?;
-            streams[output.port].push(sender);
+        let mut lanes: Vec<Vec<_>> = descriptor.outputs.iter().map(|_| Vec::new()).collect();
+        for (index, output) in spread.outputs.iter().enumerate() {
+            if output.consumer == self.here() {
+                let (sender, receiver) = lanes::local(self.window);
+                self.output_lanes.insert((spread.node, slot, index), receiver);
+                lanes[output.port].push(OutLane::Local(sender));
+            } else {
+                let path = self.worker_path(spread, &spread.slots[slot], output);
+                let sender = self.peer.sender(&chunks(&path), &output.consumer)?;
+                lanes[output.port].push(OutLane::Remote(sender));
+            }
         }
         let input = descriptor.inputs[spread.to_port].clone();
         Ok(remote::worker(
@@ -294,7 +351,7 @@ impl StandIns for Streams<'_> {
             operator,
             input,
             descriptor.outputs.clone(),
-            streams,
+            lanes,
         ))
     }
 
@@ -303,24 +360,32 @@ impl StandIns for Streams<'_> {
         spread: &Spread,
         output: usize,
     ) -> Result<OperatorDescriptor, DistributedError> {
-        let output = &spread.outputs[output];
-        let receivers = spread
-            .slots
-            .iter()
-            .map(|slot| {
+        let index = output;
+        let output = &spread.outputs[index];
+        let id = &self.graph.nodes[spread.node].id;
+        let mut lanes = Vec::new();
+        for (slot_index, slot) in spread.slots.iter().enumerate() {
+            if slot.machine == self.here() {
+                let mut pending = std::mem::take(&mut self.output_lanes);
+                let key = (spread.node, slot_index, index);
+                let receiver = self.take_lane(&mut pending, key, spread, "worker output");
+                self.output_lanes = pending;
+                lanes.push(InLane::Local {
+                    receiver: receiver?,
+                    from: format!("worker {} of `{id}` on this machine", slot.index),
+                });
+            } else {
                 let path = self.worker_path(spread, slot, output);
-                let receiver = self
-                    .peer
-                    .receiver(&chunks(&path), &slot.machine, self.window)?;
-                Ok((receiver, slot.machine.clone()))
-            })
-            .collect::<Result<Vec<_>, TransportError>>()?;
+                lanes.push(InLane::Remote {
+                    receiver: self
+                        .peer
+                        .receiver(&chunks(&path), &slot.machine, self.window)?,
+                    producer: slot.machine.clone(),
+                });
+            }
+        }
         let port = self.output(spread.node, output.port);
-        Ok(remote::gather(
-            port,
-            receivers,
-            &self.graph.nodes[spread.node].id,
-        ))
+        Ok(remote::gather(port, lanes, id))
     }
 }
 

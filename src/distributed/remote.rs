@@ -1,12 +1,13 @@
 //! The stand-in nodes of remote streams: a source that receives a stream from another machine
-//! and decodes it, and a sink that encodes a stream and sends it. The runtime sees ordinary
-//! nodes; the codec is the one of every message (`docs/messages.md`).
+//! and decodes it, and a sink that encodes a stream and sends it; and the deal, worker inputs,
+//! workers and gathers of nodes spread over machines, over [`super::lanes`]. The runtime sees
+//! ordinary nodes; the codec is the one of every message (`docs/messages.md`).
 
 use core3d_api::{
     Input, NodeInstance, Operator, OperatorDescriptor, OperatorError, Outputs, Params, PortSpec,
     Source, SourceStatus,
 };
-use core3d_transport::stream::Sent;
+use super::lanes::{sent, InLane, Item, OutLane};
 use core3d_transport::{Received, RemoteReceiver, RemoteSender};
 use serde::{Deserialize, Serialize};
 use std::sync::Mutex;
@@ -83,14 +84,6 @@ struct SenderNode {
     port: PortSpec,
 }
 
-fn sent(result: Result<Sent, core3d_transport::TransportError>) -> Result<(), OperatorError> {
-    match result.map_err(OperatorError::invalid)? {
-        Sent::Delivered => Ok(()),
-        // The consuming machine stopped: like a local consumer that went away.
-        Sent::ConsumerStopped => Err(OperatorError::OutputsClosed),
-    }
-}
-
 impl Operator for SenderNode {
     fn process(&mut self, input: &Input, _outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
         let bytes = self.port.message.encode(&input.data)?;
@@ -117,37 +110,34 @@ pub fn sender(port: PortSpec, sender: RemoteSender, consumer: &str) -> OperatorD
 
 pub const DEAL_KIND: &str = "remote/deal";
 pub const GATHER_KIND: &str = "remote/gather";
+pub const WORKER_INPUT_KIND: &str = "remote/worker-input";
 
-/// A spread node's input, dealt round-robin over its workers' streams.
+/// A spread node's input, dealt round-robin over its workers' lanes.
 struct DealNode {
-    senders: Vec<RemoteSender>,
+    lanes: Vec<OutLane>,
     port: PortSpec,
     dealt: usize,
 }
 
 impl Operator for DealNode {
     fn process(&mut self, input: &Input, _outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
-        let bytes = self.port.message.encode(&input.data)?;
-        let slot = self.dealt % self.senders.len();
+        let slot = self.dealt % self.lanes.len();
         self.dealt += 1;
-        sent(self.senders[slot].send(input.seq, bytes))
+        self.lanes[slot].send(&self.port, input.seq, &input.data, &mut None)
     }
 
     fn finish(&mut self, _outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
-        for sender in &mut self.senders {
-            sent(sender.finish())?;
-        }
-        Ok(())
+        self.lanes.iter_mut().try_for_each(OutLane::finish)
     }
 }
 
-pub fn deal(port: PortSpec, senders: Vec<RemoteSender>, node: &str) -> OperatorDescriptor {
+pub fn deal(port: PortSpec, lanes: Vec<OutLane>, node: &str) -> OperatorDescriptor {
     let summary = format!(
         "deals the input of `{node}` over its {} workers",
-        senders.len()
+        lanes.len()
     );
     let node = DealNode {
-        senders,
+        lanes,
         port: port.clone(),
         dealt: 0,
     };
@@ -157,12 +147,46 @@ pub fn deal(port: PortSpec, senders: Vec<RemoteSender>, node: &str) -> OperatorD
     .input(port)
 }
 
-/// Where a worker's outputs go: every stream of the output port, followed after each input
-/// by an empty sample that marks the input done.
+/// What the deal sends one worker, as a source on the worker's machine.
+struct WorkerInputNode {
+    lane: InLane,
+    port: PortSpec,
+}
+
+impl Source for WorkerInputNode {
+    fn next(&mut self, outputs: &mut Outputs<'_>) -> Result<SourceStatus, OperatorError> {
+        match self.lane.recv(&self.port)? {
+            Item::Message { seq, data } => {
+                outputs.send_any(self.port.name, seq, data)?;
+                Ok(SourceStatus::Continue)
+            }
+            Item::End => Ok(SourceStatus::Exhausted),
+            Item::Done => Err(OperatorError::invalid(format!(
+                "{} sent an input-done mark, which only workers send",
+                self.lane.name()
+            ))),
+        }
+    }
+}
+
+pub fn worker_input(port: PortSpec, lane: InLane) -> OperatorDescriptor {
+    let summary = format!("receives a worker's inputs: {}", lane.name());
+    let node = WorkerInputNode {
+        lane,
+        port: port.clone(),
+    };
+    once(WORKER_INPUT_KIND, summary, node, |node| {
+        NodeInstance::Source(Box::new(node))
+    })
+    .output(port)
+}
+
+/// Where a worker's outputs go: every lane of the output port, followed after each input by
+/// an input-done mark.
 struct WorkerSink<'a> {
     ports: &'a [PortSpec],
-    /// Per output port, one stream per consuming machine.
-    streams: &'a mut [Vec<RemoteSender>],
+    /// Per output port, one lane per consuming machine.
+    lanes: &'a mut [Vec<OutLane>],
     error: Option<OperatorError>,
 }
 
@@ -173,18 +197,13 @@ impl core3d_api::OutputSink for WorkerSink<'_> {
         seq: u64,
         data: core3d_api::AnyMessage,
     ) -> Result<(), core3d_api::Disconnected> {
-        let (Some(spec), Some(streams)) = (self.ports.get(port), self.streams.get_mut(port)) else {
+        let (Some(spec), Some(lanes)) = (self.ports.get(port), self.lanes.get_mut(port)) else {
             return Err(core3d_api::Disconnected);
         };
-        let outcome = spec
-            .message
-            .encode(&data)
-            .map_err(OperatorError::from)
-            .and_then(|bytes| {
-                streams
-                    .iter_mut()
-                    .try_for_each(|stream| sent(stream.send(seq, bytes.clone())))
-            });
+        let mut encoded = None;
+        let outcome = lanes
+            .iter_mut()
+            .try_for_each(|lane| lane.send(spec, seq, &data, &mut encoded));
         outcome.map_err(|error| {
             self.error.get_or_insert(error);
             core3d_api::Disconnected
@@ -196,7 +215,7 @@ impl core3d_api::OutputSink for WorkerSink<'_> {
 struct WorkerNode {
     operator: Box<dyn Operator>,
     ports: Vec<PortSpec>,
-    streams: Vec<Vec<RemoteSender>>,
+    lanes: Vec<Vec<OutLane>>,
 }
 
 impl WorkerNode {
@@ -206,7 +225,7 @@ impl WorkerNode {
     ) -> Result<(), OperatorError> {
         let mut sink = WorkerSink {
             ports: &self.ports,
-            streams: &mut self.streams,
+            lanes: &mut self.lanes,
             error: None,
         };
         let result = {
@@ -223,18 +242,15 @@ impl WorkerNode {
 impl Operator for WorkerNode {
     fn process(&mut self, input: &Input, _outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
         self.call(|operator, outputs| operator.process(input, outputs))?;
-        for stream in self.streams.iter_mut().flatten() {
-            sent(stream.send(input.seq, Vec::new()))?;
+        for lane in self.lanes.iter_mut().flatten() {
+            lane.done(input.seq)?;
         }
         Ok(())
     }
 
     fn finish(&mut self, _outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
         self.call(|operator, outputs| operator.finish(outputs))?;
-        for stream in self.streams.iter_mut().flatten() {
-            sent(stream.finish())?;
-        }
-        Ok(())
+        self.lanes.iter_mut().flatten().try_for_each(OutLane::finish)
     }
 }
 
@@ -244,13 +260,13 @@ pub fn worker(
     operator: Box<dyn Operator>,
     input: PortSpec,
     ports: Vec<PortSpec>,
-    streams: Vec<Vec<RemoteSender>>,
+    lanes: Vec<Vec<OutLane>>,
 ) -> OperatorDescriptor {
     let summary = format!("one worker of a `{kind}` node spread over machines");
     let node = WorkerNode {
         operator,
         ports,
-        streams,
+        lanes,
     };
     once(kind, summary, node, |node| {
         NodeInstance::Operator(Box::new(node))
@@ -261,22 +277,19 @@ pub fn worker(
 /// A spread node's output gathered from its workers in dealing order: the messages of input
 /// `n` come from worker `n % workers`, up to its input-done mark.
 struct GatherNode {
-    receivers: Vec<RemoteReceiver>,
-    producers: Vec<String>,
+    lanes: Vec<InLane>,
     port: PortSpec,
     input: usize,
 }
 
 impl GatherNode {
-    /// After the last input every worker ends its stream; take each end so it is acknowledged.
+    /// After the last input every worker ends its lane; take each end so it is acknowledged.
     fn drain(&mut self) -> Result<(), OperatorError> {
-        for (receiver, producer) in self.receivers.iter_mut().zip(&self.producers) {
-            if let Received::Message { seq, .. } =
-                receiver.recv().map_err(OperatorError::invalid)?
-            {
+        for lane in &mut self.lanes {
+            if let Item::Message { seq, .. } = lane.recv(&self.port)? {
                 return Err(OperatorError::invalid(format!(
-                    "`{}` from machine `{producer}` sent frame {seq} after the last input",
-                    receiver.key()
+                    "{} sent frame {seq} after the last input",
+                    lane.name()
                 )));
             }
         }
@@ -287,28 +300,16 @@ impl GatherNode {
 impl Source for GatherNode {
     fn next(&mut self, outputs: &mut Outputs<'_>) -> Result<SourceStatus, OperatorError> {
         loop {
-            let slot = self.input % self.receivers.len();
-            match self.receivers[slot]
-                .recv()
-                .map_err(OperatorError::invalid)?
-            {
-                Received::Message { payload, .. } if payload.is_empty() => self.input += 1,
-                Received::Message { seq, payload } => {
-                    let receiver = &self.receivers[slot];
-                    let data = self.port.message.decode(&payload).map_err(|error| {
-                        OperatorError::invalid(format!(
-                            "`{}` from machine `{}`, frame {seq}: {error}",
-                            receiver.key(),
-                            self.producers[slot]
-                        ))
-                    })?;
+            let slot = self.input % self.lanes.len();
+            match self.lanes[slot].recv(&self.port)? {
+                Item::Done => self.input += 1,
+                Item::Message { seq, data } => {
                     outputs.send_any(self.port.name, seq, data)?;
                     return Ok(SourceStatus::Continue);
                 }
-                Received::End => {
+                Item::End => {
                     // That worker got no input `self.input`: there are no more inputs.
-                    let _ = self.receivers.remove(slot);
-                    let _ = self.producers.remove(slot);
+                    let _ = self.lanes.remove(slot);
                     self.drain()?;
                     return Ok(SourceStatus::Exhausted);
                 }
@@ -317,19 +318,13 @@ impl Source for GatherNode {
     }
 }
 
-pub fn gather(
-    port: PortSpec,
-    receivers: Vec<(RemoteReceiver, String)>,
-    node: &str,
-) -> OperatorDescriptor {
+pub fn gather(port: PortSpec, lanes: Vec<InLane>, node: &str) -> OperatorDescriptor {
     let summary = format!(
         "gathers output `{}` of `{node}` from its workers in order",
         port.name
     );
-    let (receivers, producers) = receivers.into_iter().unzip();
     let node = GatherNode {
-        receivers,
-        producers,
+        lanes,
         port: port.clone(),
         input: 0,
     };
