@@ -278,6 +278,100 @@ fn ctrl_c_on_the_consumer_stops_the_producer_naming_it() {
     );
 }
 
+/// Frames on `a`, relayed on `b`, dropped on `c`, until killed.
+const CHAIN_GRAPH: &str = "name: chain\nmachines: [a, b, c]\nnodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: a\n    params: {count: 100000000, width: 64, height: 48}\n  - id: relay\n    operator: util/relay_frames\n    machine: b\n    inputs: {frames: frames/frames}\n  - id: drop\n    operator: util/discard_frames\n    machine: c\n    inputs: {frames: relay/frames}\n";
+
+/// Runs the chain as three processes (`a` and `b` listen, `b` connects to `a`, `c` to `b` and,
+/// with `mesh`, to `a` as well), kills `victim` after 3 s, and gives each survivor's exit code
+/// and stderr.
+fn kill_in_chain(victim: &str, mesh: bool) -> Vec<(String, Option<i32>, String)> {
+    let dir = tempfile::tempdir().unwrap();
+    let graph = dir.path().join("chain.yaml");
+    std::fs::write(&graph, CHAIN_GRAPH).unwrap();
+    let (at_a, at_b) = (
+        format!("tcp/127.0.0.1:{}", free_port()),
+        format!("tcp/127.0.0.1:{}", free_port()),
+    );
+    let mut c_network = vec!["--connect", at_b.as_str()];
+    if mesh {
+        c_network.extend_from_slice(&["--connect", &at_a]);
+    }
+    let networks: [(&str, Vec<&str>); 3] = [
+        ("a", vec!["--listen", &at_a]),
+        ("b", vec!["--listen", &at_b, "--connect", &at_a]),
+        ("c", c_network),
+    ];
+    let mut processes = Vec::new();
+    for (machine, network) in &networks {
+        let out = dir.path().join(machine);
+        let mut args = vec!["run", graph.to_str().unwrap(), "-q", "--machine", machine];
+        args.extend_from_slice(network);
+        args.extend_from_slice(&["--out", out.to_str().unwrap()]);
+        processes.push((machine.to_string(), core3d(&args).spawn().unwrap()));
+    }
+    std::thread::sleep(Duration::from_secs(3));
+    let mut survivors = Vec::new();
+    for (machine, mut process) in processes {
+        if machine == victim {
+            process.kill().unwrap();
+            let _ = process.wait();
+        } else {
+            survivors.push((machine, process));
+        }
+    }
+    survivors
+        .into_iter()
+        .map(|(machine, process)| {
+            let (code, stderr, took) = finish(process, Duration::from_secs(10));
+            assert!(code.is_some(), "`{machine}` still ran 10 s after `{victim}` died");
+            assert!(took < Duration::from_secs(10), "{took:?}");
+            (machine, code, stderr)
+        })
+        .collect()
+}
+
+fn error_line(stderr: &str) -> &str {
+    stderr
+        .lines()
+        .find(|l| l.starts_with("error: "))
+        .unwrap_or_else(|| panic!("no error line: {stderr}"))
+}
+
+/// Every survivor of an intermediate machine's death names that machine itself, not a
+/// stand-in node of another survivor that saw the same death.
+#[test]
+fn each_survivor_of_a_dead_middle_machine_names_it() {
+    for (machine, code, stderr) in kill_in_chain("b", true) {
+        assert_eq!(code, Some(1), "{machine}: {stderr}");
+        assert!(
+            error_line(&stderr).starts_with(
+                "error: lost machine `b`: its liveliness token `core3d/chain/alive/b` disappeared"
+            ),
+            "{machine}: {stderr}"
+        );
+    }
+}
+
+/// A survivor that is not connected to the dead machine names it through the machine that
+/// saw it die.
+#[test]
+fn a_survivor_out_of_reach_of_the_dead_machine_names_it_through_its_reporter() {
+    let survivors = kill_in_chain("a", false);
+    for (machine, code, stderr) in &survivors {
+        assert_eq!(*code, Some(1), "{machine}: {stderr}");
+        let line = error_line(stderr);
+        match machine.as_str() {
+            "b" => assert!(line.starts_with("error: lost machine `a`"), "b: {stderr}"),
+            _ => assert!(
+                line.starts_with("error: machine `b` reports, on its stream `a>frames.frames`")
+                    && line.contains("lost machine `a`"),
+                "c: {stderr}"
+            ),
+        }
+    }
+    assert_eq!(survivors.len(), 2);
+}
+
 #[test]
 fn one_side_alone_gives_up_after_the_peer_timeout() {
     let dir = tempfile::tempdir().unwrap();

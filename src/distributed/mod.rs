@@ -38,6 +38,13 @@ pub enum DistributedError {
         failure: RemoteFailure,
         report: Box<RunReport>,
     },
+    /// A stream of another machine failed (it lost its own peer, or got a bad sample): what
+    /// that machine saw, e.g. the death of a machine this one is not connected to.
+    #[error("machine `{}` reports, on its stream `{}`{}: {}", failure.machine, failure.node, failure.frame.map(|f| format!(" at frame {f}")).unwrap_or_default(), failure.message)]
+    RemoteStream {
+        failure: RemoteFailure,
+        report: Box<RunReport>,
+    },
     /// Another machine disappeared mid-run.
     #[error("{lost}")]
     PeerLost {
@@ -60,6 +67,7 @@ impl DistributedError {
         match self {
             DistributedError::Run(RunError::NodeFailed { report, .. })
             | DistributedError::RemoteFailed { report, .. }
+            | DistributedError::RemoteStream { report, .. }
             | DistributedError::PeerLost { report, .. }
             | DistributedError::PeerInterrupted { report, .. } => Some(report),
             _ => None,
@@ -127,12 +135,8 @@ pub fn run_on_machine(
         Err(RunError::NodeFailed { report, .. }) => (**report).clone(),
         Err(_) => return result.map_err(DistributedError::from),
     };
-    if let Some(failure) = peer.remote_failure() {
-        return Err(DistributedError::RemoteFailed {
-            failure,
-            report: Box::new(report),
-        });
-    }
+    // A death this machine saw itself comes first: another machine's report of the same death
+    // (a stand-in of its own that lost the peer) would name the wrong node and machine.
     if result.is_err() {
         if let Some(machine) = peer.lost_machines().into_iter().next() {
             return Err(DistributedError::PeerLost {
@@ -143,6 +147,14 @@ pub fn run_on_machine(
                 report: Box::new(report),
             });
         }
+    }
+    if let Some(failure) = peer.remote_failure() {
+        let report = Box::new(report);
+        return Err(if failure.kind.starts_with(remote::KIND_PREFIX) {
+            DistributedError::RemoteStream { failure, report }
+        } else {
+            DistributedError::RemoteFailed { failure, report }
+        });
     }
     // A peer's stop only ends this machine's sources, and whether that came before or after
     // this machine's streams ended is a race: the run counts as interrupted here only when this

@@ -12,6 +12,8 @@ use core3d_transport::{Received, RemoteReceiver, RemoteSender};
 use serde::{Deserialize, Serialize};
 use std::sync::Mutex;
 
+/// The kinds of every stand-in node start so.
+pub const KIND_PREFIX: &str = "remote/";
 pub const RECEIVER_KIND: &str = "remote/receiver";
 pub const SENDER_KIND: &str = "remote/sender";
 

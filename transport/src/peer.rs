@@ -104,7 +104,12 @@ impl Shared {
             SampleKind::Put => state.alive = true,
             SampleKind::Delete => {
                 state.alive = false;
-                if !matches!(state.status, Some(PeerStatus::Finished { .. })) {
+                // A machine that reported its failure left on purpose: that report is what
+                // the others give, not a death.
+                if !matches!(
+                    state.status,
+                    Some(PeerStatus::Finished { .. } | PeerStatus::Failed(_))
+                ) {
                     tracing::warn!(machine, "peer disappeared");
                     state.lost = true;
                 }
