@@ -278,10 +278,25 @@ pub fn worker(
 
 /// A spread node's output gathered from its workers in dealing order: the messages of input
 /// `n` come from worker `n % workers`, up to its input-done mark.
+///
+/// Limitation: what a worker emits in its operator's `finish()` follows its last done mark
+/// and cannot be placed in input order, so it is an error (naming the lane), never silently
+/// reordered. Only stateless kinds can be spread over machines, and they emit while processing.
 struct GatherNode {
     lanes: Vec<InLane>,
     port: PortSpec,
     input: usize,
+    /// Whether the current input's worker has sent a message since its last done mark.
+    emitted: bool,
+}
+
+fn emitted_in_finish(lane: &InLane, seq: Option<u64>) -> OperatorError {
+    let what = seq.map_or("messages".to_string(), |seq| format!("frame {seq}"));
+    OperatorError::invalid(format!(
+        "{} sent {what} after its last input (from its operator's finish()): a node spread over \
+         machines must emit only while it processes an input, since the gather cannot order the rest",
+        lane.name()
+    ))
 }
 
 impl GatherNode {
@@ -289,10 +304,7 @@ impl GatherNode {
     fn drain(&mut self) -> Result<(), OperatorError> {
         for lane in &mut self.lanes {
             if let Item::Message { seq, .. } = lane.recv(&self.port)? {
-                return Err(OperatorError::invalid(format!(
-                    "{} sent frame {seq} after the last input",
-                    lane.name()
-                )));
+                return Err(emitted_in_finish(lane, Some(seq)));
             }
         }
         Ok(())
@@ -304,10 +316,18 @@ impl Source for GatherNode {
         loop {
             let slot = self.input % self.lanes.len();
             match self.lanes[slot].recv(&self.port)? {
-                Item::Done => self.input += 1,
+                Item::Done => {
+                    self.input += 1;
+                    self.emitted = false;
+                }
                 Item::Message { seq, data } => {
+                    self.emitted = true;
                     outputs.send_any(self.port.name, seq, data)?;
                     return Ok(SourceStatus::Continue);
+                }
+                Item::End if self.emitted => {
+                    // Messages and then the end, without a done mark: they came from finish().
+                    return Err(emitted_in_finish(&self.lanes[slot], None));
                 }
                 Item::End => {
                     // That worker got no input `self.input`: there are no more inputs.
@@ -329,9 +349,120 @@ pub fn gather(port: PortSpec, lanes: Vec<InLane>, node: &str) -> OperatorDescrip
         lanes,
         port: port.clone(),
         input: 0,
+        emitted: false,
     };
     once(GATHER_KIND, summary, node, |node| {
         NodeInstance::Source(Box::new(node))
     })
     .output(port)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::lanes::{self, Item};
+    use super::*;
+    use core3d_api::messages::query::Query;
+    use std::sync::Arc;
+
+    /// Records what a node sends: (seq, query id).
+    #[derive(Default)]
+    struct Collect(Vec<(u64, u64)>);
+
+    impl core3d_api::OutputSink for Collect {
+        fn send(
+            &mut self,
+            _port: usize,
+            seq: u64,
+            data: core3d_api::AnyMessage,
+        ) -> Result<(), core3d_api::Disconnected> {
+            let query = data.downcast_ref::<Query>().map_or(u64::MAX, |q| q.id);
+            self.0.push((seq, query));
+            Ok(())
+        }
+    }
+
+    fn message(seq: u64) -> Item {
+        Item::Message {
+            seq,
+            data: Arc::new(Query {
+                id: seq * 10,
+                text: String::new(),
+            }),
+        }
+    }
+
+    /// Two in-process lanes, filled with `items` each, gathered until the end or an error.
+    fn gather_items(items: [Vec<Item>; 2]) -> (Vec<(u64, u64)>, Result<(), String>) {
+        let port = PortSpec::of::<Query>("queries", "");
+        let mut node = GatherNode {
+            lanes: Vec::new(),
+            port: port.clone(),
+            input: 0,
+            emitted: false,
+        };
+        for (worker, items) in items.into_iter().enumerate() {
+            let (sender, receiver) = lanes::local(16);
+            for item in items {
+                sender.send(item).unwrap();
+            }
+            node.lanes.push(InLane::Local {
+                receiver,
+                from: format!("worker {worker}"),
+            });
+        }
+        let ports = [port];
+        let mut sink = Collect::default();
+        let outcome = loop {
+            let mut outputs = Outputs::new(&ports, &mut sink);
+            match node.next(&mut outputs) {
+                Ok(SourceStatus::Continue) => continue,
+                Ok(SourceStatus::Exhausted) => break Ok(()),
+                Err(error) => break Err(error.to_string()),
+            }
+        };
+        (sink.0, outcome)
+    }
+
+    #[test]
+    fn the_gather_restores_dealing_order_across_workers() {
+        // Inputs 0..4 dealt to workers 0, 1, 0, 1, 0; input 1 has two outputs, input 3 none.
+        let (sent, outcome) = gather_items([
+            vec![
+                message(0),
+                Item::Done,
+                message(2),
+                Item::Done,
+                message(4),
+                Item::Done,
+                Item::End,
+            ],
+            vec![message(1), message(1), Item::Done, Item::Done, Item::End],
+        ]);
+        outcome.unwrap();
+        assert_eq!(sent, [(0, 0), (1, 10), (1, 10), (2, 20), (4, 40)]);
+    }
+
+    #[test]
+    fn outputs_of_a_worker_s_finish_are_an_error_not_reordered() {
+        // Worker 1 emits frame 9 after its last input (from finish()).
+        let (_, outcome) = gather_items([
+            vec![message(0), Item::Done, Item::End],
+            vec![message(1), Item::Done, message(9), Item::End],
+        ]);
+        let error = outcome.unwrap_err();
+        assert!(
+            error.contains("worker 1 sent frame 9 after its last input"),
+            "{error}"
+        );
+        // Worker 0 (whose turn it is when the inputs end) emits in finish() too.
+        let (_, outcome) = gather_items([
+            vec![message(0), Item::Done, message(8), Item::End],
+            vec![message(1), Item::Done, Item::End],
+        ]);
+        let error = outcome.unwrap_err();
+        assert!(
+            error.contains("worker 0 sent messages after its last input"),
+            "{error}"
+        );
+    }
 }
