@@ -323,7 +323,10 @@ fn kill_in_chain(victim: &str, mesh: bool) -> Vec<(String, Option<i32>, String)>
         .into_iter()
         .map(|(machine, process)| {
             let (code, stderr, took) = finish(process, Duration::from_secs(10));
-            assert!(code.is_some(), "`{machine}` still ran 10 s after `{victim}` died");
+            assert!(
+                code.is_some(),
+                "`{machine}` still ran 10 s after `{victim}` died"
+            );
             assert!(took < Duration::from_secs(10), "{took:?}");
             (machine, code, stderr)
         })

@@ -9,7 +9,10 @@ use core3d_transport::{Received, RemoteReceiver, RemoteSender, TransportError};
 
 /// What travels on an in-process lane.
 pub enum Item {
-    Message { seq: u64, data: AnyMessage },
+    Message {
+        seq: u64,
+        data: AnyMessage,
+    },
     /// A worker finished one input (its outputs for it, if any, came before).
     Done,
     End,

@@ -17,8 +17,8 @@ use crate::graph::Graph;
 use crate::runtime::{self, FailureHook, RunError, RunOptions, RunReport};
 use core3d_api::{BuildContext, NodeInstance, OperatorDescriptor, PortSpec};
 use core3d_transport::Peer;
-use partition::{Incoming, Outgoing, Slot, Spread, SpreadOutput, StandIns};
 use lanes::{InLane, LocalReceiver, OutLane};
+use partition::{Incoming, Outgoing, Slot, Spread, SpreadOutput, StandIns};
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -349,7 +349,8 @@ impl StandIns for Streams<'_> {
         for (index, output) in spread.outputs.iter().enumerate() {
             if output.consumer == self.here() {
                 let (sender, receiver) = lanes::local(self.window);
-                self.output_lanes.insert((spread.node, slot, index), receiver);
+                self.output_lanes
+                    .insert((spread.node, slot, index), receiver);
                 lanes[output.port].push(OutLane::Local(sender));
             } else {
                 let path = self.worker_path(spread, &spread.slots[slot], output);

@@ -3,11 +3,11 @@
 //! workers and gathers of nodes spread over machines, over [`super::lanes`]. The runtime sees
 //! ordinary nodes; the codec is the one of every message (`docs/messages.md`).
 
+use super::lanes::{sent, InLane, Item, OutLane};
 use core3d_api::{
     Input, NodeInstance, Operator, OperatorDescriptor, OperatorError, Outputs, Params, PortSpec,
     Source, SourceStatus,
 };
-use super::lanes::{sent, InLane, Item, OutLane};
 use core3d_transport::{Received, RemoteReceiver, RemoteSender};
 use serde::{Deserialize, Serialize};
 use std::sync::Mutex;
@@ -252,7 +252,10 @@ impl Operator for WorkerNode {
 
     fn finish(&mut self, _outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
         self.call(|operator, outputs| operator.finish(outputs))?;
-        self.lanes.iter_mut().flatten().try_for_each(OutLane::finish)
+        self.lanes
+            .iter_mut()
+            .flatten()
+            .try_for_each(OutLane::finish)
     }
 }
 

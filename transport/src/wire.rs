@@ -180,9 +180,7 @@ mod tests {
         });
         assert_eq!(
             bytes,
-            [
-                b'C', b'3', b'D', b'T', 2, 3, 3, 0, 0, 0, 0, 0, 0, 0, 2, 1, 0, 0, 0, 0, 0, 0
-            ]
+            [b'C', b'3', b'D', b'T', 2, 3, 3, 0, 0, 0, 0, 0, 0, 0, 2, 1, 0, 0, 0, 0, 0, 0]
         );
         let zero = encode_credit(Credit {
             consumed: 3,

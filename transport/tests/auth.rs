@@ -37,12 +37,13 @@ fn config_file(dir: &Path, user: &str, password: &str, dictionary: &Path) -> Pat
 
 /// Whether a process connecting as `mapper` with `password` joins the listener's run.
 fn connects_with(password: &str) -> (bool, String) {
-    let dir = tempfile::tempdir().unwrap();
-    let dictionary = dir.path().join("users.txt");
+    let dir = std::env::temp_dir().join(format!("core3d-auth-{}-{password}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let dictionary = dir.join("users.txt");
     std::fs::write(&dictionary, "sensor:sensor-secret\nmapper:mapper-secret\n").unwrap();
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let listener = NetworkOptions {
-        config_file: Some(config_file(dir.path(), "sensor", "sensor-secret", &dictionary)),
+        config_file: Some(config_file(&dir, "sensor", "sensor-secret", &dictionary)),
         listen: vec![endpoint.clone()],
         peer_timeout: Duration::from_secs(20),
         ..NetworkOptions::default()
@@ -53,10 +54,11 @@ fn connects_with(password: &str) -> (bool, String) {
         .env("CORE3D_AUTH_ENDPOINT", &endpoint)
         .env(
             "CORE3D_AUTH_CONFIG",
-            config_file(dir.path(), "mapper", password, &dictionary),
+            config_file(&dir, "mapper", password, &dictionary),
         )
         .output()
         .unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
     let said = String::from_utf8_lossy(&output.stdout).to_string()
         + &String::from_utf8_lossy(&output.stderr);
     (output.status.success(), said)

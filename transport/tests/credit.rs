@@ -53,7 +53,12 @@ fn run(consumer_window: u64, count: u64, delay: Duration) -> Run {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let peer = Peer::open(GRAPH, "producer", &options(Some(&endpoint), None)).unwrap();
     let child = Command::new(std::env::current_exe().unwrap())
-        .args(["slow_consumer_process", "--exact", "--ignored", "--nocapture"])
+        .args([
+            "slow_consumer_process",
+            "--exact",
+            "--ignored",
+            "--nocapture",
+        ])
         .env("CORE3D_CREDIT_ENDPOINT", &endpoint)
         .env("CORE3D_CREDIT_WINDOW", consumer_window.to_string())
         .env("CORE3D_CREDIT_DELAY_MS", delay.as_millis().to_string())
@@ -104,7 +109,10 @@ fn assert_held_at_the_window(run: &Run, window: usize, delay: Duration) {
     // The first `window` sends need no credit beyond the first: they all return before the
     // consumer has finished with its first message.
     let early = run.returned.iter().filter(|&&r| r < run.done[0]).count();
-    assert_eq!(early, window, "sends returned before the first message was handed on");
+    assert_eq!(
+        early, window,
+        "sends returned before the first message was handed on"
+    );
     // Every later send waits about one consumer delay: the producer's waiting grows.
     let total = *run.waited.last().unwrap();
     let after_window = total - run.waited[window - 1];
