@@ -36,7 +36,7 @@ pub(super) fn sent(result: Result<Sent, TransportError>) -> Result<(), OperatorE
 
 /// The sending end of a lane.
 pub enum OutLane {
-    Remote(RemoteSender),
+    Remote(Box<RemoteSender>),
     Local(LocalSender),
 }
 
@@ -91,7 +91,7 @@ impl OutLane {
 /// The receiving end of a lane; `from` names where it comes from in errors.
 pub enum InLane {
     Remote {
-        receiver: RemoteReceiver,
+        receiver: Box<RemoteReceiver>,
         producer: String,
     },
     Local {

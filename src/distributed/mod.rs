@@ -284,9 +284,9 @@ impl StandIns for Streams<'_> {
                 lanes.push(OutLane::Local(sender));
             } else {
                 let path = self.deal_path(spread, slot);
-                lanes.push(OutLane::Remote(
+                lanes.push(OutLane::Remote(Box::new(
                     self.peer.sender(&chunks(&path), &slot.machine)?,
-                ));
+                )));
             }
         }
         let port = node.descriptor.inputs[spread.to_port].clone();
@@ -310,9 +310,11 @@ impl StandIns for Streams<'_> {
         } else {
             let path = self.deal_path(spread, &spread.slots[slot]);
             InLane::Remote {
-                receiver: self
-                    .peer
-                    .receiver(&chunks(&path), &spread.producer, self.window)?,
+                receiver: Box::new(self.peer.receiver(
+                    &chunks(&path),
+                    &spread.producer,
+                    self.window,
+                )?),
                 producer: spread.producer.clone(),
             }
         };
@@ -355,7 +357,7 @@ impl StandIns for Streams<'_> {
             } else {
                 let path = self.worker_path(spread, &spread.slots[slot], output);
                 let sender = self.peer.sender(&chunks(&path), &output.consumer)?;
-                lanes[output.port].push(OutLane::Remote(sender));
+                lanes[output.port].push(OutLane::Remote(Box::new(sender)));
             }
         }
         let input = descriptor.inputs[spread.to_port].clone();
@@ -390,9 +392,11 @@ impl StandIns for Streams<'_> {
             } else {
                 let path = self.worker_path(spread, slot, output);
                 lanes.push(InLane::Remote {
-                    receiver: self
-                        .peer
-                        .receiver(&chunks(&path), &slot.machine, self.window)?,
+                    receiver: Box::new(self.peer.receiver(
+                        &chunks(&path),
+                        &slot.machine,
+                        self.window,
+                    )?),
                     producer: slot.machine.clone(),
                 });
             }

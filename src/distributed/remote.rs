@@ -364,7 +364,7 @@ pub fn gather(port: PortSpec, lanes: Vec<InLane>, node: &str) -> OperatorDescrip
 mod tests {
     use super::super::lanes::{self, Item};
     use super::*;
-    use core3d_api::messages::query::Query;
+    use core3d_api::messages::Query;
     use std::sync::Arc;
 
     /// Records what a node sends: (seq, query id).
