@@ -104,12 +104,7 @@ impl Shared {
             SampleKind::Put => state.alive = true,
             SampleKind::Delete => {
                 state.alive = false;
-                // A machine that reported its failure left on purpose: that report is what
-                // the others give, not a death.
-                if !matches!(
-                    state.status,
-                    Some(PeerStatus::Finished { .. } | PeerStatus::Failed(_))
-                ) {
+                if !matches!(state.status, Some(PeerStatus::Finished { .. })) {
                     tracing::warn!(machine, "peer disappeared");
                     state.lost = true;
                 }
@@ -320,13 +315,14 @@ impl Peer {
         read(&self.shared.first_interrupted)
     }
 
-    /// The machines whose liveliness token disappeared before they finished.
+    /// The machines whose liveliness token disappeared before they finished, less those that
+    /// reported a failure first (they left on purpose: their failure is what to report).
     pub fn lost_machines(&self) -> Vec<String> {
         let mut lost: Vec<String> = self
             .shared
             .lock()
             .iter()
-            .filter(|(_, state)| state.lost)
+            .filter(|(_, state)| state.lost && !matches!(state.status, Some(PeerStatus::Failed(_))))
             .map(|(name, _)| name.clone())
             .collect();
         lost.sort();
