@@ -409,7 +409,14 @@ def decode(data: bytes, expected: str):
         raise CodecError(f"`{kind}` version {version} is not supported (this package reads version {cls.VERSION})")
     if not isinstance(body, dict):
         raise CodecError(f"`{kind}`: the body must be a map")
-    return cls.from_body(body)
+    try:
+        return cls.from_body(body)
+    except CodecError:
+        raise
+    except (ValueError, TypeError, KeyError, IndexError, OverflowError) as error:
+        # numpy's conversions of a body whose fields have the right container type but wrong
+        # contents (e.g. camera_to_world holding strings or lists): still a bad message.
+        raise CodecError(f"`{kind}`: malformed body ({type(error).__name__}: {error})") from None
 
 
 def encode(message) -> bytes:

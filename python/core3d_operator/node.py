@@ -41,6 +41,10 @@ class Stopped(Exception):
     """Another machine failed or stopped: this node stops without failing itself."""
 
 
+class Interrupted(RunError):
+    """This process got Ctrl-C (SIGINT): it told the others (``interrupted: true``); exit 130."""
+
+
 @dataclass
 class Context:
     """What the process function gets besides the message."""
@@ -152,6 +156,13 @@ class _Peers:
     def stopping(self) -> bool:
         with self.lock:
             return any(s.get("state") in ("failed", "stopped") for s in self.status.values())
+
+    def interrupted_machine(self) -> Optional[str]:
+        with self.lock:
+            for machine, status in self.status.items():
+                if status.get("state") == "stopped" and status.get("interrupted") is True:
+                    return machine
+        return None
 
     def stopping_machine(self, machine: str) -> bool:
         with self.lock:
@@ -335,6 +346,9 @@ class Runner:
 
     def _loop(self):
         types = self.node.inputs
+        # The seq of the last input message: what finish() emits carries the one after it, as
+        # a built-in node's end-of-stream output does (the merger's map: the frame count).
+        last_seq = None
         while not all(r.ended for r in self.receivers):
             for receiver in self.receivers:
                 if not receiver.ended:
@@ -365,16 +379,17 @@ class Runner:
             for port in receiver.stream.ports:
                 try:
                     message = codec.decode(bytes(frame.payload), types[port])
-                except codec.CodecError as error:
+                except (codec.CodecError, ValueError, TypeError) as error:
                     raise receiver.bad(f"frame {frame.seq}: {error}") from None
                 context = Context(port, frame.seq, self.plan.node, self.plan.machine, self.plan.config)
                 self._emit(self._call(self.node.process, frame.seq, message, context), frame.seq)
+            last_seq = frame.seq if last_seq is None else max(last_seq, frame.seq)
             receiver.consumed += 1
             receiver.publish_credit()
         if self.node.finish is not None:
-            context = Context("", 0, self.plan.node, self.plan.machine, self.plan.config)
-            # Messages emitted at the end carry the seq after the last input's.
-            self._emit(self._call(self.node.finish, None, context), 0)
+            end_seq = 0 if last_seq is None else last_seq + 1
+            context = Context("", end_seq, self.plan.node, self.plan.machine, self.plan.config)
+            self._emit(self._call(self.node.finish, None, context), end_seq)
         for senders in self.senders.values():
             for sender in senders:
                 sender.finish()
@@ -402,16 +417,26 @@ class Runner:
             for stream in plan.streams_out:
                 self.senders[stream.port].append(_Sender(session, stream, self.peers, self.timeout))
             self._token = session.liveliness().declare_token(alive_key(plan.graph, plan.machine))
-            self.peers.wait_for(plan.neighbours, self.timeout)
             try:
+                self.peers.wait_for(plan.neighbours, self.timeout)
                 self._loop()
             except Stopped:
                 self._status("stopped")
                 failure = self._remote_failure()
-                raise failure or RunError("stopped: another machine stopped the run")
+                if failure is not None:
+                    raise failure from None
+                interrupted = self.peers.interrupted_machine()
+                if interrupted is not None:
+                    raise RunError(
+                        f"machine `{interrupted}` was interrupted (Ctrl-C) before this machine's streams "
+                        "were taken to the end; this machine stopped too"
+                    ) from None
+                raise RunError("stopped: another machine stopped the run") from None
             except KeyboardInterrupt:
-                self._status("stopped")
-                raise RunError("interrupted") from None
+                self._status("stopped", interrupted=True)
+                raise Interrupted(
+                    f"interrupted (Ctrl-C): machine `{plan.machine}` stopped and told the others"
+                ) from None
             except RunError:
                 failure = self._remote_failure()
                 if failure is not None:
@@ -480,6 +505,13 @@ def main(node: Node, argv=None, description: Optional[str] = None) -> None:
     except GraphError as error:
         print(f"error: {error}", file=sys.stderr)
         sys.exit(2)
+    except Interrupted as error:
+        print(f"error: {error}", file=sys.stderr)
+        sys.exit(130)
     except RunError as error:
         print(f"error: {error}", file=sys.stderr)
         sys.exit(1)
+    except KeyboardInterrupt:
+        # Ctrl-C before the session was open or while it closed: nothing to tell the others.
+        print("error: interrupted (Ctrl-C)", file=sys.stderr)
+        sys.exit(130)
