@@ -16,8 +16,21 @@ fn run_pair(
     connector: (&str, &Path),
     extra: &[&str],
 ) -> ((Option<i32>, String), (Option<i32>, String)) {
+    run_pair_each(
+        graph,
+        (listener.0, listener.1, extra),
+        (connector.0, connector.1, extra),
+    )
+}
+
+/// [`run_pair`] with each side's own extra arguments.
+fn run_pair_each(
+    graph: &str,
+    listener: (&str, &Path, &[&str]),
+    connector: (&str, &Path, &[&str]),
+) -> ((Option<i32>, String), (Option<i32>, String)) {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let start = |machine: &str, out: &Path, flag: &str| {
+    let start = |machine: &str, out: &Path, flag: &str, extra: &[&str]| {
         let mut args = vec![
             "run",
             graph,
@@ -33,8 +46,8 @@ fn run_pair(
         args.extend_from_slice(extra);
         core3d(&args).spawn().unwrap()
     };
-    let first = start(listener.0, listener.1, "--listen");
-    let second = start(connector.0, connector.1, "--connect");
+    let first = start(listener.0, listener.1, "--listen", listener.2);
+    let second = start(connector.0, connector.1, "--connect", connector.2);
     let limit = Duration::from_secs(240);
     let (a, a_err, _) = finish(first, limit);
     let (b, b_err, _) = finish(second, limit);
@@ -82,6 +95,31 @@ fn two_processes_write_the_single_process_map() {
         !sensor.join("map.c3d").exists(),
         "only the map writer's machine writes the map"
     );
+}
+
+/// Each receiver announces its own window (its `--capacity`) and each sender obeys the one it
+/// is told: a sensor whose own queues hold 8 feeding a mapper that announces 1 (so the masks
+/// stream runs one message in flight, whatever the sender's capacity) neither stalls nor
+/// loses or reorders a message: the map is the single-process one.
+#[test]
+fn sides_with_different_capacities_write_the_single_process_map() {
+    let dir = tempfile::tempdir().unwrap();
+    let (single, mapper, sensor) = (
+        dir.path().join("single"),
+        dir.path().join("mapper"),
+        dir.path().join("sensor"),
+    );
+    single_process("graphs/distributed-2.yaml", &single, FAST);
+    let mapper_args = [FAST, &["--capacity", "1"][..]].concat();
+    let sensor_args = [FAST, &["--capacity", "8"][..]].concat();
+    let ((m, m_err), (s, s_err)) = run_pair_each(
+        "graphs/distributed-2.yaml",
+        ("mapper", &mapper, &mapper_args),
+        ("sensor", &sensor, &sensor_args),
+    );
+    assert_eq!(m, Some(0), "mapper: {m_err}");
+    assert_eq!(s, Some(0), "sensor: {s_err}");
+    assert_same_map(&single, &mapper);
 }
 
 #[test]

@@ -183,6 +183,60 @@ fn killing_the_python_process_stops_core3d_naming_it() {
     assert!(took < Duration::from_secs(10), "{took:?}");
 }
 
+fn interrupt(child: &Child) {
+    let sent = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+}
+
+#[test]
+fn ctrl_c_on_the_python_process_stops_core3d_with_130_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let relay = script(dir.path(), "relay.py", RELAY);
+    let graph = endless_graph(dir.path());
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let core = start_core3d(&graph, "a", &endpoint, &dir.path().join("a"), &[]);
+    let mut py = start_python(&relay, &graph, "relay", &endpoint);
+    std::thread::sleep(Duration::from_secs(4));
+    assert!(
+        py.try_wait().unwrap().is_none(),
+        "the relay ended on its own"
+    );
+    interrupt(&py);
+    let (py_code, py_err, _) = finish(py, Duration::from_secs(10));
+    let (code, stderr, _) = finish(core, Duration::from_secs(10));
+    assert_eq!(py_code, Some(130), "python: {py_err}");
+    assert!(
+        py_err.contains("interrupted (Ctrl-C): machine `py`"),
+        "{py_err}"
+    );
+    assert!(!py_err.contains("Traceback"), "{py_err}");
+    assert_eq!(code, Some(130), "core3d: {stderr}");
+    assert!(
+        stderr.contains("machine `py` was interrupted (Ctrl-C)"),
+        "core3d: {stderr}"
+    );
+}
+
+#[test]
+fn ctrl_c_while_the_python_process_waits_for_its_peers_exits_130_without_a_traceback() {
+    let dir = tempfile::tempdir().unwrap();
+    let relay = script(dir.path(), "relay.py", RELAY);
+    let graph = endless_graph(dir.path());
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    // No core3d side: the relay waits for machine `a` (up to its 20 s peer timeout).
+    let py = start_python(&relay, &graph, "relay", &endpoint);
+    std::thread::sleep(Duration::from_secs(3));
+    interrupt(&py);
+    let (code, stderr, took) = finish(py, Duration::from_secs(10));
+    assert_eq!(code, Some(130), "{stderr}");
+    assert!(stderr.contains("interrupted (Ctrl-C)"), "{stderr}");
+    assert!(!stderr.contains("Traceback"), "{stderr}");
+    assert!(took < Duration::from_secs(10), "{took:?}");
+}
+
 #[test]
 fn killing_core3d_stops_the_python_process_naming_it() {
     let dir = tempfile::tempdir().unwrap();

@@ -316,13 +316,24 @@ impl Peer {
     }
 
     /// The machines whose liveliness token disappeared before they finished, less those that
-    /// reported a failure first (they left on purpose: their failure is what to report).
+    /// reported a failure or their own Ctrl-C first (they left on purpose: their failure or
+    /// interruption is what to report).
     pub fn lost_machines(&self) -> Vec<String> {
         let mut lost: Vec<String> = self
             .shared
             .lock()
             .iter()
-            .filter(|(_, state)| state.lost && !matches!(state.status, Some(PeerStatus::Failed(_))))
+            .filter(|(_, state)| {
+                state.lost
+                    && !matches!(
+                        state.status,
+                        Some(PeerStatus::Failed(_))
+                            | Some(PeerStatus::Stopped {
+                                interrupted: true,
+                                ..
+                            })
+                    )
+            })
             .map(|(name, _)| name.clone())
             .collect();
         lost.sort();
