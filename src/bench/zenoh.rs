@@ -2,8 +2,9 @@
 //! discarding sink on machine `b`, as two `core3d run --machine` processes over 127.0.0.1,
 //! against the same graph in one process and against raw Zenoh put/subscribe of the same bytes
 //! (codec + transport header) measured in the same run. Then the peak memory (VmHWM) of both
-//! processes, once with the consumer running freely and once with it stopped (SIGSTOP) for 3 s
-//! mid-stream: the credit window must keep both bounded.
+//! processes, with the consumer running freely, with a slow consumer (the sink sleeps
+//! `SLOW_MS` per frame) and with it stopped (SIGSTOP) for 3 s mid-stream: the credit window
+//! must keep both bounded, and the bench fails when it does not.
 
 use super::{blank_frame, machine, HEIGHT, WIDTH};
 use crate::graph::{validate, GraphSpec, NodeSpec};
@@ -17,6 +18,8 @@ use std::time::{Duration, Instant};
 
 const WINDOW: u64 = 4;
 const MB: f64 = 1024.0 * 1024.0;
+/// The slow consumer's sleep per frame.
+const SLOW_MS: u64 = 10;
 
 fn free_endpoint() -> Result<String> {
     let port = std::net::TcpListener::bind("127.0.0.1:0")?
@@ -25,9 +28,10 @@ fn free_endpoint() -> Result<String> {
     Ok(format!("tcp/127.0.0.1:{port}"))
 }
 
-fn graph_yaml(frames: u64) -> String {
+/// The two-machine bench graph; the sink sleeps `delay_ms` per frame.
+fn graph_yaml(frames: u64, delay_ms: u64) -> String {
     format!(
-        "name: bench-zenoh\nchannel_capacity: {WINDOW}\nmachines: [a, b]\nnodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: a\n    params: {{count: {frames}, width: {WIDTH}, height: {HEIGHT}}}\n  - id: drop\n    operator: util/discard_frames\n    machine: b\n    inputs: {{frames: frames/frames}}\n"
+        "name: bench-zenoh\nchannel_capacity: {WINDOW}\nmachines: [a, b]\nnodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: a\n    params: {{count: {frames}, width: {WIDTH}, height: {HEIGHT}}}\n  - id: drop\n    operator: util/discard_frames\n    machine: b\n    inputs: {{frames: frames/frames}}\n    params: {{delay_ms: {delay_ms}}}\n"
     )
 }
 
@@ -132,7 +136,11 @@ fn two_processes(exe: &Path, dir: &Path, graph: &Path, stall: Option<Duration>) 
             receiver_done = receiver.try_wait()?;
         }
         if let Some(stall) = stall {
-            if stopped_at.is_none() && started.elapsed() > Duration::from_secs(1) {
+            // Only a receiver still running is stopped (its pid may be reused once it exited).
+            if stopped_at.is_none()
+                && receiver_done.is_none()
+                && started.elapsed() > Duration::from_secs(1)
+            {
                 signal(receiver_pid, "-STOP")?;
                 stopped_at = Some(Instant::now());
             }
@@ -149,6 +157,9 @@ fn two_processes(exe: &Path, dir: &Path, graph: &Path, stall: Option<Duration>) 
         std::thread::sleep(Duration::from_millis(10));
     }
     let (sender_err, receiver_err) = (stderr_of(&mut sender), stderr_of(&mut receiver));
+    if stall.is_some() && stopped_at.is_none() {
+        bail!("the receiver finished within 1 s, before it could be stopped: run more --frames");
+    }
     if !sender_done.is_some_and(|s| s.success()) || !receiver_done.is_some_and(|s| s.success()) {
         bail!("the two-process run failed:\nsender: {sender_err}\nreceiver: {receiver_err}");
     }
@@ -190,7 +201,9 @@ pub fn run_bench(frames: u64) -> Result<String> {
     let exe = std::env::current_exe().context("finding the core3d binary")?;
     let dir = scratch_dir()?;
     let graph = dir.join("bench-zenoh.yaml");
-    std::fs::write(&graph, graph_yaml(frames))?;
+    std::fs::write(&graph, graph_yaml(frames, 0))?;
+    let slow_graph = dir.join("bench-zenoh-slow.yaml");
+    std::fs::write(&slow_graph, graph_yaml(frames, SLOW_MS))?;
     let payload =
         core3d_transport::wire::encode_data(0, 0, &core3d_api::codec::encode(&blank_frame())?);
     let result = (|| -> Result<String> {
@@ -198,6 +211,7 @@ pub fn run_bench(frames: u64) -> Result<String> {
         let local = one_process(frames)?;
         let raw_time = core3d_transport::raw::put_subscribe(&free_endpoint()?, &payload, frames)?;
         let raw = frames as f64 / raw_time.as_secs_f64();
+        let slow = two_processes(&exe, &dir, &slow_graph, None)?;
         let stalled = two_processes(&exe, &dir, &graph, Some(Duration::from_secs(3)))?;
 
         let size = payload.len() as f64 / MB;
@@ -236,29 +250,67 @@ pub fn run_bench(frames: u64) -> Result<String> {
         );
         let _ = writeln!(
             text,
+            "  peak memory, slow consumer ({SLOW_MS} ms/frame, {:.1} frames/s): sender {:>6.0} MiB, receiver {:>6.0} MiB",
+            slow.frames_per_s,
+            slow.peak_sender as f64 / MB,
+            slow.peak_receiver as f64 / MB
+        );
+        let _ = writeln!(
+            text,
             "  peak memory, consumer stopped 3 s (STOP): sender {:>6.0} MiB, receiver {:>6.0} MiB",
             stalled.peak_sender as f64 / MB,
             stalled.peak_receiver as f64 / MB
         );
-        // Bounded: a stall adds at most the credit window (plus the queue slack) of messages.
-        let allowance = ((WINDOW + 2) as f64 * size + 32.0) * MB;
-        let bounded = stalled.peak_sender as f64 <= pair.peak_sender as f64 + allowance
-            && stalled.peak_receiver as f64 <= pair.peak_receiver as f64 + allowance;
+        let allowance = allowance_bytes(size);
+        let bounded = within(&slow, &pair, allowance) && within(&stalled, &pair, allowance);
         let _ = writeln!(
             text,
-            "  bounded (stall adds <= window {WINDOW} + 2 messages + 32 MiB): {}; buffering the whole stream would take {:.0} MiB",
+            "  bounded (a slow or stopped consumer adds <= window {WINDOW} + 2 messages + 32 MiB): {}; buffering the whole stream would take {:.0} MiB",
             if bounded { "yes" } else { "NO" },
             frames as f64 * size
         );
+        if !bounded {
+            bail!("{text}memory was not bounded by the credit window");
+        }
         Ok(text)
     })();
     let _ = std::fs::remove_dir_all(&dir);
     result
 }
 
+/// What a slow or stopped consumer may add to either side's peak: the credit window plus
+/// the queue slack (2 messages) of `size_mib` messages, and 32 MiB.
+fn allowance_bytes(size_mib: f64) -> f64 {
+    ((WINDOW + 2) as f64 * size_mib + 32.0) * MB
+}
+
+/// Whether both sides of `run` peaked within `allowance` bytes of the free-running `base`.
+fn within(run: &PairRun, base: &PairRun, allowance: f64) -> bool {
+    run.peak_sender as f64 <= base.peak_sender as f64 + allowance
+        && run.peak_receiver as f64 <= base.peak_receiver as f64 + allowance
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn peaks(sender_mib: f64, receiver_mib: f64) -> PairRun {
+        PairRun {
+            frames_per_s: 1.0,
+            peak_sender: (sender_mib * MB) as u64,
+            peak_receiver: (receiver_mib * MB) as u64,
+        }
+    }
+
+    #[test]
+    fn the_memory_allowance_is_the_window_plus_slack() {
+        // A 4 MiB message: (4 + 2) * 4 + 32 = 56 MiB.
+        assert_eq!(allowance_bytes(4.0), 56.0 * MB);
+        let base = peaks(100.0, 80.0);
+        assert!(within(&peaks(156.0, 136.0), &base, allowance_bytes(4.0)));
+        assert!(!within(&peaks(157.0, 80.0), &base, allowance_bytes(4.0)));
+        assert!(!within(&peaks(100.0, 137.0), &base, allowance_bytes(4.0)));
+    }
 
     #[test]
     fn the_done_line_gives_frames_per_second() {
@@ -270,8 +322,11 @@ mod tests {
 
     #[test]
     fn the_bench_graph_is_a_valid_placed_graph() {
-        let spec = crate::graph::parse_graph(&graph_yaml(10), Path::new("bench.yaml")).unwrap();
-        let graph = validate(&spec, &Registry::builtin()).unwrap();
-        assert_eq!(crate::distributed::machines(&graph), ["a", "b"]);
+        for delay_ms in [0, SLOW_MS] {
+            let yaml = graph_yaml(10, delay_ms);
+            let spec = crate::graph::parse_graph(&yaml, Path::new("bench.yaml")).unwrap();
+            let graph = validate(&spec, &Registry::builtin()).unwrap();
+            assert_eq!(crate::distributed::machines(&graph), ["a", "b"]);
+        }
     }
 }

@@ -6,6 +6,7 @@
 use crate::config::NetworkOptions;
 use crate::error::TransportError;
 use std::time::{Duration, Instant};
+use zenoh::bytes::ZBytes;
 use zenoh::qos::CongestionControl;
 use zenoh::Wait;
 
@@ -81,9 +82,12 @@ pub fn put_subscribe(
             }
             Ok(received)
         });
+        // One buffer shared by every put (a clone is a reference count), as core3d's sender
+        // puts the encoded message it already holds: no copy per put in either.
+        let shared = ZBytes::from(payload.to_vec());
         for _ in 0..count {
             publisher
-                .put(payload.to_vec())
+                .put(shared.clone())
                 .wait()
                 .map_err(TransportError::zenoh)?;
         }

@@ -1,10 +1,11 @@
 //! Plumbing operators: for benchmarks, tests and graph debugging.
 
 use core3d_api::{
-    Frame, Input, NodeInstance, Operator, OperatorDescriptor, OperatorError, Outputs, Params,
-    PortSpec,
+    Frame, Input, NodeInstance, Operator, OperatorDescriptor, OperatorError, Outputs, ParamProblem,
+    Params, PortSpec,
 };
 use serde::{Deserialize, Serialize};
+use std::time::Duration;
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -12,6 +13,34 @@ pub struct NoParams {}
 
 impl Params for NoParams {
     const DOCS: &'static [(&'static str, &'static str)] = &[];
+}
+
+/// The most a discarding sink may sleep per frame (a minute): a deliberately slow consumer,
+/// not a hang.
+pub const MAX_DISCARD_DELAY_MS: u64 = 60_000;
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DiscardParams {
+    pub delay_ms: u64,
+}
+
+impl Params for DiscardParams {
+    const DOCS: &'static [(&'static str, &'static str)] = &[(
+        "delay_ms",
+        "milliseconds to sleep per frame (a deliberately slow consumer; default 0)",
+    )];
+
+    fn check(&self) -> Vec<ParamProblem> {
+        if self.delay_ms > MAX_DISCARD_DELAY_MS {
+            vec![ParamProblem::new(
+                "delay_ms",
+                format!("delay_ms must be at most {MAX_DISCARD_DELAY_MS} (a minute)"),
+            )]
+        } else {
+            Vec::new()
+        }
+    }
 }
 
 pub fn descriptors() -> Vec<OperatorDescriptor> {
@@ -24,10 +53,14 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
         .input(PortSpec::of::<Frame>("frames", "frames in"))
         .output(PortSpec::of::<Frame>("frames", "the same frames out"))
         .replicable(),
-        OperatorDescriptor::new::<NoParams, _>(
+        OperatorDescriptor::new::<DiscardParams, _>(
             "util/discard_frames",
-            "Consumes frames and drops them",
-            |_, _| Ok(NodeInstance::Operator(Box::new(Discard))),
+            "Consumes frames and drops them (optionally slowly: delay_ms per frame)",
+            |params: DiscardParams, _| {
+                Ok(NodeInstance::Operator(Box::new(Discard {
+                    delay: Duration::from_millis(params.delay_ms),
+                })))
+            },
         )
         .input(PortSpec::of::<Frame>("frames", "frames in"))
         .replicable(),
@@ -42,10 +75,30 @@ impl Operator for Relay {
     }
 }
 
-struct Discard;
+struct Discard {
+    delay: Duration,
+}
 
 impl Operator for Discard {
     fn process(&mut self, input: &Input, _outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
-        input.get::<Frame>().map(drop)
+        input.get::<Frame>().map(drop)?;
+        if !self.delay.is_zero() {
+            std::thread::sleep(self.delay);
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_discard_delay_beyond_a_minute_is_a_param_problem() {
+        assert!(DiscardParams { delay_ms: 0 }.check().is_empty());
+        assert!(DiscardParams { delay_ms: 60_000 }.check().is_empty());
+        let problems = DiscardParams { delay_ms: 60_001 }.check();
+        assert_eq!(problems.len(), 1);
+        assert_eq!(problems[0].param.as_deref(), Some("delay_ms"));
     }
 }
