@@ -237,6 +237,47 @@ fn ctrl_c_while_the_python_process_waits_for_its_peers_exits_130_without_a_trace
     assert!(took < Duration::from_secs(10), "{took:?}");
 }
 
+/// A hostile relay: for its first input it sends a `core3d.Frame` whose header claims a
+/// 200000 x 125000 frame (100 GB of depth, 75 GB of colour) with empty buffers.
+const CLAIMS_100_GB: &str = r#"
+from core3d_operator import RawMessage, main, operator
+
+@operator(inputs={"frames": "core3d.Frame"}, outputs={"frames": "core3d.Frame"})
+def relay(frame, context):
+    return RawMessage("core3d.Frame", 1, {
+        "index": 0, "timestamp_s": 0.0, "width": 200000, "height": 125000,
+        "rgb": b"", "depth_m": b"",
+        "camera_to_world": [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        "intrinsics": {"fx": 1.0, "fy": 1.0, "cx": 0.0, "cy": 0.0}, "source": "hostile",
+    })
+
+main(relay)
+"#;
+
+/// A peer's message whose header claims a 100 GB array is rejected with an error naming the
+/// key and the machine it came from. Allocating what it claims (175 GB on a 24 GiB machine)
+/// would abort the process ("memory allocation failed", a signal, no such message).
+#[test]
+fn a_message_claiming_100_gb_is_rejected_naming_the_key_and_the_machine() {
+    let dir = tempfile::tempdir().unwrap();
+    let hostile = script(dir.path(), "hostile.py", CLAIMS_100_GB);
+    let graph = endless_graph(dir.path());
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let core = start_core3d(&graph, "a", &endpoint, &dir.path().join("a"), &[]);
+    let py = start_python(&hostile, &graph, "relay", &endpoint);
+    let (code, stderr, _) = finish(core, Duration::from_secs(30));
+    let _ = finish(py, Duration::from_secs(10));
+    assert!(code.is_some(), "core3d ran on for 30 s: {stderr}");
+    assert_ne!(code, Some(0), "{stderr}");
+    assert_eq!(code, Some(1), "an exit by signal would mean a crash: {stderr}");
+    assert!(
+        stderr.contains("`core3d/endless-py/data/relay/frames/a`")
+            && stderr.contains("from machine `py`"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("200000"), "{stderr}");
+}
+
 #[test]
 fn killing_core3d_stops_the_python_process_naming_it() {
     let dir = tempfile::tempdir().unwrap();

@@ -12,6 +12,9 @@ use libfuzzer_sys::fuzz_target;
 #[allow(dead_code)]
 mod wire;
 
+#[path = "../../operators/models/src/messages.rs"]
+mod messages;
+
 fuzz_target!(|bytes: &[u8]| {
     let _ = wire::decode_credit(bytes);
     let payload = match wire::decode_frame(bytes) {
@@ -23,6 +26,7 @@ fuzz_target!(|bytes: &[u8]| {
     let _ = codec::decode::<MaskSet>(payload);
     let _ = codec::decode::<EmbeddedMasks>(payload);
     let _ = codec::decode::<Segments3D>(payload);
+    let _ = codec::decode::<messages::FramedSegments>(payload);
     let _ = codec::decode::<ObjectMap>(payload);
     let _ = codec::decode::<Query>(payload);
     let _ = codec::decode::<QueryAnswer>(payload);

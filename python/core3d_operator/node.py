@@ -272,6 +272,15 @@ class _Receiver:
         return RunError(f"`{self.stream.data}` from machine `{self.stream.producer}`: {message}")
 
 
+def inbound_capacity(streams: int, window: int) -> int:
+    """The node's inbound queue: each stream's window plus 2, as a Rust receiver's FIFO.
+
+    Credit keeps a well-behaved producer to ``window`` samples in flight, so the queue never
+    fills; a producer that ignores credit fills it, and then Zenoh's delivery thread waits on
+    it (the link stalls) instead of this process buffering without bound."""
+    return max(1, streams * (max(1, window) + 2))
+
+
 def _outputs(node: Node, result) -> List[tuple]:
     """(port, message) pairs of what a function returned."""
     if result is None:
@@ -409,7 +418,7 @@ class Runner:
             self.status = session.declare_publisher(
                 status_key(plan.graph, plan.machine), congestion_control=zenoh.CongestionControl.BLOCK
             )
-            self.inbound = queue.Queue()
+            self.inbound = queue.Queue(maxsize=inbound_capacity(len(plan.streams_in), plan.window))
             self.receivers = [
                 _Receiver(session, stream, number, self.inbound, plan.window) for number, stream in enumerate(plan.streams_in)
             ]

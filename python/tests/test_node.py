@@ -107,6 +107,14 @@ def malformed_frame() -> bytes:
     return msgpack.packb(body, use_bin_type=True)
 
 
+class InboundQueueTest(unittest.TestCase):
+    def test_the_inbound_queue_holds_each_stream_s_window_plus_two(self):
+        self.assertEqual(node_module.inbound_capacity(1, 4), 6)
+        self.assertEqual(node_module.inbound_capacity(3, 1), 9)
+        # Never 0 (which queue.Queue takes as unbounded).
+        self.assertEqual(node_module.inbound_capacity(0, 4), 1)
+
+
 class MalformedBodyTest(unittest.TestCase):
     def test_a_malformed_body_is_a_bad_message_naming_the_key_and_the_machine(self):
         calls = []

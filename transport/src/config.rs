@@ -34,6 +34,13 @@ fn endpoints_json(endpoints: &[String]) -> String {
     serde_json::Value::from(endpoints.to_vec()).to_string()
 }
 
+/// The largest message (after reassembly of its fragments) Zenoh accepts on a link:
+/// Zenoh's default `transport/link/rx/max_message_size`, 1 GiB, which core3d keeps (a map or
+/// a frame with its masks is far smaller; a deployment may lower it in `--zenoh-config`). A
+/// larger one is dropped by Zenoh. What a peer that ignores credit can make a receiver hold
+/// is bounded by it: see docs/distributed.md, "What a peer can make a receiver hold".
+pub const MAX_MESSAGE_SIZE: u64 = 1 << 30;
+
 /// core3d's defaults, as (Zenoh key, JSON5 value): peer mode, no scouting, listening nowhere.
 /// They apply to every process; a `--zenoh-config` file overrides only the keys it sets.
 const DEFAULTS: [(&str, &str); 5] = [
@@ -169,6 +176,27 @@ mod tests {
         assert_eq!(
             json(&config, "listen/endpoints"),
             serde_json::json!(["tcp/127.0.0.1:7002"])
+        );
+    }
+
+    /// The bound docs/distributed.md ("What a peer can make a receiver hold") builds on:
+    /// Zenoh's own limit on one reassembled message, which core3d leaves at Zenoh's default.
+    #[test]
+    fn the_largest_message_a_receiver_reassembles_is_zenoh_s_1_gib_default() {
+        let config = NetworkOptions::default().zenoh_config().unwrap();
+        assert_eq!(
+            json(&config, "transport/link/rx/max_message_size"),
+            serde_json::json!(MAX_MESSAGE_SIZE)
+        );
+        let (options, dir) = options_with_file(
+            "limit.json5",
+            "{ transport: { link: { rx: { max_message_size: 67108864 } } } }",
+        );
+        let config = options.zenoh_config().unwrap();
+        std::fs::remove_dir_all(dir).unwrap();
+        assert_eq!(
+            json(&config, "transport/link/rx/max_message_size"),
+            serde_json::json!(67108864)
         );
     }
 
