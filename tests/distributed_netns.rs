@@ -287,25 +287,46 @@ fn two_namespaces_over_a_lossy_delayed_veth_write_the_single_process_map() {
         rtt >= 40.0,
         "the path is not delayed: round trip {rtt:.1} ms"
     );
+    // Both bundled distributed graphs over the same impaired link: the split pipeline and the
+    // back-projector's workers spread over the two namespaces.
+    // A port of its own per run, so the second listener never meets the first's TIME_WAIT.
+    for (graph, port) in [
+        ("graphs/distributed-2.yaml", 7447),
+        ("graphs/distributed-replicas.yaml", 7448),
+    ] {
+        over_the_link(&link, graph, port);
+    }
+    let retransmitted = tcp_retransmissions(&link.a) + tcp_retransmissions(&link.b);
+    eprintln!("TCP segments retransmitted in the namespaces: {retransmitted}");
+    assert!(retransmitted > 0, "TCP saw no loss on the link");
+    if let Some((forwarded, dropped)) = link.relay_counts() {
+        assert!(
+            dropped > 0,
+            "the relay dropped nothing ({forwarded} forwarded)"
+        );
+        assert!(
+            forwarded > 1000,
+            "the runs hardly used the relay: {forwarded} packets"
+        );
+    }
+}
+
+/// Runs `graph` in one process, then as `mapper` (namespace b, listening on `port`) and
+/// `sensor` (namespace a) over the link, and checks the two maps are byte-identical.
+fn over_the_link(link: &Link, graph: &str, port: u16) {
     let dir = tempfile::tempdir().unwrap();
     let (single, mapper) = (dir.path().join("single"), dir.path().join("mapper"));
     let fast = ["--set", "masks.stride=8"];
-    let mut args = vec![
-        "run",
-        "graphs/distributed-2.yaml",
-        "-q",
-        "--out",
-        single.to_str().unwrap(),
-    ];
+    let mut args = vec!["run", graph, "-q", "--out", single.to_str().unwrap()];
     args.extend_from_slice(&fast);
     let (code, stderr, _) = finish(core3d(&args).spawn().unwrap(), Duration::from_secs(240));
     assert_eq!(code, Some(0), "{stderr}");
 
-    let endpoint = format!("tcp/{}:7447", link.address_b);
+    let endpoint = format!("tcp/{}:{port}", link.address_b);
     let side = |machine: &'static str, flag: &'static str, out: &Path| {
         let mut args = vec![
             "run",
-            "graphs/distributed-2.yaml",
+            graph,
             "-q",
             "--machine",
             machine,
@@ -329,29 +350,16 @@ fn two_namespaces_over_a_lossy_delayed_veth_write_the_single_process_map() {
     let (m, m_err, took) = finish(listener, Duration::from_secs(300));
     let (s, s_err, _) = finish(connector, Duration::from_secs(300));
     eprintln!(
-        "two-process run over the impaired link: {:.1} s",
+        "{graph}: two-process run over the impaired link: {:.1} s",
         took.as_secs_f64()
     );
-    let retransmitted = tcp_retransmissions(&link.a) + tcp_retransmissions(&link.b);
-    eprintln!("TCP segments retransmitted in the namespaces: {retransmitted}");
-    assert!(retransmitted > 0, "TCP saw no loss on the link");
-    if let Some((forwarded, dropped)) = link.relay_counts() {
-        assert!(
-            dropped > 0,
-            "the relay dropped nothing ({forwarded} forwarded)"
-        );
-        assert!(
-            forwarded > 1000,
-            "the run hardly used the relay: {forwarded} packets"
-        );
-    }
-    assert_eq!(m, Some(0), "mapper: {m_err}");
-    assert_eq!(s, Some(0), "sensor: {s_err}");
+    assert_eq!(m, Some(0), "{graph}: mapper: {m_err}");
+    assert_eq!(s, Some(0), "{graph}: sensor: {s_err}");
     let expected = std::fs::read(single.join("map.c3d")).unwrap();
     let found = std::fs::read(mapper.join("map.c3d")).expect("the mapper wrote no map.c3d");
     assert!(expected.len() > 1000);
     assert!(
         expected == found,
-        "map.c3d over the veth pair differs from the single-process run"
+        "{graph}: map.c3d over the veth pair differs from the single-process run"
     );
 }

@@ -269,7 +269,11 @@ fn a_message_claiming_100_gb_is_rejected_naming_the_key_and_the_machine() {
     let _ = finish(py, Duration::from_secs(10));
     assert!(code.is_some(), "core3d ran on for 30 s: {stderr}");
     assert_ne!(code, Some(0), "{stderr}");
-    assert_eq!(code, Some(1), "an exit by signal would mean a crash: {stderr}");
+    assert_eq!(
+        code,
+        Some(1),
+        "an exit by signal would mean a crash: {stderr}"
+    );
     assert!(
         stderr.contains("`core3d/endless-py/data/relay/frames/a`")
             && stderr.contains("from machine `py`"),
