@@ -16,8 +16,21 @@ fn run_pair(
     connector: (&str, &Path),
     extra: &[&str],
 ) -> ((Option<i32>, String), (Option<i32>, String)) {
+    run_pair_each(
+        graph,
+        (listener.0, listener.1, extra),
+        (connector.0, connector.1, extra),
+    )
+}
+
+/// [`run_pair`] with each side's own extra arguments.
+fn run_pair_each(
+    graph: &str,
+    listener: (&str, &Path, &[&str]),
+    connector: (&str, &Path, &[&str]),
+) -> ((Option<i32>, String), (Option<i32>, String)) {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let start = |machine: &str, out: &Path, flag: &str| {
+    let start = |machine: &str, out: &Path, flag: &str, extra: &[&str]| {
         let mut args = vec![
             "run",
             graph,
@@ -33,8 +46,8 @@ fn run_pair(
         args.extend_from_slice(extra);
         core3d(&args).spawn().unwrap()
     };
-    let first = start(listener.0, listener.1, "--listen");
-    let second = start(connector.0, connector.1, "--connect");
+    let first = start(listener.0, listener.1, "--listen", listener.2);
+    let second = start(connector.0, connector.1, "--connect", connector.2);
     let limit = Duration::from_secs(240);
     let (a, a_err, _) = finish(first, limit);
     let (b, b_err, _) = finish(second, limit);
@@ -84,6 +97,31 @@ fn two_processes_write_the_single_process_map() {
     );
 }
 
+/// Each receiver announces its own window (its `--capacity`) and each sender obeys the one it
+/// is told: a sensor whose own queues hold 8 feeding a mapper that announces 1 (so the masks
+/// stream runs one message in flight, whatever the sender's capacity) neither stalls nor
+/// loses or reorders a message: the map is the single-process one.
+#[test]
+fn sides_with_different_capacities_write_the_single_process_map() {
+    let dir = tempfile::tempdir().unwrap();
+    let (single, mapper, sensor) = (
+        dir.path().join("single"),
+        dir.path().join("mapper"),
+        dir.path().join("sensor"),
+    );
+    single_process("graphs/distributed-2.yaml", &single, FAST);
+    let mapper_args = [FAST, &["--capacity", "1"][..]].concat();
+    let sensor_args = [FAST, &["--capacity", "8"][..]].concat();
+    let ((m, m_err), (s, s_err)) = run_pair_each(
+        "graphs/distributed-2.yaml",
+        ("mapper", &mapper, &mapper_args),
+        ("sensor", &sensor, &sensor_args),
+    );
+    assert_eq!(m, Some(0), "mapper: {m_err}");
+    assert_eq!(s, Some(0), "sensor: {s_err}");
+    assert_same_map(&single, &mapper);
+}
+
 #[test]
 fn workers_on_two_machines_write_the_single_process_map() {
     let dir = tempfile::tempdir().unwrap();
@@ -102,6 +140,79 @@ fn workers_on_two_machines_write_the_single_process_map() {
     assert_eq!(m, Some(0), "mapper: {m_err}");
     assert_eq!(s, Some(0), "sensor: {s_err}");
     assert_same_map(&single, &mapper);
+}
+
+/// `replicas: {a: 2, b: 1}` with the spread node's producer and consumer on `a`: `b` hosts
+/// one worker and listens too, so that a spy peer connected to both sees every data key
+/// either of them puts on Zenoh.
+const SPREAD_GRAPH: &str = "name: spread\nmachines: [a, b]\nnodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: a\n    params: {count: 150, width: 64, height: 48}\n  - id: masks\n    operator: mask_generator/geometric\n    machine: a\n    inputs: {frames: frames/frames}\n  - id: segments\n    operator: back_projector\n    inputs: {masks: masks/masks}\n    replicas: {a: 2, b: 1}\n  - id: merge\n    operator: merger\n    machine: a\n    inputs: {segments: segments/segments}\n  - id: write\n    operator: map_writer\n    machine: a\n    inputs: {map: merge/map}\n";
+
+/// Only the lanes to and from `b`'s worker cross Zenoh: the deal to `a`'s two workers and
+/// their outputs to `a`'s merger are in-process channels (no key carries them), and the map
+/// is still the single-process one.
+#[test]
+fn same_machine_lanes_of_a_spread_node_stay_in_process() {
+    use std::io::{BufRead, BufReader, Read};
+    let dir = tempfile::tempdir().unwrap();
+    let graph = dir.path().join("spread.yaml");
+    std::fs::write(&graph, SPREAD_GRAPH).unwrap();
+    let graph = graph.to_str().unwrap();
+    let (single, split) = (dir.path().join("single"), dir.path().join("a"));
+    single_process(graph, &single, &[]);
+    let (port_a, port_b) = (free_port(), free_port());
+    let (at_a, at_b) = (
+        format!("tcp/127.0.0.1:{port_a}"),
+        format!("tcp/127.0.0.1:{port_b}"),
+    );
+    let script = distributed_support::root().join("tests/distributed_support/spy.py");
+    let mut spy = distributed_support::python_process(&script, &["spread", &at_a, &at_b])
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut spy_out = BufReader::new(spy.stdout.take().unwrap());
+    let mut ready = String::new();
+    spy_out.read_line(&mut ready).unwrap();
+    assert_eq!(ready.trim(), "READY");
+    let start = |machine: &str, network: &[&str], out: &Path| {
+        let mut args = vec!["run", graph, "-q", "--machine", machine];
+        args.extend_from_slice(network);
+        args.extend_from_slice(&["--peer-timeout", "20", "--out", out.to_str().unwrap()]);
+        core3d(&args).spawn().unwrap()
+    };
+    let a = start("a", &["--listen", &at_a], &split);
+    let b = start(
+        "b",
+        &["--listen", &at_b, "--connect", &at_a],
+        &dir.path().join("b"),
+    );
+    let (a_code, a_err, _) = finish(a, Duration::from_secs(120));
+    let (b_code, b_err, _) = finish(b, Duration::from_secs(120));
+    drop(spy.stdin.take());
+    let mut counts = String::new();
+    spy_out.read_to_string(&mut counts).unwrap();
+    let _ = spy.wait();
+    assert_eq!(a_code, Some(0), "a: {a_err}");
+    assert_eq!(b_code, Some(0), "b: {b_err}");
+    assert_same_map(&single, &split);
+    let counts: std::collections::BTreeMap<String, u64> =
+        serde_json::from_str(counts.trim()).unwrap_or_else(|e| panic!("{e}: {counts}"));
+    let keys: Vec<&str> = counts.keys().map(String::as_str).collect();
+    // Worker 0 of `b` is slot 2 of 3: frames 2, 5, ... 149, i.e. 50 inputs, then the end (51
+    // samples); its outputs add an input-done mark per input (101). The spy may join a moment
+    // after the first samples, hence the margins.
+    assert_eq!(
+        keys,
+        [
+            "core3d/spread/data/segments/masks/b/0",
+            "core3d/spread/data/segments/segments/a/b/0",
+        ],
+        "{counts:?}"
+    );
+    let deal = counts["core3d/spread/data/segments/masks/b/0"];
+    let outputs = counts["core3d/spread/data/segments/segments/a/b/0"];
+    assert!((40..=51).contains(&deal), "{counts:?}");
+    assert!((80..=101).contains(&outputs), "{counts:?}");
 }
 
 /// A graph that runs until killed: blank frames on `a`, dropped on `b`.
@@ -162,6 +273,144 @@ fn the_consumer_notices_a_killed_producer() {
 #[test]
 fn the_producer_notices_a_killed_consumer() {
     kill_one_side("b", "a");
+}
+
+/// Ctrl-C on the consuming machine: it exits 130, and the producer, which would otherwise wait
+/// for credit that never comes, exits 130 within a few seconds naming the interrupted machine.
+#[test]
+fn ctrl_c_on_the_consumer_stops_the_producer_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let graph = endless_graph(dir.path());
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let start = |machine: &str, flag: &str| {
+        core3d(&[
+            "run",
+            graph.to_str().unwrap(),
+            "-q",
+            "--machine",
+            machine,
+            flag,
+            &endpoint,
+            "--out",
+            dir.path().join(machine).to_str().unwrap(),
+        ])
+        .spawn()
+        .unwrap()
+    };
+    let producer = start("a", "--listen");
+    let consumer = start("b", "--connect");
+    std::thread::sleep(Duration::from_secs(3));
+    let interrupted = std::process::Command::new("kill")
+        .args(["-INT", &consumer.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(interrupted.success());
+    let (b, b_err, _) = finish(consumer, Duration::from_secs(10));
+    let (a, a_err, took) = finish(producer, Duration::from_secs(5));
+    assert_eq!(b, Some(130), "consumer: {b_err}");
+    assert!(b_err.contains("interrupted after"), "consumer: {b_err}");
+    assert_eq!(a, Some(130), "producer (after {took:?}): {a_err}");
+    assert!(
+        a_err.contains("machine `b` was interrupted (Ctrl-C) before this machine's streams were taken to the end"),
+        "producer: {a_err}"
+    );
+}
+
+/// Frames on `a`, relayed on `b`, dropped on `c`, until killed.
+const CHAIN_GRAPH: &str = "name: chain\nmachines: [a, b, c]\nnodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: a\n    params: {count: 100000000, width: 64, height: 48}\n  - id: relay\n    operator: util/relay_frames\n    machine: b\n    inputs: {frames: frames/frames}\n  - id: drop\n    operator: util/discard_frames\n    machine: c\n    inputs: {frames: relay/frames}\n";
+
+/// Runs the chain as three processes (`a` and `b` listen, `b` connects to `a`, `c` to `b` and,
+/// with `mesh`, to `a` as well), kills `victim` after 3 s, and gives each survivor's exit code
+/// and stderr.
+fn kill_in_chain(victim: &str, mesh: bool) -> Vec<(String, Option<i32>, String)> {
+    let dir = tempfile::tempdir().unwrap();
+    let graph = dir.path().join("chain.yaml");
+    std::fs::write(&graph, CHAIN_GRAPH).unwrap();
+    let (at_a, at_b) = (
+        format!("tcp/127.0.0.1:{}", free_port()),
+        format!("tcp/127.0.0.1:{}", free_port()),
+    );
+    let mut c_network = vec!["--connect", at_b.as_str()];
+    if mesh {
+        c_network.extend_from_slice(&["--connect", &at_a]);
+    }
+    let networks: [(&str, Vec<&str>); 3] = [
+        ("a", vec!["--listen", &at_a]),
+        ("b", vec!["--listen", &at_b, "--connect", &at_a]),
+        ("c", c_network),
+    ];
+    let mut processes = Vec::new();
+    for (machine, network) in &networks {
+        let out = dir.path().join(machine);
+        let mut args = vec!["run", graph.to_str().unwrap(), "-q", "--machine", machine];
+        args.extend_from_slice(network);
+        args.extend_from_slice(&["--out", out.to_str().unwrap()]);
+        processes.push((machine.to_string(), core3d(&args).spawn().unwrap()));
+    }
+    std::thread::sleep(Duration::from_secs(3));
+    let mut survivors = Vec::new();
+    for (machine, mut process) in processes {
+        if machine == victim {
+            process.kill().unwrap();
+            let _ = process.wait();
+        } else {
+            survivors.push((machine, process));
+        }
+    }
+    survivors
+        .into_iter()
+        .map(|(machine, process)| {
+            let (code, stderr, took) = finish(process, Duration::from_secs(10));
+            assert!(
+                code.is_some(),
+                "`{machine}` still ran 10 s after `{victim}` died"
+            );
+            assert!(took < Duration::from_secs(10), "{took:?}");
+            (machine, code, stderr)
+        })
+        .collect()
+}
+
+fn error_line(stderr: &str) -> &str {
+    stderr
+        .lines()
+        .find(|l| l.starts_with("error: "))
+        .unwrap_or_else(|| panic!("no error line: {stderr}"))
+}
+
+/// Every survivor of an intermediate machine's death names that machine itself, not a
+/// stand-in node of another survivor that saw the same death.
+#[test]
+fn each_survivor_of_a_dead_middle_machine_names_it() {
+    for (machine, code, stderr) in kill_in_chain("b", true) {
+        assert_eq!(code, Some(1), "{machine}: {stderr}");
+        assert!(
+            error_line(&stderr).starts_with(
+                "error: lost machine `b`: its liveliness token `core3d/chain/alive/b` disappeared"
+            ),
+            "{machine}: {stderr}"
+        );
+    }
+}
+
+/// A survivor that is not connected to the dead machine names it through the machine that
+/// saw it die.
+#[test]
+fn a_survivor_out_of_reach_of_the_dead_machine_names_it_through_its_reporter() {
+    let survivors = kill_in_chain("a", false);
+    for (machine, code, stderr) in &survivors {
+        assert_eq!(*code, Some(1), "{machine}: {stderr}");
+        let line = error_line(stderr);
+        match machine.as_str() {
+            "b" => assert!(line.starts_with("error: lost machine `a`"), "b: {stderr}"),
+            _ => assert!(
+                line.starts_with("error: machine `b` reports, on its stream `a>frames.frames`")
+                    && line.contains("lost machine `a`"),
+                "c: {stderr}"
+            ),
+        }
+    }
+    assert_eq!(survivors.len(), 2);
 }
 
 #[test]

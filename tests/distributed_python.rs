@@ -183,6 +183,105 @@ fn killing_the_python_process_stops_core3d_naming_it() {
     assert!(took < Duration::from_secs(10), "{took:?}");
 }
 
+fn interrupt(child: &Child) {
+    let sent = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+}
+
+#[test]
+fn ctrl_c_on_the_python_process_stops_core3d_with_130_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let relay = script(dir.path(), "relay.py", RELAY);
+    let graph = endless_graph(dir.path());
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let core = start_core3d(&graph, "a", &endpoint, &dir.path().join("a"), &[]);
+    let mut py = start_python(&relay, &graph, "relay", &endpoint);
+    std::thread::sleep(Duration::from_secs(4));
+    assert!(
+        py.try_wait().unwrap().is_none(),
+        "the relay ended on its own"
+    );
+    interrupt(&py);
+    let (py_code, py_err, _) = finish(py, Duration::from_secs(10));
+    let (code, stderr, _) = finish(core, Duration::from_secs(10));
+    assert_eq!(py_code, Some(130), "python: {py_err}");
+    assert!(
+        py_err.contains("interrupted (Ctrl-C): machine `py`"),
+        "{py_err}"
+    );
+    assert!(!py_err.contains("Traceback"), "{py_err}");
+    assert_eq!(code, Some(130), "core3d: {stderr}");
+    assert!(
+        stderr.contains("machine `py` was interrupted (Ctrl-C)"),
+        "core3d: {stderr}"
+    );
+}
+
+#[test]
+fn ctrl_c_while_the_python_process_waits_for_its_peers_exits_130_without_a_traceback() {
+    let dir = tempfile::tempdir().unwrap();
+    let relay = script(dir.path(), "relay.py", RELAY);
+    let graph = endless_graph(dir.path());
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    // No core3d side: the relay waits for machine `a` (up to its 20 s peer timeout).
+    let py = start_python(&relay, &graph, "relay", &endpoint);
+    std::thread::sleep(Duration::from_secs(3));
+    interrupt(&py);
+    let (code, stderr, took) = finish(py, Duration::from_secs(10));
+    assert_eq!(code, Some(130), "{stderr}");
+    assert!(stderr.contains("interrupted (Ctrl-C)"), "{stderr}");
+    assert!(!stderr.contains("Traceback"), "{stderr}");
+    assert!(took < Duration::from_secs(10), "{took:?}");
+}
+
+/// A hostile relay: for its first input it sends a `core3d.Frame` whose header claims a
+/// 200000 x 125000 frame (100 GB of depth, 75 GB of colour) with empty buffers.
+const CLAIMS_100_GB: &str = r#"
+from core3d_operator import RawMessage, main, operator
+
+@operator(inputs={"frames": "core3d.Frame"}, outputs={"frames": "core3d.Frame"})
+def relay(frame, context):
+    return RawMessage("core3d.Frame", 1, {
+        "index": 0, "timestamp_s": 0.0, "width": 200000, "height": 125000,
+        "rgb": b"", "depth_m": b"",
+        "camera_to_world": [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        "intrinsics": {"fx": 1.0, "fy": 1.0, "cx": 0.0, "cy": 0.0}, "source": "hostile",
+    })
+
+main(relay)
+"#;
+
+/// A peer's message whose header claims a 100 GB array is rejected with an error naming the
+/// key and the machine it came from. Allocating what it claims (175 GB on a 24 GiB machine)
+/// would abort the process ("memory allocation failed", a signal, no such message).
+#[test]
+fn a_message_claiming_100_gb_is_rejected_naming_the_key_and_the_machine() {
+    let dir = tempfile::tempdir().unwrap();
+    let hostile = script(dir.path(), "hostile.py", CLAIMS_100_GB);
+    let graph = endless_graph(dir.path());
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let core = start_core3d(&graph, "a", &endpoint, &dir.path().join("a"), &[]);
+    let py = start_python(&hostile, &graph, "relay", &endpoint);
+    let (code, stderr, _) = finish(core, Duration::from_secs(30));
+    let _ = finish(py, Duration::from_secs(10));
+    assert!(code.is_some(), "core3d ran on for 30 s: {stderr}");
+    assert_ne!(code, Some(0), "{stderr}");
+    assert_eq!(
+        code,
+        Some(1),
+        "an exit by signal would mean a crash: {stderr}"
+    );
+    assert!(
+        stderr.contains("`core3d/endless-py/data/relay/frames/a`")
+            && stderr.contains("from machine `py`"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("200000"), "{stderr}");
+}
+
 #[test]
 fn killing_core3d_stops_the_python_process_naming_it() {
     let dir = tempfile::tempdir().unwrap();

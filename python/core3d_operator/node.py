@@ -7,11 +7,11 @@ protocol of docs/distributed.md exactly as a core3d process does:
   neighbour whose token disappears before it said ``finished`` ends the run (exit 1);
 - JSON status on ``core3d/<graph>/status/<machine>`` (failed / stopped / finished), and a watch
   on the others': a failure or stop anywhere stops this node too;
-- per input stream, the consumer's credit (``consumed``, a running count), published after each
-  message is handed on and repeated every 200 ms while waiting; ``index`` and end ``count``
+- per input stream, the consumer's credit (``consumed``, a running count, and this node's
+  ``window``), published after each message is handed on and repeated every 200 ms while waiting; ``index`` and end ``count``
   checked, so nothing is lost or reordered silently;
 - per output stream, the producer's rule: sample ``n`` (data or end) is put only once
-  ``n < consumed + window``, with ``Block`` congestion control; at the end an end sample, and
+  ``n < consumed + window`` (the window the receiver announced), with ``Block`` congestion control; at the end an end sample, and
   the node finishes only when the consumer has taken it.
 """
 
@@ -39,6 +39,10 @@ class RunError(Exception):
 
 class Stopped(Exception):
     """Another machine failed or stopped: this node stops without failing itself."""
+
+
+class Interrupted(RunError):
+    """This process got Ctrl-C (SIGINT): it told the others (``interrupted: true``); exit 130."""
 
 
 @dataclass
@@ -153,6 +157,13 @@ class _Peers:
         with self.lock:
             return any(s.get("state") in ("failed", "stopped") for s in self.status.values())
 
+    def interrupted_machine(self) -> Optional[str]:
+        with self.lock:
+            for machine, status in self.status.items():
+                if status.get("state") == "stopped" and status.get("interrupted") is True:
+                    return machine
+        return None
+
     def stopping_machine(self, machine: str) -> bool:
         with self.lock:
             return self.status.get(machine, {}).get("state") in ("failed", "stopped")
@@ -177,8 +188,10 @@ class _Peers:
 class _Sender:
     """The producing end of one output stream, with credit flow control."""
 
-    def __init__(self, session, stream, window: int, peers: _Peers, timeout: float):
-        self.stream, self.window, self.peers, self.timeout = stream, window, peers, timeout
+    def __init__(self, session, stream, peers: _Peers, timeout: float):
+        self.stream, self.peers, self.timeout = stream, peers, timeout
+        # The receiver's window, from its latest credit.
+        self.window = 0
         self.sent = 0
         self.seen = False
         self.consumed = 0
@@ -193,19 +206,20 @@ class _Sender:
     def _on_credit(self, sample):
         with self.cond:
             try:
-                consumed = wire.decode_credit(sample.payload.to_bytes())
+                credit = wire.decode_credit(sample.payload.to_bytes())
                 self.seen = True
-                self.consumed = max(self.consumed, consumed)
+                self.consumed = max(self.consumed, credit.consumed)
+                self.window = credit.window
             except wire.WireError as error:
                 self.bad = self.bad or f"{self.stream.credit}: {error}"
             self.cond.notify_all()
 
-    def _wait(self, needed: int):
+    def _wait(self, ready):
         with self.cond:
             while True:
                 if self.bad:
                     raise RunError(f"bad sample from machine `{self.stream.consumer}`: {self.bad}")
-                if self.seen and self.consumed >= needed:
+                if self.seen and ready():
                     return
                 self.peers.check(self.stream.consumer)
                 if self.peers.stopping_machine(self.stream.consumer):
@@ -218,7 +232,7 @@ class _Sender:
                 self.cond.wait(POLL)
 
     def _put(self, payload: bytes):
-        self._wait(max(self.sent + 1 - self.window, 0))
+        self._wait(lambda: self.sent < self.consumed + self.window)
         self.publisher.put(payload)
         self.sent += 1
 
@@ -228,14 +242,14 @@ class _Sender:
     def finish(self):
         count = self.sent
         self._put(wire.encode_end(count))
-        self._wait(count + 1)
+        self._wait(lambda: self.consumed >= count + 1)
 
 
 class _Receiver:
     """The consuming end of one input stream; samples go to the node's single inbound queue."""
 
-    def __init__(self, session, stream, number: int, inbound: "queue.Queue"):
-        self.stream = stream
+    def __init__(self, session, stream, number: int, inbound: "queue.Queue", window: int):
+        self.stream, self.window = stream, window
         self.consumed = 0
         self.ended = False
         self.last_credit = None
@@ -247,7 +261,7 @@ class _Receiver:
         )
 
     def publish_credit(self):
-        self.credit.put(wire.encode_credit(self.consumed))
+        self.credit.put(wire.encode_credit(self.consumed, self.window))
         self.last_credit = time.monotonic()
 
     def refresh(self):
@@ -256,6 +270,15 @@ class _Receiver:
 
     def bad(self, message: str) -> RunError:
         return RunError(f"`{self.stream.data}` from machine `{self.stream.producer}`: {message}")
+
+
+def inbound_capacity(streams: int, window: int) -> int:
+    """The node's inbound queue: each stream's window plus 2, as a Rust receiver's FIFO.
+
+    Credit keeps a well-behaved producer to ``window`` samples in flight, so the queue never
+    fills; a producer that ignores credit fills it, and then Zenoh's delivery thread waits on
+    it (the link stalls) instead of this process buffering without bound."""
+    return max(1, streams * (max(1, window) + 2))
 
 
 def _outputs(node: Node, result) -> List[tuple]:
@@ -332,6 +355,9 @@ class Runner:
 
     def _loop(self):
         types = self.node.inputs
+        # The seq of the last input message: what finish() emits carries the one after it, as
+        # a built-in node's end-of-stream output does (the merger's map: the frame count).
+        last_seq = None
         while not all(r.ended for r in self.receivers):
             for receiver in self.receivers:
                 if not receiver.ended:
@@ -362,16 +388,17 @@ class Runner:
             for port in receiver.stream.ports:
                 try:
                     message = codec.decode(bytes(frame.payload), types[port])
-                except codec.CodecError as error:
+                except (codec.CodecError, ValueError, TypeError) as error:
                     raise receiver.bad(f"frame {frame.seq}: {error}") from None
                 context = Context(port, frame.seq, self.plan.node, self.plan.machine, self.plan.config)
                 self._emit(self._call(self.node.process, frame.seq, message, context), frame.seq)
+            last_seq = frame.seq if last_seq is None else max(last_seq, frame.seq)
             receiver.consumed += 1
             receiver.publish_credit()
         if self.node.finish is not None:
-            context = Context("", 0, self.plan.node, self.plan.machine, self.plan.config)
-            # Messages emitted at the end carry the seq after the last input's.
-            self._emit(self._call(self.node.finish, None, context), 0)
+            end_seq = 0 if last_seq is None else last_seq + 1
+            context = Context("", end_seq, self.plan.node, self.plan.machine, self.plan.config)
+            self._emit(self._call(self.node.finish, None, context), end_seq)
         for senders in self.senders.values():
             for sender in senders:
                 sender.finish()
@@ -391,24 +418,34 @@ class Runner:
             self.status = session.declare_publisher(
                 status_key(plan.graph, plan.machine), congestion_control=zenoh.CongestionControl.BLOCK
             )
-            self.inbound = queue.Queue()
+            self.inbound = queue.Queue(maxsize=inbound_capacity(len(plan.streams_in), plan.window))
             self.receivers = [
-                _Receiver(session, stream, number, self.inbound) for number, stream in enumerate(plan.streams_in)
+                _Receiver(session, stream, number, self.inbound, plan.window) for number, stream in enumerate(plan.streams_in)
             ]
             self.senders = {port: [] for port in plan.outputs}
             for stream in plan.streams_out:
-                self.senders[stream.port].append(_Sender(session, stream, plan.window, self.peers, self.timeout))
+                self.senders[stream.port].append(_Sender(session, stream, self.peers, self.timeout))
             self._token = session.liveliness().declare_token(alive_key(plan.graph, plan.machine))
-            self.peers.wait_for(plan.neighbours, self.timeout)
             try:
+                self.peers.wait_for(plan.neighbours, self.timeout)
                 self._loop()
             except Stopped:
                 self._status("stopped")
                 failure = self._remote_failure()
-                raise failure or RunError("stopped: another machine stopped the run")
+                if failure is not None:
+                    raise failure from None
+                interrupted = self.peers.interrupted_machine()
+                if interrupted is not None:
+                    raise RunError(
+                        f"machine `{interrupted}` was interrupted (Ctrl-C) before this machine's streams "
+                        "were taken to the end; this machine stopped too"
+                    ) from None
+                raise RunError("stopped: another machine stopped the run") from None
             except KeyboardInterrupt:
-                self._status("stopped")
-                raise RunError("interrupted") from None
+                self._status("stopped", interrupted=True)
+                raise Interrupted(
+                    f"interrupted (Ctrl-C): machine `{plan.machine}` stopped and told the others"
+                ) from None
             except RunError:
                 failure = self._remote_failure()
                 if failure is not None:
@@ -467,7 +504,7 @@ def main(node: Node, argv=None, description: Optional[str] = None) -> None:
     parser.add_argument("--peer-timeout", type=peer_timeout_seconds, default=30.0, metavar="SECONDS",
                         help="how long to wait for a machine that has not appeared (default 30)")
     parser.add_argument("--capacity", type=int, metavar="N",
-                        help="the credit window, if the core3d processes run with --capacity N")
+                        help="the credit window this node announces on its inputs (default: the graph's channel_capacity)")
     args = parser.parse_args(argv)
     # Zenoh's own log: warnings and errors only, unless RUST_LOG says otherwise.
     zenoh.init_log_from_env_or("error")
@@ -477,6 +514,13 @@ def main(node: Node, argv=None, description: Optional[str] = None) -> None:
     except GraphError as error:
         print(f"error: {error}", file=sys.stderr)
         sys.exit(2)
+    except Interrupted as error:
+        print(f"error: {error}", file=sys.stderr)
+        sys.exit(130)
     except RunError as error:
         print(f"error: {error}", file=sys.stderr)
         sys.exit(1)
+    except KeyboardInterrupt:
+        # Ctrl-C before the session was open or while it closed: nothing to tell the others.
+        print("error: interrupted (Ctrl-C)", file=sys.stderr)
+        sys.exit(130)

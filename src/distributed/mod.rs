@@ -6,6 +6,7 @@
 
 pub mod cli;
 pub mod external;
+mod lanes;
 pub mod partition;
 mod remote;
 
@@ -16,7 +17,9 @@ use crate::graph::Graph;
 use crate::runtime::{self, FailureHook, RunError, RunOptions, RunReport};
 use core3d_api::{BuildContext, NodeInstance, OperatorDescriptor, PortSpec};
 use core3d_transport::Peer;
+use lanes::{InLane, LocalReceiver, OutLane};
 use partition::{Incoming, Outgoing, Slot, Spread, SpreadOutput, StandIns};
+use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
@@ -35,10 +38,25 @@ pub enum DistributedError {
         failure: RemoteFailure,
         report: Box<RunReport>,
     },
+    /// A stream of another machine failed (it lost its own peer, or got a bad sample): what
+    /// that machine saw, e.g. the death of a machine this one is not connected to.
+    #[error("machine `{}` reports, on its stream `{}`{}: {}", failure.machine, failure.node, failure.frame.map(|f| format!(" at frame {f}")).unwrap_or_default(), failure.message)]
+    RemoteStream {
+        failure: RemoteFailure,
+        report: Box<RunReport>,
+    },
     /// Another machine disappeared mid-run.
     #[error("{lost}")]
     PeerLost {
         lost: TransportError,
+        report: Box<RunReport>,
+    },
+    /// A consumer stopped before it took everything this machine sent it because machine
+    /// `machine` was interrupted (Ctrl-C there); this machine stopped too (exit 130, like the
+    /// interrupted one).
+    #[error("machine `{machine}` was interrupted (Ctrl-C) before this machine's streams were taken to the end; this machine stopped too")]
+    PeerInterrupted {
+        machine: String,
         report: Box<RunReport>,
     },
 }
@@ -49,7 +67,9 @@ impl DistributedError {
         match self {
             DistributedError::Run(RunError::NodeFailed { report, .. })
             | DistributedError::RemoteFailed { report, .. }
-            | DistributedError::PeerLost { report, .. } => Some(report),
+            | DistributedError::RemoteStream { report, .. }
+            | DistributedError::PeerLost { report, .. }
+            | DistributedError::PeerInterrupted { report, .. } => Some(report),
             _ => None,
         }
     }
@@ -68,11 +88,14 @@ pub fn run_on_machine(
         graph,
         peer: &peer,
         options,
-        // A remote stream holds as many messages in flight as a local channel.
+        // A remote stream holds as many messages in flight as a local channel of the receiving
+        // machine: each receiver announces this window, and the sender obeys it.
         window: options
             .channel_capacity
             .unwrap_or(graph.channel_capacity)
             .max(1) as u64,
+        deal_lanes: HashMap::new(),
+        output_lanes: HashMap::new(),
     };
     let local = partition::local_graph(graph, &plan, &mut stand_ins)?;
     peer.wait_for(&plan.neighbours)?;
@@ -99,7 +122,12 @@ pub fn run_on_machine(
     let watcher = announce_stop(peer.clone(), options.stop.clone(), finished.clone());
     let result = runtime::run(&local, &run_options);
     finished.store(true, Ordering::SeqCst);
-    let _ = watcher.join();
+    let announced = watcher.join().unwrap_or(false);
+    // A stop that came just before the end of the run still reaches the others: a producer
+    // waiting for this machine's credit must not wait for ever.
+    if !announced && options.stop.is_stop_requested() {
+        publish_stopped(&peer, &options.stop);
+    }
     drop(run_options);
 
     let report = match &result {
@@ -107,12 +135,8 @@ pub fn run_on_machine(
         Err(RunError::NodeFailed { report, .. }) => (**report).clone(),
         Err(_) => return result.map_err(DistributedError::from),
     };
-    if let Some(failure) = peer.remote_failure() {
-        return Err(DistributedError::RemoteFailed {
-            failure,
-            report: Box::new(report),
-        });
-    }
+    // A death this machine saw itself comes first: another machine's report of the same death
+    // (a stand-in of its own that lost the peer) would name the wrong node and machine.
     if result.is_err() {
         if let Some(machine) = peer.lost_machines().into_iter().next() {
             return Err(DistributedError::PeerLost {
@@ -124,7 +148,39 @@ pub fn run_on_machine(
             });
         }
     }
-    if result.is_ok() {
+    if let Some(failure) = peer.remote_failure() {
+        let report = Box::new(report);
+        return Err(if failure.kind.starts_with(remote::KIND_PREFIX) {
+            DistributedError::RemoteStream { failure, report }
+        } else {
+            DistributedError::RemoteFailed { failure, report }
+        });
+    }
+    // A machine interrupted mid-stream that then left fails the streams waiting on it (they
+    // must not hang), but its Ctrl-C is what to report, with its exit status.
+    if result.is_err() && !options.stop.is_interrupted() {
+        if let Some(machine) = peer.interrupted_machine() {
+            return Err(DistributedError::PeerInterrupted {
+                machine,
+                report: Box::new(report),
+            });
+        }
+    }
+    // A peer's stop only ends this machine's sources, and whether that came before or after
+    // this machine's streams ended is a race: the run counts as interrupted here only when this
+    // machine was interrupted itself (its own Ctrl-C), or when a stopped consumer left some of
+    // what it sent undelivered, so the exit status does not depend on it.
+    let interrupted_here = options.stop.is_interrupted();
+    if result.is_ok() && !interrupted_here && peer.cut_short_by().is_some() {
+        if let Some(machine) = peer.interrupted_machine() {
+            return Err(DistributedError::PeerInterrupted {
+                machine,
+                report: Box::new(report),
+            });
+        }
+    }
+    // A machine that was stopped did not run every node to the end: it stays `stopped`.
+    if result.is_ok() && !options.stop.is_stop_requested() {
         let status = PeerStatus::Finished {
             machine: machine.to_string(),
         };
@@ -132,10 +188,6 @@ pub fn run_on_machine(
             tracing::warn!("cannot announce the end of the run: {error}");
         }
     }
-    // A peer's stop only ends this machine's sources, and whether that came before or after
-    // this machine's streams ended is a race: the run counts as interrupted here only when this
-    // machine was interrupted itself (its own Ctrl-C), so the exit status does not depend on it.
-    let interrupted_here = options.stop.is_interrupted();
     result
         .map(|mut report| {
             report.stopped_early &= interrupted_here;
@@ -144,15 +196,45 @@ pub fn run_on_machine(
         .map_err(DistributedError::from)
 }
 
-/// Declares the remote streams of one machine's stand-in nodes on its Zenoh session.
+/// Declares the remote streams of one machine's stand-in nodes on its Zenoh session, and
+/// joins the lanes of spread nodes that stay on this machine with in-process channels.
 struct Streams<'a> {
     graph: &'a Graph,
     peer: &'a Peer,
     options: &'a RunOptions,
     window: u64,
+    /// The receiving ends of in-process deal lanes, by (spread node, slot), until the worker
+    /// input takes them.
+    deal_lanes: HashMap<(usize, usize), LocalReceiver>,
+    /// The receiving ends of in-process worker output lanes, by (spread node, slot, spread
+    /// output), until the gather takes them.
+    output_lanes: HashMap<(usize, usize, usize), LocalReceiver>,
 }
 
 impl Streams<'_> {
+    fn here(&self) -> &str {
+        self.peer.machine()
+    }
+
+    /// An in-process lane's receiving end that a stand-in built earlier left in `lanes`.
+    fn take_lane<K: std::hash::Hash + Eq>(
+        &self,
+        lanes: &mut HashMap<K, LocalReceiver>,
+        key: K,
+        spread: &Spread,
+        what: &str,
+    ) -> Result<LocalReceiver, DistributedError> {
+        let node = &self.graph.nodes[spread.node];
+        lanes.remove(&key).ok_or_else(|| {
+            RunError::Build {
+                node: node.id.clone(),
+                kind: node.descriptor.kind.clone(),
+                message: format!("the in-process {what} lane was not built"),
+            }
+            .into()
+        })
+    }
+
     fn output(&self, node: usize, port: usize) -> PortSpec {
         self.graph.nodes[node].descriptor.outputs[port].clone()
     }
@@ -198,22 +280,27 @@ impl StandIns for Streams<'_> {
         let port = self.output(stream.from, stream.from_port);
         let id = &self.graph.nodes[stream.from].id;
         let path = [id.as_str(), port.name, stream.consumer.as_str()];
-        let sender = self.peer.sender(&path, &stream.consumer, self.window)?;
+        let sender = self.peer.sender(&path, &stream.consumer)?;
         Ok(remote::sender(port, sender, &stream.consumer))
     }
 
     fn deal(&mut self, spread: &Spread) -> Result<OperatorDescriptor, DistributedError> {
         let node = &self.graph.nodes[spread.node];
-        let senders = spread
-            .slots
-            .iter()
-            .map(|slot| {
+        let mut lanes = Vec::new();
+        for (index, slot) in spread.slots.iter().enumerate() {
+            if slot.machine == self.here() {
+                let (sender, receiver) = lanes::local(self.window);
+                self.deal_lanes.insert((spread.node, index), receiver);
+                lanes.push(OutLane::Local(sender));
+            } else {
                 let path = self.deal_path(spread, slot);
-                self.peer.sender(&chunks(&path), &slot.machine, self.window)
-            })
-            .collect::<Result<Vec<_>, _>>()?;
+                lanes.push(OutLane::Remote(Box::new(
+                    self.peer.sender(&chunks(&path), &slot.machine)?,
+                )));
+            }
+        }
         let port = node.descriptor.inputs[spread.to_port].clone();
-        Ok(remote::deal(port, senders, &node.id))
+        Ok(remote::deal(port, lanes, &node.id))
     }
 
     fn worker_input(
@@ -222,12 +309,27 @@ impl StandIns for Streams<'_> {
         slot: usize,
     ) -> Result<OperatorDescriptor, DistributedError> {
         let node = &self.graph.nodes[spread.node];
-        let path = self.deal_path(spread, &spread.slots[slot]);
-        let receiver = self
-            .peer
-            .receiver(&chunks(&path), &spread.producer, self.window)?;
+        let lane = if spread.producer == self.here() {
+            let mut pending = std::mem::take(&mut self.deal_lanes);
+            let receiver = self.take_lane(&mut pending, (spread.node, slot), spread, "deal");
+            self.deal_lanes = pending;
+            InLane::Local {
+                receiver: receiver?,
+                from: format!("the deal of `{}`", node.id),
+            }
+        } else {
+            let path = self.deal_path(spread, &spread.slots[slot]);
+            InLane::Remote {
+                receiver: Box::new(self.peer.receiver(
+                    &chunks(&path),
+                    &spread.producer,
+                    self.window,
+                )?),
+                producer: spread.producer.clone(),
+            }
+        };
         let port = node.descriptor.inputs[spread.to_port].clone();
-        Ok(remote::receiver(port, receiver, &spread.producer))
+        Ok(remote::worker_input(port, lane))
     }
 
     fn worker(
@@ -255,13 +357,18 @@ impl StandIns for Streams<'_> {
             }
             Err(error) => return Err(build_error(error.to_string()).into()),
         };
-        let mut streams: Vec<Vec<_>> = descriptor.outputs.iter().map(|_| Vec::new()).collect();
-        for output in &spread.outputs {
-            let path = self.worker_path(spread, &spread.slots[slot], output);
-            let sender = self
-                .peer
-                .sender(&chunks(&path), &output.consumer, self.window)?;
-            streams[output.port].push(sender);
+        let mut lanes: Vec<Vec<_>> = descriptor.outputs.iter().map(|_| Vec::new()).collect();
+        for (index, output) in spread.outputs.iter().enumerate() {
+            if output.consumer == self.here() {
+                let (sender, receiver) = lanes::local(self.window);
+                self.output_lanes
+                    .insert((spread.node, slot, index), receiver);
+                lanes[output.port].push(OutLane::Local(sender));
+            } else {
+                let path = self.worker_path(spread, &spread.slots[slot], output);
+                let sender = self.peer.sender(&chunks(&path), &output.consumer)?;
+                lanes[output.port].push(OutLane::Remote(Box::new(sender)));
+            }
         }
         let input = descriptor.inputs[spread.to_port].clone();
         Ok(remote::worker(
@@ -269,7 +376,7 @@ impl StandIns for Streams<'_> {
             operator,
             input,
             descriptor.outputs.clone(),
-            streams,
+            lanes,
         ))
     }
 
@@ -278,45 +385,62 @@ impl StandIns for Streams<'_> {
         spread: &Spread,
         output: usize,
     ) -> Result<OperatorDescriptor, DistributedError> {
-        let output = &spread.outputs[output];
-        let receivers = spread
-            .slots
-            .iter()
-            .map(|slot| {
+        let index = output;
+        let output = &spread.outputs[index];
+        let id = &self.graph.nodes[spread.node].id;
+        let mut lanes = Vec::new();
+        for (slot_index, slot) in spread.slots.iter().enumerate() {
+            if slot.machine == self.here() {
+                let mut pending = std::mem::take(&mut self.output_lanes);
+                let key = (spread.node, slot_index, index);
+                let receiver = self.take_lane(&mut pending, key, spread, "worker output");
+                self.output_lanes = pending;
+                lanes.push(InLane::Local {
+                    receiver: receiver?,
+                    from: format!("worker {} of `{id}` on this machine", slot.index),
+                });
+            } else {
                 let path = self.worker_path(spread, slot, output);
-                let receiver = self
-                    .peer
-                    .receiver(&chunks(&path), &slot.machine, self.window)?;
-                Ok((receiver, slot.machine.clone()))
-            })
-            .collect::<Result<Vec<_>, TransportError>>()?;
+                lanes.push(InLane::Remote {
+                    receiver: Box::new(self.peer.receiver(
+                        &chunks(&path),
+                        &slot.machine,
+                        self.window,
+                    )?),
+                    producer: slot.machine.clone(),
+                });
+            }
+        }
         let port = self.output(spread.node, output.port);
-        Ok(remote::gather(
-            port,
-            receivers,
-            &self.graph.nodes[spread.node].id,
-        ))
+        Ok(remote::gather(port, lanes, id))
     }
 }
 
-/// Tells the other machines when this one is asked to stop (Ctrl-C, or a failure anywhere).
+fn publish_stopped(peer: &Peer, stop: &runtime::StopHandle) {
+    let status = PeerStatus::Stopped {
+        machine: peer.machine().to_string(),
+        interrupted: stop.is_interrupted(),
+    };
+    if let Err(error) = peer.publish_status(&status) {
+        tracing::warn!("cannot announce the stop: {error}");
+    }
+}
+
+/// Tells the other machines when this one is asked to stop (Ctrl-C, or a failure anywhere);
+/// `true` when it did.
 fn announce_stop(
     peer: Arc<Peer>,
     stop: runtime::StopHandle,
     finished: Arc<AtomicBool>,
-) -> std::thread::JoinHandle<()> {
+) -> std::thread::JoinHandle<bool> {
     std::thread::spawn(move || {
         while !finished.load(Ordering::SeqCst) {
             if stop.is_stop_requested() {
-                let status = PeerStatus::Stopped {
-                    machine: peer.machine().to_string(),
-                };
-                if let Err(error) = peer.publish_status(&status) {
-                    tracing::warn!("cannot announce the stop: {error}");
-                }
-                return;
+                publish_stopped(&peer, &stop);
+                return true;
             }
             std::thread::sleep(Duration::from_millis(50));
         }
+        false
     })
 }
