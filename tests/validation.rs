@@ -90,3 +90,102 @@ fn the_shipped_graphs_validate() {
         }
     }
 }
+
+/// A frames -> masks -> back_projector -> merger -> writers graph with the given params lines
+/// under the back-projector and the scene writer.
+fn scene_graph(projector_params: &str, scene_params: &str) -> String {
+    format!(
+        "name: linked
+nodes:
+  - id: frames
+    operator: frame_source/replica
+    params:
+      path: examples/data/replica-office0-4f
+  - id: masks
+    operator: mask_generator/geometric
+    inputs:
+      frames: frames/frames
+  - id: segments
+    operator: back_projector
+    inputs:
+      masks: masks/masks
+{projector_params}
+  - id: merge
+    operator: merger
+    inputs:
+      segments: segments/segments
+  - id: write
+    operator: map_writer
+    inputs:
+      map: merge/map
+  - id: scene
+    operator: scene_writer
+    inputs:
+      frames: frames/frames
+{scene_params}
+"
+    )
+}
+
+fn scene_voxel(text: &str) -> Result<f64, Vec<String>> {
+    let spec = core3d::graph::parse_graph(text, std::path::Path::new("linked.yaml")).unwrap();
+    match validate(&spec, &Registry::builtin()) {
+        Ok(graph) => {
+            let scene = &graph.nodes[graph.node_index("scene").unwrap()];
+            Ok(scene.params["voxel_size"].as_f64().unwrap())
+        }
+        Err(error) => Err(error.diagnostics().iter().map(|d| d.to_string()).collect()),
+    }
+}
+
+#[test]
+fn the_scene_writer_follows_the_back_projectors_voxel_size() {
+    // Neither sets it: the back-projector's default (0.01 m).
+    let voxel = scene_voxel(&scene_graph("", "")).unwrap();
+    assert!((voxel - 0.01).abs() < 1e-7, "{voxel}");
+    // The back-projector sets it: the scene writer takes it.
+    let voxel = scene_voxel(&scene_graph("    params:\n      voxel_size: 0.03", "")).unwrap();
+    assert!((voxel - 0.03).abs() < 1e-7, "{voxel}");
+    // Both set the same value: accepted.
+    let voxel = scene_voxel(&scene_graph(
+        "    params:\n      voxel_size: 0.03",
+        "    params:\n      voxel_size: 0.03",
+    ))
+    .unwrap();
+    assert!((voxel - 0.03).abs() < 1e-7, "{voxel}");
+}
+
+#[test]
+fn a_scene_voxel_size_other_than_the_back_projectors_is_rejected_naming_both_nodes() {
+    let problems =
+        scene_voxel(&scene_graph("", "    params:\n      voxel_size: 0.05")).unwrap_err();
+    assert_eq!(problems.len(), 1, "{problems:#?}");
+    let problem = &problems[0];
+    for part in [
+        "`scene`",
+        "`segments`",
+        "0.05",
+        "0.01",
+        "back_projector",
+        "linked.yaml:",
+    ] {
+        assert!(problem.contains(part), "no {part} in {problem}");
+    }
+    // Two back-projectors that disagree leave the scene writer nothing to follow.
+    let mut text = scene_graph("    params:\n      voxel_size: 0.02", "");
+    text.push_str(
+        "  - id: segments_b
+    operator: back_projector
+    params:
+      voxel_size: 0.04
+    inputs:
+      masks: masks/masks
+",
+    );
+    let problems = scene_voxel(&text).unwrap_err();
+    let joined = problems.join("\n");
+    assert!(
+        joined.contains("`segments`") && joined.contains("`segments_b`") && joined.contains("0.04"),
+        "{joined}"
+    );
+}

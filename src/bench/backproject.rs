@@ -4,7 +4,7 @@
 //! the path a user would otherwise take, ConceptGraphs' per-mask Open3D `voxel_down_sample` +
 //! `cluster_dbscan` with the same voxel size, eps and min points. The Open3D side runs in a
 //! Python that has `open3d` (PyPI `open3d-cpu`, which needs Debian's `libusb-1.0-0`), named by
-//! `CORE3D_OPEN3D_PYTHON`; without it the report says so. It is handed the lifted points
+//! `CORE3D_OPEN3D_PYTHON`; without it (unset, a path that does not run, or a Python lacking `open3d`) the report says "Open3D absent" and why, and the core3d rows stand. It is handed the lifted points
 //! (lifting and colours are not timed there, which favours it).
 
 use super::machine;
@@ -215,27 +215,72 @@ pub fn run() -> Result<String> {
         core3d / lift,
         met(core3d / lift <= 10.0)
     );
-    match std::env::var_os(OPEN3D_PYTHON_VAR).map(PathBuf::from) {
-        None => {
-            let _ = writeln!(
-                text,
-                "  baseline: Open3D (ConceptGraphs path) not run: set {OPEN3D_PYTHON_VAR} to a Python with open3d (pip install open3d-cpu; apt-get install libusb-1.0-0)"
-            );
+    let python = std::env::var_os(OPEN3D_PYTHON_VAR).map(PathBuf::from);
+    text.push_str(&open3d_row(
+        python.as_deref(),
+        &lifted_points,
+        &params,
+        core3d,
+    ));
+    Ok(text)
+}
+
+/// Why `python` cannot run the Open3D reference (it does not start, or has no `open3d`), or
+/// `None` when it can.
+fn open3d_absent(python: &Path) -> Option<String> {
+    match std::process::Command::new(python)
+        .args(["-c", "import open3d"])
+        .output()
+    {
+        Err(error) => Some(format!("cannot run {}: {error}", python.display())),
+        Ok(output) if !output.status.success() => {
+            let stderr = String::from_utf8_lossy(&output.stderr);
+            let reason = stderr
+                .trim()
+                .lines()
+                .last()
+                .unwrap_or("no message")
+                .to_owned();
+            Some(format!(
+                "{} cannot import open3d: {reason}",
+                python.display()
+            ))
         }
-        Some(python) => {
-            let report = open3d_reference(&python, &lifted_points, &params)?;
+        Ok(_) => None,
+    }
+}
+
+/// The report's Open3D row: the measured ratio, or why the reference did not run. An absent
+/// or broken Open3D never stops the bench: the core3d rows above stand on their own.
+fn open3d_row(
+    python: Option<&Path>,
+    lifted: &[Vec<Vec<f32>>],
+    params: &BackProjectorParams,
+    core3d_ms: f64,
+) -> String {
+    let Some(python) = python else {
+        return format!(
+            "  baseline: Open3D absent (ConceptGraphs path not run): set {OPEN3D_PYTHON_VAR} to a Python with open3d (pip install open3d-cpu; apt-get install libusb-1.0-0)\n"
+        );
+    };
+    if let Some(reason) = open3d_absent(python) {
+        return format!(
+            "  baseline: Open3D absent (ConceptGraphs path not run): {reason} ({OPEN3D_PYTHON_VAR}; pip install open3d-cpu; apt-get install libusb-1.0-0)\n"
+        );
+    }
+    match open3d_reference(python, lifted, params) {
+        Err(error) => format!("  baseline: Open3D reference FAILED: {error:#}\n"),
+        Ok(report) => {
             let open3d = median(report.frames.iter().map(|f| f.seconds * 1e3).collect());
             let segments: usize = report.frames.iter().map(|f| f.segments).sum();
-            let _ = writeln!(
-                text,
-                "  baseline: Open3D {} voxel_down_sample + cluster_dbscan {open3d:>9.1} ms/frame p50  ({segments} segments)   Open3D/core3d = {:.1}x (target >= 10: {})",
+            format!(
+                "  baseline: Open3D {} voxel_down_sample + cluster_dbscan {open3d:>9.1} ms/frame p50  ({segments} segments)   Open3D/core3d = {:.1}x (target >= 10: {})\n",
                 report.version,
-                open3d / core3d,
-                met(open3d / core3d >= 10.0)
-            );
+                open3d / core3d_ms,
+                met(open3d / core3d_ms >= 10.0)
+            )
         }
     }
-    Ok(text)
 }
 
 fn met(yes: bool) -> &'static str {
@@ -243,5 +288,67 @@ fn met(yes: bool) -> &'static str {
         "met"
     } else {
         "NOT met"
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn one_cloud() -> Vec<Vec<Vec<f32>>> {
+        vec![vec![vec![0.0, 0.0, 1.0, 0.01, 0.0, 1.0]]]
+    }
+
+    #[test]
+    fn a_missing_python_reads_as_open3d_absent() {
+        let path = Path::new("/nonexistent/core3d-test/python");
+        let row = open3d_row(
+            Some(path),
+            &one_cloud(),
+            &BackProjectorParams::default(),
+            1.0,
+        );
+        assert!(row.contains("Open3D absent"), "{row}");
+        assert!(
+            row.contains("cannot run /nonexistent/core3d-test/python"),
+            "{row}"
+        );
+    }
+
+    #[test]
+    fn a_python_without_open3d_reads_as_open3d_absent() {
+        let python = std::env::var_os("CORE3D_PYTHON")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python"));
+        assert!(
+            python.exists(),
+            "no Python at {}: run scripts/setup",
+            python.display()
+        );
+        let probe = std::process::Command::new(&python)
+            .args(["-c", "import open3d"])
+            .status()
+            .expect("the setup venv's python runs");
+        assert!(
+            !probe.success(),
+            "this test needs a Python without open3d; {} has it",
+            python.display()
+        );
+        let row = open3d_row(
+            Some(&python),
+            &one_cloud(),
+            &BackProjectorParams::default(),
+            1.0,
+        );
+        assert!(row.contains("Open3D absent"), "{row}");
+        assert!(row.contains("cannot import open3d"), "{row}");
+        assert!(row.contains("open3d"), "{row}");
+    }
+
+    #[test]
+    fn no_variable_reads_as_open3d_absent() {
+        let row = open3d_row(None, &one_cloud(), &BackProjectorParams::default(), 1.0);
+        assert!(row.contains("Open3D absent"), "{row}");
+        assert!(row.contains(OPEN3D_PYTHON_VAR), "{row}");
     }
 }

@@ -3,6 +3,7 @@
 
 mod diagnostic;
 mod dot;
+mod linked;
 mod overrides;
 mod placement;
 mod spec;

@@ -139,6 +139,10 @@ pub fn validate(spec: &GraphSpec, registry: &Registry) -> Result<Graph, GraphErr
     for (location, node, message) in super::placement::check(spec, &descriptors) {
         checker.report(&location, node.as_deref(), message);
     }
+    let (fills, mismatches) = super::linked::resolve(spec, &descriptors);
+    for (location, node, message) in mismatches {
+        checker.report(&location, node.as_deref(), message);
+    }
 
     if !checker.diagnostics.is_empty() {
         let mut diagnostics = checker.diagnostics;
@@ -156,14 +160,18 @@ pub fn validate(spec: &GraphSpec, registry: &Registry) -> Result<Graph, GraphErr
         .iter()
         .filter_map(|&old| {
             let node = &spec.nodes[old];
+            let mut params: Map<String, Value> = node
+                .params
+                .iter()
+                .map(|(name, value)| (name.clone(), value.value.clone()))
+                .collect();
+            for fill in fills.iter().filter(|fill| fill.node == old) {
+                params.insert(fill.param.to_string(), fill.value.clone());
+            }
             descriptors[old].map(|descriptor| Node {
                 id: node.id.clone(),
                 descriptor: descriptor.clone(),
-                params: node
-                    .params
-                    .iter()
-                    .map(|(name, value)| (name.clone(), value.value.clone()))
-                    .collect(),
+                params,
                 replicas: node.replicas,
                 machine: node.machine.clone(),
                 replicas_by_machine: node.replicas_by_machine.clone(),

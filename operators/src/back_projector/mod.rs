@@ -19,6 +19,8 @@ pub struct BackProjectorParams {
     pub dbscan_min_points: usize,
     pub min_segment_points: usize,
     pub touch_through_invalid_depth: bool,
+    pub require_occluder: bool,
+    pub occluder_margin_eps: f32,
 }
 
 impl Default for BackProjectorParams {
@@ -29,6 +31,8 @@ impl Default for BackProjectorParams {
             dbscan_min_points: 10,
             min_segment_points: 50,
             touch_through_invalid_depth: true,
+            require_occluder: true,
+            occluder_margin_eps: 0.25,
         }
     }
 }
@@ -55,12 +59,25 @@ impl Params for BackProjectorParams {
             "touch_through_invalid_depth",
             "pieces of a mask joined by a run of its invalid-depth pixels (object edges) count as touching, i.e. split by depth, not cut by an occluder",
         ),
+        (
+            "require_occluder",
+            "pieces of a mask that do not touch count as cut by an occluder only if, between their nearest pixels, some pixel is in front of both (by occluder_margin_eps); otherwise they count as touching (split by depth: a vase in front of a couch, whatever lies between them)",
+        ),
+        (
+            "occluder_margin_eps",
+            "how far in front of both pieces (in units of dbscan_eps) a pixel between them must be to count as an occluder",
+        ),
     ];
 
     fn check(&self) -> Vec<ParamProblem> {
         let mut problems = Vec::new();
         require_non_negative(&mut problems, "voxel_size", self.voxel_size as f64);
         require_positive(&mut problems, "dbscan_eps", self.dbscan_eps as f64);
+        require_non_negative(
+            &mut problems,
+            "occluder_margin_eps",
+            self.occluder_margin_eps as f64,
+        );
         if self.dbscan_min_points == 0 {
             problems.push(ParamProblem::new(
                 "dbscan_min_points",
@@ -208,7 +225,135 @@ fn touching_segments(owner: &[u32], width: usize, segments: usize) -> Vec<Vec<u3
     touching
 }
 
+/// Boundary pixels kept per piece when looking for the pieces' nearest pixels, and the
+/// nearest pairs whose line is searched for an occluder.
+const BOUNDARY_SAMPLES: usize = 256;
+const NEAREST_LINES: usize = 8;
+
+/// Pixels of `piece` (1-based owner value) with a 4-neighbour outside it, at most
+/// `BOUNDARY_SAMPLES` of them spread evenly, as box-local coordinates.
+fn boundary(owner: &[u32], width: usize, piece: u32) -> Vec<(usize, usize)> {
+    let height = owner.len().checked_div(width).unwrap_or(0);
+    let at = |x: usize, y: usize| owner[y * width + x];
+    let mut found = Vec::new();
+    for y in 0..height {
+        for x in 0..width {
+            if at(x, y) != piece {
+                continue;
+            }
+            let edge = x == 0
+                || y == 0
+                || x + 1 == width
+                || y + 1 == height
+                || at(x - 1, y) != piece
+                || at(x + 1, y) != piece
+                || at(x, y - 1) != piece
+                || at(x, y + 1) != piece;
+            if edge {
+                found.push((x, y));
+            }
+        }
+    }
+    let stride = found.len().div_ceil(BOUNDARY_SAMPLES).max(1);
+    found.into_iter().step_by(stride).collect()
+}
+
+/// Whether a pixel on the straight line from `from` to `to` (box-local, exclusive), other than
+/// the two pieces' own, has valid depth in front of both ends by more than `margin`.
+fn occluder_on_line(
+    frame: &Frame,
+    owner: &[u32],
+    width: usize,
+    origin: (u32, u32),
+    ends: [(usize, usize); 2],
+    pieces: [u32; 2],
+    margin: f32,
+) -> bool {
+    let depth = |(x, y): (usize, usize)| frame.depth_at(origin.0 + x as u32, origin.1 + y as u32);
+    let limit = depth(ends[0]).min(depth(ends[1])) - margin;
+    let (dx, dy) = (
+        ends[1].0 as f64 - ends[0].0 as f64,
+        ends[1].1 as f64 - ends[0].1 as f64,
+    );
+    let steps = dx.abs().max(dy.abs()) as usize;
+    (1..steps).any(|step| {
+        let t = step as f64 / steps as f64;
+        let x = (ends[0].0 as f64 + t * dx).round() as usize;
+        let y = (ends[0].1 as f64 + t * dy).round() as usize;
+        let here = owner[y * width + x];
+        if pieces.contains(&here) {
+            return false;
+        }
+        let d = depth((x, y));
+        d > 0.0 && d.is_finite() && d < limit
+    })
+}
+
+/// Whether something stands in front of both pieces between them: searched on the lines
+/// between the `NEAREST_LINES` closest pairs of their boundary pixels.
+fn cut_by_occluder(
+    frame: &Frame,
+    owner: &[u32],
+    width: usize,
+    origin: (u32, u32),
+    boundaries: [&[(usize, usize)]; 2],
+    pieces: [u32; 2],
+    margin: f32,
+) -> bool {
+    let mut pairs: Vec<(usize, (usize, usize), (usize, usize))> = boundaries[0]
+        .iter()
+        .filter_map(|&a| {
+            boundaries[1]
+                .iter()
+                .map(|&b| (a.0.abs_diff(b.0).pow(2) + a.1.abs_diff(b.1).pow(2), a, b))
+                .min()
+        })
+        .collect();
+    pairs.sort_unstable();
+    pairs
+        .iter()
+        .take(NEAREST_LINES)
+        .any(|&(_, a, b)| occluder_on_line(frame, owner, width, origin, [a, b], pieces, margin))
+}
+
 impl BackProjector {
+    /// Marks as touching the pairs of pieces that do not touch but have nothing in front of
+    /// both between them: they were parted by depth (a rim the mask leaves out, pixels in
+    /// between in depth), not cut by an occluder.
+    fn touch_unless_occluded(
+        &self,
+        frame: &Frame,
+        owner: &[u32],
+        width: usize,
+        origin: (u32, u32),
+        touching: &mut [Vec<u32>],
+    ) {
+        let count = touching.len();
+        if !self.params.require_occluder || count < 2 {
+            return;
+        }
+        let margin = self.params.occluder_margin_eps * self.params.dbscan_eps;
+        let boundaries: Vec<Vec<(usize, usize)>> = (0..count)
+            .map(|s| boundary(owner, width, s as u32 + 1))
+            .collect();
+        for a in 0..count {
+            for b in a + 1..count {
+                if touching[a].contains(&(b as u32)) {
+                    continue;
+                }
+                let pieces = [a as u32 + 1, b as u32 + 1];
+                let sides = [boundaries[a].as_slice(), boundaries[b].as_slice()];
+                if !cut_by_occluder(frame, owner, width, origin, sides, pieces, margin) {
+                    touching[a].push(b as u32);
+                    touching[b].push(a as u32);
+                }
+            }
+        }
+        for list in touching.iter_mut() {
+            list.sort_unstable();
+        }
+    }
+
     /// Voxel-downsampled points, their colours and each lifted point's slot among them.
     fn downsampled(&self, lifted: &Lifted) -> (Vec<f32>, Vec<u8>, Vec<u32>) {
         if self.params.voxel_size > 0.0 {
@@ -299,7 +444,8 @@ impl BackProjector {
                     segment_of_cluster[cluster as usize];
             }
         }
-        let touching = touching_segments(&owner, width, segments.len());
+        let mut touching = touching_segments(&owner, width, segments.len());
+        self.touch_unless_occluded(frame, &owner, width, (bbox.x0, bbox.y0), &mut touching);
         for (segment, list) in segments.iter_mut().zip(touching) {
             // Local indices for now; `process` turns them into frame-wide indices.
             segment.touching = list;
@@ -417,6 +563,8 @@ mod tests {
                 dbscan_min_points: 2,
                 min_segment_points: 1,
                 touch_through_invalid_depth: true,
+                require_occluder: true,
+                occluder_margin_eps: 0.25,
             },
         };
         let segments = projector.split(&frame, &everything(&frame));
@@ -594,6 +742,8 @@ mod tests {
                 dbscan_min_points: 4,
                 min_segment_points: 5,
                 touch_through_invalid_depth: false,
+                require_occluder: false,
+                occluder_margin_eps: 0.25,
             },
             BackProjectorParams {
                 voxel_size: 0.02,
@@ -601,6 +751,8 @@ mod tests {
                 dbscan_min_points: 3,
                 min_segment_points: 20,
                 touch_through_invalid_depth: false,
+                require_occluder: false,
+                occluder_margin_eps: 0.25,
             },
         ] {
             let projector = BackProjector { params };
@@ -656,6 +808,8 @@ mod tests {
             dbscan_min_points: 2,
             min_segment_points: 1,
             touch_through_invalid_depth: true,
+            require_occluder: true,
+            occluder_margin_eps: 0.25,
         };
         let projector = BackProjector {
             params: params.clone(),
@@ -667,18 +821,118 @@ mod tests {
         let strict = BackProjector {
             params: BackProjectorParams {
                 touch_through_invalid_depth: false,
-                ..params
+                require_occluder: false,
+                ..params.clone()
             },
         };
         let segments = strict.split(&frame, &everything(&frame));
         assert!(segments[0].touching.is_empty() && segments[1].touching.is_empty());
-        // A mask with a gap of pixels outside it (an occluder in front) stays non-touching.
-        frame.depth_m.0[3] = 2.0;
+        // A mask with a gap of pixels outside it, in front of both pieces (an occluder at
+        // 0.5 m, in front of 1 m by more than 0.25 * eps = 0.125 m), stays non-touching.
+        frame.depth_m.0[3] = 0.5;
         let gapped: Vec<(u32, u32)> = [0, 1, 2, 4, 5, 6, 7].iter().map(|&x| (x, 0)).collect();
         let mask = Mask::from_pixels(&gapped, 1.0, 0).unwrap();
         let segments = projector.split(&frame, &mask);
         assert_eq!(segments.len(), 2);
         assert!(segments[0].touching.is_empty());
+    }
+
+    /// The strip at fx = 10 with a vase (pixels 0..3 at 1 m) and a couch (pixels 4..8 at 3 m)
+    /// and pixel 3 between them at `between` m (0: no depth), split with the mask that leaves
+    /// pixel 3 out (as oracle masks leave out invalid depth).
+    fn pieces_around(between: f32, params: &BackProjectorParams) -> Vec<Segment3D> {
+        let mut frame = strip();
+        frame.intrinsics.fx = 10.0;
+        frame.intrinsics.fy = 10.0;
+        frame.depth_m.0 = vec![1.0, 1.0, 1.0, between, 3.0, 3.0, 3.0, 3.0];
+        let gapped: Vec<(u32, u32)> = [0, 1, 2, 4, 5, 6, 7].iter().map(|&x| (x, 0)).collect();
+        let mask = Mask::from_pixels(&gapped, 1.0, 0).unwrap();
+        let projector = BackProjector {
+            params: params.clone(),
+        };
+        projector.split(&frame, &mask)
+    }
+
+    fn strip_params() -> BackProjectorParams {
+        BackProjectorParams {
+            voxel_size: 0.0,
+            dbscan_eps: 0.5,
+            dbscan_min_points: 2,
+            min_segment_points: 1,
+            ..BackProjectorParams::default()
+        }
+    }
+
+    #[test]
+    fn pieces_parted_by_a_rim_the_mask_leaves_out_touch() {
+        // The invalid pixel is not in the mask, so no bridge joins the pieces; nothing in front
+        // of both lies between them: split by depth.
+        let segments = pieces_around(0.0, &strip_params());
+        assert_eq!(segments.len(), 2);
+        assert_eq!(segments[0].touching, vec![1]);
+        assert_eq!(segments[1].touching, vec![0]);
+        // Without the guard they would count as cut by an occluder.
+        let unguarded = BackProjectorParams {
+            require_occluder: false,
+            ..strip_params()
+        };
+        assert!(pieces_around(0.0, &unguarded)[0].touching.is_empty());
+    }
+
+    #[test]
+    fn pieces_parted_by_a_depth_jump_touch() {
+        // Pixel 3 at 2 m: in front of the couch, behind the vase (a pixel in between in depth,
+        // or the wall seen past the vase's edge): no occluder of both.
+        for between in [2.0, 1.0, 0.9, 5.0] {
+            let segments = pieces_around(between, &strip_params());
+            assert_eq!(segments.len(), 2, "{between}");
+            assert_eq!(segments[0].touching, vec![1], "{between}");
+        }
+        // 0.87 m is in front of the vase's 1 m by more than 0.25 * 0.5 = 0.125 m: an occluder.
+        let segments = pieces_around(0.87, &strip_params());
+        assert!(segments[0].touching.is_empty());
+        // A larger margin (0.3 * 0.5 = 0.15 m) no longer counts it.
+        let wide = BackProjectorParams {
+            occluder_margin_eps: 0.3,
+            ..strip_params()
+        };
+        assert_eq!(pieces_around(0.87, &wide)[0].touching, vec![1]);
+    }
+
+    #[test]
+    fn a_wall_cut_by_a_cabinet_in_front_stays_cut() {
+        // 12x6 frame, fx = fy = 10: a wall at 3 m, a cabinet at 1.5 m over columns 4..8. The
+        // wall mask (every wall pixel) falls into two pieces that are 1.2 m apart at 3 m, with
+        // the cabinet in front of both between them: a legitimate occlusion cut.
+        let (width, height) = (12u32, 6u32);
+        let mut depth = vec![3.0f32; (width * height) as usize];
+        for y in 0..height {
+            for x in 4..8 {
+                depth[(y * width + x) as usize] = 1.5;
+            }
+        }
+        let mut frame = strip();
+        frame.width = width;
+        frame.height = height;
+        frame.rgb = vec![50; 3 * depth.len()];
+        frame.depth_m = F32Array(depth);
+        frame.intrinsics = Intrinsics {
+            fx: 10.0,
+            fy: 10.0,
+            cx: 5.5,
+            cy: 2.5,
+        };
+        let wall: Vec<(u32, u32)> = (0..height)
+            .flat_map(|y| (0..width).map(move |x| (x, y)))
+            .filter(|&(x, _)| !(4..8).contains(&x))
+            .collect();
+        let mask = Mask::from_pixels(&wall, 1.0, 0).unwrap();
+        let projector = BackProjector {
+            params: strip_params(),
+        };
+        let segments = projector.split(&frame, &mask);
+        assert_eq!(segments.len(), 2);
+        assert!(segments[0].touching.is_empty() && segments[1].touching.is_empty());
     }
 
     #[test]

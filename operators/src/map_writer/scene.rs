@@ -39,7 +39,7 @@ impl Params for SceneWriterParams {
         ),
         (
             "voxel_size",
-            "voxel edge (m) the scene's points are averaged over; keep it equal to the back_projector's; 0 keeps every pixel",
+            "voxel edge (m) the scene's points are averaged over; in a graph with a back_projector it follows that node's voxel_size (a different value is rejected); 0 keeps every pixel",
         ),
     ];
 

@@ -331,3 +331,87 @@ fn min_views_counts_distinct_frames() {
     assert_eq!(map.objects.len(), 1);
     assert!(map.objects[0].bbox_min[0] > 2.9);
 }
+
+/// A 12x6 frame at fx = fy = 10 from the world origin: columns 0..4 at `left` m, 4..5 at
+/// `rim` m (0: no depth), 5..8 at `middle` m, 8..12 at 3 m. The mask holds the columns whose
+/// depth is in `masked`. The back-projector splits it; the merger sees it in `frames` frames.
+fn back_projected_map(columns: [f32; 4], masked: [bool; 4], frames: u64) -> ObjectMap {
+    use crate::back_projector::{BackProjector, BackProjectorParams};
+    let (width, height) = (12u32, 6u32);
+    let band = |x: u32| match x {
+        0..4 => 0,
+        4 => 1,
+        5..8 => 2,
+        _ => 3,
+    };
+    let mut depth = Vec::new();
+    let mut pixels = Vec::new();
+    for y in 0..height {
+        for x in 0..width {
+            depth.push(columns[band(x)]);
+            if masked[band(x)] && columns[band(x)] > 0.0 {
+                pixels.push((x, y));
+            }
+        }
+    }
+    let projector = BackProjector {
+        params: BackProjectorParams {
+            voxel_size: 0.0,
+            dbscan_eps: 0.5,
+            dbscan_min_points: 2,
+            min_segment_points: 1,
+            ..BackProjectorParams::default()
+        },
+    };
+    let mask = Mask::from_pixels(&pixels, 1.0, 0).unwrap();
+    let mut merger = merger();
+    for index in 0..frames {
+        let frame = core3d_api::Frame {
+            index,
+            timestamp_s: 0.0,
+            width,
+            height,
+            rgb: vec![80; (3 * width * height) as usize],
+            depth_m: F32Array(depth.clone()),
+            camera_to_world: camera(0).camera_to_world,
+            intrinsics: Intrinsics {
+                fx: 10.0,
+                fy: 10.0,
+                cx: 5.5,
+                cy: 2.5,
+            },
+            source: "hand-built".into(),
+        };
+        let segments = projector.split(&frame, &mask);
+        merger.add(Arc::new(Segments3D {
+            camera: frame.camera_view(),
+            segments,
+        }));
+    }
+    merger.map()
+}
+
+#[test]
+fn a_vase_in_front_of_a_couch_stays_apart_when_the_mask_leaves_out_the_rim() {
+    // The vase (columns 0..4, 1 m) and the couch (5..12, 3 m) in one mask; the rim between
+    // them has no depth and is not in the mask (as oracle masks leave invalid depth out).
+    let map = back_projected_map([1.0, 0.0, 3.0, 3.0], [true, true, true, true], 3);
+    assert_eq!(map.objects.len(), 2);
+}
+
+#[test]
+fn a_vase_in_front_of_a_couch_stays_apart_across_a_depth_jump() {
+    // The rim has depth between the two (2 m: behind the vase, in front of the couch) and is
+    // not in the mask.
+    let map = back_projected_map([1.0, 2.0, 3.0, 3.0], [true, false, true, true], 3);
+    assert_eq!(map.objects.len(), 2);
+}
+
+#[test]
+fn a_wall_cut_by_a_cabinet_in_front_is_still_joined() {
+    // A wall at 3 m in columns 0..4 and 8..12; a cabinet at 1.5 m in 4..8 is in front of both
+    // pieces and not in the wall's mask: the two pieces are one object.
+    let map = back_projected_map([3.0, 1.5, 1.5, 3.0], [true, false, false, true], 3);
+    assert_eq!(map.objects.len(), 1);
+    assert_eq!(map.objects[0].point_count(), 2 * 4 * 6);
+}

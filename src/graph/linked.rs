@@ -1,0 +1,130 @@
+//! Params that one node must share with another node of the same graph. The follower takes
+//! the leader's value when it does not set one, and a follower that sets a different value
+//! is rejected with a message naming both nodes, so the two cannot drift apart.
+
+use super::diagnostic::Location;
+use super::spec::GraphSpec;
+use core3d_api::OperatorDescriptor;
+use serde_json::Value;
+
+struct Link {
+    follower_kind: &'static str,
+    follower_param: &'static str,
+    leader_kind: &'static str,
+    leader_param: &'static str,
+    why: &'static str,
+}
+
+const LINKS: &[Link] = &[Link {
+    follower_kind: "scene_writer",
+    follower_param: "voxel_size",
+    leader_kind: "back_projector",
+    leader_param: "voxel_size",
+    why: "scene.ply is voxel-downsampled at the back-projector's voxel size, so that `eval semseg` resamples onto the objects' point density",
+}];
+
+/// A param value the follower at `node` (an index into the spec's nodes) takes from its leader.
+pub(super) struct Fill {
+    pub node: usize,
+    pub param: &'static str,
+    pub value: Value,
+}
+
+pub(super) type Problem = (Location, Option<String>, String);
+
+/// Numbers compare at the precision the operators read them (f32); other values as written.
+fn same(a: &Value, b: &Value) -> bool {
+    match (a.as_f64(), b.as_f64()) {
+        (Some(x), Some(y)) => x as f32 == y as f32,
+        _ => a == b,
+    }
+}
+
+fn shown(value: &Value) -> String {
+    match value.as_f64() {
+        Some(number) => format!("{}", number as f32),
+        None => value.to_string(),
+    }
+}
+
+/// The fills and the mismatches of every link in `spec` (`descriptors` as validated, by node).
+pub(super) fn resolve(
+    spec: &GraphSpec,
+    descriptors: &[Option<&OperatorDescriptor>],
+) -> (Vec<Fill>, Vec<Problem>) {
+    let mut fills = Vec::new();
+    let mut problems = Vec::new();
+    for link in LINKS {
+        let mut leaders: Vec<(&str, Value)> = Vec::new();
+        for (node, descriptor) in spec.nodes.iter().zip(descriptors) {
+            let Some(descriptor) = descriptor.filter(|d| d.kind == link.leader_kind) else {
+                continue;
+            };
+            let value = match node.params.get(link.leader_param) {
+                Some(set) => set.value.clone(),
+                None => match descriptor
+                    .params
+                    .iter()
+                    .find(|p| p.name == link.leader_param)
+                {
+                    Some(doc) => doc.default.clone(),
+                    None => continue,
+                },
+            };
+            leaders.push((&node.id, value));
+        }
+        let Some((first_id, first_value)) = leaders.first() else {
+            continue;
+        };
+        let disagreeing = leaders.iter().find(|(_, value)| !same(value, first_value));
+        for (index, (node, descriptor)) in spec.nodes.iter().zip(descriptors).enumerate() {
+            if !descriptor.is_some_and(|d| d.kind == link.follower_kind) {
+                continue;
+            }
+            if let Some((other_id, other_value)) = disagreeing {
+                problems.push((
+                    node.location.clone(),
+                    Some(node.id.clone()),
+                    format!(
+                        "`{}` must follow the {} `{}`, but {} `{first_id}` has {} {} and {} `{other_id}` has {} {}; {}",
+                        link.follower_param,
+                        link.leader_kind,
+                        link.leader_param,
+                        link.leader_kind,
+                        link.leader_param,
+                        shown(first_value),
+                        link.leader_kind,
+                        link.leader_param,
+                        shown(other_value),
+                        link.why
+                    ),
+                ));
+                continue;
+            }
+            match node.params.get(link.follower_param) {
+                None => fills.push(Fill {
+                    node: index,
+                    param: link.follower_param,
+                    value: first_value.clone(),
+                }),
+                Some(set) if !same(&set.value, first_value) => problems.push((
+                    set.location.clone(),
+                    Some(node.id.clone()),
+                    format!(
+                        "{} `{}` is {}, but {} `{first_id}` has {} {}; {}: leave `{}` out (it follows `{first_id}`) or set the same value",
+                        link.follower_param,
+                        node.id,
+                        shown(&set.value),
+                        link.leader_kind,
+                        link.leader_param,
+                        shown(first_value),
+                        link.why,
+                        link.follower_param,
+                    ),
+                )),
+                Some(_) => {}
+            }
+        }
+    }
+    (fills, problems)
+}
