@@ -167,7 +167,8 @@ pub fn read_scene_objects(path: &Path) -> Result<Vec<Sr3dObject>, EvalError> {
     Ok(objects)
 }
 
-fn oracle_map(objects: &[Sr3dObject]) -> ObjectMap {
+/// The map of Sr3D boxes alone (`eval sr3d --oracle`): one box-shaped object per entry.
+pub fn oracle_map(objects: &[Sr3dObject]) -> ObjectMap {
     let boxes: Vec<SceneObject> = objects
         .iter()
         .map(|o| box_object(o.id, &o.object_tag, o.bbox_center, o.bbox_extent))
