@@ -21,6 +21,7 @@ pub struct BackProjectorParams {
     pub touch_through_invalid_depth: bool,
     pub require_occluder: bool,
     pub occluder_margin_eps: f32,
+    pub depth_jump_eps: f32,
 }
 
 impl Default for BackProjectorParams {
@@ -33,6 +34,7 @@ impl Default for BackProjectorParams {
             touch_through_invalid_depth: true,
             require_occluder: true,
             occluder_margin_eps: 0.25,
+            depth_jump_eps: 1.0,
         }
     }
 }
@@ -61,11 +63,15 @@ impl Params for BackProjectorParams {
         ),
         (
             "require_occluder",
-            "pieces of a mask that do not touch count as cut by an occluder only if, between their nearest pixels, some pixel is in front of both (by occluder_margin_eps); otherwise they count as touching (split by depth: a vase in front of a couch, whatever lies between them)",
+            "pieces of a mask that do not touch count as cut apart (occlusion siblings) only if, between their nearest pixels, some pixel is in front of both (by occluder_margin_eps) or the surface continues across the gap (depths within depth_jump_eps: a hole in the depth); otherwise they count as touching (split by depth: a vase in front of a couch, whatever lies between them)",
         ),
         (
             "occluder_margin_eps",
             "how far in front of both pieces (in units of dbscan_eps) a pixel between them must be to count as an occluder",
+        ),
+        (
+            "depth_jump_eps",
+            "nearest pixels of two pieces whose depths differ by at most this (in units of dbscan_eps) are one surface across a gap, not a depth split",
         ),
     ];
 
@@ -78,6 +84,7 @@ impl Params for BackProjectorParams {
             "occluder_margin_eps",
             self.occluder_margin_eps as f64,
         );
+        require_non_negative(&mut problems, "depth_jump_eps", self.depth_jump_eps as f64);
         if self.dbscan_min_points == 0 {
             problems.push(ParamProblem::new(
                 "dbscan_min_points",
@@ -258,19 +265,32 @@ fn boundary(owner: &[u32], width: usize, piece: u32) -> Vec<(usize, usize)> {
     found.into_iter().step_by(stride).collect()
 }
 
-/// Whether a pixel on the straight line from `from` to `to` (box-local, exclusive), other than
-/// the two pieces' own, has valid depth in front of both ends by more than `margin`.
-fn occluder_on_line(
+/// How far two pieces' nearest pixels may differ in depth and still be one surface across a
+/// gap, and how far in front of both a pixel between them must be to be an occluder (m).
+#[derive(Clone, Copy)]
+struct CutLimits {
+    depth_jump: f32,
+    occluder_margin: f32,
+}
+
+/// Whether the pieces at the two ends of the straight line `ends` (box-local) were cut apart:
+/// their depths continue across the gap, or a pixel on the line, other than the two pieces'
+/// own, has valid depth in front of both ends by more than the margin.
+fn cut_on_line(
     frame: &Frame,
     owner: &[u32],
     width: usize,
     origin: (u32, u32),
     ends: [(usize, usize); 2],
     pieces: [u32; 2],
-    margin: f32,
+    limits: CutLimits,
 ) -> bool {
     let depth = |(x, y): (usize, usize)| frame.depth_at(origin.0 + x as u32, origin.1 + y as u32);
-    let limit = depth(ends[0]).min(depth(ends[1])) - margin;
+    let (near, far) = (depth(ends[0]), depth(ends[1]));
+    if (near - far).abs() <= limits.depth_jump {
+        return true;
+    }
+    let limit = near.min(far) - limits.occluder_margin;
     let (dx, dy) = (
         ends[1].0 as f64 - ends[0].0 as f64,
         ends[1].1 as f64 - ends[0].1 as f64,
@@ -289,16 +309,16 @@ fn occluder_on_line(
     })
 }
 
-/// Whether something stands in front of both pieces between them: searched on the lines
-/// between the `NEAREST_LINES` closest pairs of their boundary pixels.
-fn cut_by_occluder(
+/// Whether two pieces were cut apart rather than parted by depth (see `cut_on_line`), on
+/// the lines between the `NEAREST_LINES` closest pairs of their boundary pixels.
+fn cut_apart(
     frame: &Frame,
     owner: &[u32],
     width: usize,
     origin: (u32, u32),
     boundaries: [&[(usize, usize)]; 2],
     pieces: [u32; 2],
-    margin: f32,
+    limits: CutLimits,
 ) -> bool {
     let mut pairs: Vec<(usize, (usize, usize), (usize, usize))> = boundaries[0]
         .iter()
@@ -313,13 +333,13 @@ fn cut_by_occluder(
     pairs
         .iter()
         .take(NEAREST_LINES)
-        .any(|&(_, a, b)| occluder_on_line(frame, owner, width, origin, [a, b], pieces, margin))
+        .any(|&(_, a, b)| cut_on_line(frame, owner, width, origin, [a, b], pieces, limits))
 }
 
 impl BackProjector {
-    /// Marks as touching the pairs of pieces that do not touch but have nothing in front of
-    /// both between them: they were parted by depth (a rim the mask leaves out, pixels in
-    /// between in depth), not cut by an occluder.
+    /// Marks as touching the pairs of pieces that do not touch but were parted by depth: a
+    /// depth jump between their nearest pixels with nothing in front of both between them (a
+    /// rim the mask leaves out, pixels in between in depth), not an occluder or a hole.
     fn touch_unless_occluded(
         &self,
         frame: &Frame,
@@ -332,7 +352,10 @@ impl BackProjector {
         if !self.params.require_occluder || count < 2 {
             return;
         }
-        let margin = self.params.occluder_margin_eps * self.params.dbscan_eps;
+        let limits = CutLimits {
+            depth_jump: self.params.depth_jump_eps * self.params.dbscan_eps,
+            occluder_margin: self.params.occluder_margin_eps * self.params.dbscan_eps,
+        };
         let boundaries: Vec<Vec<(usize, usize)>> = (0..count)
             .map(|s| boundary(owner, width, s as u32 + 1))
             .collect();
@@ -343,7 +366,7 @@ impl BackProjector {
                 }
                 let pieces = [a as u32 + 1, b as u32 + 1];
                 let sides = [boundaries[a].as_slice(), boundaries[b].as_slice()];
-                if !cut_by_occluder(frame, owner, width, origin, sides, pieces, margin) {
+                if !cut_apart(frame, owner, width, origin, sides, pieces, limits) {
                     touching[a].push(b as u32);
                     touching[b].push(a as u32);
                 }
@@ -565,6 +588,7 @@ mod tests {
                 touch_through_invalid_depth: true,
                 require_occluder: true,
                 occluder_margin_eps: 0.25,
+                depth_jump_eps: 1.0,
             },
         };
         let segments = projector.split(&frame, &everything(&frame));
@@ -744,6 +768,7 @@ mod tests {
                 touch_through_invalid_depth: false,
                 require_occluder: false,
                 occluder_margin_eps: 0.25,
+                depth_jump_eps: 1.0,
             },
             BackProjectorParams {
                 voxel_size: 0.02,
@@ -753,6 +778,7 @@ mod tests {
                 touch_through_invalid_depth: false,
                 require_occluder: false,
                 occluder_margin_eps: 0.25,
+                depth_jump_eps: 1.0,
             },
         ] {
             let projector = BackProjector { params };
@@ -810,6 +836,7 @@ mod tests {
             touch_through_invalid_depth: true,
             require_occluder: true,
             occluder_margin_eps: 0.25,
+            depth_jump_eps: 1.0,
         };
         let projector = BackProjector {
             params: params.clone(),
@@ -900,15 +927,53 @@ mod tests {
     }
 
     #[test]
+    fn a_wall_across_a_stripe_without_depth_stays_cut() {
+        // The strip at fx = 10: a wall at 2 m in pixels 0..3 and 4..8, pixel 3 without depth
+        // and outside the mask. The pieces are 0.4 m apart (more than eps 0.3), but their
+        // nearest pixels lie at the same depth: one surface across a hole, cut apart.
+        let mut frame = strip();
+        frame.intrinsics.fx = 10.0;
+        frame.intrinsics.fy = 10.0;
+        frame.depth_m.0 = vec![2.0, 2.0, 2.0, 0.0, 2.0, 2.0, 2.0, 2.0];
+        let gapped: Vec<(u32, u32)> = [0, 1, 2, 4, 5, 6, 7].iter().map(|&x| (x, 0)).collect();
+        let mask = Mask::from_pixels(&gapped, 1.0, 0).unwrap();
+        let params = BackProjectorParams {
+            dbscan_eps: 0.3,
+            ..strip_params()
+        };
+        let projector = BackProjector {
+            params: params.clone(),
+        };
+        let segments = projector.split(&frame, &mask);
+        assert_eq!(segments.len(), 2);
+        assert!(segments[0].touching.is_empty());
+        // Across a 0.5 m step (pixels 4..8 at 2.5 m) it is a depth split.
+        frame.depth_m.0[4..].fill(2.5);
+        let segments = projector.split(&frame, &mask);
+        assert_eq!(segments.len(), 2);
+        assert_eq!(segments[0].touching, vec![1]);
+        // A depth_jump_eps of 2 (0.6 m) takes the step for one surface.
+        let lenient = BackProjector {
+            params: BackProjectorParams {
+                depth_jump_eps: 2.0,
+                ..params
+            },
+        };
+        assert!(lenient.split(&frame, &mask)[0].touching.is_empty());
+    }
+
+    #[test]
     fn a_wall_cut_by_a_cabinet_in_front_stays_cut() {
         // 12x6 frame, fx = fy = 10: a wall at 3 m, a cabinet at 1.5 m over columns 4..8. The
         // wall mask (every wall pixel) falls into two pieces that are 1.2 m apart at 3 m, with
         // the cabinet in front of both between them: a legitimate occlusion cut.
         let (width, height) = (12u32, 6u32);
+        // The wall turns away: its right piece at 3.6 m, a step larger than depth_jump_eps
+        // (1 * eps = 0.5 m), so only the cabinet in front makes it a cut.
         let mut depth = vec![3.0f32; (width * height) as usize];
         for y in 0..height {
-            for x in 4..8 {
-                depth[(y * width + x) as usize] = 1.5;
+            for x in 4..12 {
+                depth[(y * width + x) as usize] = if x < 8 { 1.5 } else { 3.6 };
             }
         }
         let mut frame = strip();
@@ -933,6 +998,13 @@ mod tests {
         let segments = projector.split(&frame, &mask);
         assert_eq!(segments.len(), 2);
         assert!(segments[0].touching.is_empty() && segments[1].touching.is_empty());
+        // A window behind (5 m) instead of the cabinet: nothing in front, a depth split.
+        for y in 0..height {
+            for x in 4..8 {
+                frame.depth_m.0[(y * width + x) as usize] = 5.0;
+            }
+        }
+        assert_eq!(projector.split(&frame, &mask)[0].touching, vec![1]);
     }
 
     #[test]
