@@ -10,8 +10,6 @@ use core3d_api::{ObjectView, Segment3D};
 /// Sums of the points (and colours) that fell into one point voxel.
 #[derive(Clone, Debug)]
 pub(crate) struct PointSum {
-    /// The point voxel's key.
-    pub(crate) key: u64,
     pub(crate) xyz: [f64; 3],
     pub(crate) rgb: [u32; 3],
     pub(crate) count: u32,
@@ -22,11 +20,7 @@ pub(crate) struct PointSum {
 
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Accumulator {
-    /// Point voxel key -> position in `sums`. A small table of slots and a dense array of
-    /// sums, rather than the sums in the table: a probe touches 12 bytes instead of 56, and
-    /// the sums of a segment's points (in first-appearance order) lie close together.
-    pub(crate) slot_of: IntMap<u64, u32>,
-    pub(crate) sums: Vec<PointSum>,
+    pub(crate) points: IntMap<u64, PointSum>,
     /// IoV voxel keys of all members, sorted and de-duplicated.
     pub(crate) voxels: Vec<u64>,
     /// Member segment ids with their view records.
@@ -65,10 +59,15 @@ impl Accumulator {
         weight: f32,
         point_voxel_size: f32,
     ) {
-        self.slot_of.reserve(segment.points.len() / 3);
+        self.points.reserve(segment.points.len() / 3);
         for (i, p) in segment.points.0.chunks_exact(3).enumerate() {
             let key = voxel::pack(voxel::voxel_of([p[0], p[1], p[2]], point_voxel_size));
-            let entry = self.slot(key, ((id as u64) << 32) | i as u64);
+            let entry = self.points.entry(key).or_insert_with(|| PointSum {
+                xyz: [0.0; 3],
+                rgb: [0; 3],
+                count: 0,
+                first: ((id as u64) << 32) | i as u64,
+            });
             for (axis, &coordinate) in p.iter().enumerate() {
                 entry.xyz[axis] += coordinate as f64;
                 entry.rgb[axis] += segment.colors.get(3 * i + axis).copied().unwrap_or(0) as u32;
@@ -102,34 +101,21 @@ impl Accumulator {
         }
     }
 
-    /// The sums of point voxel `key`, made empty (first point `first`) if it is new.
-    fn slot(&mut self, key: u64, first: u64) -> &mut PointSum {
-        let next = self.sums.len() as u32;
-        let slot = *self.slot_of.entry(key).or_insert(next);
-        if slot == next {
-            self.sums.push(PointSum {
-                key,
-                xyz: [0.0; 3],
-                rgb: [0; 3],
-                count: 0,
-                first,
-            });
-        }
-        &mut self.sums[slot as usize]
-    }
-
     /// Folds `other` into `self`.
     pub(crate) fn absorb(&mut self, other: &Accumulator) {
-        self.slot_of.reserve(other.sums.len());
-        self.sums.reserve(other.sums.len());
-        for sum in &other.sums {
-            let mine = self.slot(sum.key, sum.first);
-            for axis in 0..3 {
-                mine.xyz[axis] += sum.xyz[axis];
-                mine.rgb[axis] += sum.rgb[axis];
-            }
-            mine.count += sum.count;
-            mine.first = mine.first.min(sum.first);
+        self.points.reserve(other.points.len());
+        for (&key, sum) in &other.points {
+            self.points
+                .entry(key)
+                .and_modify(|mine| {
+                    for axis in 0..3 {
+                        mine.xyz[axis] += sum.xyz[axis];
+                        mine.rgb[axis] += sum.rgb[axis];
+                    }
+                    mine.count += sum.count;
+                    mine.first = mine.first.min(sum.first);
+                })
+                .or_insert_with(|| sum.clone());
         }
         self.voxels = merge_sorted(&self.voxels, &other.voxels);
         self.views.extend(other.views.iter().cloned());
@@ -163,7 +149,7 @@ impl Accumulator {
 
     /// The averaged points and colours, in order of first appearance.
     pub(crate) fn points_and_colors(&self) -> (Vec<f32>, Vec<u8>) {
-        let mut sums: Vec<&PointSum> = self.sums.iter().collect();
+        let mut sums: Vec<&PointSum> = self.points.values().collect();
         sums.sort_unstable_by_key(|s| s.first);
         let mut points = Vec::with_capacity(3 * sums.len());
         let mut colors = Vec::with_capacity(3 * sums.len());
@@ -177,8 +163,7 @@ impl Accumulator {
 
     /// Approximate heap bytes, for the merger's memory report.
     pub(crate) fn heap_bytes(&self) -> usize {
-        self.slot_of.capacity() * (8 + 4)
-            + self.sums.capacity() * std::mem::size_of::<PointSum>()
+        self.points.capacity() * (8 + std::mem::size_of::<PointSum>())
             + self.voxels.capacity() * 8
             + self.views.capacity() * std::mem::size_of::<(u32, ObjectView)>()
             + self.embedding_sum.as_ref().map_or(0, |e| e.capacity() * 8)
