@@ -21,9 +21,86 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// Queries taken from the scene: enough to see several requests, few enough for a slow machine.
-const QUERIES: usize = 4;
+const QUERIES: usize = 3;
 /// The client's per-request timeout in this test (seconds).
 const REQUEST_TIMEOUT_S: f64 = 120.0;
+/// Reply tokens for the parse in this test. The build that runs on these machines (no native
+/// SIMD flags) generates about one token a second on 2 busy cores while it prefills the
+/// 255-token prompt in under a second, so the reply length, not the prompt, sets the time:
+/// the default 96 tokens took 45-95 s a request. 24 tokens still hold a four-line reply.
+const PARSE_TOKENS: u32 = 24;
+
+/// A pass-through proxy on 127.0.0.1 that keeps every request body the client sends.
+struct Recorder {
+    port: u16,
+    bodies: std::sync::Arc<std::sync::Mutex<Vec<String>>>,
+}
+
+/// The body of each HTTP request in `bytes` (by Content-Length).
+fn request_bodies(bytes: &[u8]) -> Vec<String> {
+    let text = String::from_utf8_lossy(bytes);
+    let mut bodies = Vec::new();
+    let mut rest: &str = &text;
+    while let Some(end) = rest.find("\r\n\r\n") {
+        let head = &rest[..end];
+        let length = head
+            .lines()
+            .find_map(|l| {
+                let (name, value) = l.split_once(':')?;
+                name.eq_ignore_ascii_case("content-length")
+                    .then(|| value.trim().parse::<usize>().ok())?
+            })
+            .unwrap_or(0);
+        let start = end + 4;
+        let stop = (start + length).min(rest.len());
+        bodies.push(rest[start..stop].to_string());
+        rest = &rest[stop..];
+    }
+    bodies
+}
+
+impl Recorder {
+    fn start(upstream: u16) -> Recorder {
+        let listener = TcpListener::bind("127.0.0.1:0").expect("a port on 127.0.0.1");
+        let port = listener.local_addr().unwrap().port();
+        let bodies = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let kept = bodies.clone();
+        std::thread::spawn(move || {
+            for client in listener.incoming().flatten() {
+                let kept = kept.clone();
+                std::thread::spawn(move || {
+                    let Ok(server) = TcpStream::connect(("127.0.0.1", upstream)) else {
+                        return;
+                    };
+                    let (mut from_server, mut to_client) =
+                        (server.try_clone().unwrap(), client.try_clone().unwrap());
+                    let back = std::thread::spawn(move || {
+                        let _ = std::io::copy(&mut from_server, &mut to_client);
+                        let _ = to_client.shutdown(std::net::Shutdown::Write);
+                    });
+                    let (mut from_client, mut to_server) = (client, server);
+                    let mut seen = Vec::new();
+                    let mut buffer = [0u8; 16384];
+                    loop {
+                        match from_client.read(&mut buffer) {
+                            Ok(0) | Err(_) => break,
+                            Ok(n) => {
+                                seen.extend_from_slice(&buffer[..n]);
+                                if to_server.write_all(&buffer[..n]).is_err() {
+                                    break;
+                                }
+                            }
+                        }
+                    }
+                    let _ = to_server.shutdown(std::net::Shutdown::Write);
+                    let _ = back.join();
+                    kept.lock().unwrap().extend(request_bodies(&seen));
+                });
+            }
+        });
+        Recorder { port, bodies }
+    }
+}
 
 struct Server(Child);
 
@@ -73,7 +150,9 @@ fn the_llm_parser_gets_an_answer_for_every_query_from_a_real_server() {
             .args(["-m", "llama_cpp.server", "--model"])
             .arg(&gguf)
             .args(["--host", "127.0.0.1", "--port", &port.to_string()])
-            .args(["--n_ctx", "2048", "--n_threads", "2"])
+            // A bounded context (the prompt and reply need under 300 tokens) and Gemma's own
+            // chat template: without it the server wraps the prompt in Llama 2's [INST].
+            .args(["--n_ctx", "1024", "--n_threads", "2", "--chat_format", "gemma"])
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
@@ -103,7 +182,9 @@ fn the_llm_parser_gets_an_answer_for_every_query_from_a_real_server() {
     .unwrap();
     let report = dir.path().join("report.json");
 
-    let base_url = format!("llm.base_url=http://127.0.0.1:{port}/v1");
+    let recorder = Recorder::start(port);
+    let base_url = format!("llm.base_url=http://127.0.0.1:{}/v1", recorder.port);
+    let parse_tokens = format!("llm.max_tokens.parse={PARSE_TOKENS}");
     let timeout = format!("llm.timeout_s={REQUEST_TIMEOUT_S}");
     let run_started = Instant::now();
     let output = Command::new(env!("CARGO_BIN_EXE_core3d"))
@@ -125,7 +206,7 @@ fn the_llm_parser_gets_an_answer_for_every_query_from_a_real_server() {
             "--set",
             "llm.model=gemma",
         ])
-        .args(["--set", &timeout])
+        .args(["--set", &timeout, "--set", &parse_tokens])
         .output()
         .unwrap();
     let elapsed = run_started.elapsed().as_secs_f64();
@@ -153,4 +234,34 @@ fn the_llm_parser_gets_an_answer_for_every_query_from_a_real_server() {
         serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     let answered = report.pointer("/overall/n").and_then(|n| n.as_u64());
     assert_eq!(answered, Some(QUERIES as u64), "report: {report}");
+
+    // Every request carried the reply budget, temperature 0 and a seed.
+    let bodies = recorder.bodies.lock().unwrap().clone();
+    let chats: Vec<serde_json::Value> = bodies
+        .iter()
+        .filter_map(|b| serde_json::from_str(b).ok())
+        .filter(|b: &serde_json::Value| b.get("messages").is_some())
+        .collect();
+    assert_eq!(chats.len(), QUERIES, "requests: {bodies:?}");
+    for chat in &chats {
+        assert_eq!(chat["max_tokens"], PARSE_TOKENS, "{chat}");
+        assert_eq!(chat["temperature"].as_f64(), Some(0.0), "{chat}");
+        assert!(chat["seed"].is_u64(), "{chat}");
+    }
+    // Every reply was read: parsed, or rejected by the strict reader with its reason (not a
+    // transport error).
+    for failure in &failures {
+        let strict = [
+            "expected 4 lines",
+            "line 1 ",
+            "line 2",
+            "line 3:",
+            "line 4:",
+            "needs two related",
+        ];
+        assert!(
+            strict.iter().any(|reason| failure.contains(reason)),
+            "a reply was not read by the strict reader: {failure}"
+        );
+    }
 }
