@@ -152,7 +152,14 @@ fn the_llm_parser_gets_an_answer_for_every_query_from_a_real_server() {
             .args(["--host", "127.0.0.1", "--port", &port.to_string()])
             // A bounded context (the prompt and reply need under 300 tokens) and Gemma's own
             // chat template: without it the server wraps the prompt in Llama 2's [INST].
-            .args(["--n_ctx", "1024", "--n_threads", "2", "--chat_format", "gemma"])
+            .args([
+                "--n_ctx",
+                "1024",
+                "--n_threads",
+                "2",
+                "--chat_format",
+                "gemma",
+            ])
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()

@@ -161,7 +161,10 @@ fn the_comparison_sees_a_moved_object_and_a_lost_one() {
     moved["objects"][0]["label"] = json!("table");
     let found = differences(&reference, &moved);
     assert_eq!(found.len(), 2, "{found:?}");
-    assert!(found[0].contains("label") && found[1].contains("centroid"), "{found:?}");
+    assert!(
+        found[0].contains("label") && found[1].contains("centroid"),
+        "{found:?}"
+    );
     // Within 1e-5: the same.
     let mut close = reference.clone();
     close["objects"][1]["bbox_max"][0] = json!(3.000_009);

@@ -52,8 +52,7 @@ fn prompt_angles_follow_the_constructed_fronts_of_a_synthetic_room() {
     let instances = read("gt/instances.json");
     let queries = read("sr3d/queries/synth0000_00_annotation.json");
     let objects = read_scene_objects(
-        &out
-            .path()
+        &out.path()
             .join("sr3d/scenes/synth0000_00_scene_description_unaligned.json"),
     )
     .unwrap();
@@ -124,9 +123,18 @@ fn prompt_angles_follow_the_constructed_fronts_of_a_synthetic_room() {
         // Back opposite.
         let forward = angle(&prompt, "Forward");
         assert!(angle_gap(forward, true_yaw) < 1.0, "{prompt}");
-        assert!(angle_gap(angle(&prompt, "Left"), true_yaw - 90.0) < 1.0, "{prompt}");
-        assert!(angle_gap(angle(&prompt, "Right"), true_yaw + 90.0) < 1.0, "{prompt}");
-        assert!(angle_gap(angle(&prompt, "Back"), true_yaw + 180.0) < 1.0, "{prompt}");
+        assert!(
+            angle_gap(angle(&prompt, "Left"), true_yaw - 90.0) < 1.0,
+            "{prompt}"
+        );
+        assert!(
+            angle_gap(angle(&prompt, "Right"), true_yaw + 90.0) < 1.0,
+            "{prompt}"
+        );
+        assert!(
+            angle_gap(angle(&prompt, "Back"), true_yaw + 180.0) < 1.0,
+            "{prompt}"
+        );
         // The query's side points from the anchor to its target, and to no other candidate
         // as far.
         let direction = direction_of_yaw(angle(&prompt, side));

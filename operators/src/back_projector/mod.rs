@@ -232,6 +232,9 @@ fn touching_segments(owner: &[u32], width: usize, segments: usize) -> Vec<Vec<u3
     touching
 }
 
+/// Box-local pixel coordinates (x, y).
+type Pixel = (usize, usize);
+
 /// Boundary pixels kept per piece when looking for the pieces' nearest pixels, and the
 /// nearest pairs whose line is searched for an occluder.
 const BOUNDARY_SAMPLES: usize = 256;
@@ -320,7 +323,7 @@ fn cut_apart(
     pieces: [u32; 2],
     limits: CutLimits,
 ) -> bool {
-    let mut pairs: Vec<(usize, (usize, usize), (usize, usize))> = boundaries[0]
+    let mut pairs: Vec<(usize, Pixel, Pixel)> = boundaries[0]
         .iter()
         .filter_map(|&a| {
             boundaries[1]
