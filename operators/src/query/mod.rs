@@ -13,6 +13,7 @@ pub mod relations;
 pub mod resolver;
 pub mod scene;
 pub mod views;
+pub mod wall_boxes;
 pub mod walls;
 
 pub use resolver::{Answer, QueryError, Resolver, ResolverConfig};

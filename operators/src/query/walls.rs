@@ -62,8 +62,8 @@ fn sharpness(points: &[[f32; 2]], yaw_deg: f32) -> f64 {
         .sum()
 }
 
-/// The wall yaw of a map from its objects' points; 0 for a map without points (boxes alone
-/// say nothing about the walls' direction: an axis-aligned box is the only shape they have).
+/// The wall yaw of a map from its objects' points; a map without points (an oracle map of
+/// boxes) is read from its wall boxes and layout instead (`wall_boxes::wall_yaw_of_boxes`).
 pub fn wall_yaw(map: &ObjectMap) -> f32 {
     let total: usize = map.objects.iter().map(|o| o.points.0.len() / 3).sum();
     let stride = total.div_ceil(MAX_POINTS).max(1);
@@ -73,17 +73,21 @@ pub fn wall_yaw(map: &ObjectMap) -> f32 {
         .flat_map(|o| o.points.0.chunks_exact(3).map(|p| [p[0], p[1]]))
         .step_by(stride)
         .collect();
+    if points.len() < 3 {
+        return super::wall_boxes::wall_yaw_of_boxes(map);
+    }
     wall_yaw_of_points(&points)
 }
 
-/// A cheap fingerprint of what `wall_yaw` reads: every object's id, point count, box and a
-/// sample of its points, hashed. Two maps with the same fingerprint get the same wall yaw.
+/// A cheap fingerprint of what `wall_yaw` reads: every object's id, label, point count, box
+/// and a sample of its points, hashed. Two maps with the same fingerprint get the same wall yaw.
 pub fn fingerprint(map: &ObjectMap) -> u64 {
     use std::hash::{Hash, Hasher};
     let mut hasher = std::collections::hash_map::DefaultHasher::new();
     map.objects.len().hash(&mut hasher);
     for object in &map.objects {
         object.id.hash(&mut hasher);
+        object.label.hash(&mut hasher);
         object.points.0.len().hash(&mut hasher);
         let points = &object.points.0;
         let step = (points.len() / 64).max(1);
@@ -192,12 +196,22 @@ pub(crate) mod tests {
         let first = fingerprint(&map);
         assert_eq!(first, fingerprint(&map.clone()));
         map.objects[0].points = points(0.0);
-        assert_ne!(first, fingerprint(&map));
+        let second = fingerprint(&map);
+        assert_ne!(first, second);
+        // Labels matter too: the box reading picks walls by label.
+        map.objects[0].label = Some("wall".to_string());
+        assert_ne!(second, fingerprint(&map));
     }
 
     #[test]
     fn too_few_points_give_zero() {
         assert_eq!(wall_yaw_of_points(&[[0.0, 0.0], [1.0, 1.0]]), 0.0);
         assert_eq!(wall_yaw(&ObjectMap::default()), 0.0);
+    }
+
+    #[test]
+    fn a_map_without_points_is_read_from_its_boxes() {
+        let yaw = wall_yaw(&crate::query::wall_boxes::tests::box_room(-30.0));
+        assert!((yaw + 30.0).abs() <= 3.0, "{yaw}");
     }
 }
