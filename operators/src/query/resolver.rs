@@ -56,6 +56,11 @@ pub struct ResolverConfig {
     /// CLIP model folder whose text network mines candidates by similarity (opened by
     /// whoever builds the resolver: `query_resolver`, `core3d query`); empty: by label.
     pub model: String,
+    /// Read the wall direction of a map without points (an oracle map of boxes) from its wall
+    /// boxes and layout (`wall_boxes`); off: such a map reads as axis-aligned. Off by
+    /// default: on the shared Sr3D+ oracle maps it lowered view-dependent A@0.25 from 97.4
+    /// to 84.6 (README, "Wall direction").
+    pub box_walls: bool,
 }
 
 impl Default for ResolverConfig {
@@ -70,6 +75,7 @@ impl Default for ResolverConfig {
             llm: ChatConfig::default(),
             vlm: ChatConfig::default(),
             model: String::new(),
+            box_walls: false,
         }
     }
 }
@@ -448,7 +454,11 @@ impl Resolver {
                 }
             }
         }
-        let yaw = super::walls::wall_yaw(map);
+        let yaw = if self.config.box_walls {
+            super::walls::wall_yaw_reading_boxes(map)
+        } else {
+            super::walls::wall_yaw(map)
+        };
         if let Ok(mut cached) = self.wall_yaw.lock() {
             *cached = Some((key, yaw));
         }
@@ -506,6 +516,10 @@ impl core3d_api::Params for ResolverConfig {
             "model",
             "CLIP model folder (path, or name under $CORE3D_MODELS): candidates by CLIP text similarity on an embedded map; empty: by label",
         ),
+        (
+            "box_walls",
+            "a map without points (oracle boxes) reads its wall direction from its wall boxes' turn and the layout's sign; default false (axis-aligned)",
+        ),
     ];
 
     fn check(&self) -> Vec<core3d_api::ParamProblem> {
@@ -534,5 +548,17 @@ mod tests {
         assert_eq!(cached, Some(first));
         assert_eq!(yaw(&aligned), 0.0);
         assert!((yaw(&turned) - 30.0).abs() <= 1.0);
+    }
+
+    #[test]
+    fn box_walls_reads_a_map_of_boxes() {
+        let boxes = crate::query::wall_boxes::tests::box_room(-30.0);
+        let default = Resolver::new(ResolverConfig::default());
+        assert_eq!(default.wall_yaw_of(&boxes), 0.0);
+        let reading = Resolver::new(ResolverConfig {
+            box_walls: true,
+            ..ResolverConfig::default()
+        });
+        assert!((reading.wall_yaw_of(&boxes) + 30.0).abs() <= 3.0);
     }
 }

@@ -62,21 +62,30 @@ fn sharpness(points: &[[f32; 2]], yaw_deg: f32) -> f64 {
         .sum()
 }
 
-/// The wall yaw of a map from its objects' points; a map without points (an oracle map of
-/// boxes) is read from its wall boxes and layout instead (`wall_boxes::wall_yaw_of_boxes`).
+/// The wall yaw of a map from its objects' points; 0 for a map without points.
 pub fn wall_yaw(map: &ObjectMap) -> f32 {
-    let total: usize = map.objects.iter().map(|o| o.points.0.len() / 3).sum();
-    let stride = total.div_ceil(MAX_POINTS).max(1);
-    let points: Vec<[f32; 2]> = map
-        .objects
-        .iter()
-        .flat_map(|o| o.points.0.chunks_exact(3).map(|p| [p[0], p[1]]))
-        .step_by(stride)
-        .collect();
+    wall_yaw_of_points(&horizontal_points(map))
+}
+
+/// `wall_yaw`, except that a map without points (an oracle map of boxes) is read from its
+/// wall boxes and layout (`wall_boxes::wall_yaw_of_boxes`) instead of as axis-aligned.
+pub fn wall_yaw_reading_boxes(map: &ObjectMap) -> f32 {
+    let points = horizontal_points(map);
     if points.len() < 3 {
         return super::wall_boxes::wall_yaw_of_boxes(map);
     }
     wall_yaw_of_points(&points)
+}
+
+/// At most `MAX_POINTS` of the map's points, seen from above.
+fn horizontal_points(map: &ObjectMap) -> Vec<[f32; 2]> {
+    let total: usize = map.objects.iter().map(|o| o.points.0.len() / 3).sum();
+    let stride = total.div_ceil(MAX_POINTS).max(1);
+    map.objects
+        .iter()
+        .flat_map(|o| o.points.0.chunks_exact(3).map(|p| [p[0], p[1]]))
+        .step_by(stride)
+        .collect()
 }
 
 /// A cheap fingerprint of what `wall_yaw` reads: every object's id, label, point count, box
@@ -211,7 +220,11 @@ pub(crate) mod tests {
 
     #[test]
     fn a_map_without_points_is_read_from_its_boxes() {
-        let yaw = wall_yaw(&crate::query::wall_boxes::tests::box_room(-30.0));
+        let map = crate::query::wall_boxes::tests::box_room(-30.0);
+        let yaw = wall_yaw_reading_boxes(&map);
         assert!((yaw + 30.0).abs() <= 3.0, "{yaw}");
+        // Without the box reading the same map is axis-aligned; with points, the points rule.
+        assert_eq!(wall_yaw(&map), 0.0);
+        assert!((wall_yaw_reading_boxes(&room_map(20.0)) - 20.0).abs() <= 1.0);
     }
 }
