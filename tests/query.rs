@@ -103,12 +103,18 @@ fn the_oracle_map_of_a_diagonal_room_reads_its_wall_direction() {
     let description = sr3d().join("scenes/scene0086_00_scene_description_unaligned.json");
     let map = core3d::eval::sr3d::oracle_map(&read_scene_objects(&description).unwrap());
     let yaw = core3d_operators::query::walls::wall_yaw_reading_boxes(&map);
-    println!("scene0086_00 oracle wall yaw: {yaw} degrees ({} modulo 90)", yaw + 90.0);
+    println!(
+        "scene0086_00 oracle wall yaw: {yaw} degrees ({} modulo 90)",
+        yaw + 90.0
+    );
     assert!((yaw.abs() - 35.0).abs() <= 4.0, "wall yaw {yaw}");
     // An axis-aligned scene of the same data stays at 0.
     let description = sr3d().join("scenes/scene0011_00_scene_description_unaligned.json");
     let map = core3d::eval::sr3d::oracle_map(&read_scene_objects(&description).unwrap());
-    assert_eq!(core3d_operators::query::walls::wall_yaw_reading_boxes(&map), 0.0);
+    assert_eq!(
+        core3d_operators::query::walls::wall_yaw_reading_boxes(&map),
+        0.0
+    );
 }
 
 #[test]

@@ -92,7 +92,12 @@ fn wall_boxes(map: &ObjectMap) -> Vec<([f32; 2], [f32; 2])> {
                 extent[2] >= WALL_MIN_HEIGHT_M && extent[0].hypot(extent[1]) >= WALL_MIN_LENGTH_M
             }
         })
-        .map(|o| ([o.bbox_min[0], o.bbox_min[1]], [o.bbox_max[0], o.bbox_max[1]]))
+        .map(|o| {
+            (
+                [o.bbox_min[0], o.bbox_min[1]],
+                [o.bbox_max[0], o.bbox_max[1]],
+            )
+        })
         .filter(|(lo, hi)| (0..2).all(|a| lo[a].is_finite() && hi[a].is_finite() && hi[a] >= lo[a]))
         .collect()
 }
@@ -180,12 +185,20 @@ pub(crate) mod tests {
     ) -> core3d_api::MapObject {
         let corners = [[-1.0, -1.0], [1.0, -1.0], [-1.0, 1.0], [1.0, 1.0]].map(|[sx, sy]| {
             rotate(
-                [centre[0] + sx * size[0] / 2.0, centre[1] + sy * size[1] / 2.0],
+                [
+                    centre[0] + sx * size[0] / 2.0,
+                    centre[1] + sy * size[1] / 2.0,
+                ],
                 yaw_deg,
             )
         });
         let lo = |a: usize| corners.iter().map(|c| c[a]).fold(f32::INFINITY, f32::min);
-        let hi = |a: usize| corners.iter().map(|c| c[a]).fold(f32::NEG_INFINITY, f32::max);
+        let hi = |a: usize| {
+            corners
+                .iter()
+                .map(|c| c[a])
+                .fold(f32::NEG_INFINITY, f32::max)
+        };
         object(id, label, [lo(0), lo(1), z0], [hi(0), hi(1), z1])
     }
 
@@ -230,10 +243,16 @@ pub(crate) mod tests {
         // a box longer in y holds the wall at turn + 90, so the other way round.
         let wide = [([0.0, 0.0], [2.0, 1.0])];
         assert_eq!(wall_segment_ends(&wide, 20.0), vec![[0.0, 0.0], [2.0, 1.0]]);
-        assert_eq!(wall_segment_ends(&wide, -20.0), vec![[0.0, 1.0], [2.0, 0.0]]);
+        assert_eq!(
+            wall_segment_ends(&wide, -20.0),
+            vec![[0.0, 1.0], [2.0, 0.0]]
+        );
         let tall = [([0.0, 0.0], [1.0, 2.0])];
         assert_eq!(wall_segment_ends(&tall, 20.0), vec![[0.0, 2.0], [1.0, 0.0]]);
-        assert_eq!(wall_segment_ends(&tall, -20.0), vec![[0.0, 0.0], [1.0, 2.0]]);
+        assert_eq!(
+            wall_segment_ends(&tall, -20.0),
+            vec![[0.0, 0.0], [1.0, 2.0]]
+        );
     }
 
     #[test]
