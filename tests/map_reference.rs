@@ -6,7 +6,7 @@
 
 mod common;
 
-use core3d::graph::{apply_input_path, parse_graph_file, validate};
+use core3d::graph::{apply_input_path, apply_set, parse_graph_file, parse_set, validate};
 use core3d::{run, Registry, RunOptions};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
@@ -82,10 +82,17 @@ fn reference_path(name: &str) -> PathBuf {
 
 /// Runs `graph` on `input` and checks its map against the stored reference `name`.
 fn check(name: &str, graph: &str, input: &Path) {
+    check_with(name, graph, input, &[]);
+}
+
+/// `check` with `--set node.param=value` overrides applied to the graph.
+fn check_with(name: &str, graph: &str, input: &Path, sets: &[&str]) {
     let out = tempfile::tempdir().unwrap();
     let registry = Registry::builtin();
     let mut spec = parse_graph_file(&common::root().join(graph)).unwrap();
     apply_input_path(&mut spec, &registry, input.to_str().unwrap()).unwrap();
+    let overrides: Vec<_> = sets.iter().map(|s| parse_set(s).unwrap()).collect();
+    apply_set(&mut spec, &overrides).unwrap();
     let graph = validate(&spec, &registry).unwrap();
     run(
         &graph,
@@ -173,4 +180,17 @@ fn the_comparison_sees_a_moved_object_and_a_lost_one() {
     fewer["object_count"] = json!(1);
     fewer["objects"].as_array_mut().unwrap().pop();
     assert_eq!(differences(&reference, &fewer), vec!["object count 2 -> 1"]);
+}
+
+/// Without the back-projector's occluder guard the 3DMatch map is main's before the guard
+/// (2d90a7b, 443 objects): the reference was checked against that build's map
+/// (docs/map-reference.md).
+#[test]
+fn the_bundled_3dmatch_map_without_the_occluder_guard_is_mains() {
+    check_with(
+        "3dmatch-5f-geometric-unguarded",
+        "graphs/3dmatch.yaml",
+        &common::threedmatch_sample(),
+        &["segments.require_occluder=false"],
+    );
 }

@@ -22,6 +22,8 @@ pub struct BackProjectorParams {
     pub require_occluder: bool,
     pub occluder_margin_eps: f32,
     pub depth_jump_eps: f32,
+    pub occluder_invalid_px: u32,
+    pub depth_step_ratio: f32,
 }
 
 impl Default for BackProjectorParams {
@@ -35,6 +37,8 @@ impl Default for BackProjectorParams {
             require_occluder: true,
             occluder_margin_eps: 0.25,
             depth_jump_eps: 1.0,
+            occluder_invalid_px: 12,
+            depth_step_ratio: 0.03,
         }
     }
 }
@@ -63,7 +67,7 @@ impl Params for BackProjectorParams {
         ),
         (
             "require_occluder",
-            "pieces of a mask that do not touch count as cut apart (occlusion siblings) only if, between their nearest pixels, some pixel is in front of both (by occluder_margin_eps) or the surface continues across the gap (depths within depth_jump_eps: a hole in the depth); otherwise they count as touching (split by depth: a vase in front of a couch, whatever lies between them)",
+            "pieces of a mask that do not touch count as cut apart (occlusion siblings) only if, between their nearest pixels, some pixel is in front of both (by occluder_margin_eps), a run of at least occluder_invalid_px pixels without depth lies between them (an occluder the sensor saw no depth on), or the surface continues across the gap (depths within depth_jump_eps: a hole in the depth; or, along the line, no step between neighbouring valid depths larger than depth_jump_eps or depth_step_ratio of the depth: one sloping surface, e.g. a far floor that the sensor's depth steps cut into DBSCAN stripes); otherwise they count as touching (split by depth: a vase in front of a couch, whatever lies between them)",
         ),
         (
             "occluder_margin_eps",
@@ -72,6 +76,14 @@ impl Params for BackProjectorParams {
         (
             "depth_jump_eps",
             "nearest pixels of two pieces whose depths differ by at most this (in units of dbscan_eps) are one surface across a gap, not a depth split",
+        ),
+        (
+            "depth_step_ratio",
+            "along the line between two pieces' nearest pixels, a step between neighbouring valid depths of at most max(depth_jump_eps * dbscan_eps, this x depth) keeps the surface continuous (a Kinect's depth steps are about 1% of the depth at 4 m and 2% at 7 m); a larger step is a depth split",
+        ),
+        (
+            "occluder_invalid_px",
+            "a run of at least this many consecutive pixels without valid depth on the line between two pieces' nearest pixels (counted in steps along the line's longer axis) is a possible occluder (a black sofa between floor pieces); thinner runs are the rim depth sensors lose at an object's edge (a Kinect's shadow band is a few to about ten pixels at 640x480), a depth split",
         ),
     ];
 
@@ -85,6 +97,17 @@ impl Params for BackProjectorParams {
             self.occluder_margin_eps as f64,
         );
         require_non_negative(&mut problems, "depth_jump_eps", self.depth_jump_eps as f64);
+        require_non_negative(
+            &mut problems,
+            "depth_step_ratio",
+            self.depth_step_ratio as f64,
+        );
+        if self.occluder_invalid_px == 0 {
+            problems.push(ParamProblem::new(
+                "occluder_invalid_px",
+                "occluder_invalid_px must be at least 1",
+            ));
+        }
         if self.dbscan_min_points == 0 {
             problems.push(ParamProblem::new(
                 "dbscan_min_points",
@@ -240,15 +263,17 @@ type Pixel = (usize, usize);
 const BOUNDARY_SAMPLES: usize = 256;
 const NEAREST_LINES: usize = 8;
 
-/// Pixels of `piece` (1-based owner value) with a 4-neighbour outside it, at most
-/// `BOUNDARY_SAMPLES` of them spread evenly, as box-local coordinates.
-fn boundary(owner: &[u32], width: usize, piece: u32) -> Vec<(usize, usize)> {
+/// Each piece's pixels (owner values 1..=`count`) with a 4-neighbour outside it, at most
+/// `BOUNDARY_SAMPLES` of them spread evenly, as box-local coordinates in row order: one pass
+/// over the box for all pieces.
+fn boundaries(owner: &[u32], width: usize, count: usize) -> Vec<Vec<Pixel>> {
     let height = owner.len().checked_div(width).unwrap_or(0);
     let at = |x: usize, y: usize| owner[y * width + x];
-    let mut found = Vec::new();
+    let mut found: Vec<Vec<Pixel>> = vec![Vec::new(); count];
     for y in 0..height {
         for x in 0..width {
-            if at(x, y) != piece {
+            let piece = at(x, y);
+            if piece == 0 || piece as usize > count {
                 continue;
             }
             let edge = x == 0
@@ -260,12 +285,51 @@ fn boundary(owner: &[u32], width: usize, piece: u32) -> Vec<(usize, usize)> {
                 || at(x, y - 1) != piece
                 || at(x, y + 1) != piece;
             if edge {
-                found.push((x, y));
+                found[piece as usize - 1].push((x, y));
             }
         }
     }
-    let stride = found.len().div_ceil(BOUNDARY_SAMPLES).max(1);
-    found.into_iter().step_by(stride).collect()
+    for list in &mut found {
+        let stride = list.len().div_ceil(BOUNDARY_SAMPLES).max(1);
+        if stride > 1 {
+            *list = list.iter().copied().step_by(stride).collect();
+        }
+    }
+    found
+}
+
+fn squared_distance(a: Pixel, b: Pixel) -> usize {
+    a.0.abs_diff(b.0).pow(2) + a.1.abs_diff(b.1).pow(2)
+}
+
+/// The pixel of `sorted` (sorted by x, then y) nearest to `a`, the smallest (x, y) among
+/// equally near ones, with its squared distance: the exact answer of a scan over all of them,
+/// found by walking out from `a`'s column until the columns are farther than the best.
+fn nearest(sorted: &[Pixel], a: Pixel) -> Option<(usize, Pixel)> {
+    let start = sorted.partition_point(|p| p.0 < a.0);
+    let mut best: Option<(usize, Pixel)> = None;
+    let mut consider = |p: Pixel| -> bool {
+        let column = a.0.abs_diff(p.0).pow(2);
+        if best.is_some_and(|(d, _)| column > d) {
+            return false;
+        }
+        let candidate = (squared_distance(a, p), p);
+        if best.is_none_or(|b| candidate < b) {
+            best = Some(candidate);
+        }
+        true
+    };
+    for &p in &sorted[start..] {
+        if !consider(p) {
+            break;
+        }
+    }
+    for &p in sorted[..start].iter().rev() {
+        if !consider(p) {
+            break;
+        }
+    }
+    best
 }
 
 /// How far two pieces' nearest pixels may differ in depth and still be one surface across a
@@ -274,11 +338,19 @@ fn boundary(owner: &[u32], width: usize, piece: u32) -> Vec<(usize, usize)> {
 struct CutLimits {
     depth_jump: f32,
     occluder_margin: f32,
+    /// Consecutive pixels without depth on the line that count as a possible occluder.
+    invalid_run: usize,
+    /// A step between neighbouring valid depths on the line of at most max(depth_jump,
+    /// this x depth) keeps one surface.
+    step_ratio: f32,
 }
 
 /// Whether the pieces at the two ends of the straight line `ends` (box-local) were cut apart:
-/// their depths continue across the gap, or a pixel on the line, other than the two pieces'
-/// own, has valid depth in front of both ends by more than the margin.
+/// their depths continue across the gap, or along the line (every step between neighbouring
+/// valid depths within max(`depth_jump`, `step_ratio` x depth): one sloping surface), or on
+/// the line, among pixels other than the two pieces' own, one has valid depth in front of both
+/// ends by more than the margin or `invalid_run` consecutive ones have no valid depth (an
+/// occluder the sensor gave no depth, wider than the rim it loses at an object's edge).
 fn cut_on_line(
     frame: &Frame,
     owner: &[u32],
@@ -293,23 +365,36 @@ fn cut_on_line(
     if (near - far).abs() <= limits.depth_jump {
         return true;
     }
+    let continues =
+        |a: f32, b: f32| (a - b).abs() <= limits.depth_jump.max(limits.step_ratio * a.max(b));
     let limit = near.min(far) - limits.occluder_margin;
     let (dx, dy) = (
         ends[1].0 as f64 - ends[0].0 as f64,
         ends[1].1 as f64 - ends[0].1 as f64,
     );
     let steps = dx.abs().max(dy.abs()) as usize;
-    (1..steps).any(|step| {
+    let (mut invalid, mut previous, mut smooth) = (0, near, true);
+    for step in 1..steps {
         let t = step as f64 / steps as f64;
         let x = (ends[0].0 as f64 + t * dx).round() as usize;
         let y = (ends[0].1 as f64 + t * dy).round() as usize;
-        let here = owner[y * width + x];
-        if pieces.contains(&here) {
-            return false;
-        }
+        let own = pieces.contains(&owner[y * width + x]);
         let d = depth((x, y));
-        d > 0.0 && d.is_finite() && d < limit
-    })
+        if !(d > 0.0 && d.is_finite()) {
+            invalid = if own { 0 } else { invalid + 1 };
+            if invalid >= limits.invalid_run {
+                return true;
+            }
+            continue;
+        }
+        invalid = 0;
+        if !own && d < limit {
+            return true;
+        }
+        smooth &= continues(previous, d);
+        previous = d;
+    }
+    smooth && continues(previous, far)
 }
 
 /// Whether two pieces were cut apart rather than parted by depth (see `cut_on_line`), on
@@ -323,14 +408,11 @@ fn cut_apart(
     pieces: [u32; 2],
     limits: CutLimits,
 ) -> bool {
+    let mut others = boundaries[1].to_vec();
+    others.sort_unstable();
     let mut pairs: Vec<(usize, Pixel, Pixel)> = boundaries[0]
         .iter()
-        .filter_map(|&a| {
-            boundaries[1]
-                .iter()
-                .map(|&b| (a.0.abs_diff(b.0).pow(2) + a.1.abs_diff(b.1).pow(2), a, b))
-                .min()
-        })
+        .filter_map(|&a| nearest(&others, a).map(|(d, b)| (d, a, b)))
         .collect();
     pairs.sort_unstable();
     pairs
@@ -358,10 +440,10 @@ impl BackProjector {
         let limits = CutLimits {
             depth_jump: self.params.depth_jump_eps * self.params.dbscan_eps,
             occluder_margin: self.params.occluder_margin_eps * self.params.dbscan_eps,
+            invalid_run: self.params.occluder_invalid_px as usize,
+            step_ratio: self.params.depth_step_ratio,
         };
-        let boundaries: Vec<Vec<(usize, usize)>> = (0..count)
-            .map(|s| boundary(owner, width, s as u32 + 1))
-            .collect();
+        let boundaries = boundaries(owner, width, count);
         for a in 0..count {
             for b in a + 1..count {
                 if touching[a].contains(&(b as u32)) {
@@ -592,6 +674,8 @@ mod tests {
                 require_occluder: true,
                 occluder_margin_eps: 0.25,
                 depth_jump_eps: 1.0,
+                occluder_invalid_px: 12,
+                depth_step_ratio: 0.03,
             },
         };
         let segments = projector.split(&frame, &everything(&frame));
@@ -772,6 +856,8 @@ mod tests {
                 require_occluder: false,
                 occluder_margin_eps: 0.25,
                 depth_jump_eps: 1.0,
+                occluder_invalid_px: 12,
+                depth_step_ratio: 0.03,
             },
             BackProjectorParams {
                 voxel_size: 0.02,
@@ -782,6 +868,8 @@ mod tests {
                 require_occluder: false,
                 occluder_margin_eps: 0.25,
                 depth_jump_eps: 1.0,
+                occluder_invalid_px: 12,
+                depth_step_ratio: 0.03,
             },
         ] {
             let projector = BackProjector { params };
@@ -840,6 +928,8 @@ mod tests {
             require_occluder: true,
             occluder_margin_eps: 0.25,
             depth_jump_eps: 1.0,
+            occluder_invalid_px: 12,
+            depth_step_ratio: 0.03,
         };
         let projector = BackProjector {
             params: params.clone(),
@@ -1024,5 +1114,251 @@ mod tests {
             touching_segments(&owner, 3, 4),
             vec![vec![1, 2], vec![0, 2], vec![0, 1, 3], vec![2]]
         );
+    }
+
+    /// A `width`x1 frame at fx = fy = 10 with the given depths, and the mask of its pixels
+    /// with valid depth (as oracle masks leave invalid depth out).
+    fn row(depths: &[f32]) -> (Frame, Mask) {
+        row_at(depths, 10.0)
+    }
+
+    fn row_at(depths: &[f32], focal: f64) -> (Frame, Mask) {
+        let mut frame = strip();
+        frame.width = depths.len() as u32;
+        frame.rgb = vec![50; 3 * depths.len()];
+        frame.depth_m = F32Array(depths.to_vec());
+        frame.intrinsics.fx = focal;
+        frame.intrinsics.fy = focal;
+        frame.intrinsics.cx = depths.len() as f64 / 2.0;
+        let valid: Vec<(u32, u32)> = (0..depths.len() as u32)
+            .filter(|&x| depths[x as usize] > 0.0)
+            .map(|x| (x, 0))
+            .collect();
+        let mask = Mask::from_pixels(&valid, 1.0, 0).unwrap();
+        (frame, mask)
+    }
+
+    #[test]
+    fn floor_pieces_around_an_occluder_without_depth_are_cut_apart() {
+        // A floor receding from 1.5 m (pixels 0..10) to 3 m (pixels 30..40), a black sofa
+        // without depth over pixels 10..30 between them: 20 invalid pixels, at least the
+        // default 12, a possible occluder, so the pieces stay join-eligible siblings.
+        let mut depths = vec![1.5f32; 10];
+        depths.extend([0.0; 20]);
+        depths.extend([3.0; 10]);
+        let (frame, mask) = row(&depths);
+        let projector = BackProjector {
+            params: strip_params(),
+        };
+        let segments = projector.split(&frame, &mask);
+        assert_eq!(segments.len(), 2);
+        assert!(segments[0].touching.is_empty() && segments[1].touching.is_empty());
+        // Asking for a run of 21 pixels, the 20 of the sofa read as a rim: a depth split.
+        let strict = BackProjector {
+            params: BackProjectorParams {
+                occluder_invalid_px: 21,
+                ..strip_params()
+            },
+        };
+        assert_eq!(strict.split(&frame, &mask)[0].touching, vec![1]);
+        // 20 is enough at occluder_invalid_px = 20 (a run of exactly the width counts).
+        let exact = BackProjector {
+            params: BackProjectorParams {
+                occluder_invalid_px: 20,
+                ..strip_params()
+            },
+        };
+        assert!(exact.split(&frame, &mask)[0].touching.is_empty());
+        // Without the guard the pieces are siblings too (main's rule).
+        let unguarded = BackProjector {
+            params: BackProjectorParams {
+                require_occluder: false,
+                ..strip_params()
+            },
+        };
+        assert!(unguarded.split(&frame, &mask)[0].touching.is_empty());
+    }
+
+    #[test]
+    fn a_vase_with_a_thin_invalid_rim_stays_a_depth_split() {
+        // A vase at 1 m (pixels 0..6), a 4-pixel rim without depth that the mask leaves out
+        // (pixels 6..10), the couch at 3 m (pixels 10..20): thinner than 12, a depth split.
+        let mut depths = vec![1.0f32; 6];
+        depths.extend([0.0; 4]);
+        depths.extend([3.0; 10]);
+        let (frame, mask) = row(&depths);
+        let projector = BackProjector {
+            params: strip_params(),
+        };
+        let segments = projector.split(&frame, &mask);
+        assert_eq!(segments.len(), 2);
+        assert_eq!(segments[0].touching, vec![1]);
+        assert_eq!(segments[1].touching, vec![0]);
+        // A rim of 4 is an occluder once occluder_invalid_px is 4.
+        let loose = BackProjector {
+            params: BackProjectorParams {
+                occluder_invalid_px: 4,
+                ..strip_params()
+            },
+        };
+        assert!(loose.split(&frame, &mask)[0].touching.is_empty());
+        // Runs of invalid pixels parted by a valid one behind both (pixel 8, a window at 5 m,
+        // outside the mask) do not add up: 2 + 1 invalid pixels at occluder_invalid_px = 3.
+        let mut broken = depths.clone();
+        broken[8] = 5.0;
+        let (frame, _) = row(&broken);
+        let three = BackProjector {
+            params: BackProjectorParams {
+                occluder_invalid_px: 3,
+                ..strip_params()
+            },
+        };
+        assert_eq!(three.split(&frame, &mask)[0].touching, vec![1]);
+    }
+
+    #[test]
+    fn stripes_of_a_far_floor_cut_by_depth_steps_are_one_surface() {
+        // fx = 100: pixels 0.06 m apart at 6 m. A far floor whose depth the sensor quantises in
+        // steps of 0.12 m: stripes of 5 pixels at 6.0, 6.12, 6.24, 6.36 m, each its own DBSCAN
+        // piece at eps 0.1. Neighbouring stripes touch; stripes 0 and 2 are parted by stripe 1,
+        // whose steps (0.12 m) are within 0.03 x 6.24 = 0.187 m: one surface, cut apart.
+        let depths: Vec<f32> = (0..20).map(|x| 6.0 + 0.12 * (x / 5) as f32).collect();
+        let (frame, mask) = row_at(&depths, 100.0);
+        let params = BackProjectorParams {
+            voxel_size: 0.0,
+            dbscan_eps: 0.1,
+            dbscan_min_points: 2,
+            min_segment_points: 1,
+            ..BackProjectorParams::default()
+        };
+        let projector = BackProjector {
+            params: params.clone(),
+        };
+        let segments = projector.split(&frame, &mask);
+        assert_eq!(segments.len(), 4);
+        assert_eq!(segments[0].touching, vec![1]);
+        assert_eq!(segments[1].touching, vec![0, 2]);
+        assert_eq!(segments[3].touching, vec![2]);
+        // Steps allowed only up to depth_jump_eps * eps = 0.1 m: every pair is a depth split.
+        let strict = BackProjector {
+            params: BackProjectorParams {
+                depth_step_ratio: 0.0,
+                ..params
+            },
+        };
+        let segments = strict.split(&frame, &mask);
+        assert_eq!(segments[0].touching, vec![1, 2, 3]);
+        assert_eq!(segments[3].touching, vec![0, 1, 2]);
+    }
+
+    #[test]
+    fn occluder_invalid_px_of_zero_is_rejected() {
+        let params = BackProjectorParams {
+            occluder_invalid_px: 0,
+            ..BackProjectorParams::default()
+        };
+        let problems = params.check();
+        assert_eq!(problems.len(), 1);
+        assert!(format!("{problems:?}").contains("occluder_invalid_px"));
+        assert!(BackProjectorParams::default().check().is_empty());
+    }
+
+    /// The per-piece scan the one-pass `boundaries` replaced, kept as its reference.
+    fn boundary_of_one_piece(owner: &[u32], width: usize, piece: u32) -> Vec<Pixel> {
+        let height = owner.len() / width;
+        let at = |x: usize, y: usize| owner[y * width + x];
+        let mut found = Vec::new();
+        for y in 0..height {
+            for x in 0..width {
+                if at(x, y) != piece {
+                    continue;
+                }
+                let edge = x == 0
+                    || y == 0
+                    || x + 1 == width
+                    || y + 1 == height
+                    || at(x - 1, y) != piece
+                    || at(x + 1, y) != piece
+                    || at(x, y - 1) != piece
+                    || at(x, y + 1) != piece;
+                if edge {
+                    found.push((x, y));
+                }
+            }
+        }
+        let stride = found.len().div_ceil(BOUNDARY_SAMPLES).max(1);
+        found.into_iter().step_by(stride).collect()
+    }
+
+    #[test]
+    fn one_pass_boundaries_and_pruned_nearest_match_the_full_scans() {
+        // Hand-computed: a 4x3 box, piece 1 a 3x3 block in columns 0..3 (its centre (1, 1) is
+        // inside), piece 2 the pixel (3, 1).
+        let owner = [
+            1, 1, 1, 0, //
+            1, 1, 1, 2, //
+            1, 1, 1, 0,
+        ];
+        let found = boundaries(&owner, 4, 2);
+        assert_eq!(
+            found[0],
+            vec![
+                (0, 0),
+                (1, 0),
+                (2, 0),
+                (0, 1),
+                (2, 1),
+                (0, 2),
+                (1, 2),
+                (2, 2)
+            ]
+        );
+        assert_eq!(found[1], vec![(3, 1)]);
+        assert_eq!(nearest(&[(3, 1)], (0, 0)), Some((10, (3, 1))));
+        // Equally near: (1, 0) and (0, 1) from (0, 0) at 1: the smaller (x, y) wins.
+        assert_eq!(nearest(&[(0, 1), (1, 0)], (0, 0)), Some((1, (0, 1))));
+        assert_eq!(nearest(&[], (0, 0)), None);
+        // Pseudo-random owner grids (a linear congruential sequence), large enough that
+        // pieces have more than BOUNDARY_SAMPLES boundary pixels.
+        let mut state = 12345u64;
+        let mut next = |modulus: u64| {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 33) % modulus
+        };
+        for (width, height, pieces) in [(7usize, 5usize, 3u32), (64, 48, 5), (300, 200, 4)] {
+            let owner: Vec<u32> = (0..width * height)
+                .map(|i| {
+                    // Blocks of 8 columns share a piece, with noise, so pieces have insides.
+                    let block = ((i % width) / 8) as u32 % (pieces + 1);
+                    if next(10) == 0 {
+                        next(pieces as u64 + 1) as u32
+                    } else {
+                        block
+                    }
+                })
+                .collect();
+            let found = boundaries(&owner, width, pieces as usize);
+            for piece in 1..=pieces {
+                let reference = boundary_of_one_piece(&owner, width, piece);
+                assert_eq!(
+                    found[piece as usize - 1],
+                    reference,
+                    "{width}x{height} {piece}"
+                );
+                assert!(reference.len() <= BOUNDARY_SAMPLES);
+            }
+            for a in 0..pieces as usize {
+                for b in 0..pieces as usize {
+                    let mut sorted = found[b].clone();
+                    sorted.sort_unstable();
+                    for &p in &found[a] {
+                        let brute = found[b].iter().map(|&q| (squared_distance(p, q), q)).min();
+                        assert_eq!(nearest(&sorted, p), brute);
+                    }
+                }
+            }
+        }
     }
 }
