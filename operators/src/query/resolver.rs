@@ -107,6 +107,22 @@ impl ResolverConfig {
                 "verify or orientation `vlm` needs vlm.base_url".to_string(),
             ));
         }
+        // A budget of 0 tokens asks for no reply at all (or, on some servers, for no limit).
+        for (param, chat) in [("llm", &self.llm), ("vlm", &self.vlm)] {
+            let budgets = chat.max_tokens;
+            for (field, value) in [
+                ("parse", budgets.parse),
+                ("index", budgets.index),
+                ("yes_no", budgets.yes_no),
+            ] {
+                if value == 0 {
+                    problems.push((
+                        param,
+                        format!("{param}.max_tokens.{field} must be at least 1"),
+                    ));
+                }
+            }
+        }
         problems
     }
 }
@@ -560,5 +576,27 @@ mod tests {
             ..ResolverConfig::default()
         });
         assert!((reading.wall_yaw_of(&boxes) + 30.0).abs() <= 3.0);
+    }
+
+    #[test]
+    fn a_max_tokens_of_zero_is_a_problem() {
+        assert!(ResolverConfig::default().problems().is_empty());
+        let mut config = ResolverConfig::default();
+        config.llm.max_tokens.parse = 0;
+        config.vlm.max_tokens.yes_no = 0;
+        let problems = config.problems();
+        assert_eq!(
+            problems,
+            vec![
+                ("llm", "llm.max_tokens.parse must be at least 1".to_string()),
+                (
+                    "vlm",
+                    "vlm.max_tokens.yes_no must be at least 1".to_string()
+                ),
+            ]
+        );
+        config.llm.max_tokens.parse = 1;
+        config.vlm.max_tokens.yes_no = 1;
+        assert!(config.problems().is_empty());
     }
 }
