@@ -317,23 +317,17 @@ mod tests {
 
     #[test]
     fn a_python_without_open3d_reads_as_open3d_absent() {
-        let python = std::env::var_os("CORE3D_PYTHON")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python"));
-        assert!(
-            python.exists(),
-            "no Python at {}: run scripts/setup",
-            python.display()
-        );
-        let probe = std::process::Command::new(&python)
-            .args(["-c", "import open3d"])
-            .status()
-            .expect("the setup venv's python runs");
-        assert!(
-            !probe.success(),
-            "this test needs a Python without open3d; {} has it",
-            python.display()
-        );
+        // A stand-in Python that fails `import open3d` the way CPython does, whatever Python
+        // packages this machine has.
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let python = dir.path().join("python");
+        std::fs::write(
+            &python,
+            "#!/bin/sh\ncase \"$*\" in\n  *'import open3d'*)\n    echo 'Traceback (most recent call last):' >&2\n    echo \"ModuleNotFoundError: No module named 'open3d'\" >&2\n    exit 1;;\nesac\nexit 0\n",
+        )
+        .unwrap();
+        std::fs::set_permissions(&python, std::fs::Permissions::from_mode(0o755)).unwrap();
         let row = open3d_row(
             Some(&python),
             &one_cloud(),
@@ -342,7 +336,12 @@ mod tests {
         );
         assert!(row.contains("Open3D absent"), "{row}");
         assert!(row.contains("cannot import open3d"), "{row}");
-        assert!(row.contains("open3d"), "{row}");
+        // The reason is the last line of the import's stderr.
+        assert!(
+            row.contains("ModuleNotFoundError: No module named 'open3d'"),
+            "{row}"
+        );
+        assert!(!row.contains("Traceback"), "{row}");
     }
 
     #[test]
