@@ -19,6 +19,11 @@ pub struct BackProjectorParams {
     pub dbscan_min_points: usize,
     pub min_segment_points: usize,
     pub touch_through_invalid_depth: bool,
+    pub require_occluder: bool,
+    pub occluder_margin_eps: f32,
+    pub depth_jump_eps: f32,
+    pub occluder_invalid_px: u32,
+    pub depth_step_ratio: f32,
 }
 
 impl Default for BackProjectorParams {
@@ -29,6 +34,11 @@ impl Default for BackProjectorParams {
             dbscan_min_points: 10,
             min_segment_points: 50,
             touch_through_invalid_depth: true,
+            require_occluder: true,
+            occluder_margin_eps: 0.25,
+            depth_jump_eps: 1.0,
+            occluder_invalid_px: 12,
+            depth_step_ratio: 0.03,
         }
     }
 }
@@ -55,12 +65,49 @@ impl Params for BackProjectorParams {
             "touch_through_invalid_depth",
             "pieces of a mask joined by a run of its invalid-depth pixels (object edges) count as touching, i.e. split by depth, not cut by an occluder",
         ),
+        (
+            "require_occluder",
+            "pieces of a mask that do not touch count as cut apart (occlusion siblings) only if, between their nearest pixels, some pixel is in front of both (by occluder_margin_eps), a run of at least occluder_invalid_px pixels without depth lies between them (an occluder the sensor saw no depth on), or the surface continues across the gap (depths within depth_jump_eps: a hole in the depth; or, along the line, no step between neighbouring valid depths larger than depth_jump_eps or depth_step_ratio of the depth: one sloping surface, e.g. a far floor that the sensor's depth steps cut into DBSCAN stripes); otherwise they count as touching (split by depth: a vase in front of a couch, whatever lies between them)",
+        ),
+        (
+            "occluder_margin_eps",
+            "how far in front of both pieces (in units of dbscan_eps) a pixel between them must be to count as an occluder",
+        ),
+        (
+            "depth_jump_eps",
+            "nearest pixels of two pieces whose depths differ by at most this (in units of dbscan_eps) are one surface across a gap, not a depth split",
+        ),
+        (
+            "depth_step_ratio",
+            "along the line between two pieces' nearest pixels, a step between neighbouring valid depths of at most max(depth_jump_eps * dbscan_eps, this x depth) keeps the surface continuous (a Kinect's depth steps are about 1% of the depth at 4 m and 2% at 7 m); a larger step is a depth split",
+        ),
+        (
+            "occluder_invalid_px",
+            "a run of at least this many consecutive pixels without valid depth on the line between two pieces' nearest pixels (counted in steps along the line's longer axis) is a possible occluder (a black sofa between floor pieces); thinner runs are the rim depth sensors lose at an object's edge (a Kinect's shadow band is a few to about ten pixels at 640x480), a depth split",
+        ),
     ];
 
     fn check(&self) -> Vec<ParamProblem> {
         let mut problems = Vec::new();
         require_non_negative(&mut problems, "voxel_size", self.voxel_size as f64);
         require_positive(&mut problems, "dbscan_eps", self.dbscan_eps as f64);
+        require_non_negative(
+            &mut problems,
+            "occluder_margin_eps",
+            self.occluder_margin_eps as f64,
+        );
+        require_non_negative(&mut problems, "depth_jump_eps", self.depth_jump_eps as f64);
+        require_non_negative(
+            &mut problems,
+            "depth_step_ratio",
+            self.depth_step_ratio as f64,
+        );
+        if self.occluder_invalid_px == 0 {
+            problems.push(ParamProblem::new(
+                "occluder_invalid_px",
+                "occluder_invalid_px must be at least 1",
+            ));
+        }
         if self.dbscan_min_points == 0 {
             problems.push(ParamProblem::new(
                 "dbscan_min_points",
@@ -208,7 +255,213 @@ fn touching_segments(owner: &[u32], width: usize, segments: usize) -> Vec<Vec<u3
     touching
 }
 
+/// Box-local pixel coordinates (x, y).
+type Pixel = (usize, usize);
+
+/// Boundary pixels kept per piece when looking for the pieces' nearest pixels, and the
+/// nearest pairs whose line is searched for an occluder.
+const BOUNDARY_SAMPLES: usize = 256;
+const NEAREST_LINES: usize = 8;
+
+/// Each piece's pixels (owner values 1..=`count`) with a 4-neighbour outside it, at most
+/// `BOUNDARY_SAMPLES` of them spread evenly, as box-local coordinates in row order: one pass
+/// over the box for all pieces.
+fn boundaries(owner: &[u32], width: usize, count: usize) -> Vec<Vec<Pixel>> {
+    let height = owner.len().checked_div(width).unwrap_or(0);
+    let at = |x: usize, y: usize| owner[y * width + x];
+    let mut found: Vec<Vec<Pixel>> = vec![Vec::new(); count];
+    for y in 0..height {
+        for x in 0..width {
+            let piece = at(x, y);
+            if piece == 0 || piece as usize > count {
+                continue;
+            }
+            let edge = x == 0
+                || y == 0
+                || x + 1 == width
+                || y + 1 == height
+                || at(x - 1, y) != piece
+                || at(x + 1, y) != piece
+                || at(x, y - 1) != piece
+                || at(x, y + 1) != piece;
+            if edge {
+                found[piece as usize - 1].push((x, y));
+            }
+        }
+    }
+    for list in &mut found {
+        let stride = list.len().div_ceil(BOUNDARY_SAMPLES).max(1);
+        if stride > 1 {
+            *list = list.iter().copied().step_by(stride).collect();
+        }
+    }
+    found
+}
+
+fn squared_distance(a: Pixel, b: Pixel) -> usize {
+    a.0.abs_diff(b.0).pow(2) + a.1.abs_diff(b.1).pow(2)
+}
+
+/// The pixel of `sorted` (sorted by x, then y) nearest to `a`, the smallest (x, y) among
+/// equally near ones, with its squared distance: the exact answer of a scan over all of them,
+/// found by walking out from `a`'s column until the columns are farther than the best.
+fn nearest(sorted: &[Pixel], a: Pixel) -> Option<(usize, Pixel)> {
+    let start = sorted.partition_point(|p| p.0 < a.0);
+    let mut best: Option<(usize, Pixel)> = None;
+    let mut consider = |p: Pixel| -> bool {
+        let column = a.0.abs_diff(p.0).pow(2);
+        if best.is_some_and(|(d, _)| column > d) {
+            return false;
+        }
+        let candidate = (squared_distance(a, p), p);
+        if best.is_none_or(|b| candidate < b) {
+            best = Some(candidate);
+        }
+        true
+    };
+    for &p in &sorted[start..] {
+        if !consider(p) {
+            break;
+        }
+    }
+    for &p in sorted[..start].iter().rev() {
+        if !consider(p) {
+            break;
+        }
+    }
+    best
+}
+
+/// How far two pieces' nearest pixels may differ in depth and still be one surface across a
+/// gap, and how far in front of both a pixel between them must be to be an occluder (m).
+#[derive(Clone, Copy)]
+struct CutLimits {
+    depth_jump: f32,
+    occluder_margin: f32,
+    /// Consecutive pixels without depth on the line that count as a possible occluder.
+    invalid_run: usize,
+    /// A step between neighbouring valid depths on the line of at most max(depth_jump,
+    /// this x depth) keeps one surface.
+    step_ratio: f32,
+}
+
+/// Whether the pieces at the two ends of the straight line `ends` (box-local) were cut apart:
+/// their depths continue across the gap, or along the line (every step between neighbouring
+/// valid depths within max(`depth_jump`, `step_ratio` x depth): one sloping surface), or on
+/// the line, among pixels other than the two pieces' own, one has valid depth in front of both
+/// ends by more than the margin or `invalid_run` consecutive ones have no valid depth (an
+/// occluder the sensor gave no depth, wider than the rim it loses at an object's edge).
+fn cut_on_line(
+    frame: &Frame,
+    owner: &[u32],
+    width: usize,
+    origin: (u32, u32),
+    ends: [(usize, usize); 2],
+    pieces: [u32; 2],
+    limits: CutLimits,
+) -> bool {
+    let depth = |(x, y): (usize, usize)| frame.depth_at(origin.0 + x as u32, origin.1 + y as u32);
+    let (near, far) = (depth(ends[0]), depth(ends[1]));
+    if (near - far).abs() <= limits.depth_jump {
+        return true;
+    }
+    let continues =
+        |a: f32, b: f32| (a - b).abs() <= limits.depth_jump.max(limits.step_ratio * a.max(b));
+    let limit = near.min(far) - limits.occluder_margin;
+    let (dx, dy) = (
+        ends[1].0 as f64 - ends[0].0 as f64,
+        ends[1].1 as f64 - ends[0].1 as f64,
+    );
+    let steps = dx.abs().max(dy.abs()) as usize;
+    let (mut invalid, mut previous, mut smooth) = (0, near, true);
+    for step in 1..steps {
+        let t = step as f64 / steps as f64;
+        let x = (ends[0].0 as f64 + t * dx).round() as usize;
+        let y = (ends[0].1 as f64 + t * dy).round() as usize;
+        let own = pieces.contains(&owner[y * width + x]);
+        let d = depth((x, y));
+        if !(d > 0.0 && d.is_finite()) {
+            invalid = if own { 0 } else { invalid + 1 };
+            if invalid >= limits.invalid_run {
+                return true;
+            }
+            continue;
+        }
+        invalid = 0;
+        if !own && d < limit {
+            return true;
+        }
+        smooth &= continues(previous, d);
+        previous = d;
+    }
+    smooth && continues(previous, far)
+}
+
+/// Whether two pieces were cut apart rather than parted by depth (see `cut_on_line`), on
+/// the lines between the `NEAREST_LINES` closest pairs of their boundary pixels.
+fn cut_apart(
+    frame: &Frame,
+    owner: &[u32],
+    width: usize,
+    origin: (u32, u32),
+    boundaries: [&[(usize, usize)]; 2],
+    pieces: [u32; 2],
+    limits: CutLimits,
+) -> bool {
+    let mut others = boundaries[1].to_vec();
+    others.sort_unstable();
+    let mut pairs: Vec<(usize, Pixel, Pixel)> = boundaries[0]
+        .iter()
+        .filter_map(|&a| nearest(&others, a).map(|(d, b)| (d, a, b)))
+        .collect();
+    pairs.sort_unstable();
+    pairs
+        .iter()
+        .take(NEAREST_LINES)
+        .any(|&(_, a, b)| cut_on_line(frame, owner, width, origin, [a, b], pieces, limits))
+}
+
 impl BackProjector {
+    /// Marks as touching the pairs of pieces that do not touch but were parted by depth: a
+    /// depth jump between their nearest pixels with nothing in front of both between them (a
+    /// rim the mask leaves out, pixels in between in depth), not an occluder or a hole.
+    fn touch_unless_occluded(
+        &self,
+        frame: &Frame,
+        owner: &[u32],
+        width: usize,
+        origin: (u32, u32),
+        touching: &mut [Vec<u32>],
+    ) {
+        let count = touching.len();
+        if !self.params.require_occluder || count < 2 {
+            return;
+        }
+        let limits = CutLimits {
+            depth_jump: self.params.depth_jump_eps * self.params.dbscan_eps,
+            occluder_margin: self.params.occluder_margin_eps * self.params.dbscan_eps,
+            invalid_run: self.params.occluder_invalid_px as usize,
+            step_ratio: self.params.depth_step_ratio,
+        };
+        let boundaries = boundaries(owner, width, count);
+        for a in 0..count {
+            for b in a + 1..count {
+                if touching[a].contains(&(b as u32)) {
+                    continue;
+                }
+                let pieces = [a as u32 + 1, b as u32 + 1];
+                let sides = [boundaries[a].as_slice(), boundaries[b].as_slice()];
+                if !cut_apart(frame, owner, width, origin, sides, pieces, limits) {
+                    touching[a].push(b as u32);
+                    touching[b].push(a as u32);
+                }
+            }
+        }
+        for list in touching.iter_mut() {
+            list.sort_unstable();
+        }
+    }
+
     /// Voxel-downsampled points, their colours and each lifted point's slot among them.
     fn downsampled(&self, lifted: &Lifted) -> (Vec<f32>, Vec<u8>, Vec<u32>) {
         if self.params.voxel_size > 0.0 {
@@ -299,7 +552,8 @@ impl BackProjector {
                     segment_of_cluster[cluster as usize];
             }
         }
-        let touching = touching_segments(&owner, width, segments.len());
+        let mut touching = touching_segments(&owner, width, segments.len());
+        self.touch_unless_occluded(frame, &owner, width, (bbox.x0, bbox.y0), &mut touching);
         for (segment, list) in segments.iter_mut().zip(touching) {
             // Local indices for now; `process` turns them into frame-wide indices.
             segment.touching = list;
@@ -417,6 +671,11 @@ mod tests {
                 dbscan_min_points: 2,
                 min_segment_points: 1,
                 touch_through_invalid_depth: true,
+                require_occluder: true,
+                occluder_margin_eps: 0.25,
+                depth_jump_eps: 1.0,
+                occluder_invalid_px: 12,
+                depth_step_ratio: 0.03,
             },
         };
         let segments = projector.split(&frame, &everything(&frame));
@@ -594,6 +853,11 @@ mod tests {
                 dbscan_min_points: 4,
                 min_segment_points: 5,
                 touch_through_invalid_depth: false,
+                require_occluder: false,
+                occluder_margin_eps: 0.25,
+                depth_jump_eps: 1.0,
+                occluder_invalid_px: 12,
+                depth_step_ratio: 0.03,
             },
             BackProjectorParams {
                 voxel_size: 0.02,
@@ -601,6 +865,11 @@ mod tests {
                 dbscan_min_points: 3,
                 min_segment_points: 20,
                 touch_through_invalid_depth: false,
+                require_occluder: false,
+                occluder_margin_eps: 0.25,
+                depth_jump_eps: 1.0,
+                occluder_invalid_px: 12,
+                depth_step_ratio: 0.03,
             },
         ] {
             let projector = BackProjector { params };
@@ -656,6 +925,11 @@ mod tests {
             dbscan_min_points: 2,
             min_segment_points: 1,
             touch_through_invalid_depth: true,
+            require_occluder: true,
+            occluder_margin_eps: 0.25,
+            depth_jump_eps: 1.0,
+            occluder_invalid_px: 12,
+            depth_step_ratio: 0.03,
         };
         let projector = BackProjector {
             params: params.clone(),
@@ -667,18 +941,163 @@ mod tests {
         let strict = BackProjector {
             params: BackProjectorParams {
                 touch_through_invalid_depth: false,
-                ..params
+                require_occluder: false,
+                ..params.clone()
             },
         };
         let segments = strict.split(&frame, &everything(&frame));
         assert!(segments[0].touching.is_empty() && segments[1].touching.is_empty());
-        // A mask with a gap of pixels outside it (an occluder in front) stays non-touching.
-        frame.depth_m.0[3] = 2.0;
+        // A mask with a gap of pixels outside it, in front of both pieces (an occluder at
+        // 0.5 m, in front of 1 m by more than 0.25 * eps = 0.125 m), stays non-touching.
+        frame.depth_m.0[3] = 0.5;
         let gapped: Vec<(u32, u32)> = [0, 1, 2, 4, 5, 6, 7].iter().map(|&x| (x, 0)).collect();
         let mask = Mask::from_pixels(&gapped, 1.0, 0).unwrap();
         let segments = projector.split(&frame, &mask);
         assert_eq!(segments.len(), 2);
         assert!(segments[0].touching.is_empty());
+    }
+
+    /// The strip at fx = 10 with a vase (pixels 0..3 at 1 m) and a couch (pixels 4..8 at 3 m)
+    /// and pixel 3 between them at `between` m (0: no depth), split with the mask that leaves
+    /// pixel 3 out (as oracle masks leave out invalid depth).
+    fn pieces_around(between: f32, params: &BackProjectorParams) -> Vec<Segment3D> {
+        let mut frame = strip();
+        frame.intrinsics.fx = 10.0;
+        frame.intrinsics.fy = 10.0;
+        frame.depth_m.0 = vec![1.0, 1.0, 1.0, between, 3.0, 3.0, 3.0, 3.0];
+        let gapped: Vec<(u32, u32)> = [0, 1, 2, 4, 5, 6, 7].iter().map(|&x| (x, 0)).collect();
+        let mask = Mask::from_pixels(&gapped, 1.0, 0).unwrap();
+        let projector = BackProjector {
+            params: params.clone(),
+        };
+        projector.split(&frame, &mask)
+    }
+
+    fn strip_params() -> BackProjectorParams {
+        BackProjectorParams {
+            voxel_size: 0.0,
+            dbscan_eps: 0.5,
+            dbscan_min_points: 2,
+            min_segment_points: 1,
+            ..BackProjectorParams::default()
+        }
+    }
+
+    #[test]
+    fn pieces_parted_by_a_rim_the_mask_leaves_out_touch() {
+        // The invalid pixel is not in the mask, so no bridge joins the pieces; nothing in front
+        // of both lies between them: split by depth.
+        let segments = pieces_around(0.0, &strip_params());
+        assert_eq!(segments.len(), 2);
+        assert_eq!(segments[0].touching, vec![1]);
+        assert_eq!(segments[1].touching, vec![0]);
+        // Without the guard they would count as cut by an occluder.
+        let unguarded = BackProjectorParams {
+            require_occluder: false,
+            ..strip_params()
+        };
+        assert!(pieces_around(0.0, &unguarded)[0].touching.is_empty());
+    }
+
+    #[test]
+    fn pieces_parted_by_a_depth_jump_touch() {
+        // Pixel 3 at 2 m: in front of the couch, behind the vase (a pixel in between in depth,
+        // or the wall seen past the vase's edge): no occluder of both.
+        for between in [2.0, 1.0, 0.9, 5.0] {
+            let segments = pieces_around(between, &strip_params());
+            assert_eq!(segments.len(), 2, "{between}");
+            assert_eq!(segments[0].touching, vec![1], "{between}");
+        }
+        // 0.87 m is in front of the vase's 1 m by more than 0.25 * 0.5 = 0.125 m: an occluder.
+        let segments = pieces_around(0.87, &strip_params());
+        assert!(segments[0].touching.is_empty());
+        // A larger margin (0.3 * 0.5 = 0.15 m) no longer counts it.
+        let wide = BackProjectorParams {
+            occluder_margin_eps: 0.3,
+            ..strip_params()
+        };
+        assert_eq!(pieces_around(0.87, &wide)[0].touching, vec![1]);
+    }
+
+    #[test]
+    fn a_wall_across_a_stripe_without_depth_stays_cut() {
+        // The strip at fx = 10: a wall at 2 m in pixels 0..3 and 4..8, pixel 3 without depth
+        // and outside the mask. The pieces are 0.4 m apart (more than eps 0.3), but their
+        // nearest pixels lie at the same depth: one surface across a hole, cut apart.
+        let mut frame = strip();
+        frame.intrinsics.fx = 10.0;
+        frame.intrinsics.fy = 10.0;
+        frame.depth_m.0 = vec![2.0, 2.0, 2.0, 0.0, 2.0, 2.0, 2.0, 2.0];
+        let gapped: Vec<(u32, u32)> = [0, 1, 2, 4, 5, 6, 7].iter().map(|&x| (x, 0)).collect();
+        let mask = Mask::from_pixels(&gapped, 1.0, 0).unwrap();
+        let params = BackProjectorParams {
+            dbscan_eps: 0.3,
+            ..strip_params()
+        };
+        let projector = BackProjector {
+            params: params.clone(),
+        };
+        let segments = projector.split(&frame, &mask);
+        assert_eq!(segments.len(), 2);
+        assert!(segments[0].touching.is_empty());
+        // Across a 0.5 m step (pixels 4..8 at 2.5 m) it is a depth split.
+        frame.depth_m.0[4..].fill(2.5);
+        let segments = projector.split(&frame, &mask);
+        assert_eq!(segments.len(), 2);
+        assert_eq!(segments[0].touching, vec![1]);
+        // A depth_jump_eps of 2 (0.6 m) takes the step for one surface.
+        let lenient = BackProjector {
+            params: BackProjectorParams {
+                depth_jump_eps: 2.0,
+                ..params
+            },
+        };
+        assert!(lenient.split(&frame, &mask)[0].touching.is_empty());
+    }
+
+    #[test]
+    fn a_wall_cut_by_a_cabinet_in_front_stays_cut() {
+        // 12x6 frame, fx = fy = 10: a wall at 3 m, a cabinet at 1.5 m over columns 4..8. The
+        // wall mask (every wall pixel) falls into two pieces that are 1.2 m apart at 3 m, with
+        // the cabinet in front of both between them: a legitimate occlusion cut.
+        let (width, height) = (12u32, 6u32);
+        // The wall turns away: its right piece at 3.6 m, a step larger than depth_jump_eps
+        // (1 * eps = 0.5 m), so only the cabinet in front makes it a cut.
+        let mut depth = vec![3.0f32; (width * height) as usize];
+        for y in 0..height {
+            for x in 4..12 {
+                depth[(y * width + x) as usize] = if x < 8 { 1.5 } else { 3.6 };
+            }
+        }
+        let mut frame = strip();
+        frame.width = width;
+        frame.height = height;
+        frame.rgb = vec![50; 3 * depth.len()];
+        frame.depth_m = F32Array(depth);
+        frame.intrinsics = Intrinsics {
+            fx: 10.0,
+            fy: 10.0,
+            cx: 5.5,
+            cy: 2.5,
+        };
+        let wall: Vec<(u32, u32)> = (0..height)
+            .flat_map(|y| (0..width).map(move |x| (x, y)))
+            .filter(|&(x, _)| !(4..8).contains(&x))
+            .collect();
+        let mask = Mask::from_pixels(&wall, 1.0, 0).unwrap();
+        let projector = BackProjector {
+            params: strip_params(),
+        };
+        let segments = projector.split(&frame, &mask);
+        assert_eq!(segments.len(), 2);
+        assert!(segments[0].touching.is_empty() && segments[1].touching.is_empty());
+        // A window behind (5 m) instead of the cabinet: nothing in front, a depth split.
+        for y in 0..height {
+            for x in 4..8 {
+                frame.depth_m.0[(y * width + x) as usize] = 5.0;
+            }
+        }
+        assert_eq!(projector.split(&frame, &mask)[0].touching, vec![1]);
     }
 
     #[test]
@@ -695,5 +1114,251 @@ mod tests {
             touching_segments(&owner, 3, 4),
             vec![vec![1, 2], vec![0, 2], vec![0, 1, 3], vec![2]]
         );
+    }
+
+    /// A `width`x1 frame at fx = fy = 10 with the given depths, and the mask of its pixels
+    /// with valid depth (as oracle masks leave invalid depth out).
+    fn row(depths: &[f32]) -> (Frame, Mask) {
+        row_at(depths, 10.0)
+    }
+
+    fn row_at(depths: &[f32], focal: f64) -> (Frame, Mask) {
+        let mut frame = strip();
+        frame.width = depths.len() as u32;
+        frame.rgb = vec![50; 3 * depths.len()];
+        frame.depth_m = F32Array(depths.to_vec());
+        frame.intrinsics.fx = focal;
+        frame.intrinsics.fy = focal;
+        frame.intrinsics.cx = depths.len() as f64 / 2.0;
+        let valid: Vec<(u32, u32)> = (0..depths.len() as u32)
+            .filter(|&x| depths[x as usize] > 0.0)
+            .map(|x| (x, 0))
+            .collect();
+        let mask = Mask::from_pixels(&valid, 1.0, 0).unwrap();
+        (frame, mask)
+    }
+
+    #[test]
+    fn floor_pieces_around_an_occluder_without_depth_are_cut_apart() {
+        // A floor receding from 1.5 m (pixels 0..10) to 3 m (pixels 30..40), a black sofa
+        // without depth over pixels 10..30 between them: 20 invalid pixels, at least the
+        // default 12, a possible occluder, so the pieces stay join-eligible siblings.
+        let mut depths = vec![1.5f32; 10];
+        depths.extend([0.0; 20]);
+        depths.extend([3.0; 10]);
+        let (frame, mask) = row(&depths);
+        let projector = BackProjector {
+            params: strip_params(),
+        };
+        let segments = projector.split(&frame, &mask);
+        assert_eq!(segments.len(), 2);
+        assert!(segments[0].touching.is_empty() && segments[1].touching.is_empty());
+        // Asking for a run of 21 pixels, the 20 of the sofa read as a rim: a depth split.
+        let strict = BackProjector {
+            params: BackProjectorParams {
+                occluder_invalid_px: 21,
+                ..strip_params()
+            },
+        };
+        assert_eq!(strict.split(&frame, &mask)[0].touching, vec![1]);
+        // 20 is enough at occluder_invalid_px = 20 (a run of exactly the width counts).
+        let exact = BackProjector {
+            params: BackProjectorParams {
+                occluder_invalid_px: 20,
+                ..strip_params()
+            },
+        };
+        assert!(exact.split(&frame, &mask)[0].touching.is_empty());
+        // Without the guard the pieces are siblings too (main's rule).
+        let unguarded = BackProjector {
+            params: BackProjectorParams {
+                require_occluder: false,
+                ..strip_params()
+            },
+        };
+        assert!(unguarded.split(&frame, &mask)[0].touching.is_empty());
+    }
+
+    #[test]
+    fn a_vase_with_a_thin_invalid_rim_stays_a_depth_split() {
+        // A vase at 1 m (pixels 0..6), a 4-pixel rim without depth that the mask leaves out
+        // (pixels 6..10), the couch at 3 m (pixels 10..20): thinner than 12, a depth split.
+        let mut depths = vec![1.0f32; 6];
+        depths.extend([0.0; 4]);
+        depths.extend([3.0; 10]);
+        let (frame, mask) = row(&depths);
+        let projector = BackProjector {
+            params: strip_params(),
+        };
+        let segments = projector.split(&frame, &mask);
+        assert_eq!(segments.len(), 2);
+        assert_eq!(segments[0].touching, vec![1]);
+        assert_eq!(segments[1].touching, vec![0]);
+        // A rim of 4 is an occluder once occluder_invalid_px is 4.
+        let loose = BackProjector {
+            params: BackProjectorParams {
+                occluder_invalid_px: 4,
+                ..strip_params()
+            },
+        };
+        assert!(loose.split(&frame, &mask)[0].touching.is_empty());
+        // Runs of invalid pixels parted by a valid one behind both (pixel 8, a window at 5 m,
+        // outside the mask) do not add up: 2 + 1 invalid pixels at occluder_invalid_px = 3.
+        let mut broken = depths.clone();
+        broken[8] = 5.0;
+        let (frame, _) = row(&broken);
+        let three = BackProjector {
+            params: BackProjectorParams {
+                occluder_invalid_px: 3,
+                ..strip_params()
+            },
+        };
+        assert_eq!(three.split(&frame, &mask)[0].touching, vec![1]);
+    }
+
+    #[test]
+    fn stripes_of_a_far_floor_cut_by_depth_steps_are_one_surface() {
+        // fx = 100: pixels 0.06 m apart at 6 m. A far floor whose depth the sensor quantises in
+        // steps of 0.12 m: stripes of 5 pixels at 6.0, 6.12, 6.24, 6.36 m, each its own DBSCAN
+        // piece at eps 0.1. Neighbouring stripes touch; stripes 0 and 2 are parted by stripe 1,
+        // whose steps (0.12 m) are within 0.03 x 6.24 = 0.187 m: one surface, cut apart.
+        let depths: Vec<f32> = (0..20).map(|x| 6.0 + 0.12 * (x / 5) as f32).collect();
+        let (frame, mask) = row_at(&depths, 100.0);
+        let params = BackProjectorParams {
+            voxel_size: 0.0,
+            dbscan_eps: 0.1,
+            dbscan_min_points: 2,
+            min_segment_points: 1,
+            ..BackProjectorParams::default()
+        };
+        let projector = BackProjector {
+            params: params.clone(),
+        };
+        let segments = projector.split(&frame, &mask);
+        assert_eq!(segments.len(), 4);
+        assert_eq!(segments[0].touching, vec![1]);
+        assert_eq!(segments[1].touching, vec![0, 2]);
+        assert_eq!(segments[3].touching, vec![2]);
+        // Steps allowed only up to depth_jump_eps * eps = 0.1 m: every pair is a depth split.
+        let strict = BackProjector {
+            params: BackProjectorParams {
+                depth_step_ratio: 0.0,
+                ..params
+            },
+        };
+        let segments = strict.split(&frame, &mask);
+        assert_eq!(segments[0].touching, vec![1, 2, 3]);
+        assert_eq!(segments[3].touching, vec![0, 1, 2]);
+    }
+
+    #[test]
+    fn occluder_invalid_px_of_zero_is_rejected() {
+        let params = BackProjectorParams {
+            occluder_invalid_px: 0,
+            ..BackProjectorParams::default()
+        };
+        let problems = params.check();
+        assert_eq!(problems.len(), 1);
+        assert!(format!("{problems:?}").contains("occluder_invalid_px"));
+        assert!(BackProjectorParams::default().check().is_empty());
+    }
+
+    /// The per-piece scan the one-pass `boundaries` replaced, kept as its reference.
+    fn boundary_of_one_piece(owner: &[u32], width: usize, piece: u32) -> Vec<Pixel> {
+        let height = owner.len() / width;
+        let at = |x: usize, y: usize| owner[y * width + x];
+        let mut found = Vec::new();
+        for y in 0..height {
+            for x in 0..width {
+                if at(x, y) != piece {
+                    continue;
+                }
+                let edge = x == 0
+                    || y == 0
+                    || x + 1 == width
+                    || y + 1 == height
+                    || at(x - 1, y) != piece
+                    || at(x + 1, y) != piece
+                    || at(x, y - 1) != piece
+                    || at(x, y + 1) != piece;
+                if edge {
+                    found.push((x, y));
+                }
+            }
+        }
+        let stride = found.len().div_ceil(BOUNDARY_SAMPLES).max(1);
+        found.into_iter().step_by(stride).collect()
+    }
+
+    #[test]
+    fn one_pass_boundaries_and_pruned_nearest_match_the_full_scans() {
+        // Hand-computed: a 4x3 box, piece 1 a 3x3 block in columns 0..3 (its centre (1, 1) is
+        // inside), piece 2 the pixel (3, 1).
+        let owner = [
+            1, 1, 1, 0, //
+            1, 1, 1, 2, //
+            1, 1, 1, 0,
+        ];
+        let found = boundaries(&owner, 4, 2);
+        assert_eq!(
+            found[0],
+            vec![
+                (0, 0),
+                (1, 0),
+                (2, 0),
+                (0, 1),
+                (2, 1),
+                (0, 2),
+                (1, 2),
+                (2, 2)
+            ]
+        );
+        assert_eq!(found[1], vec![(3, 1)]);
+        assert_eq!(nearest(&[(3, 1)], (0, 0)), Some((10, (3, 1))));
+        // Equally near: (1, 0) and (0, 1) from (0, 0) at 1: the smaller (x, y) wins.
+        assert_eq!(nearest(&[(0, 1), (1, 0)], (0, 0)), Some((1, (0, 1))));
+        assert_eq!(nearest(&[], (0, 0)), None);
+        // Pseudo-random owner grids (a linear congruential sequence), large enough that
+        // pieces have more than BOUNDARY_SAMPLES boundary pixels.
+        let mut state = 12345u64;
+        let mut next = |modulus: u64| {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 33) % modulus
+        };
+        for (width, height, pieces) in [(7usize, 5usize, 3u32), (64, 48, 5), (300, 200, 4)] {
+            let owner: Vec<u32> = (0..width * height)
+                .map(|i| {
+                    // Blocks of 8 columns share a piece, with noise, so pieces have insides.
+                    let block = ((i % width) / 8) as u32 % (pieces + 1);
+                    if next(10) == 0 {
+                        next(pieces as u64 + 1) as u32
+                    } else {
+                        block
+                    }
+                })
+                .collect();
+            let found = boundaries(&owner, width, pieces as usize);
+            for piece in 1..=pieces {
+                let reference = boundary_of_one_piece(&owner, width, piece);
+                assert_eq!(
+                    found[piece as usize - 1],
+                    reference,
+                    "{width}x{height} {piece}"
+                );
+                assert!(reference.len() <= BOUNDARY_SAMPLES);
+            }
+            for a in 0..pieces as usize {
+                for b in 0..pieces as usize {
+                    let mut sorted = found[b].clone();
+                    sorted.sort_unstable();
+                    for &p in &found[a] {
+                        let brute = found[b].iter().map(|&q| (squared_distance(p, q), q)).min();
+                        assert_eq!(nearest(&sorted, p), brute);
+                    }
+                }
+            }
+        }
     }
 }

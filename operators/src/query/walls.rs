@@ -62,28 +62,41 @@ fn sharpness(points: &[[f32; 2]], yaw_deg: f32) -> f64 {
         .sum()
 }
 
-/// The wall yaw of a map from its objects' points; 0 for a map without points (boxes alone
-/// say nothing about the walls' direction: an axis-aligned box is the only shape they have).
+/// The wall yaw of a map from its objects' points; 0 for a map without points.
 pub fn wall_yaw(map: &ObjectMap) -> f32 {
-    let total: usize = map.objects.iter().map(|o| o.points.0.len() / 3).sum();
-    let stride = total.div_ceil(MAX_POINTS).max(1);
-    let points: Vec<[f32; 2]> = map
-        .objects
-        .iter()
-        .flat_map(|o| o.points.0.chunks_exact(3).map(|p| [p[0], p[1]]))
-        .step_by(stride)
-        .collect();
+    wall_yaw_of_points(&horizontal_points(map))
+}
+
+/// `wall_yaw`, except that a map without points (an oracle map of boxes) is read from its
+/// wall boxes and layout (`wall_boxes::wall_yaw_of_boxes`) instead of as axis-aligned.
+pub fn wall_yaw_reading_boxes(map: &ObjectMap) -> f32 {
+    let points = horizontal_points(map);
+    if points.len() < 3 {
+        return super::wall_boxes::wall_yaw_of_boxes(map);
+    }
     wall_yaw_of_points(&points)
 }
 
-/// A cheap fingerprint of what `wall_yaw` reads: every object's id, point count, box and a
-/// sample of its points, hashed. Two maps with the same fingerprint get the same wall yaw.
+/// At most `MAX_POINTS` of the map's points, seen from above.
+fn horizontal_points(map: &ObjectMap) -> Vec<[f32; 2]> {
+    let total: usize = map.objects.iter().map(|o| o.points.0.len() / 3).sum();
+    let stride = total.div_ceil(MAX_POINTS).max(1);
+    map.objects
+        .iter()
+        .flat_map(|o| o.points.0.chunks_exact(3).map(|p| [p[0], p[1]]))
+        .step_by(stride)
+        .collect()
+}
+
+/// A cheap fingerprint of what `wall_yaw` reads: every object's id, label, point count, box
+/// and a sample of its points, hashed. Two maps with the same fingerprint get the same wall yaw.
 pub fn fingerprint(map: &ObjectMap) -> u64 {
     use std::hash::{Hash, Hasher};
     let mut hasher = std::collections::hash_map::DefaultHasher::new();
     map.objects.len().hash(&mut hasher);
     for object in &map.objects {
         object.id.hash(&mut hasher);
+        object.label.hash(&mut hasher);
         object.points.0.len().hash(&mut hasher);
         let points = &object.points.0;
         let step = (points.len() / 64).max(1);
@@ -192,12 +205,26 @@ pub(crate) mod tests {
         let first = fingerprint(&map);
         assert_eq!(first, fingerprint(&map.clone()));
         map.objects[0].points = points(0.0);
-        assert_ne!(first, fingerprint(&map));
+        let second = fingerprint(&map);
+        assert_ne!(first, second);
+        // Labels matter too: the box reading picks walls by label.
+        map.objects[0].label = Some("wall".to_string());
+        assert_ne!(second, fingerprint(&map));
     }
 
     #[test]
     fn too_few_points_give_zero() {
         assert_eq!(wall_yaw_of_points(&[[0.0, 0.0], [1.0, 1.0]]), 0.0);
         assert_eq!(wall_yaw(&ObjectMap::default()), 0.0);
+    }
+
+    #[test]
+    fn a_map_without_points_is_read_from_its_boxes() {
+        let map = crate::query::wall_boxes::tests::box_room(-30.0);
+        let yaw = wall_yaw_reading_boxes(&map);
+        assert!((yaw + 30.0).abs() <= 3.0, "{yaw}");
+        // Without the box reading the same map is axis-aligned; with points, the points rule.
+        assert_eq!(wall_yaw(&map), 0.0);
+        assert!((wall_yaw_reading_boxes(&room_map(20.0)) - 20.0).abs() <= 1.0);
     }
 }
