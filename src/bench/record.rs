@@ -3,14 +3,19 @@
 //! channels alone (`--no-foxglove`), and with the Foxglove channels beside them, in zstd chunks
 //! (the default) and in LZ4 chunks, and the core3d channels with the recorder threads at the
 //! graph's priority rather than 10 nice steps down; `repeats` times each, the median wall times and their ratios to the baseline,
-//! the process's CPU time and the recorder's per step. The recorded runs have the merger's
-//! default snapshots on, as `--record` has, and each writes a new file.
+//! the process's CPU time and the recorder's per step. The bundled sample has 4 frames, so the
+//! recorder's start and the compression of its last chunk, which no frame overlaps, weigh
+//! heavily there; the same graph then runs on a synthetic recording of `LONG_FRAMES` frames at
+//! Replica's 1200x680, where they weigh as in a real recording (core3d channels alone, and with
+//! Foxglove). The recorded runs have the merger's default snapshots on, as `--record` has, and
+//! each writes a new file.
 
-use crate::graph::{parse_graph_file, validate};
+use crate::graph::{apply_input_path, parse_graph_file, validate, GraphSpec};
 use crate::recording::{enable_snapshots, Recording, DEFAULT_SNAPSHOT_EVERY};
 use crate::registry::Registry;
 use crate::runtime::{run, RunOptions};
-use anyhow::{Context, Result};
+use crate::synth::{self, SynthOptions};
+use anyhow::{anyhow, Context, Result};
 use core3d_recording::{ChunkCompression, RecorderPriority, RecordingSummary};
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
@@ -147,49 +152,103 @@ fn recorder_line(summaries: &[RecordingSummary], frames: u64) -> String {
     )
 }
 
+/// Frames, size and repeats of the longer run: a synthetic recording at Replica's resolution,
+/// long enough that the recorder's start and its last chunk are a small part of the run, as
+/// they are in a real recording.
+const LONG_FRAMES: u32 = 60;
+const LONG_REPEATS: usize = 3;
+
 pub fn record_overhead(repeats: usize) -> Result<String> {
-    let repeats = repeats.max(1);
     let spec = parse_graph_file(Path::new(GRAPH))
         .with_context(|| format!("run the record benchmark from the repository root ({GRAPH})"))?;
-    let graph = validate(&spec, &Registry::builtin())?;
-    // What `--record` runs: the graph with the merger's default snapshots turned on.
-    let mut recorded_graph = graph.clone();
-    enable_snapshots(&mut recorded_graph, None, DEFAULT_SNAPSHOT_EVERY);
     let scratch: PathBuf =
         std::env::temp_dir().join(format!("core3d-bench-record-{}", std::process::id()));
     std::fs::create_dir_all(&scratch)?;
+    let result = measure_both(&spec, &scratch, repeats);
+    let _ = std::fs::remove_dir_all(&scratch);
+    result
+}
+
+fn measure_both(spec: &GraphSpec, scratch: &Path, repeats: usize) -> Result<String> {
+    let mut text = measure(
+        &format!("{GRAPH} on its bundled frames"),
+        spec,
+        &scratch.join("bundled"),
+        repeats,
+        &VARIANTS,
+    )?;
+    let synth = scratch.join("synth");
+    let options = SynthOptions {
+        frames: LONG_FRAMES,
+        width: super::WIDTH,
+        height: super::HEIGHT,
+        ..Default::default()
+    };
+    synth::generate(&synth, &options, |_, _| {})?;
+    let mut long = spec.clone();
+    let path = synth.to_string_lossy().into_owned();
+    apply_input_path(&mut long, &Registry::builtin(), &path).map_err(|d| anyhow!("{d}"))?;
+    text.push_str(&measure(
+        &format!(
+            "{GRAPH} on a synthetic recording of {LONG_FRAMES} frames at {}x{}",
+            super::WIDTH,
+            super::HEIGHT
+        ),
+        &long,
+        &scratch.join("long"),
+        LONG_REPEATS,
+        &VARIANTS[..2],
+    )?);
+    Ok(text)
+}
+
+/// Runs `spec` alternately without a recording and with each variant, `repeats` times, and
+/// reports the median wall times, their ratios and where the recorder's time went.
+fn measure(
+    title: &str,
+    spec: &GraphSpec,
+    scratch: &Path,
+    repeats: usize,
+    variants: &[Variant],
+) -> Result<String> {
+    let repeats = repeats.max(1);
+    let graph = validate(spec, &Registry::builtin())?;
+    // What `--record` runs: the graph with the merger's default snapshots turned on.
+    let mut recorded_graph = graph.clone();
+    enable_snapshots(&mut recorded_graph, None, DEFAULT_SNAPSHOT_EVERY);
+    std::fs::create_dir_all(scratch)?;
     let load_before = load_average();
     let mut plain = Vec::new();
     let mut plain_cpu = Duration::ZERO;
-    let mut recorded: Vec<Vec<Duration>> = VARIANTS.iter().map(|_| Vec::new()).collect();
-    let mut recorded_cpu = [Duration::ZERO; VARIANTS.len()];
-    let mut summaries: Vec<Vec<RecordingSummary>> = VARIANTS.iter().map(|_| Vec::new()).collect();
-    let mut bytes = [0u64; VARIANTS.len()];
+    let mut recorded: Vec<Vec<Duration>> = variants.iter().map(|_| Vec::new()).collect();
+    let mut recorded_cpu = vec![Duration::ZERO; variants.len()];
+    let mut summaries: Vec<Vec<RecordingSummary>> = variants.iter().map(|_| Vec::new()).collect();
+    let mut bytes = vec![0u64; variants.len()];
     let mut frames = 0;
     for repeat in 0..repeats {
         let timed = timed_run(&graph, &scratch.join("plain"), None)?;
         plain.push(timed.wall);
         plain_cpu += timed.cpu;
         frames = timed.frames;
-        for (index, variant) in VARIANTS.iter().enumerate() {
+        for (index, variant) in variants.iter().enumerate() {
             let out = scratch.join(format!("recorded-{index}"));
             // A new file each time, as a new recording is: overwriting the last one would add
             // the file system's truncation of tens of MB (with `discard`, their trim) to the
-            // recorded run. They are all deleted at the end.
+            // recorded run.
             let mcap = scratch.join(format!("run-{repeat}-{index}.mcap"));
             let timed = timed_run(&recorded_graph, &out, Some((&mcap, variant)))?;
             recorded[index].push(timed.wall);
             recorded_cpu[index] += timed.cpu;
             summaries[index].extend(timed.recording);
             bytes[index] = std::fs::metadata(&mcap).map_or(0, |m| m.len());
+            let _ = std::fs::remove_file(&mcap);
         }
     }
-    let _ = std::fs::remove_dir_all(&scratch);
     let plain = median(plain);
     let mut text = String::new();
     let _ = writeln!(
         text,
-        "record: {GRAPH} ({frames} frames, median of {repeats} alternating runs, {}, load average {load_before} before, {} after)",
+        "record: {title} ({frames} frames, median of {repeats} alternating runs, {}, load average {load_before} before, {} after)",
         super::machine(),
         load_average()
     );
@@ -199,11 +258,13 @@ pub fn record_overhead(repeats: usize) -> Result<String> {
         plain.as_secs_f64(),
         per_frame_ms(plain_cpu, repeats, frames)
     );
-    let mut ratios = Vec::new();
-    for (index, (variant, times)) in VARIANTS.iter().zip(recorded).enumerate() {
+    let mut verdicts = Vec::new();
+    for (index, (variant, times)) in variants.iter().zip(recorded).enumerate() {
         let time = median(times);
         let ratio = time.as_secs_f64() / plain.as_secs_f64();
-        ratios.push(ratio);
+        if index < 2 {
+            verdicts.push(ratio <= 1.10);
+        }
         let _ = writeln!(
             text,
             "  {:<37} {:>8.3} s   ratio = {ratio:.3}   ({:.1} MB written, process CPU {:.0} ms a frame)",
@@ -214,12 +275,16 @@ pub fn record_overhead(repeats: usize) -> Result<String> {
         );
         let _ = writeln!(text, "    {}", recorder_line(&summaries[index], frames));
     }
-    let verdict = |ratio: f64| if ratio <= 1.10 { "met" } else { "NOT met" };
+    let verdict = |met: Option<&bool>| match met {
+        Some(true) => "met",
+        Some(false) => "NOT met",
+        None => "not measured",
+    };
     let _ = writeln!(
         text,
         "  target ratio <= 1.10: all edges {}, all edges + Foxglove {}",
-        verdict(ratios[0]),
-        verdict(ratios[1])
+        verdict(verdicts.first()),
+        verdict(verdicts.get(1))
     );
     Ok(text)
 }

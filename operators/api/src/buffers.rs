@@ -31,12 +31,21 @@ macro_rules! le_array {
 
         impl Serialize for $name {
             fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
-                const WIDTH: usize = std::mem::size_of::<$elem>();
-                let mut bytes = Vec::with_capacity(self.0.len() * WIDTH);
-                for value in &self.0 {
-                    bytes.extend_from_slice(&value.to_le_bytes());
+                // On a little-endian machine the values already are their wire bytes: hand the
+                // serializer a view instead of building a copy element by element.
+                #[cfg(target_endian = "little")]
+                {
+                    serializer.serialize_bytes(bytemuck::cast_slice(&self.0))
                 }
-                serializer.serialize_bytes(&bytes)
+                #[cfg(not(target_endian = "little"))]
+                {
+                    const WIDTH: usize = std::mem::size_of::<$elem>();
+                    let mut bytes = Vec::with_capacity(self.0.len() * WIDTH);
+                    for value in &self.0 {
+                        bytes.extend_from_slice(&value.to_le_bytes());
+                    }
+                    serializer.serialize_bytes(&bytes)
+                }
             }
         }
 
@@ -57,7 +66,15 @@ macro_rules! le_array {
                                 $what
                             )));
                         }
-                        let values = bytes
+                        #[cfg(target_endian = "little")]
+                        let values = {
+                            let mut values = vec![<$elem>::default(); bytes.len() / WIDTH];
+                            bytemuck::cast_slice_mut::<$elem, u8>(&mut values)
+                                .copy_from_slice(bytes);
+                            values
+                        };
+                        #[cfg(not(target_endian = "little"))]
+                        let values: Vec<$elem> = bytes
                             .chunks_exact(WIDTH)
                             .map(|chunk| {
                                 let mut raw = [0u8; WIDTH];

@@ -69,7 +69,33 @@ pub fn encode<T: Message>(message: &T) -> Result<Vec<u8>, CodecError> {
         version: T::VERSION,
         body: message,
     };
-    rmp_serde::to_vec_named(&envelope).map_err(|e| CodecError::Encode(e.to_string()))
+    // Two passes: the first only counts bytes (arrays are single slices, so it copies nothing),
+    // the second writes into a buffer of exactly that size, so a frame of several MB is not
+    // copied again each time a growing Vec doubles.
+    let mut counter = ByteCounter(0);
+    write_named(&envelope, &mut counter)?;
+    let mut bytes = Vec::with_capacity(counter.0);
+    write_named(&envelope, &mut bytes)?;
+    Ok(bytes)
+}
+
+fn write_named<T: Serialize, W: std::io::Write>(value: &T, out: W) -> Result<(), CodecError> {
+    value
+        .serialize(&mut rmp_serde::Serializer::new(out).with_struct_map())
+        .map_err(|e| CodecError::Encode(e.to_string()))
+}
+
+/// An `io::Write` that keeps only the number of bytes written to it.
+struct ByteCounter(usize);
+
+impl std::io::Write for ByteCounter {
+    fn write(&mut self, bytes: &[u8]) -> std::io::Result<usize> {
+        self.0 += bytes.len();
+        Ok(bytes.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
 }
 
 /// Reads the type name and version of an encoded message without decoding its body.
@@ -125,6 +151,21 @@ mod tests {
     use crate::messages::{Frame, Intrinsics, Mask, MaskSet};
     use crate::F32Array;
     use std::sync::Arc;
+
+    #[test]
+    fn encoding_is_rmp_serdes_named_encoding_in_a_buffer_of_exact_size() {
+        let message = frame(7, 5);
+        let bytes = encode(&message).unwrap();
+        let reference = rmp_serde::to_vec_named(&EnvelopeOut {
+            magic: MAGIC,
+            kind: Frame::NAME,
+            version: Frame::VERSION,
+            body: &message,
+        })
+        .unwrap();
+        assert_eq!(bytes, reference);
+        assert_eq!(bytes.capacity(), bytes.len());
+    }
 
     fn frame(width: u32, height: u32) -> Frame {
         let pixels = (width * height) as usize;
