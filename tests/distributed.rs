@@ -226,25 +226,36 @@ fn endless_graph(dir: &Path) -> PathBuf {
     path
 }
 
+/// Starts `machine` of `graph` with `flag` (`--listen` or `--connect`) at `endpoint`, its
+/// output in `dir/machine`.
+fn start_machine(
+    graph: &Path,
+    dir: &Path,
+    machine: &str,
+    flag: &str,
+    endpoint: &str,
+) -> std::process::Child {
+    core3d(&[
+        "run",
+        graph.to_str().unwrap(),
+        "-q",
+        "--machine",
+        machine,
+        flag,
+        endpoint,
+        "--out",
+        dir.join(machine).to_str().unwrap(),
+    ])
+    .spawn()
+    .unwrap()
+}
+
 fn kill_one_side(victim: &str, survivor: &str) {
     let dir = tempfile::tempdir().unwrap();
     let graph = endless_graph(dir.path());
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let start = |machine: &str, flag: &str| {
-        core3d(&[
-            "run",
-            graph.to_str().unwrap(),
-            "-q",
-            "--machine",
-            machine,
-            flag,
-            &endpoint,
-            "--out",
-            dir.path().join(machine).to_str().unwrap(),
-        ])
-        .spawn()
-        .unwrap()
-    };
+    let start =
+        |machine: &str, flag: &str| start_machine(&graph, dir.path(), machine, flag, &endpoint);
     let mut victim_process = start(victim, "--listen");
     let survivor_process = start(survivor, "--connect");
     // Let the stream flow, then kill the victim outright (no chance to say goodbye).
@@ -282,21 +293,8 @@ fn ctrl_c_on_the_consumer_stops_the_producer_naming_it() {
     let dir = tempfile::tempdir().unwrap();
     let graph = endless_graph(dir.path());
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let start = |machine: &str, flag: &str| {
-        core3d(&[
-            "run",
-            graph.to_str().unwrap(),
-            "-q",
-            "--machine",
-            machine,
-            flag,
-            &endpoint,
-            "--out",
-            dir.path().join(machine).to_str().unwrap(),
-        ])
-        .spawn()
-        .unwrap()
-    };
+    let start =
+        |machine: &str, flag: &str| start_machine(&graph, dir.path(), machine, flag, &endpoint);
     let producer = start("a", "--listen");
     let consumer = start("b", "--connect");
     std::thread::sleep(Duration::from_secs(3));
