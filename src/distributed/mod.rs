@@ -24,6 +24,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
+/// How long a machine that lost a peer waits for that peer's failure report, which may arrive
+/// after its token's deletion, before it reports the peer as lost (a killed peer never sends
+/// one, so this is the delay added to that report).
+const STATUS_GRACE: Duration = Duration::from_secs(1);
+
 #[derive(Debug, thiserror::Error)]
 pub enum DistributedError {
     #[error(transparent)]
@@ -138,6 +143,7 @@ pub fn run_on_machine(
     // A death this machine saw itself comes first: another machine's report of the same death
     // (a stand-in of its own that lost the peer) would name the wrong node and machine.
     if result.is_err() {
+        peer.settle_lost(STATUS_GRACE);
         if let Some(machine) = peer.lost_machines().into_iter().next() {
             return Err(DistributedError::PeerLost {
                 lost: TransportError::PeerLost {

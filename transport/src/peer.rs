@@ -97,6 +97,29 @@ impl Shared {
         first_of(&self.cut_short_by, machine);
     }
 
+    /// Waits up to `grace` while a machine whose token disappeared has sent no status yet: a
+    /// failing machine publishes its failure and then leaves, and the failure and the token's
+    /// deletion travel apart, so the deletion may arrive first. Returns at once when every lost
+    /// machine has spoken (or none is lost).
+    pub(crate) fn settle_lost(&self, grace: Duration) {
+        let deadline = Instant::now() + grace;
+        let mut machines = self.lock();
+        while machines
+            .values()
+            .any(|state| state.lost && state.status.is_none())
+        {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return;
+            }
+            machines = self
+                .changed
+                .wait_timeout(machines, left)
+                .unwrap_or_else(|poison| poison.into_inner())
+                .0;
+        }
+    }
+
     fn on_liveliness(&self, machine: &str, kind: SampleKind) {
         let mut machines = self.lock();
         let state = machines.entry(machine.to_string()).or_default();
@@ -315,6 +338,14 @@ impl Peer {
         read(&self.shared.first_interrupted)
     }
 
+    /// Waits up to `grace` while a machine whose token disappeared has sent no status yet: a
+    /// failing machine publishes its failure and then leaves, and the failure and the token's
+    /// deletion travel apart, so the deletion may arrive first. Returns at once when every lost
+    /// machine has spoken (or none is lost).
+    pub fn settle_lost(&self, grace: Duration) {
+        self.shared.settle_lost(grace);
+    }
+
     /// The machines whose liveliness token disappeared before they finished, less those that
     /// reported a failure or their own Ctrl-C first (they left on purpose: their failure or
     /// interruption is what to report).
@@ -387,6 +418,68 @@ fn deadline_after(timeout: Duration) -> Option<Instant> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn shared() -> Arc<Shared> {
+        Arc::new(Shared {
+            graph: "g".into(),
+            machine: "a".into(),
+            peer_timeout: Duration::from_secs(30),
+            machines: Mutex::new(HashMap::new()),
+            changed: Condvar::new(),
+            on_remote_stop: Mutex::new(None),
+            first_failure: Mutex::new(None),
+            first_interrupted: Mutex::new(None),
+            cut_short_by: Mutex::new(None),
+        })
+    }
+
+    #[test]
+    fn a_failure_that_trails_the_token_s_deletion_is_waited_for() {
+        let shared = shared();
+        shared.on_liveliness("b", SampleKind::Put);
+        shared.on_liveliness("b", SampleKind::Delete);
+        let late = shared.clone();
+        let sender = std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_millis(100));
+            late.on_status(
+                "b",
+                PeerStatus::Failed(RemoteFailure {
+                    machine: "b".into(),
+                    node: "frames".into(),
+                    kind: "frame_source/replica".into(),
+                    frame: Some(2),
+                    message: "no depth".into(),
+                }),
+            );
+        });
+        let started = Instant::now();
+        shared.settle_lost(Duration::from_secs(5));
+        let waited = started.elapsed();
+        sender.join().unwrap();
+        assert!(waited >= Duration::from_millis(100), "{waited:?}");
+        assert!(waited < Duration::from_secs(4), "{waited:?}");
+        assert!(matches!(
+            shared.lock()["b"].status,
+            Some(PeerStatus::Failed(_))
+        ));
+    }
+
+    #[test]
+    fn a_peer_that_never_speaks_is_waited_for_only_the_grace() {
+        let shared = shared();
+        shared.on_liveliness("b", SampleKind::Put);
+        shared.on_liveliness("b", SampleKind::Delete);
+        let started = Instant::now();
+        shared.settle_lost(Duration::from_millis(200));
+        let waited = started.elapsed();
+        assert!(waited >= Duration::from_millis(200), "{waited:?}");
+        assert!(waited < Duration::from_secs(2), "{waited:?}");
+        // Nobody lost: no wait at all.
+        let calm = self::shared();
+        let started = Instant::now();
+        calm.settle_lost(Duration::from_secs(5));
+        assert!(started.elapsed() < Duration::from_millis(100));
+    }
 
     #[test]
     fn a_deadline_beyond_the_clock_is_none_not_an_overflow() {
