@@ -5,7 +5,7 @@ mod common;
 
 mod distributed_support;
 
-use distributed_support::{core3d, finish, free_port};
+use distributed_support::{assert_gave_up_waiting_for, core3d, finish, free_port};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -429,17 +429,7 @@ fn one_side_alone_gives_up_after_the_peer_timeout() {
     ])
     .spawn()
     .unwrap();
-    let (code, stderr, took) = finish(child, Duration::from_secs(30));
-    assert_eq!(code, Some(1), "{stderr}");
-    assert!(
-        stderr.contains("gave up after 2s (--peer-timeout) waiting for machine `a`")
-            && stderr.contains("no liveliness token `core3d/endless/alive/a` appeared"),
-        "{stderr}"
-    );
-    assert!(
-        took >= Duration::from_secs(2) && took < Duration::from_secs(15),
-        "{took:?}"
-    );
+    assert_gave_up_waiting_for(child, "endless", "a", Duration::from_secs(15));
 }
 
 #[test]

@@ -4,7 +4,9 @@
 
 mod distributed_support;
 
-use distributed_support::{core3d, finish, free_port, python, python_process, root};
+use distributed_support::{
+    assert_gave_up_waiting_for, core3d, finish, free_port, python, python_process, root,
+};
 use std::path::Path;
 use std::process::Child;
 use std::time::Duration;
@@ -320,17 +322,7 @@ fn the_python_side_alone_gives_up_after_the_peer_timeout() {
     )
     .spawn()
     .unwrap();
-    let (code, stderr, took) = finish(child, Duration::from_secs(30));
-    assert_eq!(code, Some(1), "{stderr}");
-    assert!(
-        stderr.contains("gave up after 2s (--peer-timeout) waiting for machine `host`")
-            && stderr.contains("no liveliness token `core3d/python-masks/alive/host` appeared"),
-        "{stderr}"
-    );
-    assert!(
-        took >= Duration::from_secs(2) && took < Duration::from_secs(20),
-        "{took:?}"
-    );
+    assert_gave_up_waiting_for(child, "python-masks", "host", Duration::from_secs(20));
 }
 
 #[test]

@@ -54,6 +54,23 @@ pub fn finish(mut child: Child, limit: Duration) -> (Option<i32>, String, Durati
     (status.and_then(|s| s.code()), stderr, started.elapsed())
 }
 
+/// Waits for `child`, a machine of `graph` started alone with `--peer-timeout 2`, and checks
+/// that it gave up after those 2 s (and within `limit`), naming `machine` and its liveliness
+/// key.
+pub fn assert_gave_up_waiting_for(child: Child, graph: &str, machine: &str, limit: Duration) {
+    let (code, stderr, took) = finish(child, Duration::from_secs(30));
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains(&format!(
+            "gave up after 2s (--peer-timeout) waiting for machine `{machine}`"
+        )) && stderr.contains(&format!(
+            "no liveliness token `core3d/{graph}/alive/{machine}` appeared"
+        )),
+        "{stderr}"
+    );
+    assert!(took >= Duration::from_secs(2) && took < limit, "{took:?}");
+}
+
 /// The project venv's Python with `core3d_operator` and `zenoh` importable; the test fails
 /// (never skips) when `scripts/setup` has not provisioned them.
 pub fn python() -> PathBuf {
