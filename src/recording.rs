@@ -19,9 +19,11 @@ const SNAPSHOT_PORT: &str = "snapshots";
 const MAP_PORT: &str = "map";
 /// The param that sets how often a node emits snapshots.
 const SNAPSHOT_PARAM: &str = "snapshot_every";
-/// `--snapshot-every` unless told: the map grows in the viewer every few frames, and a long run
-/// does not spend its time building maps nobody looks at.
-pub const DEFAULT_SNAPSHOT_EVERY: usize = 5;
+/// `--snapshot-every` unless told: about once a second of a 30 Hz camera. Each snapshot is the
+/// whole map so far (built, and recorded, in full), so their cost grows with the map and their
+/// number with the recording: every 5 frames cost a 60-frame synthetic run about 10% of its
+/// wall time in `core3d bench record`, more on longer recordings.
+pub const DEFAULT_SNAPSHOT_EVERY: usize = 30;
 
 /// The Foxglove channel prefix of an edge: its own topic, except that a node's map snapshots
 /// draw into the channels of its final map, so one map channel grows through the run and ends

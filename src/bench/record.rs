@@ -10,7 +10,7 @@
 //! Foxglove). The recorded runs have the merger's default snapshots on, as `--record` has, and
 //! each writes a new file.
 
-use crate::graph::{apply_input_path, parse_graph_file, validate, GraphSpec};
+use crate::graph::{apply_input_path, parse_graph_file, validate, Graph, GraphSpec};
 use crate::recording::{enable_snapshots, Recording, DEFAULT_SNAPSHOT_EVERY};
 use crate::registry::Registry;
 use crate::runtime::{run, RunOptions};
@@ -28,39 +28,46 @@ fn median(mut times: Vec<Duration>) -> Duration {
     times[times.len() / 2]
 }
 
-/// A recorded variant: its label, whether it adds the Foxglove channels, its compression and
-/// the recorder threads' priority.
+/// A recorded variant: its label, whether it adds the Foxglove channels, its compression, the
+/// recorder threads' priority and how often the merger emits map snapshots.
+#[derive(Clone, Copy)]
 struct Variant {
     label: &'static str,
     foxglove: bool,
     compression: ChunkCompression,
     priority: RecorderPriority,
+    snapshot_every: usize,
 }
 
+/// The first two are what `--record` does with and without `--no-foxglove`: the target.
 const VARIANTS: [Variant; 4] = [
     Variant {
         label: "--record --no-foxglove (all edges)",
         foxglove: false,
         compression: ChunkCompression::Zstd,
         priority: RecorderPriority::Lowered,
+        snapshot_every: DEFAULT_SNAPSHOT_EVERY,
     },
     Variant {
         label: "--record (all edges + Foxglove)",
         foxglove: true,
         compression: ChunkCompression::Zstd,
         priority: RecorderPriority::Lowered,
+        snapshot_every: DEFAULT_SNAPSHOT_EVERY,
     },
     Variant {
         label: "the same in LZ4 chunks",
         foxglove: true,
         compression: ChunkCompression::Lz4,
         priority: RecorderPriority::Lowered,
+        snapshot_every: DEFAULT_SNAPSHOT_EVERY,
     },
     Variant {
         label: "all edges, recorder at graph priority",
         foxglove: false,
         compression: ChunkCompression::Zstd,
         priority: RecorderPriority::Graph,
+        snapshot_every: DEFAULT_SNAPSHOT_EVERY,
     },
 ];
 
@@ -152,6 +159,20 @@ fn recorder_line(summaries: &[RecordingSummary], frames: u64) -> String {
     )
 }
 
+/// The longer run's variants: the two of the target, and the map growing six times as often
+/// in the viewer (what each snapshot costs: building the map so far, and recording it).
+const LONG_VARIANTS: [Variant; 3] = [
+    VARIANTS[0],
+    VARIANTS[1],
+    Variant {
+        label: "the same, --snapshot-every 5",
+        foxglove: true,
+        compression: ChunkCompression::Zstd,
+        priority: RecorderPriority::Lowered,
+        snapshot_every: 5,
+    },
+];
+
 /// Frames, size and repeats of the longer run: a synthetic recording at Replica's resolution,
 /// long enough that the recorder's start and its last chunk are a small part of the run, as
 /// they are in a real recording.
@@ -197,7 +218,7 @@ fn measure_both(spec: &GraphSpec, scratch: &Path, repeats: usize) -> Result<Stri
         &long,
         &scratch.join("long"),
         LONG_REPEATS,
-        &VARIANTS[..2],
+        &LONG_VARIANTS,
     )?);
     Ok(text)
 }
@@ -213,9 +234,15 @@ fn measure(
 ) -> Result<String> {
     let repeats = repeats.max(1);
     let graph = validate(spec, &Registry::builtin())?;
-    // What `--record` runs: the graph with the merger's default snapshots turned on.
-    let mut recorded_graph = graph.clone();
-    enable_snapshots(&mut recorded_graph, None, DEFAULT_SNAPSHOT_EVERY);
+    // What `--record` runs: the graph with the merger's snapshots turned on.
+    let recorded_graphs: Vec<Graph> = variants
+        .iter()
+        .map(|variant| {
+            let mut recorded = graph.clone();
+            enable_snapshots(&mut recorded, None, variant.snapshot_every);
+            recorded
+        })
+        .collect();
     std::fs::create_dir_all(scratch)?;
     let load_before = load_average();
     let mut plain = Vec::new();
@@ -236,7 +263,7 @@ fn measure(
             // the file system's truncation of tens of MB (with `discard`, their trim) to the
             // recorded run.
             let mcap = scratch.join(format!("run-{repeat}-{index}.mcap"));
-            let timed = timed_run(&recorded_graph, &out, Some((&mcap, variant)))?;
+            let timed = timed_run(&recorded_graphs[index], &out, Some((&mcap, variant)))?;
             recorded[index].push(timed.wall);
             recorded_cpu[index] += timed.cpu;
             summaries[index].extend(timed.recording);

@@ -10,6 +10,8 @@ use core3d_api::{ObjectView, Segment3D};
 /// Sums of the points (and colours) that fell into one point voxel.
 #[derive(Clone, Debug)]
 pub(crate) struct PointSum {
+    /// The point voxel's packed key.
+    pub(crate) key: u64,
     pub(crate) xyz: [f64; 3],
     pub(crate) rgb: [u32; 3],
     pub(crate) count: u32,
@@ -18,9 +20,114 @@ pub(crate) struct PointSum {
     pub(crate) first: u64,
 }
 
+impl PointSum {
+    fn add(&mut self, other: &PointSum) {
+        for axis in 0..3 {
+            self.xyz[axis] += other.xyz[axis];
+            self.rgb[axis] += other.rgb[axis];
+        }
+        self.count += other.count;
+        self.first = self.first.min(other.first);
+    }
+}
+
+/// The point sums of a component, kept in order of `first` where that costs nothing (a new
+/// segment's points come after every earlier one), so that a map, and every snapshot of it,
+/// reads them out without sorting; only a fold that interleaves two components leaves them
+/// out of order, until the next [`PointSums::order`].
+#[derive(Clone, Debug)]
+pub(crate) struct PointSums {
+    sums: Vec<PointSum>,
+    /// Position in `sums` of each key.
+    slot: IntMap<u64, u32>,
+    ordered: bool,
+}
+
+impl Default for PointSums {
+    fn default() -> Self {
+        Self {
+            sums: Vec::new(),
+            slot: IntMap::default(),
+            ordered: true,
+        }
+    }
+}
+
+impl PointSums {
+    fn reserve(&mut self, additional: usize) {
+        self.sums.reserve(additional);
+        self.slot.reserve(additional);
+    }
+
+    /// The sum of `key`, made with `first` (and nothing summed yet) if the key is new.
+    fn entry(&mut self, key: u64, first: u64) -> &mut PointSum {
+        let next = self.sums.len() as u32;
+        let index = *self.slot.entry(key).or_insert(next);
+        if index == next {
+            self.push(PointSum {
+                key,
+                xyz: [0.0; 3],
+                rgb: [0; 3],
+                count: 0,
+                first,
+            });
+        }
+        &mut self.sums[index as usize]
+    }
+
+    /// Appends the sum of a key that is not here yet.
+    fn push(&mut self, sum: PointSum) {
+        if self.sums.last().is_some_and(|last| last.first > sum.first) {
+            self.ordered = false;
+        }
+        self.sums.push(sum);
+    }
+
+    fn absorb(&mut self, other: &PointSums) {
+        self.reserve(other.sums.len());
+        for sum in &other.sums {
+            match self.slot.get(&sum.key) {
+                Some(&index) => {
+                    let mine = &mut self.sums[index as usize];
+                    if sum.first < mine.first {
+                        self.ordered = false;
+                    }
+                    mine.add(sum);
+                }
+                None => {
+                    self.slot.insert(sum.key, self.sums.len() as u32);
+                    self.push(sum.clone());
+                }
+            }
+        }
+    }
+
+    /// Puts the sums in order of `first` (after a fold that interleaved two components).
+    pub(crate) fn order(&mut self) {
+        if self.ordered {
+            return;
+        }
+        self.sums.sort_unstable_by_key(|s| s.first);
+        for (index, sum) in self.sums.iter().enumerate() {
+            self.slot.insert(sum.key, index as u32);
+        }
+        self.ordered = true;
+    }
+
+    /// The sums in order of `first`; `None` until [`PointSums::order`] after a fold that
+    /// interleaved them.
+    pub(crate) fn ordered(&self) -> Option<&[PointSum]> {
+        self.ordered.then_some(self.sums.as_slice())
+    }
+
+    fn heap_bytes(&self) -> usize {
+        self.sums.capacity() * std::mem::size_of::<PointSum>() + self.slot.capacity() * (8 + 4)
+    }
+}
+
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Accumulator {
-    pub(crate) points: IntMap<u64, PointSum>,
+    pub(crate) points: PointSums,
     /// IoV voxel keys of all members, sorted and de-duplicated.
     pub(crate) voxels: Vec<u64>,
     /// Member segment ids with their view records.
@@ -62,12 +169,7 @@ impl Accumulator {
         self.points.reserve(segment.points.len() / 3);
         for (i, p) in segment.points.0.chunks_exact(3).enumerate() {
             let key = voxel::pack(voxel::voxel_of([p[0], p[1], p[2]], point_voxel_size));
-            let entry = self.points.entry(key).or_insert_with(|| PointSum {
-                xyz: [0.0; 3],
-                rgb: [0; 3],
-                count: 0,
-                first: ((id as u64) << 32) | i as u64,
-            });
+            let entry = self.points.entry(key, ((id as u64) << 32) | i as u64);
             for (axis, &coordinate) in p.iter().enumerate() {
                 entry.xyz[axis] += coordinate as f64;
                 entry.rgb[axis] += segment.colors.get(3 * i + axis).copied().unwrap_or(0) as u32;
@@ -103,20 +205,7 @@ impl Accumulator {
 
     /// Folds `other` into `self`.
     pub(crate) fn absorb(&mut self, other: &Accumulator) {
-        self.points.reserve(other.points.len());
-        for (&key, sum) in &other.points {
-            self.points
-                .entry(key)
-                .and_modify(|mine| {
-                    for axis in 0..3 {
-                        mine.xyz[axis] += sum.xyz[axis];
-                        mine.rgb[axis] += sum.rgb[axis];
-                    }
-                    mine.count += sum.count;
-                    mine.first = mine.first.min(sum.first);
-                })
-                .or_insert_with(|| sum.clone());
-        }
+        self.points.absorb(&other.points);
         self.voxels = merge_sorted(&self.voxels, &other.voxels);
         self.views.extend(other.views.iter().cloned());
         self.absorb_embedding(other);
@@ -149,8 +238,16 @@ impl Accumulator {
 
     /// The averaged points and colours, in order of first appearance.
     pub(crate) fn points_and_colors(&self) -> (Vec<f32>, Vec<u8>) {
-        let mut sums: Vec<&PointSum> = self.points.values().collect();
-        sums.sort_unstable_by_key(|s| s.first);
+        let ordered;
+        let sums = match self.points.ordered() {
+            Some(sums) => sums,
+            None => {
+                let mut copy = self.points.clone();
+                copy.order();
+                ordered = copy;
+                ordered.sums.as_slice()
+            }
+        };
         let mut points = Vec::with_capacity(3 * sums.len());
         let mut colors = Vec::with_capacity(3 * sums.len());
         for s in sums {
@@ -163,7 +260,7 @@ impl Accumulator {
 
     /// Approximate heap bytes, for the merger's memory report.
     pub(crate) fn heap_bytes(&self) -> usize {
-        self.points.capacity() * (8 + std::mem::size_of::<PointSum>())
+        self.points.heap_bytes()
             + self.voxels.capacity() * 8
             + self.views.capacity() * std::mem::size_of::<(u32, ObjectView)>()
             + self.embedding_sum.as_ref().map_or(0, |e| e.capacity() * 8)
@@ -199,6 +296,43 @@ pub(crate) fn merge_sorted(a: &[u64], b: &[u64]) -> Vec<u64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn firsts_and_xs(sums: &PointSums) -> Vec<(u64, f64)> {
+        let ordered = sums.ordered().expect("ordered");
+        ordered.iter().map(|s| (s.first, s.xyz[0])).collect()
+    }
+
+    #[test]
+    fn appending_later_points_keeps_the_order_without_a_sort() {
+        let mut sums = PointSums::default();
+        sums.entry(7, 10).xyz[0] = 1.0;
+        sums.entry(3, 20).xyz[0] = 2.0;
+        let mut later = PointSums::default();
+        later.entry(9, 30).xyz[0] = 4.0;
+        // Key 7 again, first seen later: its sum grows, its place stays.
+        later.entry(7, 40).xyz[0] = 8.0;
+        sums.absorb(&later);
+        assert_eq!(firsts_and_xs(&sums), vec![(10, 9.0), (20, 2.0), (30, 4.0)]);
+    }
+
+    #[test]
+    fn a_fold_that_interleaves_components_is_ordered_by_first_appearance() {
+        let mut host = PointSums::default();
+        host.entry(1, 10).xyz[0] = 1.0;
+        host.entry(2, 50).xyz[0] = 2.0;
+        let mut other = PointSums::default();
+        // Key 3 first seen between the host's two; key 2 seen before the host saw it.
+        other.entry(3, 30).xyz[0] = 3.0;
+        other.entry(2, 20).xyz[0] = 4.0;
+        host.absorb(&other);
+        assert!(host.ordered().is_none(), "interleaved: needs ordering");
+        host.order();
+        // Key 2 now sits at its earliest first (20), with both sums: 2 + 4.
+        assert_eq!(firsts_and_xs(&host), vec![(10, 1.0), (20, 6.0), (30, 3.0)]);
+        // The positions follow the new order: a later sum lands on the right key.
+        host.entry(3, 99).xyz[0] += 1.0;
+        assert_eq!(firsts_and_xs(&host)[2], (30, 4.0));
+    }
 
     #[test]
     fn sorted_union() {

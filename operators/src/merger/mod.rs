@@ -37,6 +37,7 @@ use core3d_api::{
     OperatorDescriptor, OperatorError, Outputs, ParamProblem, Params, PortSpec, Segments3D,
 };
 use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 use std::collections::HashMap;
 use std::sync::Arc;
 
@@ -320,30 +321,34 @@ impl Merger {
     }
 
     /// The map of everything added so far (also while frames keep coming: snapshots).
+    /// Components are read in place; only groups of several components are folded into a
+    /// copy, so a snapshot costs about one pass over the map's points.
     pub fn map(&mut self) -> ObjectMap {
+        for accumulator in self.accumulators.iter_mut().flatten() {
+            accumulator.points.order();
+        }
         let members = self.groups();
         let members = join_siblings(members, &self.records, self.params.sibling_ratio);
-        // One accumulator per group of components.
-        let mut grouped: Vec<Accumulator> = Vec::with_capacity(members.len());
+        let mut grouped: Vec<Cow<'_, Accumulator>> = Vec::with_capacity(members.len());
         for group in &members {
             let mut roots: Vec<usize> = group.iter().map(|&s| self.components.find(s)).collect();
             roots.sort_unstable();
             roots.dedup();
-            let mut merged = Accumulator::default();
-            for (n, root) in roots.iter().enumerate() {
-                if let Some(accumulator) = &self.accumulators[*root] {
-                    if n == 0 {
-                        merged = accumulator.clone();
-                    } else {
-                        merged.absorb(accumulator);
-                    }
-                }
+            let mut parts = roots
+                .iter()
+                .filter_map(|&root| self.accumulators[root].as_ref());
+            let mut merged = parts.next().map_or_else(Cow::default, Cow::Borrowed);
+            for part in parts {
+                merged.to_mut().absorb(part);
             }
             grouped.push(merged);
         }
-        let grouped = absorb_contained(grouped, &self.records, self.params.absorb_ratio);
+        let mut grouped = absorb_contained(grouped, &self.records, self.params.absorb_ratio);
         let mut objects = Vec::new();
-        for group in &grouped {
+        for group in &mut grouped {
+            if let Cow::Owned(folded) = group {
+                folded.points.order();
+            }
             let object = objects::build_object(objects.len() as u32, group);
             if object.point_count() >= self.params.min_points
                 && object.view_count() >= self.params.min_views
@@ -507,11 +512,11 @@ fn told_apart(small: &[(u32, u32)], host: &[(u32, u32)]) -> bool {
 /// that group (the one sharing most voxels), smallest groups first, unless the two were seen
 /// side by side as different masks (`told_apart`). Groups keep the order of their first
 /// member.
-fn absorb_contained(
-    groups: Vec<Accumulator>,
+fn absorb_contained<'a>(
+    groups: Vec<Cow<'a, Accumulator>>,
     records: &[SegmentRecord],
     ratio: f32,
-) -> Vec<Accumulator> {
+) -> Vec<Cow<'a, Accumulator>> {
     if ratio >= 1.0 || groups.len() < 2 {
         return groups;
     }
@@ -552,14 +557,14 @@ fn absorb_contained(
         }
     }
     let positions: Vec<Vec<usize>> = (0..groups.len()).map(|g| vec![g]).collect();
-    let mut slots: Vec<Option<Accumulator>> = groups.into_iter().map(Some).collect();
+    let mut slots: Vec<Option<Cow<'a, Accumulator>>> = groups.into_iter().map(Some).collect();
     regroup(positions, &mut joined)
         .into_iter()
         .map(|members| {
             let mut merged = slots[members[0]].take().unwrap_or_default();
             for &m in &members[1..] {
                 if let Some(other) = slots[m].take() {
-                    merged.absorb(&other);
+                    merged.to_mut().absorb(&other);
                 }
             }
             merged
