@@ -284,7 +284,9 @@ fn the_python_mcap_reader_reads_a_recording_and_its_foxglove_channels_decode() {
     );
     assert_eq!(image["encoding"], "rgb8");
     assert_eq!(image["bytes"], 1200 * 680 * 3);
-    assert_eq!(topics["/frames/frames/depth"]["first"]["encoding"], "32FC1");
+    let depth = &topics["/frames/frames/depth"]["first"];
+    assert_eq!(depth["encoding"], "16UC1");
+    assert_eq!(depth["bytes"], 1200 * 680 * 2);
     let k = &topics["/frames/frames/calibration"]["first"]["K"];
     assert_eq!(k[0], 600.0);
     assert_eq!(k[2], 599.5);

@@ -112,7 +112,8 @@ pub fn rotation_quaternion(matrix: &[f64; 16]) -> [f64; 4] {
     [q.i, q.j, q.k, q.w]
 }
 
-/// The camera image, the depth image (32FC1, metres), the pose and the calibration of a frame.
+/// The camera image, the depth image (16UC1, millimetres), the pose and the calibration of a
+/// frame.
 pub fn frame_messages(frame: &Frame, time_ns: u64) -> Vec<VizMessage> {
     let mut messages = vec![VizMessage {
         suffix: "image",
@@ -126,10 +127,6 @@ pub fn frame_messages(frame: &Frame, time_ns: u64) -> Vec<VizMessage> {
             &frame.rgb,
         ),
     }];
-    let mut depth = Vec::with_capacity(4 * frame.depth_m.0.len());
-    for d in &frame.depth_m.0 {
-        depth.extend_from_slice(&d.to_le_bytes());
-    }
     messages.push(VizMessage {
         suffix: "depth",
         schema: RAW_IMAGE,
@@ -137,9 +134,9 @@ pub fn frame_messages(frame: &Frame, time_ns: u64) -> Vec<VizMessage> {
             time_ns,
             frame.width,
             frame.height,
-            "32FC1",
-            4 * frame.width,
-            &depth,
+            "16UC1",
+            2 * frame.width,
+            &depth_millimetres(&frame.depth_m.0),
         ),
     });
     let pose = &frame.camera_to_world;
@@ -176,6 +173,22 @@ pub fn frame_messages(frame: &Frame, time_ns: u64) -> Vec<VizMessage> {
         data: calibration.bytes,
     });
     messages
+}
+
+/// Depth for viewing as 16-bit millimetres (Foxglove's and ROS's depth convention), little
+/// endian: half the bytes of metres as f32 to write and compress, and a millimetre is finer
+/// than a viewer shows. No depth (0, negative, not finite) is 0; beyond 65.535 m saturates.
+pub fn depth_millimetres(depth_m: &[f32]) -> Vec<u8> {
+    let mut bytes = Vec::with_capacity(2 * depth_m.len());
+    for &d in depth_m {
+        let millimetres = if d.is_finite() && d > 0.0 {
+            (d * 1000.0).round().min(u16::MAX as f32) as u16
+        } else {
+            0
+        };
+        bytes.extend_from_slice(&millimetres.to_le_bytes());
+    }
+    bytes
 }
 
 /// A distinct, stable colour per object id (golden-ratio hue steps).
@@ -382,6 +395,16 @@ mod tests {
             "{q:?}"
         );
         assert!(q[0].abs() < 1e-12 && q[1].abs() < 1e-12);
+    }
+
+    #[test]
+    fn depth_for_viewing_is_little_endian_millimetres_with_zero_for_no_depth() {
+        let bytes = depth_millimetres(&[1.2345, 0.0, -1.0, f32::NAN, 70.0, 0.0004]);
+        let values: Vec<u16> = bytes
+            .chunks_exact(2)
+            .map(|b| u16::from_le_bytes([b[0], b[1]]))
+            .collect();
+        assert_eq!(values, vec![1235, 0, 0, 0, 65535, 0]);
     }
 
     #[test]

@@ -477,9 +477,9 @@ mod tests {
         drop(session);
         let summary = handle.finish().unwrap();
         // The envelope and the four Foxglove messages of a frame (image, depth, pose,
-        // calibration).
+        // calibration): the envelope's rgb and f32 depth, the image's rgb, the 16-bit depth.
         assert_eq!(summary.messages, 5);
-        assert!(summary.bytes > (64 * 48 * (3 + 3 + 4 + 4)) as u64);
+        assert!(summary.bytes > (64 * 48 * (3 + 4 + 3 + 2)) as u64);
         let times = &summary.times;
         for (step, time) in [
             ("encode", times.encode),
