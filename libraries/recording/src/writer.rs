@@ -23,13 +23,15 @@ pub const VERSION_KEY: &str = "core3d.version";
 /// Chunk size: large enough to compress well, small enough that little is lost on a crash.
 const CHUNK_BYTES: u64 = 4 << 20;
 
-/// zstd's level for the chunks: one of its fast (negative) levels. On the bundled Replica
-/// frames it compresses about 1.7x as fast as level 1, for files about 20% larger (and 10%
-/// smaller than LZ4's at the same speed); images and depth leave little for higher levels to
-/// find. The mcap crate takes the level as a `u32` and hands it to zstd as an `i32`, so a
-/// negative level travels as its two's-complement bits (the test
-/// `the_fast_zstd_level_reaches_the_compressor` checks that it arrives).
-pub const ZSTD_LEVEL: i32 = -3;
+/// zstd's level for the chunks: one of its fast (negative) levels. On the core3d channels of
+/// the bundled Replica frames (61 MB of envelopes for 4 frames, single-threaded, 4 MB chunks):
+/// level 1 takes 47 ms a frame for a 31 MB file, level -3 28 ms for 38 MB, level -7 23 ms for
+/// 43 MB (LZ4: 27 ms for 42 MB). Images and depth leave little for the slower levels to find,
+/// and on a machine whose cores the graph keeps busy every millisecond counts. The mcap crate
+/// takes the level as a `u32` and hands it to zstd as an `i32`, so a negative level travels as
+/// its two's-complement bits (the test `the_fast_zstd_level_reaches_the_compressor` checks that
+/// it arrives).
+pub const ZSTD_LEVEL: i32 = -7;
 
 /// How the chunks of a recording are compressed. Both are standard MCAP compressions that
 /// Foxglove and the official readers open.
@@ -37,7 +39,7 @@ pub const ZSTD_LEVEL: i32 = -3;
 pub enum ChunkCompression {
     /// LZ4 frames.
     Lz4,
-    /// zstd at [`ZSTD_LEVEL`], the default: as fast as LZ4 here, for smaller files.
+    /// zstd at [`ZSTD_LEVEL`], the default: faster than LZ4 here, for about the same size.
     #[default]
     Zstd,
 }

@@ -63,6 +63,16 @@ struct EnvelopeIn<T> {
 
 /// Encodes a message with its envelope.
 pub fn encode<T: Message>(message: &T) -> Result<Vec<u8>, CodecError> {
+    encode_with(message, &mut Vec::with_capacity)
+}
+
+/// Encodes a message with its envelope into the buffer that `buffer_for` gives for the
+/// envelope's exact size (it is cleared first): a caller that encodes many large messages
+/// hands back the buffers of earlier ones instead of touching fresh memory each time.
+pub fn encode_with<T: Message>(
+    message: &T,
+    buffer_for: &mut dyn FnMut(usize) -> Vec<u8>,
+) -> Result<Vec<u8>, CodecError> {
     let envelope = EnvelopeOut {
         magic: MAGIC,
         kind: T::NAME,
@@ -70,11 +80,13 @@ pub fn encode<T: Message>(message: &T) -> Result<Vec<u8>, CodecError> {
         body: message,
     };
     // Two passes: the first only counts bytes (arrays are single slices, so it copies nothing),
-    // the second writes into a buffer of exactly that size, so a frame of several MB is not
+    // the second writes into a buffer of at least that size, so a frame of several MB is not
     // copied again each time a growing Vec doubles.
     let mut counter = ByteCounter(0);
     write_named(&envelope, &mut counter)?;
-    let mut bytes = Vec::with_capacity(counter.0);
+    let mut bytes = buffer_for(counter.0);
+    bytes.clear();
+    bytes.reserve_exact(counter.0);
     write_named(&envelope, &mut bytes)?;
     Ok(bytes)
 }

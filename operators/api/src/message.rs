@@ -27,12 +27,15 @@ pub type AnyMessage = Arc<dyn Any + Send + Sync>;
 
 /// The run-time description of a [`Message`] type, used to type-check graph wiring and to
 /// encode or decode type-erased messages (for transports and recordings).
+/// Encodes a type-erased message into the buffer its closure gives for the envelope's size.
+type EncodeFn = fn(&AnyMessage, &mut dyn FnMut(usize) -> Vec<u8>) -> Result<Vec<u8>, CodecError>;
+
 #[derive(Clone, Copy)]
 pub struct MessageType {
     pub name: &'static str,
     pub version: u16,
     type_id: fn() -> TypeId,
-    encode: fn(&AnyMessage) -> Result<Vec<u8>, CodecError>,
+    encode: EncodeFn,
     decode: fn(&[u8]) -> Result<AnyMessage, CodecError>,
 }
 
@@ -57,7 +60,16 @@ impl MessageType {
     }
 
     pub fn encode(&self, message: &AnyMessage) -> Result<Vec<u8>, CodecError> {
-        (self.encode)(message)
+        (self.encode)(message, &mut Vec::with_capacity)
+    }
+
+    /// [`MessageType::encode`] into a buffer of the caller's: see [`codec::encode_with`].
+    pub fn encode_with(
+        &self,
+        message: &AnyMessage,
+        buffer_for: &mut dyn FnMut(usize) -> Vec<u8>,
+    ) -> Result<Vec<u8>, CodecError> {
+        (self.encode)(message, buffer_for)
     }
 
     pub fn decode(&self, bytes: &[u8]) -> Result<AnyMessage, CodecError> {
@@ -77,12 +89,15 @@ impl fmt::Display for MessageType {
     }
 }
 
-fn encode_erased<T: Message>(message: &AnyMessage) -> Result<Vec<u8>, CodecError> {
+fn encode_erased<T: Message>(
+    message: &AnyMessage,
+    buffer_for: &mut dyn FnMut(usize) -> Vec<u8>,
+) -> Result<Vec<u8>, CodecError> {
     let typed = message.downcast_ref::<T>().ok_or(CodecError::WrongType {
         expected: T::NAME,
         found: "another Rust type".to_string(),
     })?;
-    codec::encode(typed)
+    codec::encode_with(typed, buffer_for)
 }
 
 fn decode_erased<T: Message>(bytes: &[u8]) -> Result<AnyMessage, CodecError> {
