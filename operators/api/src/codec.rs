@@ -179,6 +179,25 @@ mod tests {
         assert_eq!(bytes.capacity(), bytes.len());
     }
 
+    #[test]
+    fn encoding_into_a_used_buffer_asks_for_the_exact_size_and_gives_the_same_bytes() {
+        let message = frame(7, 5);
+        let expected = encode(&message).unwrap();
+        let mut asked = Vec::new();
+        let used = vec![0xAB; 4 * expected.len()];
+        let capacity = used.capacity();
+        let mut spare = Some(used);
+        let bytes = encode_with(&message, &mut |size| {
+            asked.push(size);
+            spare.take().unwrap_or_default()
+        })
+        .unwrap();
+        assert_eq!(asked, vec![expected.len()]);
+        assert_eq!(bytes, expected);
+        // The buffer given was used, not replaced.
+        assert_eq!(bytes.capacity(), capacity);
+    }
+
     fn frame(width: u32, height: u32) -> Frame {
         let pixels = (width * height) as usize;
         Frame {
