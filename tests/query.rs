@@ -96,25 +96,73 @@ fn oracle_sr3d_accuracy_is_at_least_95_percent() {
     }
 }
 
+fn shared_scene(name: &str) -> core3d_api::ObjectMap {
+    let description = sr3d().join(format!("scenes/{name}_scene_description_unaligned.json"));
+    core3d::eval::sr3d::oracle_map(&read_scene_objects(&description).unwrap())
+}
+
 #[test]
-fn the_oracle_map_of_a_diagonal_room_reads_its_wall_direction() {
-    // scene0086's walls run at about 55 degrees (-35 modulo 90); its oracle map holds only
-    // axis-aligned boxes, so the box reading (wall turn + layout sign) must find it.
-    let description = sr3d().join("scenes/scene0086_00_scene_description_unaligned.json");
-    let map = core3d::eval::sr3d::oracle_map(&read_scene_objects(&description).unwrap());
-    let yaw = core3d_operators::query::walls::wall_yaw_reading_boxes(&map);
-    println!(
-        "scene0086_00 oracle wall yaw: {yaw} degrees ({} modulo 90)",
-        yaw + 90.0
-    );
-    assert!((yaw.abs() - 35.0).abs() <= 4.0, "wall yaw {yaw}");
-    // An axis-aligned scene of the same data stays at 0.
-    let description = sr3d().join("scenes/scene0011_00_scene_description_unaligned.json");
-    let map = core3d::eval::sr3d::oracle_map(&read_scene_objects(&description).unwrap());
-    assert_eq!(
-        core3d_operators::query::walls::wall_yaw_reading_boxes(&map),
-        0.0
-    );
+fn the_oracle_maps_read_their_wall_directions() {
+    // The shared scenes are ScanNet's unaligned scans: their rooms stand turned. With its
+    // walls turned back by the reading, every long wall box of scene0046 shrinks to a slab
+    // under 0.1 m thick (scene0046's 4.98 x 2.27 m wall 20 is a 5.48 m wall at 24.5
+    // degrees), and likewise for scene0030 at -11 and scene0086 at -35 (55 modulo 90).
+    // scene0011's walls read about 4-6 degrees, under the 8 degrees below which a box says
+    // nothing, so it reads 0.
+    let expected = [
+        ("scene0011_00", 0.0, 0.0),
+        ("scene0030_00", -14.0, -8.0),
+        ("scene0046_00", 21.0, 28.0),
+        ("scene0086_00", -39.0, -31.0),
+    ];
+    for (name, low, high) in expected {
+        let reading = core3d_operators::query::wall_boxes::read_wall_boxes(&shared_scene(name));
+        println!("{name}: {reading:?}");
+        assert!(
+            (low..=high).contains(&reading.yaw),
+            "{name}: wall yaw {} not in [{low}, {high}]: {reading:?}",
+            reading.yaw
+        );
+        assert_eq!(
+            core3d_operators::query::walls::wall_yaw_reading_boxes(&shared_scene(name)),
+            reading.yaw
+        );
+    }
+}
+
+#[test]
+fn a_vanishing_turn_gives_the_axis_aligned_fronts_on_the_shared_maps() {
+    // The front search of a turned room runs in the room's frame. It once turned each box
+    // into the box of its turned box (fatter than the wall it holds) and so dropped the
+    // slab reading of walls: at a turn of 0.001 degrees scene0046's view-dependent A@0.25
+    // fell from 97.0 to 81.8 while the axis-aligned search gave 97.0. A turn that vanishes
+    // must give the axis-aligned front for every object of every shared scene.
+    use core3d_operators::query::orientation::geometric_front;
+    use core3d_operators::query::scene::Scene;
+    let mut checked = 0;
+    for name in [
+        "scene0011_00",
+        "scene0030_00",
+        "scene0046_00",
+        "scene0086_00",
+    ] {
+        let scene = Scene::from_map(&shared_scene(name));
+        for anchor in &scene.objects {
+            let aligned = geometric_front(anchor, &scene, 0.0);
+            for turn in [0.001f32, -0.001] {
+                let front = geometric_front(anchor, &scene, turn);
+                let agreement = front[0] * aligned[0] + front[1] * aligned[1];
+                assert!(
+                    agreement > 0.999,
+                    "{name} object {} ({:?}): {front:?} at {turn}, {aligned:?} at 0",
+                    anchor.id,
+                    anchor.label
+                );
+            }
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 33 + 90 + 57 + 30);
 }
 
 #[test]

@@ -82,9 +82,7 @@ pub fn geometric_front(anchor: &SceneObject, scene: &Scene, room_yaw_deg: f32) -
     let room_scene = Scene {
         objects: scene.objects.iter().map(|o| turned(o, turn)).collect(),
     };
-    // Turned boxes are the boxes of turned boxes, fatter than the walls they hold: the slab
-    // reading of walls (see `gap_towards`) would misread them.
-    let front = front_in_room_frame(&turned(anchor, turn), &room_scene, false);
+    let front = front_in_room_frame(&turned(anchor, turn), &room_scene, true);
     rotate(front, room_yaw_deg)
 }
 
@@ -94,26 +92,56 @@ pub fn rotate(v: [f32; 2], degrees: f32) -> [f32; 2] {
     [v[0] * cos - v[1] * sin, v[0] * sin + v[1] * cos]
 }
 
-/// The object with its box turned about the origin by `degrees` (the axis-aligned box of
-/// its turned footprint).
+/// Extents `[w, h]`, along the axes of a frame turned by `yaw_deg`, of a footprint that
+/// stands square to that frame, from the horizontal extents `[x, y]` of its axis-aligned
+/// world box.
+///
+/// Such a footprint has a world box of `x = w c + h s`, `y = w s + h c` (`c = |cos yaw|`,
+/// `s = |sin yaw|`, the yaw taken modulo 90 degrees into [-45, 45] and the sides swapped for
+/// an odd quarter turn), so `w = (x c - y s) / (c² - s²)` and `h = (y c - x s) / (c² - s²)`.
+/// The box of the turned box instead is fatter by about `2 s` times the other side: a thin
+/// wall would come out as a thick block. A box that no square footprint fits (an object
+/// standing askew) gets 0 on the side that would be negative, and no side longer than the
+/// box allows (`x / c`, `y / c`); at 45 degrees, where every square box fits many
+/// footprints, it gets the square one.
+pub fn footprint_in_room(extent: [f32; 2], yaw_deg: f32) -> [f32; 2] {
+    let quarters = (yaw_deg / 90.0).round();
+    let folded = yaw_deg - 90.0 * quarters;
+    let (s, c) = folded.to_radians().sin_cos();
+    let (s, c) = (s.abs(), c.abs());
+    let [x, y] = extent.map(|e| e.max(0.0));
+    let det = c * c - s * s;
+    let [w, h] = if det < 1e-3 {
+        [x.min(y) / (c + s); 2]
+    } else {
+        [
+            ((x * c - y * s) / det).clamp(0.0, x / c),
+            ((y * c - x * s) / det).clamp(0.0, y / c),
+        ]
+    };
+    if quarters.rem_euclid(2.0) == 1.0 {
+        [h, w]
+    } else {
+        [w, h]
+    }
+}
+
+/// The object seen in a frame turned about the origin by `degrees`: its box centre turned,
+/// and the box of the footprint that stands square to that frame (`footprint_in_room`).
 fn turned(object: &SceneObject, degrees: f32) -> SceneObject {
-    let corners = [
-        [object.min[0], object.min[1]],
-        [object.max[0], object.min[1]],
-        [object.min[0], object.max[1]],
-        [object.max[0], object.max[1]],
-    ]
-    .map(|corner| rotate(corner, degrees));
+    let extent = object.extent();
+    let [w, h] = footprint_in_room([extent[0], extent[1]], degrees);
+    let centre = rotate(
+        [
+            (object.min[0] + object.max[0]) / 2.0,
+            (object.min[1] + object.max[1]) / 2.0,
+        ],
+        degrees,
+    );
     let mut out = object.clone();
-    for axis in 0..2 {
-        out.min[axis] = corners
-            .iter()
-            .map(|c| c[axis])
-            .fold(f32::INFINITY, f32::min);
-        out.max[axis] = corners
-            .iter()
-            .map(|c| c[axis])
-            .fold(f32::NEG_INFINITY, f32::max);
+    for (axis, size) in [w, h].into_iter().enumerate() {
+        out.min[axis] = centre[axis] - size / 2.0;
+        out.max[axis] = centre[axis] + size / 2.0;
     }
     let centroid = rotate([object.centroid[0], object.centroid[1]], degrees);
     out.centroid = [centroid[0], centroid[1], object.centroid[2]];

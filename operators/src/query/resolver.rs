@@ -57,9 +57,8 @@ pub struct ResolverConfig {
     /// whoever builds the resolver: `query_resolver`, `core3d query`); empty: by label.
     pub model: String,
     /// Read the wall direction of a map without points (an oracle map of boxes) from its wall
-    /// boxes and layout (`wall_boxes`); off: such a map reads as axis-aligned. Off by
-    /// default: on the shared Sr3D+ oracle maps it lowered view-dependent A@0.25 from 97.4
-    /// to 84.6 (README, "Wall direction").
+    /// boxes and layout (`wall_boxes`); off: such a map reads as axis-aligned. On by default
+    /// (README, "Queries over the map").
     pub box_walls: bool,
 }
 
@@ -75,7 +74,7 @@ impl Default for ResolverConfig {
             llm: ChatConfig::default(),
             vlm: ChatConfig::default(),
             model: String::new(),
-            box_walls: false,
+            box_walls: true,
         }
     }
 }
@@ -534,7 +533,7 @@ impl core3d_api::Params for ResolverConfig {
         ),
         (
             "box_walls",
-            "a map without points (oracle boxes) reads its wall direction from its wall boxes' turn and the layout's sign; default false (axis-aligned)",
+            "a map without points (oracle boxes) reads its wall direction from its wall boxes' turn and the layout's sign; default true (false: such a map reads as axis-aligned)",
         ),
     ];
 
@@ -567,15 +566,15 @@ mod tests {
     }
 
     #[test]
-    fn box_walls_reads_a_map_of_boxes() {
+    fn a_map_of_boxes_reads_its_wall_direction_by_default() {
         let boxes = crate::query::wall_boxes::tests::box_room(-30.0);
         let default = Resolver::new(ResolverConfig::default());
-        assert_eq!(default.wall_yaw_of(&boxes), 0.0);
-        let reading = Resolver::new(ResolverConfig {
-            box_walls: true,
+        assert!((default.wall_yaw_of(&boxes) + 30.0).abs() <= 3.0);
+        let off = Resolver::new(ResolverConfig {
+            box_walls: false,
             ..ResolverConfig::default()
         });
-        assert!((reading.wall_yaw_of(&boxes) + 30.0).abs() <= 3.0);
+        assert_eq!(off.wall_yaw_of(&boxes), 0.0);
     }
 
     #[test]

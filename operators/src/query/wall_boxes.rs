@@ -17,14 +17,21 @@ use core3d_api::ObjectMap;
 /// A wall whose box reads turned by less than this (degrees) is taken as axis-aligned: a
 /// short thick wall's box is that far from a line.
 const MIN_DIAGONAL_DEG: f32 = 8.0;
-/// Without labelled walls, a box at least this tall (metres) and this long horizontally
-/// (its diagonal) counts as a wall.
+/// Without labelled walls, a box at least this tall (metres) counts as a wall.
 const WALL_MIN_HEIGHT_M: f32 = 1.5;
+/// A wall box shorter than this horizontally (its diagonal, metres) carries no direction,
+/// labelled or not: its extents are mostly the wall's thickness (a 0.2 x 0.26 m piece of
+/// wall reads 37 degrees).
 const WALL_MIN_LENGTH_M: f32 = 1.0;
+/// Wall boxes whose turns lie within this many degrees of the median turn agree with it.
+const AGREEMENT_DEG: f32 = 6.0;
+/// The agreeing wall boxes must hold at least this fraction of the wall length: walls that
+/// read axis-aligned, or turned some other way, count against a turn.
+const MIN_AGREEING_LENGTH: f32 = 0.5;
 /// A turned reading must shrink the walls' bounding rectangle to this fraction of the
 /// axis-aligned one (the wall boxes' corners) to be chosen.
 const AREA_MARGIN: f32 = 0.9;
-/// Fewer wall boxes than this say nothing about the layout.
+/// Fewer agreeing wall boxes than this say nothing about the layout.
 const MIN_WALLS: usize = 2;
 
 fn has_word(label: Option<&str>, name: &str) -> bool {
@@ -37,18 +44,20 @@ pub fn turn_of_wall_box(extent: [f32; 2]) -> Option<f32> {
     (long > 1e-3).then(|| short.atan2(long).to_degrees())
 }
 
-/// Length-weighted median of the wall boxes' turns: a few odd pieces do not move it.
-fn wall_turn(walls: &[([f32; 2], [f32; 2])]) -> Option<f32> {
-    let mut turns: Vec<(f32, f32)> = walls
+/// Each wall box's turn (`turn_of_wall_box`) and horizontal length.
+fn turns_and_lengths(walls: &[([f32; 2], [f32; 2])]) -> Vec<(f32, f32)> {
+    walls
         .iter()
         .filter_map(|(lo, hi)| {
             let extent = [hi[0] - lo[0], hi[1] - lo[1]];
             turn_of_wall_box(extent).map(|turn| (turn, extent[0].hypot(extent[1])))
         })
-        .collect();
-    if turns.is_empty() {
-        return None;
-    }
+        .collect()
+}
+
+/// Length-weighted median of the wall boxes' turns: a few odd pieces do not move it.
+fn median_turn(turns: &[(f32, f32)]) -> Option<f32> {
+    let mut turns = turns.to_vec();
     turns.sort_by(|a, b| a.0.total_cmp(&b.0));
     let half = turns.iter().map(|t| t.1).sum::<f32>() / 2.0;
     let mut seen = 0.0;
@@ -76,7 +85,8 @@ pub fn bounding_area(points: &[[f32; 2]], yaw_deg: f32) -> f32 {
     (hi[0] - lo[0]) * (hi[1] - lo[1])
 }
 
-/// The wall boxes of `map`: those labelled `wall` when it has any, else its tall long boxes.
+/// The wall boxes of `map` that are long enough to carry a direction: those labelled `wall`
+/// when it has any, else its tall boxes.
 fn wall_boxes(map: &ObjectMap) -> Vec<([f32; 2], [f32; 2])> {
     let labelled = map
         .objects
@@ -86,11 +96,12 @@ fn wall_boxes(map: &ObjectMap) -> Vec<([f32; 2], [f32; 2])> {
         .iter()
         .filter(|o| {
             let extent = [0, 1, 2].map(|a| o.bbox_max[a] - o.bbox_min[a]);
-            if labelled {
+            let is_wall = if labelled {
                 has_word(o.label.as_deref(), "wall")
             } else {
-                extent[2] >= WALL_MIN_HEIGHT_M && extent[0].hypot(extent[1]) >= WALL_MIN_LENGTH_M
-            }
+                extent[2] >= WALL_MIN_HEIGHT_M
+            };
+            is_wall && extent[0].hypot(extent[1]) >= WALL_MIN_LENGTH_M
         })
         .map(|o| {
             (
@@ -119,36 +130,78 @@ fn wall_segment_ends(walls: &[([f32; 2], [f32; 2])], yaw_deg: f32) -> Vec<[f32; 
         .collect()
 }
 
-/// The wall yaw in degrees, in [-45, 45), of a map read from its boxes and labels; 0 for an
-/// axis-aligned room or one the boxes cannot tell.
-pub fn wall_yaw_of_boxes(map: &ObjectMap) -> f32 {
+/// What the wall boxes of a map say, step by step (for `wall_yaw_of_boxes` and for
+/// reports).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct WallReading {
+    /// Wall boxes long enough to carry a direction.
+    pub walls: usize,
+    /// Length-weighted median of their turns, degrees in [0, 45].
+    pub turn: Option<f32>,
+    /// Fraction of their length whose turn lies within `AGREEMENT_DEG` of `turn`, and how
+    /// many boxes that is.
+    pub agreeing_length: f32,
+    pub agreeing: usize,
+    /// Bounding area of the wall boxes' corners (the axis-aligned reading), and of the wall
+    /// diagonals read with `+turn` and with `-turn`.
+    pub axis_aligned_area: f32,
+    pub turned_areas: [f32; 2],
+    /// The wall yaw: 0, or the turn with the sign whose area wins.
+    pub yaw: f32,
+}
+
+/// Reads the wall direction of a map from its boxes and labels (`WallReading::yaw`, in
+/// [-45, 45) degrees; 0 for an axis-aligned room or one the boxes cannot tell).
+///
+/// Leaving the axis-aligned reading takes all of: a median turn of at least
+/// `MIN_DIAGONAL_DEG`; at least `MIN_WALLS` wall boxes, holding at least
+/// `MIN_AGREEING_LENGTH` of the wall length, within `AGREEMENT_DEG` of it; and a sign whose
+/// wall diagonals have a bounding rectangle at most `AREA_MARGIN` of the axis-aligned one.
+pub fn read_wall_boxes(map: &ObjectMap) -> WallReading {
     let walls = wall_boxes(map);
-    let Some(turn) = wall_turn(&walls).filter(|turn| *turn >= MIN_DIAGONAL_DEG) else {
-        return 0.0;
+    let turns = turns_and_lengths(&walls);
+    let mut reading = WallReading {
+        walls: walls.len(),
+        turn: median_turn(&turns),
+        ..WallReading::default()
     };
-    if walls.len() < MIN_WALLS {
-        return 0.0;
-    }
+    let Some(turn) = reading.turn else {
+        return reading;
+    };
+    let total: f32 = turns.iter().map(|t| t.1).sum();
+    let agreeing: Vec<&(f32, f32)> = turns
+        .iter()
+        .filter(|t| (t.0 - turn).abs() <= AGREEMENT_DEG)
+        .collect();
+    reading.agreeing = agreeing.len();
+    reading.agreeing_length = agreeing.iter().map(|t| t.1).sum::<f32>() / total.max(1e-6);
     let corners: Vec<[f32; 2]> = walls
         .iter()
         .flat_map(|&(lo, hi)| [lo, hi, [lo[0], hi[1]], [hi[0], lo[1]]])
         .collect();
-    let axis_aligned = bounding_area(&corners, 0.0);
-    let (yaw, area) = [turn, -turn]
-        .map(|yaw| (yaw, bounding_area(&wall_segment_ends(&walls, yaw), yaw)))
-        .into_iter()
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-        .unwrap_or((0.0, f32::INFINITY));
-    if area < AREA_MARGIN * axis_aligned {
-        // 45 itself is -45 in [-45, 45).
-        if yaw >= 45.0 {
-            yaw - 90.0
-        } else {
-            yaw
-        }
+    reading.axis_aligned_area = bounding_area(&corners, 0.0);
+    reading.turned_areas =
+        [turn, -turn].map(|yaw| bounding_area(&wall_segment_ends(&walls, yaw), yaw));
+    let diagonal = turn >= MIN_DIAGONAL_DEG
+        && reading.agreeing >= MIN_WALLS
+        && reading.agreeing_length >= MIN_AGREEING_LENGTH;
+    let [plus, minus] = reading.turned_areas;
+    let (yaw, area) = if plus <= minus {
+        (turn, plus)
     } else {
-        0.0
+        (-turn, minus)
+    };
+    if diagonal && area < AREA_MARGIN * reading.axis_aligned_area {
+        // 45 itself is -45 in [-45, 45).
+        reading.yaw = if yaw >= 45.0 { yaw - 90.0 } else { yaw };
     }
+    reading
+}
+
+/// The wall yaw in degrees, in [-45, 45), of a map read from its boxes and labels; 0 for an
+/// axis-aligned room or one the boxes cannot tell (`read_wall_boxes`).
+pub fn wall_yaw_of_boxes(map: &ObjectMap) -> f32 {
+    read_wall_boxes(map).yaw
 }
 
 #[cfg(test)]
