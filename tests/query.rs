@@ -131,6 +131,31 @@ fn the_oracle_maps_read_their_wall_directions() {
 }
 
 #[test]
+fn scene0046_read_turned_answers_its_view_dependent_queries() {
+    // scene0046 reads turned by about 25 degrees by default; its 33 view-dependent queries
+    // must hold the 90% there (with the turned front search that once gave 84.8).
+    let queries = tempfile::tempdir().unwrap();
+    let name = "scene0046_00_annotation.json";
+    std::fs::copy(sr3d().join("queries").join(name), queries.path().join(name)).unwrap();
+    let resolver = Resolver::new(ResolverConfig::default());
+    let report = evaluate(
+        queries.path(),
+        &sr3d().join("scenes"),
+        &MapSource::Oracle,
+        &resolver,
+        |_, _| {},
+    )
+    .unwrap();
+    println!("{}", core3d::eval::sr3d::format_report(&report));
+    assert_eq!(report.view_dep.n, 33);
+    assert!(
+        report.view_dep.a_025 >= 90.0,
+        "scene0046 view-dependent A@0.25 = {}",
+        report.view_dep.a_025
+    );
+}
+
+#[test]
 fn a_vanishing_turn_gives_the_axis_aligned_fronts_on_the_shared_maps() {
     // The front search of a turned room runs in the room's frame. It once turned each box
     // into the box of its turned box (fatter than the wall it holds) and so dropped the

@@ -377,4 +377,88 @@ mod tests {
         };
         assert_eq!(geometric_front(&scene.objects[0], &scene, 0.0), [-1.0, 0.0]);
     }
+
+    #[test]
+    fn a_footprint_square_to_a_turned_room_comes_back_from_its_box() {
+        let close =
+            |a: [f32; 2], b: [f32; 2]| (a[0] - b[0]).abs() < 1e-3 && (a[1] - b[1]).abs() < 1e-3;
+        // A 2 x 1 footprint turned by 30 degrees: box 2 cos 30 + sin 30 = 2.232 by
+        // 2 sin 30 + cos 30 = 1.866.
+        let fp = footprint_in_room([2.232, 1.866], 30.0);
+        assert!(close(fp, [2.0, 1.0]), "{fp:?}");
+        // The sign of the turn does not matter; an odd quarter turn swaps the sides.
+        assert!(close(footprint_in_room([2.232, 1.866], -30.0), [2.0, 1.0]));
+        let fp = footprint_in_room([2.232, 1.866], 120.0);
+        assert!(close(fp, [1.0, 2.0]), "{fp:?}");
+        // A 4 m wall of no thickness at 30 degrees (box 3.464 x 2): a slab again, where
+        // turning its box would give 3.464 cos 30 + 2 sin 30 = 4 by 3.464 sin 30 + 2 cos 30
+        // = 3.46.
+        let fp = footprint_in_room([3.464, 2.0], 30.0);
+        assert!(close(fp, [4.0, 0.0]), "{fp:?}");
+        // At no turn the box is the footprint.
+        assert!(close(footprint_in_room([0.7, 0.3], 0.0), [0.7, 0.3]));
+        // A 1 x 3 box fits no footprint square to a 30-degree room (it stands askew): the
+        // side that would be negative is 0, the other at most 3 / cos 30 = 3.464.
+        let fp = footprint_in_room([1.0, 3.0], 30.0);
+        assert!(close(fp, [0.0, 3.464]), "{fp:?}");
+        // At 45 degrees a square box gets the square footprint: 1 / (2 sin 45) = 0.707.
+        let fp = footprint_in_room([1.0, 1.0], 45.0);
+        assert!(close(fp, [0.7071, 0.7071]), "{fp:?}");
+    }
+
+    /// The box-only world scene of `parts` (id, label, centre, extent in the room's frame)
+    /// in a room turned by `yaw`: each centre turned, each box the box of its turned
+    /// footprint.
+    fn in_turned_room(parts: &[(u32, &str, [f32; 3], [f32; 3])], yaw: f32) -> Scene {
+        let (s, c) = yaw.to_radians().sin_cos();
+        let (s, c) = (s.abs(), c.abs());
+        Scene {
+            objects: parts
+                .iter()
+                .map(|&(id, label, centre, e)| {
+                    let p = rotate([centre[0], centre[1]], yaw);
+                    let extent = [e[0] * c + e[1] * s, e[0] * s + e[1] * c, e[2]];
+                    box_object(id, label, [p[0], p[1], centre[2]], extent)
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn in_a_turned_room_walls_stay_slabs() {
+        // The corner scene of `a_wall_is_behind_only_across_its_thickness` and the toilet
+        // of `a_wall_box_that_spans_the_anchor_says_nothing` (scene0046's boxes, which read
+        // turned by about 25 degrees), each in a room turned by 25 degrees. Turned back as
+        // the boxes of their turned boxes, the walls would be blocks (the corner's 5 m wall
+        // 2.11 cos 25 + 4.53 sin 25 = 3.8 m thick) that the slab reading cannot take; as
+        // footprints square to the room they are slabs again, and the fronts are the
+        // axis-aligned ones turned by 25 degrees.
+        let corner = [
+            (0, "bed", [1.0, 4.0, 0.5], [2.0, 1.5, 1.0]),
+            (1, "wall", [0.0, 2.5, 1.2], [0.0, 5.0, 2.4]),
+            (2, "wall", [3.5, 5.0, 1.2], [7.0, 0.0, 2.4]),
+            (3, "wall", [3.5, 0.0, 1.2], [7.0, 0.0, 2.4]),
+        ];
+        let toilet = [
+            (0, "toilet", [3.59, 3.49, 0.4], [0.5, 0.55, 0.75]),
+            (1, "wall", [3.55, 2.61, 1.2], [1.1, 2.5, 2.2]),
+            (2, "wall", [3.6, 3.95, 1.2], [1.2, 0.2, 2.4]),
+        ];
+        for (parts, axis_front) in [(&corner[..], [1.0, 0.0]), (&toilet[..], [0.0, -1.0])] {
+            let aligned = in_turned_room(parts, 0.0);
+            assert_eq!(
+                geometric_front(&aligned.objects[0], &aligned, 0.0),
+                axis_front
+            );
+            for yaw in [25.0f32, -25.0] {
+                let scene = in_turned_room(parts, yaw);
+                let front = geometric_front(&scene.objects[0], &scene, yaw);
+                let expected = rotate(axis_front, yaw);
+                assert!(
+                    (front[0] - expected[0]).abs() < 1e-4 && (front[1] - expected[1]).abs() < 1e-4,
+                    "{front:?} at {yaw}, expected {expected:?}"
+                );
+            }
+        }
+    }
 }

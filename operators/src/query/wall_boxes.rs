@@ -142,6 +142,9 @@ pub struct WallReading {
     /// many boxes that is.
     pub agreeing_length: f32,
     pub agreeing: usize,
+    /// Whether the turn is large enough and enough walls agree on it to leave the
+    /// axis-aligned reading (before the sign's area test).
+    pub diagonal: bool,
     /// Bounding area of the wall boxes' corners (the axis-aligned reading), and of the wall
     /// diagonals read with `+turn` and with `-turn`.
     pub axis_aligned_area: f32,
@@ -182,7 +185,7 @@ pub fn read_wall_boxes(map: &ObjectMap) -> WallReading {
     reading.axis_aligned_area = bounding_area(&corners, 0.0);
     reading.turned_areas =
         [turn, -turn].map(|yaw| bounding_area(&wall_segment_ends(&walls, yaw), yaw));
-    let diagonal = turn >= MIN_DIAGONAL_DEG
+    reading.diagonal = turn >= MIN_DIAGONAL_DEG
         && reading.agreeing >= MIN_WALLS
         && reading.agreeing_length >= MIN_AGREEING_LENGTH;
     let [plus, minus] = reading.turned_areas;
@@ -191,7 +194,7 @@ pub fn read_wall_boxes(map: &ObjectMap) -> WallReading {
     } else {
         (-turn, minus)
     };
-    if diagonal && area < AREA_MARGIN * reading.axis_aligned_area {
+    if reading.diagonal && area < AREA_MARGIN * reading.axis_aligned_area {
         // 45 itself is -45 in [-45, 45).
         reading.yaw = if yaw >= 45.0 { yaw - 90.0 } else { yaw };
     }
@@ -354,5 +357,83 @@ pub(crate) mod tests {
         let mut one_wall = box_room(30.0);
         one_wall.objects.truncate(1);
         assert_eq!(wall_yaw_of_boxes(&one_wall), 0.0);
+    }
+
+    #[test]
+    fn an_axis_aligned_room_with_tall_furniture_and_thick_wall_pieces_reads_zero() {
+        // Tall boxes that are no walls (a wardrobe 0.9 x 0.94, a curtain 1.07 x 2.08, read
+        // 44 and 27 degrees) and short thick pieces of wall (0.6 x 0.5, 0.25 x 0.6) in an
+        // axis-aligned room: labelled, only the walls count and the pieces are too short to
+        // carry a direction; unlabelled, the tall boxes stand in for walls but the long
+        // walls' length outweighs them.
+        let mut map = box_room(0.0);
+        let extra = [
+            ("wardrobe", [-2.0, 1.4], [0.9, 0.94], (0.0, 2.0)),
+            ("curtain", [2.0, 0.5], [1.07, 2.08], (0.1, 2.4)),
+            ("wall", [2.3, 1.7], [0.6, 0.5], (0.0, 2.4)),
+            ("wall", [-2.4, -1.0], [0.25, 0.6], (0.0, 2.0)),
+        ];
+        for (i, (label, centre, size, z)) in extra.into_iter().enumerate() {
+            map.objects
+                .push(turned_box(20 + i as u32, label, centre, size, z, 0.0));
+        }
+        let reading = read_wall_boxes(&map);
+        assert_eq!(reading.walls, 4, "{reading:?}");
+        assert_eq!(reading.yaw, 0.0, "{reading:?}");
+        for object in &mut map.objects {
+            if object.label.as_deref() == Some("wall") {
+                object.label = Some("panel".to_string());
+            }
+        }
+        let reading = read_wall_boxes(&map);
+        // The four walls, the wardrobe and the curtain (the short pieces are out).
+        assert_eq!(reading.walls, 6, "{reading:?}");
+        assert_eq!(reading.yaw, 0.0, "{reading:?}");
+    }
+
+    #[test]
+    fn wall_boxes_that_disagree_keep_the_axis_aligned_reading() {
+        // An axis-aligned room whose wall boxes are two thin 3 m walls and three thick
+        // pieces (ScanNet wall segments that take in a corner) reading 36.9, 33.7 and 25.6
+        // degrees: the length-weighted median is 25.6 (the pieces hold 7.07 of 13.07 m), but
+        // only the 2.77 m piece lies within 6 degrees of it (21% of the length), so the
+        // boxes agree on no turn (whatever the layout's areas say).
+        let parts = [
+            ("wall", [-1.5, 2.0], [3.0, 0.1]),
+            ("wall", [1.5, -2.0], [3.0, 0.1]),
+            ("wall", [2.0, 1.25], [2.0, 1.5]),
+            ("wall", [-2.25, -1.5], [1.5, 1.0]),
+            ("wall", [-2.4, 0.75], [1.2, 2.5]),
+        ];
+        let mut map = ObjectMap::default();
+        for (i, (label, centre, size)) in parts.into_iter().enumerate() {
+            map.objects
+                .push(turned_box(i as u32, label, centre, size, (0.0, 2.5), 0.0));
+        }
+        let reading = read_wall_boxes(&map);
+        let turn = reading.turn.unwrap();
+        assert!((turn - 25.64).abs() < 0.05, "{reading:?}");
+        assert_eq!(reading.agreeing, 1, "{reading:?}");
+        assert!(
+            (reading.agreeing_length - 2.773 / 13.067).abs() < 1e-3,
+            "{reading:?}"
+        );
+        assert!(!reading.diagonal, "{reading:?}");
+        assert_eq!(reading.yaw, 0.0, "{reading:?}");
+    }
+
+    #[test]
+    fn a_turned_room_reads_agreeing_walls() {
+        // The 30-degree room: all four walls agree, and the right sign's wall diagonals
+        // have the smaller bounding rectangle.
+        let reading = read_wall_boxes(&box_room(30.0));
+        assert_eq!((reading.walls, reading.agreeing), (4, 4), "{reading:?}");
+        assert!(reading.diagonal, "{reading:?}");
+        assert!((reading.agreeing_length - 1.0).abs() < 1e-6);
+        let [plus, minus] = reading.turned_areas;
+        assert!(
+            plus < 0.9 * reading.axis_aligned_area && plus < minus,
+            "{reading:?}"
+        );
     }
 }
