@@ -2,8 +2,10 @@
 //!
 //! Furniture stands with its back to a wall, so the front is taken as the direction along the
 //! room's axes (the walls' direction, `walls::wall_yaw`, and its multiples of 90 degrees)
-//! opposite the nearest wall behind the object. The boxes are turned into the room's frame
-//! for that search, and the answer is turned back. Walls are the
+//! opposite the nearest wall behind the object. In a turned room that search runs in the
+//! room's frame, each box replaced by the footprint square to the room that it holds
+//! (`footprint_in_room`: a turned wall's fat box gives the thin wall back), and the answer
+//! is turned back. Walls are the
 //! objects labelled `wall` when the map has any; otherwise every other object that is not
 //! the floor or the ceiling counts as an obstacle. When nothing stands beside the object, its
 //! front faces the centre of the scene.
@@ -403,7 +405,7 @@ mod tests {
         assert!(close(fp, [0.0, 3.464]), "{fp:?}");
         // At 45 degrees a square box gets the square footprint: 1 / (2 sin 45) = 0.707.
         let fp = footprint_in_room([1.0, 1.0], 45.0);
-        assert!(close(fp, [0.7071, 0.7071]), "{fp:?}");
+        assert!(close(fp, [std::f32::consts::FRAC_1_SQRT_2; 2]), "{fp:?}");
     }
 
     /// The box-only world scene of `parts` (id, label, centre, extent in the room's frame)

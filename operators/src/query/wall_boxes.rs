@@ -7,9 +7,11 @@
 //! for each sign, every wall box gives the diagonal that runs the way that sign says (at θ or
 //! θ + 90 degrees); the right sign puts those segments on the room's outline, so their ends
 //! turned by −θ have the smallest bounding rectangle, while the wrong one scatters mirrored
-//! walls into a pinwheel about twice as wide. Without diagonal walls, or when neither sign
-//! clearly beats the axis-aligned reading (the bounding rectangle of the wall boxes), the
-//! room reads as axis-aligned (0).
+//! walls into a pinwheel about twice as wide. Without diagonal walls, when the wall boxes do
+//! not agree on a turn (a short or thick piece of wall, a wardrobe, a box that takes in a
+//! corner: each reads some angle of its own, and walls that read axis-aligned count
+//! against a turn), or when neither sign clearly beats the axis-aligned reading (the
+//! bounding rectangle of the wall boxes), the room reads as axis-aligned (0).
 
 use super::scene::normalise_label;
 use core3d_api::ObjectMap;
