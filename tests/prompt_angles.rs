@@ -11,7 +11,7 @@ use core3d_operators::query::orientation::{direction_of_yaw, geometric_front, ya
 use core3d_operators::query::relations::Anchors;
 use core3d_operators::query::resolver::OrientationTrace;
 use core3d_operators::query::scene::Scene;
-use core3d_operators::query::walls::wall_yaw;
+use core3d_operators::query::walls::wall_yaw_reading_boxes;
 use serde_json::Value;
 
 /// The angle the prompt gives for `side` ("Forward", "Left", "Right", "Back").
@@ -58,7 +58,8 @@ fn prompt_angles_follow_the_constructed_fronts_of_a_synthetic_room() {
     .unwrap();
     let map = oracle_map(&objects);
     let scene = Scene::from_map(&map);
-    let room_yaw = wall_yaw(&map);
+    // The resolver's default reading of a map of boxes (`box_walls`).
+    let room_yaw = wall_yaw_reading_boxes(&map);
     let mut checked = 0;
     for query in queries.as_array().unwrap() {
         let text = query["utterance"].as_str().unwrap();
