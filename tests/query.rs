@@ -53,11 +53,11 @@ fn the_parser_reads_every_shared_sr3d_query() {
     assert_eq!(count, 239);
 }
 
-#[test]
-fn oracle_sr3d_accuracy_is_at_least_95_percent() {
+/// `eval sr3d --oracle` with the default resolver on the queries in `queries`, printed.
+fn oracle_report(queries: &Path) -> core3d::eval::sr3d::Sr3dReport {
     let resolver = Resolver::new(ResolverConfig::default());
     let report = evaluate(
-        &sr3d().join("queries"),
+        queries,
         &sr3d().join("scenes"),
         &MapSource::Oracle,
         &resolver,
@@ -65,6 +65,12 @@ fn oracle_sr3d_accuracy_is_at_least_95_percent() {
     )
     .unwrap();
     println!("{}", core3d::eval::sr3d::format_report(&report));
+    report
+}
+
+#[test]
+fn oracle_sr3d_accuracy_is_at_least_95_percent() {
+    let report = oracle_report(&sr3d().join("queries"));
     assert_eq!(report.overall.n, 239);
     assert_eq!(report.easy.n + report.hard.n, 239);
     assert_eq!(report.view_dep.n + report.view_indep.n, 239);
@@ -137,16 +143,7 @@ fn scene0046_read_turned_answers_its_view_dependent_queries() {
     let queries = tempfile::tempdir().unwrap();
     let name = "scene0046_00_annotation.json";
     std::fs::copy(sr3d().join("queries").join(name), queries.path().join(name)).unwrap();
-    let resolver = Resolver::new(ResolverConfig::default());
-    let report = evaluate(
-        queries.path(),
-        &sr3d().join("scenes"),
-        &MapSource::Oracle,
-        &resolver,
-        |_, _| {},
-    )
-    .unwrap();
-    println!("{}", core3d::eval::sr3d::format_report(&report));
+    let report = oracle_report(queries.path());
     assert_eq!(report.view_dep.n, 33);
     assert!(
         report.view_dep.a_025 >= 90.0,
