@@ -53,17 +53,23 @@ fn the_parser_reads_every_shared_sr3d_query() {
     assert_eq!(count, 239);
 }
 
+/// `eval sr3d --oracle` on `queries` and `scenes`, with the default resolver but for
+/// `box_walls`.
+fn oracle_report_of(
+    queries: &Path,
+    scenes: &Path,
+    box_walls: bool,
+) -> core3d::eval::sr3d::Sr3dReport {
+    let resolver = Resolver::new(ResolverConfig {
+        box_walls,
+        ..ResolverConfig::default()
+    });
+    evaluate(queries, scenes, &MapSource::Oracle, &resolver, |_, _| {}).unwrap()
+}
+
 /// `eval sr3d --oracle` with the default resolver on the queries in `queries`, printed.
 fn oracle_report(queries: &Path) -> core3d::eval::sr3d::Sr3dReport {
-    let resolver = Resolver::new(ResolverConfig::default());
-    let report = evaluate(
-        queries,
-        &sr3d().join("scenes"),
-        &MapSource::Oracle,
-        &resolver,
-        |_, _| {},
-    )
-    .unwrap();
+    let report = oracle_report_of(queries, &sr3d().join("scenes"), true);
     println!("{}", core3d::eval::sr3d::format_report(&report));
     report
 }
@@ -454,4 +460,89 @@ fn an_unknown_object_tag_gives_no_answer_with_a_reason() {
         stdout.contains("no object matches anchor `lamp`"),
         "{stdout}"
     );
+}
+
+/// Writes the Sr3D scene descriptions in `from` into `to`, each room turned by `yaw` degrees
+/// about the origin: every box centre turned, every box the axis-aligned box of its turned
+/// footprint (what a scan of the turned room would give).
+fn turn_scene_descriptions(from: &Path, to: &Path, yaw: f32) {
+    let (sin, cos) = yaw.to_radians().sin_cos();
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap() {
+        let path = entry.unwrap().path();
+        let mut objects: Vec<serde_json::Value> =
+            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        for object in &mut objects {
+            let read = |key: &str| -> Vec<f32> {
+                object[key]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|v| v.as_f64().unwrap() as f32)
+                    .collect()
+            };
+            let (c, e) = (read("bbox_center"), read("bbox_extent"));
+            object["bbox_center"] =
+                serde_json::json!([c[0] * cos - c[1] * sin, c[0] * sin + c[1] * cos, c[2]]);
+            object["bbox_extent"] = serde_json::json!([
+                e[0] * cos.abs() + e[1] * sin.abs(),
+                e[0] * sin.abs() + e[1] * cos.abs(),
+                e[2]
+            ]);
+        }
+        let name = path.file_name().unwrap();
+        std::fs::write(to.join(name), serde_json::to_string(&objects).unwrap()).unwrap();
+    }
+}
+
+#[test]
+fn turned_synthetic_oracle_rooms_answer_like_the_axis_aligned_one() {
+    // A synthetic room (constructed fronts, exact boxes) turned by +-30, 20 and -15 degrees:
+    // its oracle map must read the turn from its wall boxes, and the view-dependent queries
+    // must hold up. Read as axis-aligned instead (`box_walls=false`) seed 1 turned by 30
+    // falls to 25% view-dependent; with the earlier turned front search it gave 46%.
+    use core3d::synth::{generate, SynthOptions};
+    for seed in [1, 3] {
+        let dir = tempfile::tempdir().unwrap();
+        generate(
+            dir.path(),
+            &SynthOptions {
+                seed,
+                frames: 1,
+                width: 16,
+                height: 16,
+                ..SynthOptions::default()
+            },
+            |_, _| {},
+        )
+        .unwrap();
+        let queries = dir.path().join("sr3d/queries");
+        let aligned = oracle_report_of(&queries, &dir.path().join("sr3d/scenes"), true);
+        assert!(aligned.view_dep.n >= 20, "seed {seed}");
+        for yaw in [30.0f32, -30.0, 20.0, -15.0] {
+            let scenes = dir.path().join(format!("turned{yaw}"));
+            turn_scene_descriptions(&dir.path().join("sr3d/scenes"), &scenes, yaw);
+            let scene_file = std::fs::read_dir(&scenes).unwrap().next().unwrap().unwrap();
+            let map =
+                core3d::eval::sr3d::oracle_map(&read_scene_objects(&scene_file.path()).unwrap());
+            let read = core3d_operators::query::walls::wall_yaw_reading_boxes(&map);
+            assert!(
+                (read - yaw).abs() <= 3.0,
+                "seed {seed}: turned {yaw}, read {read}"
+            );
+            let turned = oracle_report_of(&queries, &scenes, true);
+            println!(
+                "seed {seed} turned {yaw}: view-dependent {} (axis-aligned room {}), read as axis-aligned {}",
+                turned.view_dep.a_025,
+                aligned.view_dep.a_025,
+                oracle_report_of(&queries, &scenes, false).view_dep.a_025
+            );
+            assert!(
+                turned.view_dep.a_025 >= aligned.view_dep.a_025 - 5.0,
+                "seed {seed} turned {yaw}: view-dependent {} against {}",
+                turned.view_dep.a_025,
+                aligned.view_dep.a_025
+            );
+        }
+    }
 }
