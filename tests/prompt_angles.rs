@@ -4,8 +4,10 @@
 //! resolver's own estimator on the oracle map; the prompt's angle for the query's side must
 //! point from the anchor to the target the query was built for.
 
+mod common;
+
 use core3d::eval::sr3d::{oracle_map, read_scene_objects};
-use core3d::synth::{generate, SynthOptions};
+use core3d::synth::SynthOptions;
 use core3d_operators::query::llm::selection_prompt;
 use core3d_operators::query::orientation::{direction_of_yaw, geometric_front, yaw_degrees};
 use core3d_operators::query::relations::Anchors;
@@ -35,17 +37,7 @@ fn angle_gap(a: f32, b: f32) -> f32 {
 #[test]
 fn prompt_angles_follow_the_constructed_fronts_of_a_synthetic_room() {
     let out = tempfile::tempdir().unwrap();
-    generate(
-        out.path(),
-        &SynthOptions {
-            frames: 1,
-            width: 16,
-            height: 16,
-            ..SynthOptions::default()
-        },
-        |_, _| {},
-    )
-    .unwrap();
+    common::tiny_synth_room(out.path(), SynthOptions::default().seed);
     let read = |path: &str| -> Value {
         serde_json::from_str(&std::fs::read_to_string(out.path().join(path)).unwrap()).unwrap()
     };

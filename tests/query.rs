@@ -501,21 +501,9 @@ fn turned_synthetic_oracle_rooms_answer_like_the_axis_aligned_one() {
     // its oracle map must read the turn from its wall boxes, and the view-dependent queries
     // must hold up. Read as axis-aligned instead (`box_walls=false`) seed 1 turned by 30
     // falls to 25% view-dependent; with the earlier turned front search it gave 46%.
-    use core3d::synth::{generate, SynthOptions};
     for seed in [1, 3] {
         let dir = tempfile::tempdir().unwrap();
-        generate(
-            dir.path(),
-            &SynthOptions {
-                seed,
-                frames: 1,
-                width: 16,
-                height: 16,
-                ..SynthOptions::default()
-            },
-            |_, _| {},
-        )
-        .unwrap();
+        common::tiny_synth_room(dir.path(), seed);
         let queries = dir.path().join("sr3d/queries");
         let aligned = oracle_report_of(&queries, &dir.path().join("sr3d/scenes"), true);
         assert!(aligned.view_dep.n >= 20, "seed {seed}");

@@ -46,3 +46,20 @@ pub fn copy_tree(from: &Path, to: &Path) {
         }
     }
 }
+
+/// A synthetic room of `seed` (`core3d synth`) written into `out` with a single 16 x 16
+/// frame: its objects, ground truth and Sr3D queries without the cost of rendering.
+pub fn tiny_synth_room(out: &Path, seed: u64) {
+    core3d::synth::generate(
+        out,
+        &core3d::synth::SynthOptions {
+            seed,
+            frames: 1,
+            width: 16,
+            height: 16,
+            ..core3d::synth::SynthOptions::default()
+        },
+        |_, _| {},
+    )
+    .unwrap();
+}
