@@ -4,14 +4,16 @@
 //! resolver's own estimator on the oracle map; the prompt's angle for the query's side must
 //! point from the anchor to the target the query was built for.
 
+mod common;
+
 use core3d::eval::sr3d::{oracle_map, read_scene_objects};
-use core3d::synth::{generate, SynthOptions};
+use core3d::synth::SynthOptions;
 use core3d_operators::query::llm::selection_prompt;
 use core3d_operators::query::orientation::{direction_of_yaw, geometric_front, yaw_degrees};
 use core3d_operators::query::relations::Anchors;
 use core3d_operators::query::resolver::OrientationTrace;
 use core3d_operators::query::scene::Scene;
-use core3d_operators::query::walls::wall_yaw;
+use core3d_operators::query::walls::wall_yaw_reading_boxes;
 use serde_json::Value;
 
 /// The angle the prompt gives for `side` ("Forward", "Left", "Right", "Back").
@@ -35,17 +37,7 @@ fn angle_gap(a: f32, b: f32) -> f32 {
 #[test]
 fn prompt_angles_follow_the_constructed_fronts_of_a_synthetic_room() {
     let out = tempfile::tempdir().unwrap();
-    generate(
-        out.path(),
-        &SynthOptions {
-            frames: 1,
-            width: 16,
-            height: 16,
-            ..SynthOptions::default()
-        },
-        |_, _| {},
-    )
-    .unwrap();
+    common::tiny_synth_room(out.path(), SynthOptions::default().seed);
     let read = |path: &str| -> Value {
         serde_json::from_str(&std::fs::read_to_string(out.path().join(path)).unwrap()).unwrap()
     };
@@ -58,7 +50,8 @@ fn prompt_angles_follow_the_constructed_fronts_of_a_synthetic_room() {
     .unwrap();
     let map = oracle_map(&objects);
     let scene = Scene::from_map(&map);
-    let room_yaw = wall_yaw(&map);
+    // The resolver's default reading of a map of boxes (`box_walls`).
+    let room_yaw = wall_yaw_reading_boxes(&map);
     let mut checked = 0;
     for query in queries.as_array().unwrap() {
         let text = query["utterance"].as_str().unwrap();

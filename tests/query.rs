@@ -53,18 +53,30 @@ fn the_parser_reads_every_shared_sr3d_query() {
     assert_eq!(count, 239);
 }
 
+/// `eval sr3d --oracle` on `queries` and `scenes`, with the default resolver but for
+/// `box_walls`.
+fn oracle_report_of(
+    queries: &Path,
+    scenes: &Path,
+    box_walls: bool,
+) -> core3d::eval::sr3d::Sr3dReport {
+    let resolver = Resolver::new(ResolverConfig {
+        box_walls,
+        ..ResolverConfig::default()
+    });
+    evaluate(queries, scenes, &MapSource::Oracle, &resolver, |_, _| {}).unwrap()
+}
+
+/// `eval sr3d --oracle` with the default resolver on the queries in `queries`, printed.
+fn oracle_report(queries: &Path) -> core3d::eval::sr3d::Sr3dReport {
+    let report = oracle_report_of(queries, &sr3d().join("scenes"), true);
+    println!("{}", core3d::eval::sr3d::format_report(&report));
+    report
+}
+
 #[test]
 fn oracle_sr3d_accuracy_is_at_least_95_percent() {
-    let resolver = Resolver::new(ResolverConfig::default());
-    let report = evaluate(
-        &sr3d().join("queries"),
-        &sr3d().join("scenes"),
-        &MapSource::Oracle,
-        &resolver,
-        |_, _| {},
-    )
-    .unwrap();
-    println!("{}", core3d::eval::sr3d::format_report(&report));
+    let report = oracle_report(&sr3d().join("queries"));
     assert_eq!(report.overall.n, 239);
     assert_eq!(report.easy.n + report.hard.n, 239);
     assert_eq!(report.view_dep.n + report.view_indep.n, 239);
@@ -96,25 +108,89 @@ fn oracle_sr3d_accuracy_is_at_least_95_percent() {
     }
 }
 
+fn shared_scene(name: &str) -> core3d_api::ObjectMap {
+    let description = sr3d().join(format!("scenes/{name}_scene_description_unaligned.json"));
+    core3d::eval::sr3d::oracle_map(&read_scene_objects(&description).unwrap())
+}
+
 #[test]
-fn the_oracle_map_of_a_diagonal_room_reads_its_wall_direction() {
-    // scene0086's walls run at about 55 degrees (-35 modulo 90); its oracle map holds only
-    // axis-aligned boxes, so the box reading (wall turn + layout sign) must find it.
-    let description = sr3d().join("scenes/scene0086_00_scene_description_unaligned.json");
-    let map = core3d::eval::sr3d::oracle_map(&read_scene_objects(&description).unwrap());
-    let yaw = core3d_operators::query::walls::wall_yaw_reading_boxes(&map);
-    println!(
-        "scene0086_00 oracle wall yaw: {yaw} degrees ({} modulo 90)",
-        yaw + 90.0
+fn the_oracle_maps_read_their_wall_directions() {
+    // The shared scenes are ScanNet's unaligned scans: their rooms stand turned. With its
+    // walls turned back by the reading, every long wall box of scene0046 shrinks to a slab
+    // under 0.1 m thick (scene0046's 4.98 x 2.27 m wall 20 is a 5.48 m wall at 24.5
+    // degrees), and likewise for scene0030 at -11 and scene0086 at -35 (55 modulo 90).
+    // scene0011's walls read about 4-6 degrees, under the 8 degrees below which a box says
+    // nothing, so it reads 0.
+    let expected = [
+        ("scene0011_00", 0.0, 0.0),
+        ("scene0030_00", -14.0, -8.0),
+        ("scene0046_00", 21.0, 28.0),
+        ("scene0086_00", -39.0, -31.0),
+    ];
+    for (name, low, high) in expected {
+        let reading = core3d_operators::query::wall_boxes::read_wall_boxes(&shared_scene(name));
+        println!("{name}: {reading:?}");
+        assert!(
+            (low..=high).contains(&reading.yaw),
+            "{name}: wall yaw {} not in [{low}, {high}]: {reading:?}",
+            reading.yaw
+        );
+        assert_eq!(
+            core3d_operators::query::walls::wall_yaw_reading_boxes(&shared_scene(name)),
+            reading.yaw
+        );
+    }
+}
+
+#[test]
+fn scene0046_read_turned_answers_its_view_dependent_queries() {
+    // scene0046 reads turned by about 25 degrees by default; its 33 view-dependent queries
+    // must hold the 90% there (with the turned front search that once gave 84.8).
+    let queries = tempfile::tempdir().unwrap();
+    let name = "scene0046_00_annotation.json";
+    std::fs::copy(sr3d().join("queries").join(name), queries.path().join(name)).unwrap();
+    let report = oracle_report(queries.path());
+    assert_eq!(report.view_dep.n, 33);
+    assert!(
+        report.view_dep.a_025 >= 90.0,
+        "scene0046 view-dependent A@0.25 = {}",
+        report.view_dep.a_025
     );
-    assert!((yaw.abs() - 35.0).abs() <= 4.0, "wall yaw {yaw}");
-    // An axis-aligned scene of the same data stays at 0.
-    let description = sr3d().join("scenes/scene0011_00_scene_description_unaligned.json");
-    let map = core3d::eval::sr3d::oracle_map(&read_scene_objects(&description).unwrap());
-    assert_eq!(
-        core3d_operators::query::walls::wall_yaw_reading_boxes(&map),
-        0.0
-    );
+}
+
+#[test]
+fn a_vanishing_turn_gives_the_axis_aligned_fronts_on_the_shared_maps() {
+    // The front search of a turned room runs in the room's frame. It once turned each box
+    // into the box of its turned box (fatter than the wall it holds) and so dropped the
+    // slab reading of walls: at a turn of 0.001 degrees scene0046's view-dependent A@0.25
+    // fell from 97.0 to 81.8 while the axis-aligned search gave 97.0. A turn that vanishes
+    // must give the axis-aligned front for every object of every shared scene.
+    use core3d_operators::query::orientation::geometric_front;
+    use core3d_operators::query::scene::Scene;
+    let mut checked = 0;
+    for name in [
+        "scene0011_00",
+        "scene0030_00",
+        "scene0046_00",
+        "scene0086_00",
+    ] {
+        let scene = Scene::from_map(&shared_scene(name));
+        for anchor in &scene.objects {
+            let aligned = geometric_front(anchor, &scene, 0.0);
+            for turn in [0.001f32, -0.001] {
+                let front = geometric_front(anchor, &scene, turn);
+                let agreement = front[0] * aligned[0] + front[1] * aligned[1];
+                assert!(
+                    agreement > 0.999,
+                    "{name} object {} ({:?}): {front:?} at {turn}, {aligned:?} at 0",
+                    anchor.id,
+                    anchor.label
+                );
+            }
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 33 + 90 + 57 + 30);
 }
 
 #[test]
@@ -384,4 +460,77 @@ fn an_unknown_object_tag_gives_no_answer_with_a_reason() {
         stdout.contains("no object matches anchor `lamp`"),
         "{stdout}"
     );
+}
+
+/// Writes the Sr3D scene descriptions in `from` into `to`, each room turned by `yaw` degrees
+/// about the origin: every box centre turned, every box the axis-aligned box of its turned
+/// footprint (what a scan of the turned room would give).
+fn turn_scene_descriptions(from: &Path, to: &Path, yaw: f32) {
+    let (sin, cos) = yaw.to_radians().sin_cos();
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap() {
+        let path = entry.unwrap().path();
+        let mut objects: Vec<serde_json::Value> =
+            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        for object in &mut objects {
+            let read = |key: &str| -> Vec<f32> {
+                object[key]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|v| v.as_f64().unwrap() as f32)
+                    .collect()
+            };
+            let (c, e) = (read("bbox_center"), read("bbox_extent"));
+            object["bbox_center"] =
+                serde_json::json!([c[0] * cos - c[1] * sin, c[0] * sin + c[1] * cos, c[2]]);
+            object["bbox_extent"] = serde_json::json!([
+                e[0] * cos.abs() + e[1] * sin.abs(),
+                e[0] * sin.abs() + e[1] * cos.abs(),
+                e[2]
+            ]);
+        }
+        let name = path.file_name().unwrap();
+        std::fs::write(to.join(name), serde_json::to_string(&objects).unwrap()).unwrap();
+    }
+}
+
+#[test]
+fn turned_synthetic_oracle_rooms_answer_like_the_axis_aligned_one() {
+    // A synthetic room (constructed fronts, exact boxes) turned by +-30, 20 and -15 degrees:
+    // its oracle map must read the turn from its wall boxes, and the view-dependent queries
+    // must hold up. Read as axis-aligned instead (`box_walls=false`) seed 1 turned by 30
+    // falls to 25% view-dependent; with the earlier turned front search it gave 46%.
+    for seed in [1, 3] {
+        let dir = tempfile::tempdir().unwrap();
+        common::tiny_synth_room(dir.path(), seed);
+        let queries = dir.path().join("sr3d/queries");
+        let aligned = oracle_report_of(&queries, &dir.path().join("sr3d/scenes"), true);
+        assert!(aligned.view_dep.n >= 20, "seed {seed}");
+        for yaw in [30.0f32, -30.0, 20.0, -15.0] {
+            let scenes = dir.path().join(format!("turned{yaw}"));
+            turn_scene_descriptions(&dir.path().join("sr3d/scenes"), &scenes, yaw);
+            let scene_file = std::fs::read_dir(&scenes).unwrap().next().unwrap().unwrap();
+            let map =
+                core3d::eval::sr3d::oracle_map(&read_scene_objects(&scene_file.path()).unwrap());
+            let read = core3d_operators::query::walls::wall_yaw_reading_boxes(&map);
+            assert!(
+                (read - yaw).abs() <= 3.0,
+                "seed {seed}: turned {yaw}, read {read}"
+            );
+            let turned = oracle_report_of(&queries, &scenes, true);
+            println!(
+                "seed {seed} turned {yaw}: view-dependent {} (axis-aligned room {}), read as axis-aligned {}",
+                turned.view_dep.a_025,
+                aligned.view_dep.a_025,
+                oracle_report_of(&queries, &scenes, false).view_dep.a_025
+            );
+            assert!(
+                turned.view_dep.a_025 >= aligned.view_dep.a_025 - 5.0,
+                "seed {seed} turned {yaw}: view-dependent {} against {}",
+                turned.view_dep.a_025,
+                aligned.view_dep.a_025
+            );
+        }
+    }
 }

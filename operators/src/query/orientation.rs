@@ -2,8 +2,10 @@
 //!
 //! Furniture stands with its back to a wall, so the front is taken as the direction along the
 //! room's axes (the walls' direction, `walls::wall_yaw`, and its multiples of 90 degrees)
-//! opposite the nearest wall behind the object. The boxes are turned into the room's frame
-//! for that search, and the answer is turned back. Walls are the
+//! opposite the nearest wall behind the object. In a turned room that search runs in the
+//! room's frame, each box replaced by the footprint square to the room that it holds
+//! (`footprint_in_room`: a turned wall's fat box gives the thin wall back), and the answer
+//! is turned back. Walls are the
 //! objects labelled `wall` when the map has any; otherwise every other object that is not
 //! the floor or the ceiling counts as an obstacle. When nothing stands beside the object, its
 //! front faces the centre of the scene.
@@ -82,9 +84,7 @@ pub fn geometric_front(anchor: &SceneObject, scene: &Scene, room_yaw_deg: f32) -
     let room_scene = Scene {
         objects: scene.objects.iter().map(|o| turned(o, turn)).collect(),
     };
-    // Turned boxes are the boxes of turned boxes, fatter than the walls they hold: the slab
-    // reading of walls (see `gap_towards`) would misread them.
-    let front = front_in_room_frame(&turned(anchor, turn), &room_scene, false);
+    let front = front_in_room_frame(&turned(anchor, turn), &room_scene, true);
     rotate(front, room_yaw_deg)
 }
 
@@ -94,26 +94,56 @@ pub fn rotate(v: [f32; 2], degrees: f32) -> [f32; 2] {
     [v[0] * cos - v[1] * sin, v[0] * sin + v[1] * cos]
 }
 
-/// The object with its box turned about the origin by `degrees` (the axis-aligned box of
-/// its turned footprint).
+/// Extents `[w, h]`, along the axes of a frame turned by `yaw_deg`, of a footprint that
+/// stands square to that frame, from the horizontal extents `[x, y]` of its axis-aligned
+/// world box.
+///
+/// Such a footprint has a world box of `x = w c + h s`, `y = w s + h c` (`c = |cos yaw|`,
+/// `s = |sin yaw|`, the yaw taken modulo 90 degrees into [-45, 45] and the sides swapped for
+/// an odd quarter turn), so `w = (x c - y s) / (c² - s²)` and `h = (y c - x s) / (c² - s²)`.
+/// The box of the turned box instead is fatter by about `2 s` times the other side: a thin
+/// wall would come out as a thick block. A box that no square footprint fits (an object
+/// standing askew) gets 0 on the side that would be negative, and no side longer than the
+/// box allows (`x / c`, `y / c`); at 45 degrees, where every square box fits many
+/// footprints, it gets the square one.
+pub fn footprint_in_room(extent: [f32; 2], yaw_deg: f32) -> [f32; 2] {
+    let quarters = (yaw_deg / 90.0).round();
+    let folded = yaw_deg - 90.0 * quarters;
+    let (s, c) = folded.to_radians().sin_cos();
+    let (s, c) = (s.abs(), c.abs());
+    let [x, y] = extent.map(|e| e.max(0.0));
+    let det = c * c - s * s;
+    let [w, h] = if det < 1e-3 {
+        [x.min(y) / (c + s); 2]
+    } else {
+        [
+            ((x * c - y * s) / det).clamp(0.0, x / c),
+            ((y * c - x * s) / det).clamp(0.0, y / c),
+        ]
+    };
+    if quarters.rem_euclid(2.0) == 1.0 {
+        [h, w]
+    } else {
+        [w, h]
+    }
+}
+
+/// The object seen in a frame turned about the origin by `degrees`: its box centre turned,
+/// and the box of the footprint that stands square to that frame (`footprint_in_room`).
 fn turned(object: &SceneObject, degrees: f32) -> SceneObject {
-    let corners = [
-        [object.min[0], object.min[1]],
-        [object.max[0], object.min[1]],
-        [object.min[0], object.max[1]],
-        [object.max[0], object.max[1]],
-    ]
-    .map(|corner| rotate(corner, degrees));
+    let extent = object.extent();
+    let [w, h] = footprint_in_room([extent[0], extent[1]], degrees);
+    let centre = rotate(
+        [
+            (object.min[0] + object.max[0]) / 2.0,
+            (object.min[1] + object.max[1]) / 2.0,
+        ],
+        degrees,
+    );
     let mut out = object.clone();
-    for axis in 0..2 {
-        out.min[axis] = corners
-            .iter()
-            .map(|c| c[axis])
-            .fold(f32::INFINITY, f32::min);
-        out.max[axis] = corners
-            .iter()
-            .map(|c| c[axis])
-            .fold(f32::NEG_INFINITY, f32::max);
+    for (axis, size) in [w, h].into_iter().enumerate() {
+        out.min[axis] = centre[axis] - size / 2.0;
+        out.max[axis] = centre[axis] + size / 2.0;
     }
     let centroid = rotate([object.centroid[0], object.centroid[1]], degrees);
     out.centroid = [centroid[0], centroid[1], object.centroid[2]];
@@ -348,5 +378,89 @@ mod tests {
             ],
         };
         assert_eq!(geometric_front(&scene.objects[0], &scene, 0.0), [-1.0, 0.0]);
+    }
+
+    #[test]
+    fn a_footprint_square_to_a_turned_room_comes_back_from_its_box() {
+        let close =
+            |a: [f32; 2], b: [f32; 2]| (a[0] - b[0]).abs() < 1e-3 && (a[1] - b[1]).abs() < 1e-3;
+        // A 2 x 1 footprint turned by 30 degrees: box 2 cos 30 + sin 30 = 2.232 by
+        // 2 sin 30 + cos 30 = 1.866.
+        let fp = footprint_in_room([2.232, 1.866], 30.0);
+        assert!(close(fp, [2.0, 1.0]), "{fp:?}");
+        // The sign of the turn does not matter; an odd quarter turn swaps the sides.
+        assert!(close(footprint_in_room([2.232, 1.866], -30.0), [2.0, 1.0]));
+        let fp = footprint_in_room([2.232, 1.866], 120.0);
+        assert!(close(fp, [1.0, 2.0]), "{fp:?}");
+        // A 4 m wall of no thickness at 30 degrees (box 3.464 x 2): a slab again, where
+        // turning its box would give 3.464 cos 30 + 2 sin 30 = 4 by 3.464 sin 30 + 2 cos 30
+        // = 3.46.
+        let fp = footprint_in_room([3.464, 2.0], 30.0);
+        assert!(close(fp, [4.0, 0.0]), "{fp:?}");
+        // At no turn the box is the footprint.
+        assert!(close(footprint_in_room([0.7, 0.3], 0.0), [0.7, 0.3]));
+        // A 1 x 3 box fits no footprint square to a 30-degree room (it stands askew): the
+        // side that would be negative is 0, the other at most 3 / cos 30 = 3.464.
+        let fp = footprint_in_room([1.0, 3.0], 30.0);
+        assert!(close(fp, [0.0, 3.464]), "{fp:?}");
+        // At 45 degrees a square box gets the square footprint: 1 / (2 sin 45) = 0.707.
+        let fp = footprint_in_room([1.0, 1.0], 45.0);
+        assert!(close(fp, [std::f32::consts::FRAC_1_SQRT_2; 2]), "{fp:?}");
+    }
+
+    /// The box-only world scene of `parts` (id, label, centre, extent in the room's frame)
+    /// in a room turned by `yaw`: each centre turned, each box the box of its turned
+    /// footprint.
+    fn in_turned_room(parts: &[(u32, &str, [f32; 3], [f32; 3])], yaw: f32) -> Scene {
+        let (s, c) = yaw.to_radians().sin_cos();
+        let (s, c) = (s.abs(), c.abs());
+        Scene {
+            objects: parts
+                .iter()
+                .map(|&(id, label, centre, e)| {
+                    let p = rotate([centre[0], centre[1]], yaw);
+                    let extent = [e[0] * c + e[1] * s, e[0] * s + e[1] * c, e[2]];
+                    box_object(id, label, [p[0], p[1], centre[2]], extent)
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn in_a_turned_room_walls_stay_slabs() {
+        // The corner scene of `a_wall_is_behind_only_across_its_thickness` and the toilet
+        // of `a_wall_box_that_spans_the_anchor_says_nothing` (scene0046's boxes, which read
+        // turned by about 25 degrees), each in a room turned by 25 degrees. Turned back as
+        // the boxes of their turned boxes, the walls would be blocks (the corner's 5 m wall
+        // 2.11 cos 25 + 4.53 sin 25 = 3.8 m thick) that the slab reading cannot take; as
+        // footprints square to the room they are slabs again, and the fronts are the
+        // axis-aligned ones turned by 25 degrees.
+        let corner = [
+            (0, "bed", [1.0, 4.0, 0.5], [2.0, 1.5, 1.0]),
+            (1, "wall", [0.0, 2.5, 1.2], [0.0, 5.0, 2.4]),
+            (2, "wall", [3.5, 5.0, 1.2], [7.0, 0.0, 2.4]),
+            (3, "wall", [3.5, 0.0, 1.2], [7.0, 0.0, 2.4]),
+        ];
+        let toilet = [
+            (0, "toilet", [3.59, 3.49, 0.4], [0.5, 0.55, 0.75]),
+            (1, "wall", [3.55, 2.61, 1.2], [1.1, 2.5, 2.2]),
+            (2, "wall", [3.6, 3.95, 1.2], [1.2, 0.2, 2.4]),
+        ];
+        for (parts, axis_front) in [(&corner[..], [1.0, 0.0]), (&toilet[..], [0.0, -1.0])] {
+            let aligned = in_turned_room(parts, 0.0);
+            assert_eq!(
+                geometric_front(&aligned.objects[0], &aligned, 0.0),
+                axis_front
+            );
+            for yaw in [25.0f32, -25.0] {
+                let scene = in_turned_room(parts, yaw);
+                let front = geometric_front(&scene.objects[0], &scene, yaw);
+                let expected = rotate(axis_front, yaw);
+                assert!(
+                    (front[0] - expected[0]).abs() < 1e-4 && (front[1] - expected[1]).abs() < 1e-4,
+                    "{front:?} at {yaw}, expected {expected:?}"
+                );
+            }
+        }
     }
 }
