@@ -310,8 +310,7 @@ fn merger_scaling() -> String {
     );
     let _ = writeln!(
         text,
-        "  time ratio 10x/1x = {ratio:.2} (target <= 12: {})",
-        if ratio <= 12.0 { "met" } else { "NOT met" }
+        "  time ratio 10x/1x = {ratio:.2} (a map ten times as large, whose tables outgrow the caches; the target, <= 12 for 10x the views of one map, is below)"
     );
     // Scaling in views: the same objects seen 10x as often.
     let objects = 20;

@@ -6,9 +6,10 @@
 //! the process's CPU time and the recorder's per step. The bundled sample has 4 frames, so the
 //! recorder's start and the compression of its last chunk, which no frame overlaps, weigh
 //! heavily there; the same graph then runs on a synthetic recording of `LONG_FRAMES` frames at
-//! Replica's 1200x680, where they weigh as in a real recording (core3d channels alone, and with
-//! Foxglove). The recorded runs have the merger's default snapshots on, as `--record` has, and
-//! each writes a new file.
+//! Replica's 1200x680, where they weigh as in a real recording (core3d channels alone, with
+//! Foxglove, and with Foxglove and the map snapshots every 5 frames instead of the default 30).
+//! The recorded runs have the merger's snapshots on, as `--record` has, and each writes a new
+//! file.
 
 use crate::graph::{apply_input_path, parse_graph_file, validate, Graph, GraphSpec};
 use crate::recording::{enable_snapshots, Recording, DEFAULT_SNAPSHOT_EVERY};

@@ -288,6 +288,9 @@ pub fn seconds_to_ns(seconds: f64) -> u64 {
 struct BufferPool {
     returned: Receiver<Vec<u8>>,
     spare: Vec<Vec<u8>>,
+    /// The largest envelope asked for so far: the spares hold at most twice that, so a run's
+    /// growing map snapshots do not leave a trail of old ones resident.
+    largest: usize,
 }
 
 impl BufferPool {
@@ -298,11 +301,13 @@ impl BufferPool {
         Self {
             returned,
             spare: Vec::new(),
+            largest: 0,
         }
     }
 
     /// The smallest spare buffer that holds `size` bytes, else a new one.
     fn take(&mut self, size: usize) -> Vec<u8> {
+        self.largest = self.largest.max(size);
         self.spare.extend(self.returned.try_iter());
         let fitting = self
             .spare
@@ -311,16 +316,31 @@ impl BufferPool {
             .filter(|(_, buffer)| buffer.capacity() >= size)
             .min_by_key(|(_, buffer)| buffer.capacity())
             .map(|(index, _)| index);
-        if let Some(index) = fitting {
-            return self.spare.swap_remove(index);
-        }
-        if self.spare.len() >= Self::KEEP {
-            // Keep the larger ones: the next envelopes are as large as the last.
-            self.spare
-                .sort_unstable_by_key(|buffer| std::cmp::Reverse(buffer.capacity()));
-            self.spare.truncate(Self::KEEP - 1);
-        }
-        Vec::with_capacity(size)
+        let taken = match fitting {
+            Some(index) => self.spare.swap_remove(index),
+            None => Vec::with_capacity(size),
+        };
+        self.trim();
+        taken
+    }
+
+    /// Keeps the largest spares, at most [`BufferPool::KEEP`] of them and twice the largest
+    /// envelope in bytes: the next envelopes are as large as the last.
+    fn trim(&mut self) {
+        self.spare
+            .sort_unstable_by_key(|buffer| std::cmp::Reverse(buffer.capacity()));
+        let mut held = 0;
+        let budget = 2 * self.largest;
+        let keep = self
+            .spare
+            .iter()
+            .take(Self::KEEP)
+            .take_while(|buffer| {
+                held += buffer.capacity();
+                held <= budget
+            })
+            .count();
+        self.spare.truncate(keep);
     }
 }
 
@@ -492,7 +512,7 @@ mod tests {
     fn the_pool_gives_the_smallest_returned_buffer_that_fits() {
         let (recycle, returned) = channel();
         let mut pool = BufferPool::new(returned);
-        assert!(pool.take(100).capacity() >= 100);
+        assert!(pool.take(600).capacity() >= 600);
         for capacity in [1000, 200, 50] {
             recycle.send(Vec::with_capacity(capacity)).unwrap();
         }
@@ -516,9 +536,25 @@ mod tests {
             recycle.send(Vec::with_capacity(capacity)).unwrap();
         }
         let _ = pool.take(1 << 20);
-        assert_eq!(pool.spare.len(), BufferPool::KEEP - 1);
+        assert_eq!(pool.spare.len(), BufferPool::KEEP);
         let smallest = pool.spare.iter().map(Vec::capacity).min().unwrap();
-        assert!(smallest >= 20 - BufferPool::KEEP + 2, "{smallest}");
+        assert!(smallest > 20 - BufferPool::KEEP, "{smallest}");
+    }
+
+    #[test]
+    fn the_pool_holds_at_most_twice_the_largest_envelope() {
+        let (recycle, returned) = channel();
+        let mut pool = BufferPool::new(returned);
+        let _ = pool.take(100);
+        // Three returned buffers of 80: only two fit in 2 x 100.
+        for _ in 0..3 {
+            recycle.send(Vec::with_capacity(80)).unwrap();
+        }
+        let taken = pool.take(10);
+        assert!(taken.capacity() >= 80);
+        let held: usize = pool.spare.iter().map(Vec::capacity).sum();
+        assert!(held <= 200, "{held}");
+        assert_eq!(pool.spare.len(), 2);
     }
 
     #[test]

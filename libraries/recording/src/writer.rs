@@ -24,7 +24,8 @@ pub const VERSION_KEY: &str = "core3d.version";
 const CHUNK_BYTES: u64 = 4 << 20;
 
 /// zstd's level for the chunks: one of its fast (negative) levels. On the core3d channels of
-/// the bundled Replica frames (61 MB of envelopes for 4 frames, single-threaded, 4 MB chunks):
+/// the bundled Replica frames (61 MB of envelopes for 4 frames, 4 MB chunks, measured on one
+/// thread; the writer hands each chunk to zstd's worker threads, one per core):
 /// level 1 takes 47 ms a frame for a 31 MB file, level -3 28 ms for 38 MB, level -7 23 ms for
 /// 43 MB (LZ4: 27 ms for 42 MB). Images and depth leave little for the slower levels to find,
 /// and on a machine whose cores the graph keeps busy every millisecond counts. The mcap crate

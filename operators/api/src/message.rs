@@ -25,11 +25,11 @@ pub trait Message: Serialize + DeserializeOwned + Send + Sync + 'static {
 /// A message in flight inside one process: shared by reference, never deep-copied.
 pub type AnyMessage = Arc<dyn Any + Send + Sync>;
 
-/// The run-time description of a [`Message`] type, used to type-check graph wiring and to
-/// encode or decode type-erased messages (for transports and recordings).
 /// Encodes a type-erased message into the buffer its closure gives for the envelope's size.
 type EncodeFn = fn(&AnyMessage, &mut dyn FnMut(usize) -> Vec<u8>) -> Result<Vec<u8>, CodecError>;
 
+/// The run-time description of a [`Message`] type, used to type-check graph wiring and to
+/// encode or decode type-erased messages (for transports and recordings).
 #[derive(Clone, Copy)]
 pub struct MessageType {
     pub name: &'static str,

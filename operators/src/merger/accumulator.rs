@@ -121,7 +121,8 @@ impl PointSums {
     }
 
     fn heap_bytes(&self) -> usize {
-        self.sums.capacity() * std::mem::size_of::<PointSum>() + self.slot.capacity() * (8 + 4)
+        // The index: a u64 key and a u32 slot (16 bytes with padding) and a control byte.
+        self.sums.capacity() * std::mem::size_of::<PointSum>() + self.slot.capacity() * (16 + 1)
     }
 }
 

@@ -102,24 +102,33 @@ pub fn rotate(v: [f32; 2], degrees: f32) -> [f32; 2] {
 /// `s = |sin yaw|`, the yaw taken modulo 90 degrees into [-45, 45] and the sides swapped for
 /// an odd quarter turn), so `w = (x c - y s) / (c² - s²)` and `h = (y c - x s) / (c² - s²)`.
 /// The box of the turned box instead is fatter by about `2 s` times the other side: a thin
-/// wall would come out as a thick block. A box that no square footprint fits (an object
-/// standing askew) gets 0 on the side that would be negative, and no side longer than the
-/// box allows (`x / c`, `y / c`); at 45 degrees, where every square box fits many
-/// footprints, it gets the square one.
+/// wall would come out as a thick block. A side a little below 0 (a thin wall whose box is a
+/// few centimetres off) is 0; a box that no square footprint fits by more than a tenth of its
+/// longer side (an object standing askew) keeps the box of its turned box instead, which
+/// holds it whatever its own angle. No side is longer than
+/// the box allows (`x / c`, `y / c`); at 45 degrees, where every square box fits many
+/// footprints, it gets the square one. A yaw that is not a number leaves the extents as they
+/// are.
 pub fn footprint_in_room(extent: [f32; 2], yaw_deg: f32) -> [f32; 2] {
+    /// How far below 0, as a fraction of the other side, a side may come out and still be
+    /// read as a thin slab.
+    const ASKEW_FRACTION: f32 = 0.1;
+    if !yaw_deg.is_finite() {
+        return extent;
+    }
     let quarters = (yaw_deg / 90.0).round();
     let folded = yaw_deg - 90.0 * quarters;
     let (s, c) = folded.to_radians().sin_cos();
     let (s, c) = (s.abs(), c.abs());
     let [x, y] = extent.map(|e| e.max(0.0));
     let det = c * c - s * s;
+    let square = [(x * c - y * s) / det, (y * c - x * s) / det];
     let [w, h] = if det < 1e-3 {
         [x.min(y) / (c + s); 2]
+    } else if square[0].min(square[1]) < -ASKEW_FRACTION * square[0].max(square[1]) {
+        [x * c + y * s, x * s + y * c]
     } else {
-        [
-            ((x * c - y * s) / det).clamp(0.0, x / c),
-            ((y * c - x * s) / det).clamp(0.0, y / c),
-        ]
+        [square[0].clamp(0.0, x / c), square[1].clamp(0.0, y / c)]
     };
     if quarters.rem_euclid(2.0) == 1.0 {
         [h, w]
@@ -399,10 +408,17 @@ mod tests {
         assert!(close(fp, [4.0, 0.0]), "{fp:?}");
         // At no turn the box is the footprint.
         assert!(close(footprint_in_room([0.7, 0.3], 0.0), [0.7, 0.3]));
-        // A 1 x 3 box fits no footprint square to a 30-degree room (it stands askew): the
-        // side that would be negative is 0, the other at most 3 / cos 30 = 3.464.
+        // A 1 x 3 box fits no footprint square to a 30-degree room (it stands askew: one
+        // side would be (cos 30 - 3 sin 30) / cos 60 = -1.27): it keeps the box of its turned
+        // box, cos 30 + 3 sin 30 = 2.366 by sin 30 + 3 cos 30 = 3.098.
         let fp = footprint_in_room([1.0, 3.0], 30.0);
-        assert!(close(fp, [0.0, 3.464]), "{fp:?}");
+        assert!(close(fp, [2.366, 3.098]), "{fp:?}");
+        // A 4 m wall whose box is 5 cm too short across (3.464 x 1.95): a side of -0.087,
+        // within a tenth of the other, reads as a slab of 0.
+        let fp = footprint_in_room([3.464, 1.95], 30.0);
+        assert!(fp[1] == 0.0 && (fp[0] - 4.0).abs() < 0.01, "{fp:?}");
+        // No yaw: the extents as they are.
+        assert_eq!(footprint_in_room([1.0, 2.0], f32::NAN), [1.0, 2.0]);
         // At 45 degrees a square box gets the square footprint: 1 / (2 sin 45) = 0.707.
         let fp = footprint_in_room([1.0, 1.0], 45.0);
         assert!(close(fp, [std::f32::consts::FRAC_1_SQRT_2; 2]), "{fp:?}");
