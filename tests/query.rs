@@ -507,6 +507,9 @@ fn turned_synthetic_oracle_rooms_answer_like_the_axis_aligned_one() {
         let queries = dir.path().join("sr3d/queries");
         let aligned = oracle_report_of(&queries, &dir.path().join("sr3d/scenes"), true);
         assert!(aligned.view_dep.n >= 20, "seed {seed}");
+        // Reading the turn must matter: in some turned room the axis-aligned reading is
+        // clearly worse.
+        let mut largest_gain = f64::NEG_INFINITY;
         for yaw in [30.0f32, -30.0, 20.0, -15.0] {
             let scenes = dir.path().join(format!("turned{yaw}"));
             turn_scene_descriptions(&dir.path().join("sr3d/scenes"), &scenes, yaw);
@@ -519,12 +522,13 @@ fn turned_synthetic_oracle_rooms_answer_like_the_axis_aligned_one() {
                 "seed {seed}: turned {yaw}, read {read}"
             );
             let turned = oracle_report_of(&queries, &scenes, true);
+            let unturned = oracle_report_of(&queries, &scenes, false).view_dep.a_025;
             println!(
-                "seed {seed} turned {yaw}: view-dependent {} (axis-aligned room {}), read as axis-aligned {}",
+                "seed {seed} turned {yaw}: view-dependent {} (axis-aligned room {}), read as axis-aligned {unturned}",
                 turned.view_dep.a_025,
                 aligned.view_dep.a_025,
-                oracle_report_of(&queries, &scenes, false).view_dep.a_025
             );
+            largest_gain = largest_gain.max(turned.view_dep.a_025 - unturned);
             assert!(
                 turned.view_dep.a_025 >= aligned.view_dep.a_025 - 5.0,
                 "seed {seed} turned {yaw}: view-dependent {} against {}",
@@ -532,5 +536,6 @@ fn turned_synthetic_oracle_rooms_answer_like_the_axis_aligned_one() {
                 aligned.view_dep.a_025
             );
         }
+        assert!(largest_gain >= 10.0, "seed {seed}: gain {largest_gain}");
     }
 }

@@ -417,7 +417,7 @@ pub(crate) mod tests {
         assert!((turn - 25.64).abs() < 0.05, "{reading:?}");
         assert_eq!(reading.agreeing, 1, "{reading:?}");
         assert!(
-            (reading.agreeing_length - 2.773 / 13.067).abs() < 1e-3,
+            (reading.agreeing_length - 2.773 / 13.079).abs() < 1e-3,
             "{reading:?}"
         );
         assert!(!reading.diagonal, "{reading:?}");
