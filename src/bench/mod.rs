@@ -310,7 +310,7 @@ fn merger_scaling() -> String {
     );
     let _ = writeln!(
         text,
-        "  time ratio 10x/1x = {ratio:.2} (a map ten times as large, whose tables outgrow the caches; the target, <= 12 for 10x the views of one map, is below)"
+        "  time ratio 10x/1x = {ratio:.2} (a map ten times as large: no target; the target, <= 12 for 10x the views of one map, is below)"
     );
     // Scaling in views: the same objects seen 10x as often.
     let objects = 20;
