@@ -239,24 +239,15 @@ impl Accumulator {
 
     /// The averaged points and colours, in order of first appearance.
     pub(crate) fn points_and_colors(&self) -> (Vec<f32>, Vec<u8>) {
-        let ordered;
-        let sums = match self.points.ordered() {
-            Some(sums) => sums,
+        match self.points.ordered() {
+            Some(sums) => averages(sums.iter()),
+            // `Merger::map` orders every component first; any other caller pays for a sort.
             None => {
-                let mut copy = self.points.clone();
-                copy.order();
-                ordered = copy;
-                ordered.sums.as_slice()
+                let mut sums: Vec<&PointSum> = self.points.sums.iter().collect();
+                sums.sort_unstable_by_key(|s| s.first);
+                averages(sums.into_iter())
             }
-        };
-        let mut points = Vec::with_capacity(3 * sums.len());
-        let mut colors = Vec::with_capacity(3 * sums.len());
-        for s in sums {
-            let n = s.count as f64;
-            points.extend(s.xyz.iter().map(|v| (v / n) as f32));
-            colors.extend(s.rgb.iter().map(|&v| (v as f64 / n).round() as u8));
         }
-        (points, colors)
     }
 
     /// Approximate heap bytes, for the merger's memory report.
@@ -266,6 +257,18 @@ impl Accumulator {
             + self.views.capacity() * std::mem::size_of::<(u32, ObjectView)>()
             + self.embedding_sum.as_ref().map_or(0, |e| e.capacity() * 8)
     }
+}
+
+/// The averaged points and colours of `sums`, in their order.
+fn averages<'a>(sums: impl ExactSizeIterator<Item = &'a PointSum>) -> (Vec<f32>, Vec<u8>) {
+    let mut points = Vec::with_capacity(3 * sums.len());
+    let mut colors = Vec::with_capacity(3 * sums.len());
+    for s in sums {
+        let n = s.count as f64;
+        points.extend(s.xyz.iter().map(|v| (v / n) as f32));
+        colors.extend(s.rgb.iter().map(|&v| (v as f64 / n).round() as u8));
+    }
+    (points, colors)
 }
 
 /// The sorted union of two sorted, de-duplicated lists.
@@ -333,6 +336,25 @@ mod tests {
         // The positions follow the new order: a later sum lands on the right key.
         host.entry(3, 99).xyz[0] += 1.0;
         assert_eq!(firsts_and_xs(&host)[2], (30, 4.0));
+    }
+
+    #[test]
+    fn points_of_an_unordered_component_come_out_in_first_appearance_order() {
+        let mut host = Accumulator::default();
+        let sum = host.points.entry(1, 50);
+        sum.xyz = [2.0, 4.0, 6.0];
+        sum.rgb = [10, 20, 31];
+        sum.count = 2;
+        let mut other = PointSums::default();
+        let sum = other.entry(2, 20);
+        sum.xyz = [1.0, 1.0, 1.0];
+        sum.count = 1;
+        host.points.absorb(&other);
+        assert!(host.points.ordered().is_none());
+        let (points, colors) = host.points_and_colors();
+        // Key 2 (first 20) before key 1 (first 50); key 1 averaged over its 2 points.
+        assert_eq!(points, vec![1.0, 1.0, 1.0, 1.0, 2.0, 3.0]);
+        assert_eq!(colors, vec![0, 0, 0, 5, 10, 16]);
     }
 
     #[test]
