@@ -213,7 +213,7 @@ pub fn run() -> Result<String> {
         text,
         "  baseline: lift only            {lift:>9.1} ms/frame p50   core3d/lift = {:.1} (target <= 10: {})",
         core3d / lift,
-        met(core3d / lift <= 10.0)
+        super::met(core3d / lift <= 10.0)
     );
     let python = std::env::var_os(OPEN3D_PYTHON_VAR).map(PathBuf::from);
     text.push_str(&open3d_row(
@@ -277,17 +277,9 @@ fn open3d_row(
                 "  baseline: Open3D {} voxel_down_sample + cluster_dbscan {open3d:>9.1} ms/frame p50  ({segments} segments)   Open3D/core3d = {:.1}x (target >= 10: {})\n",
                 report.version,
                 open3d / core3d_ms,
-                met(open3d / core3d_ms >= 10.0)
+                super::met(open3d / core3d_ms >= 10.0)
             )
         }
-    }
-}
-
-fn met(yes: bool) -> &'static str {
-    if yes {
-        "met"
-    } else {
-        "NOT met"
     }
 }
 

@@ -187,11 +187,7 @@ fn pipeline(frames: u64) -> Result<String> {
         "  baseline: copy at every hop      {copied:>10.0} frames/s   core3d/copy = {:.1}x",
         core3d / copied
     );
-    let _ = writeln!(
-        text,
-        "  target >= 1000 frames/s: {}",
-        if core3d >= 1000.0 { "met" } else { "NOT met" }
-    );
+    let _ = writeln!(text, "  target >= 1000 frames/s: {}", met(core3d >= 1000.0));
     Ok(text)
 }
 
@@ -285,6 +281,15 @@ fn time_merger(views: &[Arc<Segments3D>]) -> (Duration, usize, usize) {
     (best, objects, bytes)
 }
 
+/// A target's verdict in a benchmark report.
+fn met(yes: bool) -> &'static str {
+    if yes {
+        "met"
+    } else {
+        "NOT met"
+    }
+}
+
 fn merger_scaling() -> String {
     let views = 8;
     let base = 40;
@@ -337,8 +342,8 @@ fn merger_scaling() -> String {
     let _ = writeln!(
         text,
         "  time ratio 10x/1x = {time_ratio:.2} (target <= 12: {}), memory ratio = {memory_ratio:.2} (target <= 1.5: {})",
-        if time_ratio <= 12.0 { "met" } else { "NOT met" },
-        if memory_ratio <= 1.5 { "met" } else { "NOT met" }
+        met(time_ratio <= 12.0),
+        met(memory_ratio <= 1.5)
     );
     text
 }

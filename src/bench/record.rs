@@ -40,8 +40,8 @@ struct Variant {
     snapshot_every: usize,
 }
 
-/// The first two are what `--record` does with and without `--no-foxglove`: the target.
-const VARIANTS: [Variant; 4] = [
+/// What `--record` does with and without `--no-foxglove`: the target.
+const VARIANTS_TARGET: [Variant; 2] = [
     Variant {
         label: "--record --no-foxglove (all edges)",
         foxglove: false,
@@ -56,19 +56,21 @@ const VARIANTS: [Variant; 4] = [
         priority: RecorderPriority::Lowered,
         snapshot_every: DEFAULT_SNAPSHOT_EVERY,
     },
+];
+
+/// The target's two, then the same in LZ4 chunks and at the graph's priority.
+const VARIANTS: [Variant; 4] = [
+    VARIANTS_TARGET[0],
+    VARIANTS_TARGET[1],
     Variant {
         label: "the same in LZ4 chunks",
-        foxglove: true,
         compression: ChunkCompression::Lz4,
-        priority: RecorderPriority::Lowered,
-        snapshot_every: DEFAULT_SNAPSHOT_EVERY,
+        ..VARIANTS_TARGET[1]
     },
     Variant {
         label: "all edges, recorder at graph priority",
-        foxglove: false,
-        compression: ChunkCompression::Zstd,
         priority: RecorderPriority::Graph,
-        snapshot_every: DEFAULT_SNAPSHOT_EVERY,
+        ..VARIANTS_TARGET[0]
     },
 ];
 
@@ -163,14 +165,12 @@ fn recorder_line(summaries: &[RecordingSummary], frames: u64) -> String {
 /// The longer run's variants: the two of the target, and the map growing six times as often
 /// in the viewer (what each snapshot costs: building the map so far, and recording it).
 const LONG_VARIANTS: [Variant; 3] = [
-    VARIANTS[0],
-    VARIANTS[1],
+    VARIANTS_TARGET[0],
+    VARIANTS_TARGET[1],
     Variant {
         label: "the same, --snapshot-every 5",
-        foxglove: true,
-        compression: ChunkCompression::Zstd,
-        priority: RecorderPriority::Lowered,
         snapshot_every: 5,
+        ..VARIANTS_TARGET[1]
     },
 ];
 
@@ -286,13 +286,11 @@ fn measure(
         plain.as_secs_f64(),
         per_frame_ms(plain_cpu, repeats, frames)
     );
-    let mut verdicts = Vec::new();
+    let mut ratios = Vec::new();
     for (index, (variant, times)) in variants.iter().zip(recorded).enumerate() {
         let time = median(times);
         let ratio = time.as_secs_f64() / plain.as_secs_f64();
-        if index < 2 {
-            verdicts.push(ratio <= 1.10);
-        }
+        ratios.push(ratio);
         let _ = writeln!(
             text,
             "  {:<37} {:>8.3} s   ratio = {ratio:.3}   ({:.1} MB written, process CPU {:.0} ms a frame)",
@@ -303,16 +301,12 @@ fn measure(
         );
         let _ = writeln!(text, "    {}", recorder_line(&summaries[index], frames));
     }
-    let verdict = |met: Option<&bool>| match met {
-        Some(true) => "met",
-        Some(false) => "NOT met",
-        None => "not measured",
-    };
+    // Every variant list starts with the target's two (`VARIANTS_TARGET`).
     let _ = writeln!(
         text,
         "  target ratio <= 1.10: all edges {}, all edges + Foxglove {}",
-        verdict(verdicts.first()),
-        verdict(verdicts.get(1))
+        super::met(ratios[0] <= 1.10),
+        super::met(ratios[1] <= 1.10)
     );
     Ok(text)
 }

@@ -240,7 +240,7 @@ pub fn run_bench(frames: u64) -> Result<String> {
         let _ = writeln!(
             text,
             "  two processes / raw Zenoh = {ratio:.2} (target >= 0.50: {})",
-            if ratio >= 0.5 { "met" } else { "NOT met" }
+            super::met(ratio >= 0.5)
         );
         let _ = writeln!(
             text,

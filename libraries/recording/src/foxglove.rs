@@ -182,7 +182,8 @@ pub fn depth_millimetres(depth_m: &[f32]) -> Vec<u8> {
     let mut bytes = Vec::with_capacity(2 * depth_m.len());
     for &d in depth_m {
         let millimetres = if d.is_finite() && d > 0.0 {
-            (d * 1000.0).round().min(u16::MAX as f32) as u16
+            // `as` saturates: beyond 65.535 m is 65535.
+            (d * 1000.0).round() as u16
         } else {
             0
         };

@@ -114,6 +114,15 @@ pub enum RecorderPriority {
     Graph,
 }
 
+impl RecorderPriority {
+    /// Sets the calling (recorder) thread's priority.
+    fn apply(self) {
+        if self == RecorderPriority::Lowered {
+            lower_thread_priority();
+        }
+    }
+}
+
 /// How many nice steps below the calling thread the recorder runs (by default): where a recorder
 /// thread and a graph thread want the same core, the graph's gets about 90% of it (Linux CFS
 /// weights 1024 and 110), so the recorder fills the graph's idle time and catches up at the
@@ -152,7 +161,6 @@ impl RecordingSession {
         foxglove: bool,
         observer: Option<Box<dyn Observer>>,
     ) -> Result<(Self, RecordingHandle), RecordingError> {
-        let lower = priority == RecorderPriority::Lowered;
         let recorder = path
             .map(|path| McapRecorder::create(path, compression))
             .transpose()?;
@@ -165,9 +173,7 @@ impl RecordingSession {
                 std::thread::Builder::new()
                     .name("core3d-recorder-write".into())
                     .spawn(move || {
-                        if lower {
-                            lower_thread_priority();
-                        }
+                        priority.apply();
                         write_loop(recorder, encoded_receiver, recycle)
                     })
             })
@@ -179,9 +185,7 @@ impl RecordingSession {
         let encoder = std::thread::Builder::new()
             .name("core3d-recorder".into())
             .spawn(move || {
-                if lower {
-                    lower_thread_priority();
-                }
+                priority.apply();
                 encode_loop(
                     receiver,
                     encoded_sender,
@@ -447,7 +451,7 @@ fn write_loop(
     let mut channel_of_edge: HashMap<usize, u16> = HashMap::new();
     for message in receiver {
         let started = Instant::now();
-        if let Some(envelope) = &message.envelope {
+        if let Some(envelope) = message.envelope {
             let channel = match channel_of_edge.get(&message.edge) {
                 Some(&channel) => channel,
                 None => {
@@ -461,11 +465,9 @@ fn write_loop(
                     channel
                 }
             };
-            recorder.write(channel, message.time, envelope)?;
+            recorder.write(channel, message.time, &envelope)?;
             summary.messages += 1;
             summary.bytes += envelope.len() as u64;
-        }
-        if let Some(envelope) = message.envelope {
             // The encoder may have stopped: then the buffer is simply freed.
             let _ = recycle.send(envelope);
         }
