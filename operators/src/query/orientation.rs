@@ -10,15 +10,12 @@
 //! the floor or the ceiling counts as an obstacle. When nothing stands beside the object, its
 //! front faces the centre of the scene.
 
-use super::scene::{normalise_label, Scene, SceneObject};
+use super::scene::{label_has_word, Scene, SceneObject};
 
 const DIRECTIONS: [[f32; 2]; 4] = [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]];
 
 fn is_structure(object: &SceneObject, name: &str) -> bool {
-    object
-        .label
-        .as_deref()
-        .is_some_and(|label| normalise_label(label).split(' ').any(|word| word == name))
+    label_has_word(object.label.as_deref(), name)
 }
 
 /// An obstacle counts as behind the anchor only where it covers at least this fraction of the
@@ -78,13 +75,13 @@ fn contains_footprint(outer: &SceneObject, inner: &SceneObject) -> bool {
 /// `room_yaw_deg` (degrees counter-clockwise from +x; 0 for an axis-aligned room).
 pub fn geometric_front(anchor: &SceneObject, scene: &Scene, room_yaw_deg: f32) -> [f32; 2] {
     if room_yaw_deg == 0.0 {
-        return front_in_room_frame(anchor, scene, true);
+        return front_in_room_frame(anchor, scene);
     }
     let turn = -room_yaw_deg;
     let room_scene = Scene {
         objects: scene.objects.iter().map(|o| turned(o, turn)).collect(),
     };
-    let front = front_in_room_frame(&turned(anchor, turn), &room_scene, true);
+    let front = front_in_room_frame(&turned(anchor, turn), &room_scene);
     rotate(front, room_yaw_deg)
 }
 
@@ -160,13 +157,13 @@ fn turned(object: &SceneObject, degrees: f32) -> SceneObject {
     out
 }
 
-fn front_in_room_frame(anchor: &SceneObject, scene: &Scene, walls_as_slabs: bool) -> [f32; 2] {
+fn front_in_room_frame(anchor: &SceneObject, scene: &Scene) -> [f32; 2] {
     let walls: Vec<&SceneObject> = scene
         .objects
         .iter()
         .filter(|o| o.id != anchor.id && is_structure(o, "wall"))
         .collect();
-    let slabs = walls_as_slabs && !walls.is_empty();
+    let slabs = !walls.is_empty();
     let obstacles: Vec<&SceneObject> = if walls.is_empty() {
         scene
             .objects

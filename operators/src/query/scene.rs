@@ -99,6 +99,11 @@ impl Scene {
     }
 }
 
+/// Whether a label, normalised, has `word` among its words ("wall" in "brick walls").
+pub fn label_has_word(label: Option<&str>, word: &str) -> bool {
+    label.is_some_and(|label| normalise_label(label).split(' ').any(|w| w == word))
+}
+
 /// Lower-case, single spaces, singular last word.
 pub fn normalise_label(label: &str) -> String {
     singular(

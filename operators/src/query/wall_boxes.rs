@@ -13,7 +13,7 @@
 //! against a turn), or when neither sign clearly beats the axis-aligned reading (the
 //! bounding rectangle of the wall boxes), the room reads as axis-aligned (0).
 
-use super::scene::normalise_label;
+use super::scene::label_has_word;
 use core3d_api::ObjectMap;
 
 /// A wall whose box reads turned by less than this (degrees) is taken as axis-aligned: a
@@ -35,10 +35,6 @@ const MIN_AGREEING_LENGTH: f32 = 0.5;
 const AREA_MARGIN: f32 = 0.9;
 /// Fewer agreeing wall boxes than this say nothing about the layout.
 const MIN_WALLS: usize = 2;
-
-fn has_word(label: Option<&str>, name: &str) -> bool {
-    label.is_some_and(|label| normalise_label(label).split(' ').any(|word| word == name))
-}
 
 /// Size of the turn, in [0, 45] degrees, that a thin wall's axis-aligned box reads as.
 pub fn turn_of_wall_box(extent: [f32; 2]) -> Option<f32> {
@@ -93,13 +89,13 @@ fn wall_boxes(map: &ObjectMap) -> Vec<([f32; 2], [f32; 2])> {
     let labelled = map
         .objects
         .iter()
-        .any(|o| has_word(o.label.as_deref(), "wall"));
+        .any(|o| label_has_word(o.label.as_deref(), "wall"));
     map.objects
         .iter()
         .filter(|o| {
             let extent = [0, 1, 2].map(|a| o.bbox_max[a] - o.bbox_min[a]);
             let is_wall = if labelled {
-                has_word(o.label.as_deref(), "wall")
+                label_has_word(o.label.as_deref(), "wall")
             } else {
                 extent[2] >= WALL_MIN_HEIGHT_M
             };

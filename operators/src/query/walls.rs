@@ -17,12 +17,15 @@ const STEP_DEG: f32 = 1.0;
 /// At most this many points enter the estimate (an even stride over the map's points).
 const MAX_POINTS: usize = 60_000;
 
+/// Fewer points than this say nothing about a wall direction.
+const MIN_POINTS: usize = 3;
+
 /// The wall yaw in degrees, in [-45, 45), of a set of horizontal points; 0 for fewer than
 /// three points. A candidate has to beat the axis-aligned reading clearly (by `MARGIN`) to be
 /// chosen, so that noise does not turn an axis-aligned room.
 pub fn wall_yaw_of_points(points: &[[f32; 2]]) -> f32 {
     const MARGIN: f64 = 1.02;
-    if points.len() < 3 {
+    if points.len() < MIN_POINTS {
         return 0.0;
     }
     let axis_aligned = sharpness(points, 0.0);
@@ -71,7 +74,7 @@ pub fn wall_yaw(map: &ObjectMap) -> f32 {
 /// wall boxes and layout (`wall_boxes::wall_yaw_of_boxes`) instead of as axis-aligned.
 pub fn wall_yaw_reading_boxes(map: &ObjectMap) -> f32 {
     let points = horizontal_points(map);
-    if points.len() < 3 {
+    if points.len() < MIN_POINTS {
         return super::wall_boxes::wall_yaw_of_boxes(map);
     }
     wall_yaw_of_points(&points)
