@@ -398,7 +398,8 @@ fn cut_on_line(
 }
 
 /// Whether two pieces were cut apart rather than parted by depth (see `cut_on_line`), on
-/// the lines between the `NEAREST_LINES` closest pairs of their boundary pixels.
+/// the lines between the `NEAREST_LINES` closest pairs of their boundary pixels (each list
+/// sorted, as `nearest` needs).
 fn cut_apart(
     frame: &Frame,
     owner: &[u32],
@@ -408,11 +409,9 @@ fn cut_apart(
     pieces: [u32; 2],
     limits: CutLimits,
 ) -> bool {
-    let mut others = boundaries[1].to_vec();
-    others.sort_unstable();
     let mut pairs: Vec<(usize, Pixel, Pixel)> = boundaries[0]
         .iter()
-        .filter_map(|&a| nearest(&others, a).map(|(d, b)| (d, a, b)))
+        .filter_map(|&a| nearest(boundaries[1], a).map(|(d, b)| (d, a, b)))
         .collect();
     pairs.sort_unstable();
     pairs
@@ -443,7 +442,11 @@ impl BackProjector {
             invalid_run: self.params.occluder_invalid_px as usize,
             step_ratio: self.params.depth_step_ratio,
         };
-        let boundaries = boundaries(owner, width, count);
+        // Sorted once here, not once per pair in `cut_apart`.
+        let mut boundaries = boundaries(owner, width, count);
+        for list in &mut boundaries {
+            list.sort_unstable();
+        }
         for a in 0..count {
             for b in a + 1..count {
                 if touching[a].contains(&(b as u32)) {
