@@ -6,6 +6,7 @@
 use crate::geometry::fast_hash::IntMap;
 use crate::geometry::voxel;
 use core3d_api::{ObjectView, Segment3D};
+use std::collections::hash_map::Entry;
 
 /// Sums of the points (and colours) that fell into one point voxel.
 #[derive(Clone, Debug)]
@@ -86,16 +87,17 @@ impl PointSums {
     fn absorb(&mut self, other: &PointSums) {
         self.reserve(other.sums.len());
         for sum in &other.sums {
-            match self.slot.get(&sum.key) {
-                Some(&index) => {
-                    let mine = &mut self.sums[index as usize];
+            match self.slot.entry(sum.key) {
+                Entry::Occupied(slot) => {
+                    let mine = &mut self.sums[*slot.get() as usize];
                     if sum.first < mine.first {
                         self.ordered = false;
                     }
                     mine.add(sum);
                 }
-                None => {
-                    self.slot.insert(sum.key, self.sums.len() as u32);
+                Entry::Vacant(slot) => {
+                    slot.insert(self.sums.len() as u32);
+                    // A copy, not zeros plus `add`: -0.0 + 0.0 would lose the sign.
                     self.push(sum.clone());
                 }
             }
