@@ -22,4 +22,6 @@ pub use messages::*;
 pub use operator::{
     Disconnected, Input, NodeInstance, Operator, OutputSink, Outputs, Source, SourceStatus,
 };
-pub use params::{require_non_negative, require_positive, ParamDoc, ParamProblem, Params};
+pub use params::{
+    require_at_least_one, require_non_negative, require_positive, ParamDoc, ParamProblem, Params,
+};

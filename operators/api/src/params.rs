@@ -48,6 +48,16 @@ pub fn require_non_negative(problems: &mut Vec<ParamProblem>, name: &str, value:
     }
 }
 
+/// Adds a problem when a count (`value`) is 0.
+pub fn require_at_least_one(problems: &mut Vec<ParamProblem>, name: &str, value: u64) {
+    if value == 0 {
+        problems.push(ParamProblem::new(
+            name,
+            format!("{name} must be at least 1"),
+        ));
+    }
+}
+
 /// Documentation of one param: name, default value and meaning.
 #[derive(Clone, Debug)]
 pub struct ParamDoc {
@@ -140,6 +150,17 @@ pub fn parse_params<P: Params>(given: &Map<String, Value>) -> Result<P, Vec<Para
 mod tests {
     use super::*;
     use serde::Deserialize;
+
+    #[test]
+    fn a_count_of_zero_is_a_problem_naming_the_param() {
+        let mut problems = Vec::new();
+        require_at_least_one(&mut problems, "stride", 1);
+        assert!(problems.is_empty());
+        require_at_least_one(&mut problems, "stride", 0);
+        assert_eq!(problems.len(), 1);
+        assert_eq!(problems[0].param.as_deref(), Some("stride"));
+        assert_eq!(problems[0].message, "stride must be at least 1");
+    }
 
     #[derive(Debug, Serialize, Deserialize)]
     #[serde(default, deny_unknown_fields)]

@@ -5,9 +5,9 @@
 
 use crate::geometry::{dbscan::dbscan, voxel};
 use core3d_api::{
-    require_non_negative, require_positive, EmbeddedMasks, F32Array, Frame, Input, Mask, MaskSet,
-    NodeInstance, Operator, OperatorDescriptor, OperatorError, Outputs, ParamProblem, Params,
-    PortSpec, Segment3D, Segments3D,
+    require_at_least_one, require_non_negative, require_positive, EmbeddedMasks, F32Array, Frame,
+    Input, Mask, MaskSet, NodeInstance, Operator, OperatorDescriptor, OperatorError, Outputs,
+    ParamProblem, Params, PortSpec, Segment3D, Segments3D,
 };
 use serde::{Deserialize, Serialize};
 
@@ -102,18 +102,16 @@ impl Params for BackProjectorParams {
             "depth_step_ratio",
             self.depth_step_ratio as f64,
         );
-        if self.occluder_invalid_px == 0 {
-            problems.push(ParamProblem::new(
-                "occluder_invalid_px",
-                "occluder_invalid_px must be at least 1",
-            ));
-        }
-        if self.dbscan_min_points == 0 {
-            problems.push(ParamProblem::new(
-                "dbscan_min_points",
-                "dbscan_min_points must be at least 1",
-            ));
-        }
+        require_at_least_one(
+            &mut problems,
+            "occluder_invalid_px",
+            self.occluder_invalid_px as u64,
+        );
+        require_at_least_one(
+            &mut problems,
+            "dbscan_min_points",
+            self.dbscan_min_points as u64,
+        );
         problems
     }
 }

@@ -3,8 +3,8 @@
 use super::files::{self, rigid_pose_problem};
 use super::FRAMES;
 use core3d_api::{
-    require_non_negative, require_positive, F32Array, Frame, Intrinsics, NodeInstance,
-    OperatorError, Outputs, ParamProblem, Params, Source, SourceStatus,
+    require_at_least_one, require_non_negative, require_positive, F32Array, Frame, Intrinsics,
+    NodeInstance, OperatorError, Outputs, ParamProblem, Params, Source, SourceStatus,
 };
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -65,9 +65,7 @@ impl Params for SourceParams {
                 "missing param `path`: set it in the graph, with --input PATH or --set NODE.path=PATH",
             ));
         }
-        if self.stride == 0 {
-            problems.push(ParamProblem::new("stride", "stride must be at least 1"));
-        }
+        require_at_least_one(&mut problems, "stride", self.stride as u64);
         if let Some(scale) = self.depth_scale {
             require_positive(&mut problems, "depth_scale", scale);
         }

@@ -8,7 +8,8 @@
 use super::amg::{binarize_in_box, box_nms, plane_stats, point_grid, postprocess_small_regions};
 use super::progressive::{check_overlap_thresholds, passes_certainty, progressive_filter};
 use core3d_api::{
-    require_non_negative, require_positive, BBox2, Mask, OperatorError, ParamProblem,
+    require_at_least_one, require_non_negative, require_positive, BBox2, Mask, OperatorError,
+    ParamProblem,
 };
 use serde::{Deserialize, Serialize};
 
@@ -258,18 +259,16 @@ shared_settings!(SamAmgSettings, ProgressiveSettings);
 impl Shared {
     fn check(&self) -> Vec<ParamProblem> {
         let mut problems = Vec::new();
-        if self.points_per_side == 0 {
-            problems.push(ParamProblem::new(
-                "points_per_side",
-                "points_per_side must be at least 1",
-            ));
-        }
-        if self.points_per_batch == 0 {
-            problems.push(ParamProblem::new(
-                "points_per_batch",
-                "points_per_batch must be at least 1",
-            ));
-        }
+        require_at_least_one(
+            &mut problems,
+            "points_per_side",
+            self.points_per_side as u64,
+        );
+        require_at_least_one(
+            &mut problems,
+            "points_per_batch",
+            self.points_per_batch as u64,
+        );
         require_non_negative(
             &mut problems,
             "stability_score_offset",

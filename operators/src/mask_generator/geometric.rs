@@ -5,8 +5,8 @@
 
 use super::felzenszwalb::{segment, Edge};
 use core3d_api::{
-    require_non_negative, require_positive, Frame, Input, Mask, MaskSet, NodeInstance, Operator,
-    OperatorError, Outputs, ParamProblem, Params,
+    require_at_least_one, require_non_negative, require_positive, Frame, Input, Mask, MaskSet,
+    NodeInstance, Operator, OperatorError, Outputs, ParamProblem, Params,
 };
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -53,9 +53,7 @@ impl Params for GeometricParams {
 
     fn check(&self) -> Vec<ParamProblem> {
         let mut problems = Vec::new();
-        if self.stride == 0 {
-            problems.push(ParamProblem::new("stride", "stride must be at least 1"));
-        }
+        require_at_least_one(&mut problems, "stride", self.stride as u64);
         require_positive(&mut problems, "k", self.k as f64);
         require_positive(&mut problems, "depth_jump", self.depth_jump as f64);
         for (name, weight) in [

@@ -8,8 +8,8 @@ use crate::manifest::Task;
 use crate::ops::embedder::DEFAULT_TEMPLATE;
 use crate::session::ExecutionProvider;
 use core3d_api::{
-    Input, NodeInstance, ObjectMap, Operator, OperatorDescriptor, OperatorError, Outputs,
-    ParamProblem, Params, PortSpec,
+    require_at_least_one, Input, NodeInstance, ObjectMap, Operator, OperatorDescriptor,
+    OperatorError, Outputs, ParamProblem, Params, PortSpec,
 };
 use serde::{Deserialize, Serialize};
 
@@ -53,9 +53,7 @@ impl Params for ClipLabelerParams {
     fn check(&self) -> Vec<ParamProblem> {
         let mut problems = Vec::new();
         check_batch(&mut problems, self.batch_size);
-        if self.top_k == 0 {
-            problems.push(ParamProblem::new("top_k", "top_k must be at least 1"));
-        }
+        require_at_least_one(&mut problems, "top_k", self.top_k as u64);
         if !self.template.contains("{}") {
             problems.push(ParamProblem::new(
                 "template",

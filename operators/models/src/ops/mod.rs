@@ -10,7 +10,7 @@ use crate::error::ModelError;
 use crate::folder::resolve_model_folder;
 use crate::manifest::{Manifest, Task};
 use crate::session::{ExecutionProvider, SessionConfig};
-use core3d_api::{OperatorDescriptor, ParamProblem};
+use core3d_api::{require_at_least_one, OperatorDescriptor, ParamProblem};
 
 pub fn descriptors() -> Vec<OperatorDescriptor> {
     let mut all = vec![pair::descriptor()];
@@ -36,12 +36,7 @@ pub(crate) fn session_config(
 }
 
 pub(crate) fn check_batch(problems: &mut Vec<ParamProblem>, batch_size: usize) {
-    if batch_size == 0 {
-        problems.push(ParamProblem::new(
-            "batch_size",
-            "batch_size must be at least 1",
-        ));
-    }
+    require_at_least_one(problems, "batch_size", batch_size as u64);
 }
 
 /// Text embeddings of a class list under a prompt template.
