@@ -9,7 +9,7 @@
 //! wire format is a few dozen lines here.
 
 use crate::protobuf::ProtoWriter;
-use core3d_api::{Frame, MaskSet, ObjectMap};
+use core3d_api::{valid_depth, Frame, MaskSet, ObjectMap};
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
 
 /// A Foxglove schema: its name and FileDescriptorSet.
@@ -181,7 +181,7 @@ pub fn frame_messages(frame: &Frame, time_ns: u64) -> Vec<VizMessage> {
 pub fn depth_millimetres(depth_m: &[f32]) -> Vec<u8> {
     let mut bytes = Vec::with_capacity(2 * depth_m.len());
     for &d in depth_m {
-        let millimetres = if d.is_finite() && d > 0.0 {
+        let millimetres = if valid_depth(d) {
             // `as` saturates: beyond 65.535 m is 65535.
             (d * 1000.0).round() as u16
         } else {

@@ -5,9 +5,9 @@
 
 use crate::geometry::{dbscan::dbscan, voxel};
 use core3d_api::{
-    require_at_least_one, require_non_negative, require_positive, EmbeddedMasks, F32Array, Frame,
-    Input, Mask, MaskSet, NodeInstance, Operator, OperatorDescriptor, OperatorError, Outputs,
-    ParamProblem, Params, PortSpec, Segment3D, Segments3D,
+    require_at_least_one, require_non_negative, require_positive, valid_depth, EmbeddedMasks,
+    F32Array, Frame, Input, Mask, MaskSet, NodeInstance, Operator, OperatorDescriptor,
+    OperatorError, Outputs, ParamProblem, Params, PortSpec, Segment3D, Segments3D,
 };
 use serde::{Deserialize, Serialize};
 
@@ -155,7 +155,7 @@ pub fn lift(frame: &Frame, mask: &Mask) -> Lifted {
     };
     for (x, y) in mask.pixels() {
         let depth = frame.depth_at(x, y);
-        if !(depth > 0.0 && depth.is_finite()) {
+        if !valid_depth(depth) {
             continue;
         }
         let camera = frame
@@ -378,7 +378,7 @@ fn cut_on_line(
         let y = (ends[0].1 as f64 + t * dy).round() as usize;
         let own = pieces.contains(&owner[y * width + x]);
         let d = depth((x, y));
-        if !(d > 0.0 && d.is_finite()) {
+        if !valid_depth(d) {
             invalid = if own { 0 } else { invalid + 1 };
             if invalid >= limits.invalid_run {
                 return true;
@@ -541,7 +541,7 @@ impl BackProjector {
         if self.params.touch_through_invalid_depth {
             for (x, y) in mask.pixels() {
                 let depth = frame.depth_at(x, y);
-                if !(depth > 0.0 && depth.is_finite()) {
+                if !valid_depth(depth) {
                     owner[(y - bbox.y0) as usize * width + (x - bbox.x0) as usize] = BRIDGE;
                 }
             }

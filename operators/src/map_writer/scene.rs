@@ -6,8 +6,8 @@
 use super::{ply, write_atomically};
 use crate::geometry::{fast_hash::IntMap, voxel};
 use core3d_api::{
-    require_non_negative, BuildContext, Frame, Input, NodeInstance, Operator, OperatorDescriptor,
-    OperatorError, Outputs, ParamProblem, Params, PortSpec,
+    require_non_negative, valid_depth, BuildContext, Frame, Input, NodeInstance, Operator,
+    OperatorDescriptor, OperatorError, Outputs, ParamProblem, Params, PortSpec,
 };
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -109,7 +109,7 @@ impl VoxelCloud {
         for y in 0..frame.height {
             for x in 0..frame.width {
                 let depth = frame.depth_at(x, y);
-                if !(depth > 0.0 && depth.is_finite()) {
+                if !valid_depth(depth) {
                     continue;
                 }
                 let camera = frame

@@ -4,8 +4,8 @@
 //! other implementations (the numpy one in `python/examples/depth_bands.py`) agree bit for bit.
 
 use core3d_api::{
-    require_non_negative, require_positive, Frame, Input, Mask, MaskSet, NodeInstance, Operator,
-    OperatorError, Outputs, ParamProblem, Params,
+    require_non_negative, require_positive, valid_depth, Frame, Input, Mask, MaskSet, NodeInstance,
+    Operator, OperatorError, Outputs, ParamProblem, Params,
 };
 use serde::{Deserialize, Serialize};
 
@@ -64,7 +64,7 @@ impl DepthBands {
     /// The band of a depth value, or `None` for invalid depth and depth outside [near, far).
     fn band(&self, depth: f32) -> Option<u32> {
         let p = &self.params;
-        if !depth.is_finite() || depth <= 0.0 || depth < p.near_m || depth >= p.far_m {
+        if !valid_depth(depth) || depth < p.near_m || depth >= p.far_m {
             return None;
         }
         Some(((depth - p.near_m) / p.band_m).floor() as u32)

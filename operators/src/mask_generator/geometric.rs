@@ -5,8 +5,8 @@
 
 use super::felzenszwalb::{segment, Edge};
 use core3d_api::{
-    require_at_least_one, require_non_negative, require_positive, Frame, Input, Mask, MaskSet,
-    NodeInstance, Operator, OperatorError, Outputs, ParamProblem, Params,
+    require_at_least_one, require_non_negative, require_positive, valid_depth, Frame, Input, Mask,
+    MaskSet, NodeInstance, Operator, OperatorError, Outputs, ParamProblem, Params,
 };
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -112,7 +112,7 @@ fn build_grid(frame: &Frame, stride: u32, depth_jump: f32) -> Grid {
             colors.push([sum[0] / n, sum[1] / n, sum[2] / n]);
             let (cx, cy) = ((x0 + x1 - 1) / 2, (y0 + y1 - 1) / 2);
             let depth = frame.depth_at(cx, cy);
-            points.push((depth > 0.0 && depth.is_finite()).then(|| {
+            points.push(valid_depth(depth).then(|| {
                 frame
                     .intrinsics
                     .back_project(cx as f64, cy as f64, depth as f64)

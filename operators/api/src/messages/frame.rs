@@ -64,6 +64,12 @@ impl Message for Frame {
     }
 }
 
+/// Whether a depth sample (metres) is a measurement: positive and finite. 0 and NaN are what
+/// sensors and datasets write where they have none.
+pub fn valid_depth(depth_m: f32) -> bool {
+    depth_m > 0.0 && depth_m.is_finite()
+}
+
 impl Frame {
     pub fn pixel_count(&self) -> usize {
         self.width as usize * self.height as usize

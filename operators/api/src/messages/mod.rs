@@ -6,7 +6,7 @@ mod object_map;
 mod query;
 mod segments;
 
-pub use frame::{look_at, CameraView, Frame, Intrinsics};
+pub use frame::{look_at, valid_depth, CameraView, Frame, Intrinsics};
 pub use masks::{BBox2, EmbeddedMasks, Mask, MaskSet};
 pub use object_map::{MapObject, ObjectMap, ObjectView};
 pub use query::{Query, QueryAnswer};

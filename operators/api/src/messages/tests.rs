@@ -383,3 +383,12 @@ fn an_empty_default_map_decodes() {
     let back: ObjectMap = codec::decode(&codec::encode(&map).unwrap()).unwrap();
     assert_eq!(back, map);
 }
+
+#[test]
+fn only_positive_finite_depth_is_a_measurement() {
+    use super::valid_depth;
+    assert!(valid_depth(0.001) && valid_depth(12.5));
+    for missing in [0.0, -0.0, -1.0, f32::NAN, f32::INFINITY] {
+        assert!(!valid_depth(missing), "{missing}");
+    }
+}
