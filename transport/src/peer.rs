@@ -67,6 +67,21 @@ pub(crate) struct Shared {
 }
 
 impl Shared {
+    /// What one machine knows of the others, before it has heard from any.
+    fn new(graph: &str, machine: &str, peer_timeout: Duration) -> Arc<Self> {
+        Arc::new(Shared {
+            graph: graph.to_string(),
+            machine: machine.to_string(),
+            peer_timeout,
+            machines: Mutex::new(HashMap::new()),
+            changed: Condvar::new(),
+            on_remote_stop: Mutex::new(None),
+            first_failure: Mutex::new(None),
+            first_interrupted: Mutex::new(None),
+            cut_short_by: Mutex::new(None),
+        })
+    }
+
     fn lock(&self) -> MutexGuard<'_, HashMap<String, MachineState>> {
         self.machines
             .lock()
@@ -102,22 +117,14 @@ impl Shared {
     /// deletion travel apart, so the deletion may arrive first. Returns at once when every lost
     /// machine has spoken (or none is lost).
     pub(crate) fn settle_lost(&self, grace: Duration) {
-        let deadline = Instant::now() + grace;
-        let mut machines = self.lock();
-        while machines
-            .values()
-            .any(|state| state.lost && state.status.is_none())
-        {
-            let left = deadline.saturating_duration_since(Instant::now());
-            if left.is_zero() {
-                return;
-            }
-            machines = self
-                .changed
-                .wait_timeout(machines, left)
-                .unwrap_or_else(|poison| poison.into_inner())
-                .0;
-        }
+        let waited = self
+            .changed
+            .wait_timeout_while(self.lock(), grace, |machines| {
+                machines
+                    .values()
+                    .any(|state| state.lost && state.status.is_none())
+            });
+        drop(waited.unwrap_or_else(|poison| poison.into_inner()));
     }
 
     fn on_liveliness(&self, machine: &str, kind: SampleKind) {
@@ -206,17 +213,7 @@ impl Peer {
         let session = zenoh::open(options.zenoh_config()?)
             .wait()
             .map_err(TransportError::zenoh)?;
-        let shared = Arc::new(Shared {
-            graph: graph.to_string(),
-            machine: machine.to_string(),
-            peer_timeout: options.peer_timeout,
-            machines: Mutex::new(HashMap::new()),
-            changed: Condvar::new(),
-            on_remote_stop: Mutex::new(None),
-            first_failure: Mutex::new(None),
-            first_interrupted: Mutex::new(None),
-            cut_short_by: Mutex::new(None),
-        });
+        let shared = Shared::new(graph, machine, options.peer_timeout);
         let watcher = shared.clone();
         let liveliness = session
             .liveliness()
@@ -338,10 +335,8 @@ impl Peer {
         read(&self.shared.first_interrupted)
     }
 
-    /// Waits up to `grace` while a machine whose token disappeared has sent no status yet: a
-    /// failing machine publishes its failure and then leaves, and the failure and the token's
-    /// deletion travel apart, so the deletion may arrive first. Returns at once when every lost
-    /// machine has spoken (or none is lost).
+    /// Waits up to `grace` for the status of machines whose token disappeared first (see
+    /// `Shared::settle_lost`).
     pub fn settle_lost(&self, grace: Duration) {
         self.shared.settle_lost(grace);
     }
@@ -358,11 +353,13 @@ impl Peer {
                 state.lost
                     && !matches!(
                         state.status,
-                        Some(PeerStatus::Failed(_))
-                            | Some(PeerStatus::Stopped {
-                                interrupted: true,
-                                ..
-                            })
+                        Some(
+                            PeerStatus::Failed(_)
+                                | PeerStatus::Stopped {
+                                    interrupted: true,
+                                    ..
+                                }
+                        )
                     )
             })
             .map(|(name, _)| name.clone())
@@ -420,17 +417,7 @@ mod tests {
     use super::*;
 
     fn shared() -> Arc<Shared> {
-        Arc::new(Shared {
-            graph: "g".into(),
-            machine: "a".into(),
-            peer_timeout: Duration::from_secs(30),
-            machines: Mutex::new(HashMap::new()),
-            changed: Condvar::new(),
-            on_remote_stop: Mutex::new(None),
-            first_failure: Mutex::new(None),
-            first_interrupted: Mutex::new(None),
-            cut_short_by: Mutex::new(None),
-        })
+        Shared::new("g", "a", Duration::from_secs(30))
     }
 
     #[test]
