@@ -388,7 +388,7 @@ class Runner:
             for port in receiver.stream.ports:
                 try:
                     message = codec.decode(bytes(frame.payload), types[port])
-                except (codec.CodecError, ValueError, TypeError) as error:
+                except codec.CodecError as error:
                     raise receiver.bad(f"frame {frame.seq}: {error}") from None
                 context = Context(port, frame.seq, self.plan.node, self.plan.machine, self.plan.config)
                 self._emit(self._call(self.node.process, frame.seq, message, context), frame.seq)

@@ -163,21 +163,13 @@ pub fn run_on_machine(
         });
     }
     // A machine interrupted mid-stream that then left fails the streams waiting on it (they
-    // must not hang), but its Ctrl-C is what to report, with its exit status.
-    if result.is_err() && !options.stop.is_interrupted() {
-        if let Some(machine) = peer.interrupted_machine() {
-            return Err(DistributedError::PeerInterrupted {
-                machine,
-                report: Box::new(report),
-            });
-        }
-    }
-    // A peer's stop only ends this machine's sources, and whether that came before or after
-    // this machine's streams ended is a race: the run counts as interrupted here only when this
+    // must not hang), but its Ctrl-C is what to report, with its exit status. A peer's stop
+    // otherwise only ends this machine's sources, and whether that came before or after this
+    // machine's streams ended is a race: the run counts as interrupted here only when this
     // machine was interrupted itself (its own Ctrl-C), or when a stopped consumer left some of
     // what it sent undelivered, so the exit status does not depend on it.
     let interrupted_here = options.stop.is_interrupted();
-    if result.is_ok() && !interrupted_here && peer.cut_short_by().is_some() {
+    if !interrupted_here && (result.is_err() || peer.cut_short_by().is_some()) {
         if let Some(machine) = peer.interrupted_machine() {
             return Err(DistributedError::PeerInterrupted {
                 machine,
