@@ -5,20 +5,14 @@
 //! wrong password is refused and never sees the listener's liveliness token.
 #![cfg(feature = "auth")]
 
+mod support;
+
 use core3d_transport::{NetworkOptions, Peer};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::time::Duration;
+use support::{free_port, rerun_ignored_test};
 
 const GRAPH: &str = "auth";
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
 
 /// A --zenoh-config file for `user` with `password`, checking peers against `dictionary`.
 fn config_file(dir: &Path, user: &str, password: &str, dictionary: &Path) -> PathBuf {
@@ -49,8 +43,7 @@ fn connects_with(password: &str) -> (bool, String) {
         ..NetworkOptions::default()
     };
     let _peer = Peer::open(GRAPH, "sensor", &listener).unwrap();
-    let output = Command::new(std::env::current_exe().unwrap())
-        .args(["connecting_process", "--exact", "--ignored", "--nocapture"])
+    let output = rerun_ignored_test("connecting_process")
         .env("CORE3D_AUTH_ENDPOINT", &endpoint)
         .env(
             "CORE3D_AUTH_CONFIG",

@@ -5,9 +5,12 @@
 //! send `n` may only return after the consumer handed on message `n - W`, so the producer
 //! never has more than `W` messages ahead of the consumer, and it spends its time waiting.
 
+mod support;
+
 use core3d_transport::{NetworkOptions, Peer, PeerStatus};
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use support::{free_port, rerun_ignored_test};
 
 const GRAPH: &str = "credit";
 const PATH: [&str; 3] = ["source", "out", "consumer"];
@@ -17,14 +20,6 @@ fn now_us() -> u64 {
         .duration_since(UNIX_EPOCH)
         .unwrap()
         .as_micros() as u64
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
 }
 
 fn options(listen: Option<&str>, connect: Option<&str>) -> NetworkOptions {
@@ -52,13 +47,7 @@ struct Run {
 fn run(consumer_window: u64, count: u64, delay: Duration) -> Run {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let peer = Peer::open(GRAPH, "producer", &options(Some(&endpoint), None)).unwrap();
-    let child = Command::new(std::env::current_exe().unwrap())
-        .args([
-            "slow_consumer_process",
-            "--exact",
-            "--ignored",
-            "--nocapture",
-        ])
+    let child = rerun_ignored_test("slow_consumer_process")
         .env("CORE3D_CREDIT_ENDPOINT", &endpoint)
         .env("CORE3D_CREDIT_WINDOW", consumer_window.to_string())
         .env("CORE3D_CREDIT_DELAY_MS", delay.as_millis().to_string())
