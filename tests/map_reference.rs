@@ -7,7 +7,7 @@
 mod common;
 
 use core3d::graph::{apply_input_path, apply_set, parse_graph_file, parse_set, validate};
-use core3d::{run, Registry, RunOptions};
+use core3d::Registry;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 
@@ -94,14 +94,7 @@ fn check_with(name: &str, graph: &str, input: &Path, sets: &[&str]) {
     let overrides: Vec<_> = sets.iter().map(|s| parse_set(s).unwrap()).collect();
     apply_set(&mut spec, &overrides).unwrap();
     let graph = validate(&spec, &registry).unwrap();
-    run(
-        &graph,
-        &RunOptions {
-            out_dir: out.path().to_path_buf(),
-            ..RunOptions::default()
-        },
-    )
-    .unwrap();
+    common::run_into(&graph, out.path());
     let objects: Value =
         serde_json::from_str(&std::fs::read_to_string(out.path().join("objects.json")).unwrap())
             .unwrap();

@@ -4,7 +4,7 @@ mod common;
 
 use common::mesh_distance::MeshIndex;
 use core3d::graph::{parse_graph_file, validate};
-use core3d::{run, Registry, RunOptions};
+use core3d::Registry;
 use core3d_operators::map_writer::ply::read_ply;
 
 #[test]
@@ -19,15 +19,7 @@ fn fused_replica_map_lies_on_the_mesh() {
     )
     .unwrap();
     let graph = validate(&spec, &registry).unwrap();
-    let report = run(
-        &graph,
-        &RunOptions {
-            out_dir: out.path().to_path_buf(),
-            ..RunOptions::default()
-        },
-    )
-    .unwrap();
-    assert_eq!(report.frames, 4);
+    assert_eq!(common::run_into(&graph, out.path()).frames, 4);
 
     let map = read_ply(&out.path().join("map.ply")).unwrap();
     let objects: serde_json::Value =

@@ -9,7 +9,7 @@ mod common;
 
 use common::root;
 use core3d::graph::{apply_set, parse_graph_file, parse_set, validate, NodeSpec};
-use core3d::{run, Registry, RunOptions};
+use core3d::Registry;
 use core3d_api::{
     Input, NodeInstance, Operator, OperatorDescriptor, OperatorError, Outputs, PortSpec, Segments3D,
 };
@@ -87,14 +87,7 @@ fn semantic_weight_reaches_the_merger_as_the_appendix_defines_it() {
     let out = tempfile::tempdir().unwrap();
     // Model folders in the params are relative to the repository root.
     std::env::set_current_dir(root()).unwrap();
-    run(
-        &graph,
-        &RunOptions {
-            out_dir: out.path().to_path_buf(),
-            ..RunOptions::default()
-        },
-    )
-    .unwrap();
+    common::run_into(&graph, out.path());
 
     // The class texts: the shipped ScanNet200 names in the default prompt, through the text
     // network, L2-normalised here.

@@ -21,6 +21,18 @@ pub fn run_core3d(args: &[&str]) -> (i32, String, String) {
 }
 
 /// The repository root.
+/// Runs a validated graph in-process, its outputs in `out`.
+pub fn run_into(graph: &core3d::Graph, out: &Path) -> core3d::RunReport {
+    core3d::run(
+        graph,
+        &core3d::RunOptions {
+            out_dir: out.to_path_buf(),
+            ..core3d::RunOptions::default()
+        },
+    )
+    .unwrap()
+}
+
 pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
