@@ -108,9 +108,13 @@ fn oracle_sr3d_accuracy_is_at_least_95_percent() {
     }
 }
 
+/// The oracle map (boxes only) of a scene description file.
+fn oracle_map_of(description: &Path) -> core3d_api::ObjectMap {
+    core3d::eval::sr3d::oracle_map(&read_scene_objects(description).unwrap())
+}
+
 fn shared_scene(name: &str) -> core3d_api::ObjectMap {
-    let description = sr3d().join(format!("scenes/{name}_scene_description_unaligned.json"));
-    core3d::eval::sr3d::oracle_map(&read_scene_objects(&description).unwrap())
+    oracle_map_of(&sr3d().join(format!("scenes/{name}_scene_description_unaligned.json")))
 }
 
 #[test]
@@ -128,7 +132,8 @@ fn the_oracle_maps_read_their_wall_directions() {
         ("scene0086_00", -39.0, -31.0),
     ];
     for (name, low, high) in expected {
-        let reading = core3d_operators::query::wall_boxes::read_wall_boxes(&shared_scene(name));
+        let map = shared_scene(name);
+        let reading = core3d_operators::query::wall_boxes::read_wall_boxes(&map);
         println!("{name}: {reading:?}");
         assert!(
             (low..=high).contains(&reading.yaw),
@@ -136,7 +141,7 @@ fn the_oracle_maps_read_their_wall_directions() {
             reading.yaw
         );
         assert_eq!(
-            core3d_operators::query::walls::wall_yaw_reading_boxes(&shared_scene(name)),
+            core3d_operators::query::walls::wall_yaw_reading_boxes(&map),
             reading.yaw
         );
     }
@@ -514,8 +519,7 @@ fn turned_synthetic_oracle_rooms_answer_like_the_axis_aligned_one() {
             let scenes = dir.path().join(format!("turned{yaw}"));
             turn_scene_descriptions(&dir.path().join("sr3d/scenes"), &scenes, yaw);
             let scene_file = std::fs::read_dir(&scenes).unwrap().next().unwrap().unwrap();
-            let map =
-                core3d::eval::sr3d::oracle_map(&read_scene_objects(&scene_file.path()).unwrap());
+            let map = oracle_map_of(&scene_file.path());
             let read = core3d_operators::query::walls::wall_yaw_reading_boxes(&map);
             assert!(
                 (read - yaw).abs() <= 3.0,
