@@ -2,6 +2,9 @@ use std::fmt;
 use std::path::PathBuf;
 
 /// A place in a graph file; line and column are 1-based, 0 when unknown.
+/// A problem found while checking a graph: where, the node at fault (if one), the message.
+pub(crate) type Problem = (Location, Option<String>, String);
+
 #[derive(Clone, Debug, Default, PartialEq, Eq, PartialOrd, Ord)]
 pub struct Location {
     pub line: u64,

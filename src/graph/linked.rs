@@ -2,7 +2,7 @@
 //! the leader's value when it does not set one, and a follower that sets a different value
 //! is rejected with a message naming both nodes, so the two cannot drift apart.
 
-use super::diagnostic::Location;
+use super::diagnostic::Problem;
 use super::spec::GraphSpec;
 use core3d_api::OperatorDescriptor;
 use serde_json::Value;
@@ -29,8 +29,6 @@ pub(super) struct Fill {
     pub param: &'static str,
     pub value: Value,
 }
-
-pub(super) type Problem = (Location, Option<String>, String);
 
 /// Numbers compare at the precision the operators read them (f32); other values as written.
 fn same(a: &Value, b: &Value) -> bool {
@@ -77,6 +75,15 @@ pub(super) fn resolve(
             continue;
         };
         let disagreeing = leaders.iter().find(|(_, value)| !same(value, first_value));
+        // "<leader kind> `<id>` has <leader param> <value>", as each message says it.
+        let has = |id: &str, value: &Value| {
+            format!(
+                "{} `{id}` has {} {}",
+                link.leader_kind,
+                link.leader_param,
+                shown(value)
+            )
+        };
         for (index, (node, descriptor)) in spec.nodes.iter().zip(descriptors).enumerate() {
             if !descriptor.is_some_and(|d| d.kind == link.follower_kind) {
                 continue;
@@ -86,16 +93,12 @@ pub(super) fn resolve(
                     node.location.clone(),
                     Some(node.id.clone()),
                     format!(
-                        "`{}` must follow the {} `{}`, but {} `{first_id}` has {} {} and {} `{other_id}` has {} {}; {}",
+                        "`{}` must follow the {} `{}`, but {} and {}; {}",
                         link.follower_param,
                         link.leader_kind,
                         link.leader_param,
-                        link.leader_kind,
-                        link.leader_param,
-                        shown(first_value),
-                        link.leader_kind,
-                        link.leader_param,
-                        shown(other_value),
+                        has(first_id, first_value),
+                        has(other_id, other_value),
                         link.why
                     ),
                 ));
@@ -111,13 +114,11 @@ pub(super) fn resolve(
                     set.location.clone(),
                     Some(node.id.clone()),
                     format!(
-                        "{} `{}` is {}, but {} `{first_id}` has {} {}; {}: leave `{}` out (it follows `{first_id}`) or set the same value",
+                        "{} `{}` is {}, but {}; {}: leave `{}` out (it follows `{first_id}`) or set the same value",
                         link.follower_param,
                         node.id,
                         shown(&set.value),
-                        link.leader_kind,
-                        link.leader_param,
-                        shown(first_value),
+                        has(first_id, first_value),
                         link.why,
                         link.follower_param,
                     ),

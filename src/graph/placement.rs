@@ -1,7 +1,7 @@
 //! Checks of `machine:` placements: every machine is declared (when the graph lists its
 //! `machines:`), names fit in a Zenoh key expression, and a graph is placed wholly or not at all.
 
-use super::diagnostic::Location;
+use super::diagnostic::{Location, Problem};
 use super::spec::{GraphSpec, NodeSpec};
 use core3d_api::OperatorDescriptor;
 
@@ -16,10 +16,7 @@ pub fn is_key_name(name: &str) -> bool {
 const KEY_NAME_RULE: &str = "use letters, digits, `_`, `-` or `.`";
 
 /// Every placement problem, as (where, node, message).
-pub(crate) fn check(
-    spec: &GraphSpec,
-    descriptors: &[Option<&OperatorDescriptor>],
-) -> Vec<(Location, Option<String>, String)> {
+pub(crate) fn check(spec: &GraphSpec, descriptors: &[Option<&OperatorDescriptor>]) -> Vec<Problem> {
     let mut problems = Vec::new();
     for machine in &spec.machines {
         if !is_key_name(machine) {
