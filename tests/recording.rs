@@ -98,17 +98,14 @@ fn recorded() -> &'static Recorded {
         let recorded = Recorded {
             dir: tempfile::tempdir().unwrap(),
         };
-        run_ok(&[
-            "run",
-            "graphs/geometric.yaml",
-            "-q",
-            "--out",
-            recorded.out().to_str().unwrap(),
-            "--record",
-            recorded.mcap().to_str().unwrap(),
-            "--snapshot-every",
-            "2",
-        ]);
+        let mcap = recorded.mcap();
+        let args = quiet_run(
+            Path::new("graphs/geometric.yaml"),
+            None,
+            &recorded.out(),
+            &["--record", mcap.to_str().unwrap(), "--snapshot-every", "2"],
+        );
+        run_ok(&strings(&args));
         recorded
     })
 }
