@@ -298,11 +298,7 @@ fn ctrl_c_on_the_consumer_stops_the_producer_naming_it() {
     let producer = start("a", "--listen");
     let consumer = start("b", "--connect");
     std::thread::sleep(Duration::from_secs(3));
-    let interrupted = std::process::Command::new("kill")
-        .args(["-INT", &consumer.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(interrupted.success());
+    distributed_support::interrupt(&consumer);
     let (b, b_err, _) = finish(consumer, Duration::from_secs(10));
     let (a, a_err, took) = finish(producer, Duration::from_secs(5));
     assert_eq!(b, Some(130), "consumer: {b_err}");

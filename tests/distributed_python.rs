@@ -5,7 +5,7 @@
 mod distributed_support;
 
 use distributed_support::{
-    assert_gave_up_waiting_for, core3d, finish, free_port, python, python_process, root,
+    assert_gave_up_waiting_for, core3d, finish, free_port, interrupt, python, python_process, root,
 };
 use std::path::Path;
 use std::process::Child;
@@ -183,14 +183,6 @@ fn killing_the_python_process_stops_core3d_naming_it() {
         "{stderr}"
     );
     assert!(took < Duration::from_secs(10), "{took:?}");
-}
-
-fn interrupt(child: &Child) {
-    let sent = std::process::Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(sent.success());
 }
 
 #[test]

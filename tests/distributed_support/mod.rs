@@ -73,6 +73,15 @@ pub fn assert_gave_up_waiting_for(child: Child, graph: &str, machine: &str, limi
 
 /// The project venv's Python with `core3d_operator` and `zenoh` importable; the test fails
 /// (never skips) when `scripts/setup` has not provisioned them.
+/// Sends SIGINT (what Ctrl-C sends) to `child`.
+pub fn interrupt(child: &Child) {
+    let sent = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+}
+
 pub fn python() -> PathBuf {
     let python = std::env::var_os("CORE3D_PYTHON")
         .map(PathBuf::from)
