@@ -5,7 +5,6 @@ mod support;
 
 use core3d_models::clip::{ClipImageEncoder, ClipTextEncoder};
 use core3d_models::{Manifest, SessionConfig};
-use std::process::Command;
 use support::*;
 
 /// A copy of clip-tiny whose networks take exactly 4 rows, manifest and checksums to match.
@@ -24,15 +23,7 @@ for name in ['image.onnx', 'text.onnx']:
     text = re.sub(r'(path: %s\s+sha256: )[0-9a-f]+' % re.escape(name), r'\g<1>' + digest, text)
 open(f'{d}/model.yaml', 'w').write(text.replace('shape: [N, ', 'shape: [4, '))
 "#;
-    let output = Command::new(python())
-        .args(["-c", script, dir.path().to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
+    run_python_script(script, &[dir.path().to_str().unwrap()], "");
     dir
 }
 

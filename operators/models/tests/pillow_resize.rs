@@ -11,7 +11,6 @@ mod support;
 
 use core3d_models::clip::crops::preprocess_into;
 use core3d_models::sam::preprocess::{preprocess, resized_shape};
-use std::process::Command;
 use support::*;
 
 const MEAN: [f32; 3] = [0.481_454_66, 0.457_827_5, 0.408_210_73];
@@ -26,18 +25,8 @@ fn replica_frame() -> image::RgbImage {
 /// Runs a Python `script` with `args` in the project venv (Pillow from scripts/setup) and
 /// reads the JSON it prints.
 fn run_pillow<T: serde::de::DeserializeOwned>(script: &str, args: &[&str]) -> T {
-    let output = Command::new(python())
-        .arg("-c")
-        .arg(script)
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        output.status.success(),
-        "{} (Pillow comes from scripts/setup)",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    serde_json::from_slice(&output.stdout).unwrap()
+    let printed = run_python_script(script, args, " (Pillow comes from scripts/setup)");
+    serde_json::from_slice(&printed).unwrap()
 }
 
 #[test]

@@ -30,6 +30,23 @@ pub fn python() -> PathBuf {
     python
 }
 
+/// Runs a Python `script` with `args` in the venv and returns what it printed; a failure
+/// shows its stderr followed by `hint`.
+pub fn run_python_script(script: &str, args: &[&str], hint: &str) -> Vec<u8> {
+    let output = Command::new(python())
+        .arg("-c")
+        .arg(script)
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}{hint}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    output.stdout
+}
+
 /// Runs `network` (an ONNX file) in onnxruntime-python on one input tensor, returns the first
 /// output as f32.
 pub fn reference_run(
