@@ -68,6 +68,16 @@ impl Default for MaxTokens {
 }
 
 impl MaxTokens {
+    /// Each budget with its param name, for the checks that walk them: kept beside `of`, so
+    /// that a new kind of reply is added to both.
+    pub fn named(&self) -> [(&'static str, u32); 3] {
+        [
+            ("parse", self.of(ReplyKind::Parse)),
+            ("index", self.of(ReplyKind::Index)),
+            ("yes_no", self.of(ReplyKind::YesNo)),
+        ]
+    }
+
     pub fn of(&self, kind: ReplyKind) -> u32 {
         match kind {
             ReplyKind::Parse => self.parse,

@@ -108,12 +108,7 @@ impl ResolverConfig {
         }
         // A budget of 0 tokens asks for no reply at all (or, on some servers, for no limit).
         for (param, chat) in [("llm", &self.llm), ("vlm", &self.vlm)] {
-            let budgets = chat.max_tokens;
-            for (field, value) in [
-                ("parse", budgets.parse),
-                ("index", budgets.index),
-                ("yes_no", budgets.yes_no),
-            ] {
+            for (field, value) in chat.max_tokens.named() {
                 if value == 0 {
                     problems.push((
                         param,
