@@ -73,26 +73,39 @@ fn assert_same_map(single: &Path, split: &Path) {
 
 const FAST: &[&str] = &["--set", "masks.stride=8"];
 
-#[test]
-fn two_processes_write_the_single_process_map() {
+/// Runs `graph` in one process and split over a `mapper` and a `sensor` process (each with
+/// `FAST` and its own extra arguments) and asserts both succeed and the mapper wrote the
+/// single-process map; the folder holds `single`, `mapper` and `sensor`.
+fn assert_split_writes_single_map(
+    graph: &str,
+    mapper_extra: &[&str],
+    sensor_extra: &[&str],
+) -> tempfile::TempDir {
     let dir = tempfile::tempdir().unwrap();
     let (single, mapper, sensor) = (
         dir.path().join("single"),
         dir.path().join("mapper"),
         dir.path().join("sensor"),
     );
-    single_process("graphs/distributed-2.yaml", &single, FAST);
-    let ((m, m_err), (s, s_err)) = run_pair(
-        "graphs/distributed-2.yaml",
-        ("mapper", &mapper),
-        ("sensor", &sensor),
-        FAST,
+    single_process(graph, &single, FAST);
+    let mapper_args = [FAST, mapper_extra].concat();
+    let sensor_args = [FAST, sensor_extra].concat();
+    let ((m, m_err), (s, s_err)) = run_pair_each(
+        graph,
+        ("mapper", &mapper, &mapper_args),
+        ("sensor", &sensor, &sensor_args),
     );
     assert_eq!(m, Some(0), "mapper: {m_err}");
     assert_eq!(s, Some(0), "sensor: {s_err}");
     assert_same_map(&single, &mapper);
+    dir
+}
+
+#[test]
+fn two_processes_write_the_single_process_map() {
+    let dir = assert_split_writes_single_map("graphs/distributed-2.yaml", &[], &[]);
     assert!(
-        !sensor.join("map.c3d").exists(),
+        !dir.path().join("sensor/map.c3d").exists(),
         "only the map writer's machine writes the map"
     );
 }
@@ -103,43 +116,16 @@ fn two_processes_write_the_single_process_map() {
 /// loses or reorders a message: the map is the single-process one.
 #[test]
 fn sides_with_different_capacities_write_the_single_process_map() {
-    let dir = tempfile::tempdir().unwrap();
-    let (single, mapper, sensor) = (
-        dir.path().join("single"),
-        dir.path().join("mapper"),
-        dir.path().join("sensor"),
-    );
-    single_process("graphs/distributed-2.yaml", &single, FAST);
-    let mapper_args = [FAST, &["--capacity", "1"][..]].concat();
-    let sensor_args = [FAST, &["--capacity", "8"][..]].concat();
-    let ((m, m_err), (s, s_err)) = run_pair_each(
+    assert_split_writes_single_map(
         "graphs/distributed-2.yaml",
-        ("mapper", &mapper, &mapper_args),
-        ("sensor", &sensor, &sensor_args),
+        &["--capacity", "1"],
+        &["--capacity", "8"],
     );
-    assert_eq!(m, Some(0), "mapper: {m_err}");
-    assert_eq!(s, Some(0), "sensor: {s_err}");
-    assert_same_map(&single, &mapper);
 }
 
 #[test]
 fn workers_on_two_machines_write_the_single_process_map() {
-    let dir = tempfile::tempdir().unwrap();
-    let (single, mapper, sensor) = (
-        dir.path().join("single"),
-        dir.path().join("mapper"),
-        dir.path().join("sensor"),
-    );
-    single_process("graphs/distributed-replicas.yaml", &single, FAST);
-    let ((m, m_err), (s, s_err)) = run_pair(
-        "graphs/distributed-replicas.yaml",
-        ("mapper", &mapper),
-        ("sensor", &sensor),
-        FAST,
-    );
-    assert_eq!(m, Some(0), "mapper: {m_err}");
-    assert_eq!(s, Some(0), "sensor: {s_err}");
-    assert_same_map(&single, &mapper);
+    assert_split_writes_single_map("graphs/distributed-replicas.yaml", &[], &[]);
 }
 
 /// `replicas: {a: 2, b: 1}` with the spread node's producer and consumer on `a`: `b` hosts

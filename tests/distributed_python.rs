@@ -157,19 +157,31 @@ fn endless_graph(dir: &Path) -> String {
     path.to_str().unwrap().to_string()
 }
 
-#[test]
-fn killing_the_python_process_stops_core3d_naming_it() {
-    let dir = tempfile::tempdir().unwrap();
-    let relay = script(dir.path(), "relay.py", RELAY);
-    let graph = endless_graph(dir.path());
+/// The endless graph with core3d as machine `a` (started first) and the Python script `body`
+/// (written to `dir/name`) as the relay on `py`: (core3d, python).
+fn start_relay_run(dir: &Path, name: &str, body: &str) -> (Child, Child) {
+    let relay = script(dir, name, body);
+    let graph = endless_graph(dir);
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let core = start_core3d(&graph, "a", &endpoint, &dir.path().join("a"), &[]);
-    let mut py = start_python(&relay, &graph, "relay", &endpoint);
+    let core = start_core3d(&graph, "a", &endpoint, &dir.join("a"), &[]);
+    let py = start_python(&relay, &graph, "relay", &endpoint);
+    (core, py)
+}
+
+/// Four seconds into the run, the relay still runs.
+fn assert_relay_runs_after_4s(py: &mut Child) {
     std::thread::sleep(Duration::from_secs(4));
     assert!(
         py.try_wait().unwrap().is_none(),
         "the relay ended on its own"
     );
+}
+
+#[test]
+fn killing_the_python_process_stops_core3d_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let (core, mut py) = start_relay_run(dir.path(), "relay.py", RELAY);
+    assert_relay_runs_after_4s(&mut py);
     py.kill().unwrap();
     let _ = py.wait();
     let (code, stderr, took) = finish(core, Duration::from_secs(10));
@@ -188,16 +200,8 @@ fn killing_the_python_process_stops_core3d_naming_it() {
 #[test]
 fn ctrl_c_on_the_python_process_stops_core3d_with_130_naming_it() {
     let dir = tempfile::tempdir().unwrap();
-    let relay = script(dir.path(), "relay.py", RELAY);
-    let graph = endless_graph(dir.path());
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let core = start_core3d(&graph, "a", &endpoint, &dir.path().join("a"), &[]);
-    let mut py = start_python(&relay, &graph, "relay", &endpoint);
-    std::thread::sleep(Duration::from_secs(4));
-    assert!(
-        py.try_wait().unwrap().is_none(),
-        "the relay ended on its own"
-    );
+    let (core, mut py) = start_relay_run(dir.path(), "relay.py", RELAY);
+    assert_relay_runs_after_4s(&mut py);
     interrupt(&py);
     let (py_code, py_err, _) = finish(py, Duration::from_secs(10));
     let (code, stderr, _) = finish(core, Duration::from_secs(10));
@@ -254,11 +258,7 @@ main(relay)
 #[test]
 fn a_message_claiming_100_gb_is_rejected_naming_the_key_and_the_machine() {
     let dir = tempfile::tempdir().unwrap();
-    let hostile = script(dir.path(), "hostile.py", CLAIMS_100_GB);
-    let graph = endless_graph(dir.path());
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let core = start_core3d(&graph, "a", &endpoint, &dir.path().join("a"), &[]);
-    let py = start_python(&hostile, &graph, "relay", &endpoint);
+    let (core, py) = start_relay_run(dir.path(), "hostile.py", CLAIMS_100_GB);
     let (code, stderr, _) = finish(core, Duration::from_secs(30));
     let _ = finish(py, Duration::from_secs(10));
     assert!(code.is_some(), "core3d ran on for 30 s: {stderr}");
@@ -279,11 +279,7 @@ fn a_message_claiming_100_gb_is_rejected_naming_the_key_and_the_machine() {
 #[test]
 fn killing_core3d_stops_the_python_process_naming_it() {
     let dir = tempfile::tempdir().unwrap();
-    let relay = script(dir.path(), "relay.py", RELAY);
-    let graph = endless_graph(dir.path());
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let mut core = start_core3d(&graph, "a", &endpoint, &dir.path().join("a"), &[]);
-    let py = start_python(&relay, &graph, "relay", &endpoint);
+    let (mut core, py) = start_relay_run(dir.path(), "relay.py", RELAY);
     std::thread::sleep(Duration::from_secs(4));
     core.kill().unwrap();
     let _ = core.wait();
