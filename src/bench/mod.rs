@@ -41,7 +41,7 @@ pub fn run_named(which: &str, frames: u64) -> Result<String> {
     match which {
         "pipeline" => report.push_str(&pipeline(frames)?),
         "merger" => report.push_str(&merger_scaling()),
-        "record" => report.push_str(&record::record_overhead(5)?),
+        "record" => report.push_str(&record::record_overhead()?),
         "embed" => report.push_str(&embed::embed()?),
         "backproject" => report.push_str(&backproject::run()?),
         "masks" => report.push_str(&masks::run()?),
@@ -51,7 +51,7 @@ pub fn run_named(which: &str, frames: u64) -> Result<String> {
             report.push('\n');
             report.push_str(&merger_scaling());
             report.push('\n');
-            report.push_str(&record::record_overhead(5)?);
+            report.push_str(&record::record_overhead()?);
         }
         other => bail!(
             "unknown benchmark `{other}`; choose pipeline, merger, backproject, record, embed, masks, zenoh or all"

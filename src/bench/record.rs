@@ -2,8 +2,9 @@
 //! frames, run alternately without a recording and with a recording of every edge: the core3d
 //! channels alone (`--no-foxglove`), and with the Foxglove channels beside them, in zstd chunks
 //! (the default) and in LZ4 chunks, and the core3d channels with the recorder threads at the
-//! graph's priority rather than 10 nice steps down; `repeats` times each, the median wall times and their ratios to the baseline,
-//! the process's CPU time and the recorder's per step. The bundled sample has 4 frames, so the
+//! graph's priority rather than 10 nice steps down; `BUNDLED_REPEATS` times each, the median
+//! wall times and their ratios to the baseline, the process's CPU time, the recorder's per step
+//! and how long each run goes on after its graph's end. The bundled sample has 4 frames, so the
 //! recorder's start and the compression of its last chunk, which no frame overlaps, weigh
 //! heavily there; the same graph then runs on a synthetic recording of `LONG_FRAMES` frames at
 //! Replica's 1200x680, where they weigh as in a real recording (core3d channels alone, with
@@ -74,9 +75,11 @@ const VARIANTS: [Variant; 4] = [
     },
 ];
 
-/// One run: its wall time, the process's CPU time, its frames and what the recorder did.
+/// One run: its wall time, how much of it came after the graph's end (the recorder catching
+/// up), the process's CPU time, its frames and what the recorder did.
 struct Timed {
     wall: Duration,
+    tail: Duration,
     cpu: Duration,
     frames: u64,
     recording: Option<RecordingSummary>,
@@ -123,9 +126,11 @@ fn timed_run(graph: &crate::Graph, out: &Path, record: Option<(&Path, &Variant)>
     };
     let report = run(graph, &options)?;
     drop(options);
+    let graph_done = Instant::now();
     let recording = recording.map(|r| r.finish()).transpose()?;
     Ok(Timed {
         wall: started.elapsed(),
+        tail: graph_done.elapsed(),
         cpu: process_cpu_time().saturating_sub(cpu),
         frames: report.frames,
         recording,
@@ -145,14 +150,16 @@ fn per_frame_ms(total: Duration, runs: usize, frames: u64) -> f64 {
     total.as_secs_f64() * 1e3 / (runs as f64 * frames.max(1) as f64)
 }
 
-/// The recorder's time per frame, averaged over a variant's runs.
-fn recorder_line(summaries: &[RecordingSummary], frames: u64) -> String {
+/// The recorder's time per frame, averaged over a variant's runs, and how long a run went on
+/// after its graph's end (`tails`, one per run).
+fn recorder_line(summaries: &[RecordingSummary], tails: &[Duration], frames: u64) -> String {
     let runs = summaries.len();
+    let tail_ms = tails.iter().sum::<Duration>().as_secs_f64() * 1e3 / tails.len().max(1) as f64;
     let sum = |f: fn(&RecordingSummary) -> Duration| -> f64 {
         per_frame_ms(summaries.iter().map(f).sum(), runs, frames)
     };
     format!(
-        "recorder per frame: encode {:.1} ms, foxglove {:.1} ms, write (compress + CRC + file) {:.1} ms, finish {:.1} ms; CPU: encoder thread {:.1} ms, writer thread {:.1} ms",
+        "recorder per frame: encode {:.1} ms, foxglove {:.1} ms, write (compress + CRC + file) {:.1} ms, finish {:.1} ms; CPU: encoder thread {:.1} ms, writer thread {:.1} ms; after the graph's end {tail_ms:.0} ms a run",
         sum(|s| s.times.encode),
         sum(|s| s.times.foxglove),
         sum(|s| s.times.write),
@@ -179,24 +186,27 @@ const LONG_VARIANTS: [Variant; 3] = [
 /// they are in a real recording.
 const LONG_FRAMES: u32 = 60;
 const LONG_REPEATS: usize = 3;
+/// Repeats of the bundled run: each takes half a second, so its median needs more of them to
+/// settle (at 5 the variants' order changed from one bench run to the next).
+const BUNDLED_REPEATS: usize = 15;
 
-pub fn record_overhead(repeats: usize) -> Result<String> {
+pub fn record_overhead() -> Result<String> {
     let spec = parse_graph_file(Path::new(GRAPH))
         .with_context(|| format!("run the record benchmark from the repository root ({GRAPH})"))?;
     let scratch: PathBuf =
         std::env::temp_dir().join(format!("core3d-bench-record-{}", std::process::id()));
     std::fs::create_dir_all(&scratch)?;
-    let result = measure_both(&spec, &scratch, repeats);
+    let result = measure_both(&spec, &scratch);
     let _ = std::fs::remove_dir_all(&scratch);
     result
 }
 
-fn measure_both(spec: &GraphSpec, scratch: &Path, repeats: usize) -> Result<String> {
+fn measure_both(spec: &GraphSpec, scratch: &Path) -> Result<String> {
     let mut text = measure(
         &format!("{GRAPH} on its bundled frames"),
         spec,
         &scratch.join("bundled"),
-        repeats,
+        BUNDLED_REPEATS,
         &VARIANTS,
     )?;
     let synth = scratch.join("synth");
@@ -251,6 +261,7 @@ fn measure(
     let mut recorded: Vec<Vec<Duration>> = variants.iter().map(|_| Vec::new()).collect();
     let mut recorded_cpu = vec![Duration::ZERO; variants.len()];
     let mut summaries: Vec<Vec<RecordingSummary>> = variants.iter().map(|_| Vec::new()).collect();
+    let mut tails: Vec<Vec<Duration>> = variants.iter().map(|_| Vec::new()).collect();
     let mut bytes = vec![0u64; variants.len()];
     let mut frames = 0;
     for repeat in 0..repeats {
@@ -268,6 +279,7 @@ fn measure(
             recorded[index].push(timed.wall);
             recorded_cpu[index] += timed.cpu;
             summaries[index].extend(timed.recording);
+            tails[index].push(timed.tail);
             bytes[index] = std::fs::metadata(&mcap).map_or(0, |m| m.len());
             let _ = std::fs::remove_file(&mcap);
         }
@@ -299,7 +311,11 @@ fn measure(
             bytes[index] as f64 / 1e6,
             per_frame_ms(recorded_cpu[index], repeats, frames)
         );
-        let _ = writeln!(text, "    {}", recorder_line(&summaries[index], frames));
+        let _ = writeln!(
+            text,
+            "    {}",
+            recorder_line(&summaries[index], &tails[index], frames)
+        );
     }
     // Every variant list starts with the target's two (`VARIANTS_TARGET`).
     let _ = writeln!(
