@@ -273,20 +273,29 @@ fn the_python_mcap_reader_reads_a_recording_and_its_foxglove_channels_decode() {
         .as_str()
         .unwrap();
     assert!(prefix.contains(&hex("core3d.Frame")), "{prefix}");
-    // The Foxglove messages hold what the frames and the map hold.
+    // The Foxglove messages hold what the frames and the map hold, the images at half the
+    // camera's resolution.
     let image = &topics["/frames/frames/image"]["first"];
     assert_eq!(
         (image["width"].as_u64(), image["height"].as_u64()),
-        (Some(1200), Some(680))
+        (Some(600), Some(340))
     );
     assert_eq!(image["encoding"], "rgb8");
-    assert_eq!(image["bytes"], 1200 * 680 * 3);
+    assert_eq!(image["bytes"], 600 * 340 * 3);
     let depth = &topics["/frames/frames/depth"]["first"];
     assert_eq!(depth["encoding"], "16UC1");
-    assert_eq!(depth["bytes"], 1200 * 680 * 2);
+    assert_eq!(depth["bytes"], 600 * 340 * 2);
+    let overlay = &topics["/masks/masks/overlay"]["first"];
+    assert_eq!(
+        (overlay["width"].as_u64(), overlay["height"].as_u64()),
+        (Some(600), Some(340))
+    );
+    assert_eq!(overlay["encoding"], "rgb8");
+    assert_eq!(overlay["bytes"], 600 * 340 * 3);
     let k = &topics["/frames/frames/calibration"]["first"]["K"];
-    assert_eq!(k[0], 600.0);
-    assert_eq!(k[2], 599.5);
+    // The bundled camera's fx 600 and cx 599.5, halved with the image.
+    assert_eq!(k[0], 300.0);
+    assert_eq!(k[2], 299.75);
     let pose = &topics["/frames/frames/pose"]["first"];
     assert_eq!(
         (pose["parent"].as_str(), pose["child"].as_str()),

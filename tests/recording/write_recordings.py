@@ -10,7 +10,7 @@ quaternions, depth in 1/5000 m) stamped at TUM-like epoch times, printed as JSON
 
 Raw colour (rgb8, bgr8) and png are written from the JPEG pixels as PIL decodes them, or, with
 `--pixels-from CORE3D.mcap`, from the decoded colour that a core3d recording of the same
-frames holds (`/frames/frames/image`): JPEG decoders differ by a few levels, and the map
+frames holds (the `core3d.Frame` envelopes of `/frames/frames`): JPEG decoders differ by a few levels, and the map
 comparison should test the recording's encoding, not two JPEG decoders.
 
 Frame i is stamped 1 s + i * 100 ms (depth); colour 3 ms later. The camera pose goes through a
@@ -76,16 +76,19 @@ def depth_bytes(raw, encoding, scale):
 
 
 def decoded_pixels(path):
-    """The colour of each frame as a core3d recording's foxglove.RawImage rgb8 channel holds it."""
+    """The colour of each frame as a core3d recording's frames hold it (the MessagePack envelope
+    of docs/messages.md, read with plain msgpack)."""
+    import msgpack
     from mcap.reader import make_reader
-    import foxglove_schemas_protobuf.RawImage_pb2 as raw_pb2
 
     images = []
     with open(path, "rb") as f:
-        for _, _, message in make_reader(f).iter_messages(topics=["/frames/frames/image"]):
-            image = raw_pb2.RawImage.FromString(message.data)
-            assert image.encoding == "rgb8", image.encoding
-            images.append(np.frombuffer(image.data, np.uint8).reshape(image.height, image.width, 3))
+        for _, _, message in make_reader(f).iter_messages(topics=["/frames/frames"]):
+            envelope = msgpack.unpackb(message.data, raw=False)
+            assert envelope["type"] == "core3d.Frame", envelope["type"]
+            frame = envelope["body"]
+            shape = (frame["height"], frame["width"], 3)
+            images.append(np.frombuffer(frame["rgb"], np.uint8).reshape(shape))
     return images
 
 

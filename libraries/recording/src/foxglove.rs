@@ -44,6 +44,31 @@ pub const SCENE_UPDATE: FoxgloveSchema = FoxgloveSchema {
 pub const WORLD_FRAME: &str = "world";
 pub const CAMERA_FRAME: &str = "camera";
 
+/// The images of the Foxglove channels (camera, depth, mask overlay) are at half the frame's
+/// resolution: its pixels at even x and y, odd sizes rounded up, with the calibration to
+/// match. A viewer shows a run as well at half size, and the full frames are in the core3d
+/// channels; a quarter of the pixels costs a quarter to build, write and compress, and at full
+/// size these images were a third of a recording's bytes and most of its compression time on
+/// the bundled Replica frames (`core3d bench record`).
+pub fn half_size(n: u32) -> u32 {
+    n.div_ceil(2)
+}
+
+/// The pixels at even x and y of a row-major image `width` pixels wide with `channels` values
+/// per pixel.
+pub fn even_pixels<T: Copy>(values: &[T], width: usize, channels: usize) -> Vec<T> {
+    let mut out = Vec::with_capacity(values.len() / 4 + channels * width);
+    if width == 0 || channels == 0 {
+        return out;
+    }
+    for row in values.chunks_exact(channels * width).step_by(2) {
+        for pixel in row.chunks_exact(channels).step_by(2) {
+            out.extend_from_slice(pixel);
+        }
+    }
+    out
+}
+
 /// One visualisation message: the topic suffix (after the edge's topic), its schema and bytes.
 pub struct VizMessage {
     pub suffix: &'static str,
@@ -112,19 +137,21 @@ pub fn rotation_quaternion(matrix: &[f64; 16]) -> [f64; 4] {
     [q.i, q.j, q.k, q.w]
 }
 
-/// The camera image, the depth image (16UC1, millimetres), the pose and the calibration of a
-/// frame.
+/// The camera image, the depth image (16UC1, millimetres), both at half resolution (see
+/// [`half_size`]), the pose and the calibration of those images.
 pub fn frame_messages(frame: &Frame, time_ns: u64) -> Vec<VizMessage> {
+    let width = frame.width as usize;
+    let (half_width, half_height) = (half_size(frame.width), half_size(frame.height));
     let mut messages = vec![VizMessage {
         suffix: "image",
         schema: RAW_IMAGE,
         data: raw_image(
             time_ns,
-            frame.width,
-            frame.height,
+            half_width,
+            half_height,
             "rgb8",
-            3 * frame.width,
-            &frame.rgb,
+            3 * half_width,
+            &even_pixels(&frame.rgb, width, 3),
         ),
     }];
     messages.push(VizMessage {
@@ -132,11 +159,11 @@ pub fn frame_messages(frame: &Frame, time_ns: u64) -> Vec<VizMessage> {
         schema: RAW_IMAGE,
         data: raw_image(
             time_ns,
-            frame.width,
-            frame.height,
+            half_width,
+            half_height,
             "16UC1",
-            2 * frame.width,
-            &depth_millimetres(&frame.depth_m.0),
+            2 * half_width,
+            &depth_millimetres(&even_pixels(&frame.depth_m.0, width, 1)),
         ),
     });
     let pose = &frame.camera_to_world;
@@ -151,21 +178,19 @@ pub fn frame_messages(frame: &Frame, time_ns: u64) -> Vec<VizMessage> {
         schema: FRAME_TRANSFORM,
         data: transform.bytes,
     });
+    // Half-resolution pixel (i, j) is full-resolution pixel (2i, 2j): the focal lengths and the
+    // principal point halve.
     let k = &frame.intrinsics;
+    let (fx, fy, cx, cy) = (k.fx / 2.0, k.fy / 2.0, k.cx / 2.0, k.cy / 2.0);
     let mut calibration = ProtoWriter::new();
     timestamp(&mut calibration, 1, time_ns);
-    calibration.fixed32(2, frame.width);
-    calibration.fixed32(3, frame.height);
+    calibration.fixed32(2, half_width);
+    calibration.fixed32(3, half_height);
     calibration.string(4, "plumb_bob");
     calibration.doubles(5, &[0.0; 5]);
-    calibration.doubles(6, &[k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0]);
+    calibration.doubles(6, &[fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0]);
     calibration.doubles(7, &[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]);
-    calibration.doubles(
-        8,
-        &[
-            k.fx, 0.0, k.cx, 0.0, 0.0, k.fy, k.cy, 0.0, 0.0, 0.0, 1.0, 0.0,
-        ],
-    );
+    calibration.doubles(8, &[fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0]);
     calibration.string(9, CAMERA_FRAME);
     messages.push(VizMessage {
         suffix: "calibration",
@@ -179,15 +204,13 @@ pub fn frame_messages(frame: &Frame, time_ns: u64) -> Vec<VizMessage> {
 /// endian: half the bytes of metres as f32 to write and compress, and a millimetre is finer
 /// than a viewer shows. No depth (0, negative, not finite) is 0; beyond 65.535 m saturates.
 pub fn depth_millimetres(depth_m: &[f32]) -> Vec<u8> {
-    let mut bytes = Vec::with_capacity(2 * depth_m.len());
-    for &d in depth_m {
-        let millimetres = if valid_depth(d) {
-            // `as` saturates: beyond 65.535 m is 65535.
-            (d * 1000.0).round() as u16
-        } else {
-            0
-        };
-        bytes.extend_from_slice(&millimetres.to_le_bytes());
+    let mut bytes = vec![0; 2 * depth_m.len()];
+    for (out, &d) in bytes.chunks_exact_mut(2).zip(depth_m) {
+        if valid_depth(d) {
+            // Rounds half up (depth is positive) without a call to `round`; `as` saturates:
+            // beyond 65.535 m is 65535.
+            out.copy_from_slice(&((d * 1000.0 + 0.5) as u16).to_le_bytes());
+        }
     }
     bytes
 }
@@ -210,33 +233,39 @@ pub fn object_color(id: u32) -> [u8; 3] {
     [r, g, b].map(|v| ((v + m) * 255.0).round() as u8)
 }
 
-/// The frame with each mask tinted in its own colour, half transparent.
+/// The masks tinted over the camera image, at half its resolution (see [`half_size`]): the
+/// full-resolution overlay's pixels at even x and y.
 pub fn mask_overlay(masks: &MaskSet, time_ns: u64) -> VizMessage {
     let frame = &masks.frame;
-    let mut rgb = frame.rgb.clone();
+    let (width, height) = (frame.width as usize, frame.height as usize);
+    let half_width = half_size(frame.width) as usize;
+    let mut rgb = even_pixels(&frame.rgb, width, 3);
     for (index, mask) in masks.masks.iter().enumerate() {
         let color = object_color(index as u32);
-        let (box_width, bbox) = (mask.bbox.width() as usize, mask.bbox);
-        // Walk the mask's bits directly: bit i is pixel (x0 + i % w, y0 + i / w).
-        for (byte_index, &byte) in mask.bits.iter().enumerate() {
-            if byte == 0 {
-                continue;
+        let bbox = mask.bbox;
+        let (box_width, x0, y0) = (bbox.width() as usize, bbox.x0 as usize, bbox.y0 as usize);
+        // Bit i of a mask is pixel (x0 + i % box_width, y0 + i / box_width): walk its even
+        // rows and columns.
+        for row in (y0 % 2..bbox.height() as usize).step_by(2) {
+            let y = y0 + row;
+            if y >= height {
+                break;
             }
-            for bit in 0..8 {
-                if byte & (1 << bit) == 0 {
-                    continue;
+            for column in (x0 % 2..box_width).step_by(2) {
+                let x = x0 + column;
+                if x >= width {
+                    break;
                 }
-                let cell = byte_index * 8 + bit;
-                let (x, y) = (
-                    bbox.x0 as usize + cell % box_width,
-                    bbox.y0 as usize + cell / box_width,
-                );
-                if x >= frame.width as usize || y >= frame.height as usize {
-                    continue;
-                }
-                let offset = 3 * (y * frame.width as usize + x);
-                for (channel, tint) in rgb[offset..offset + 3].iter_mut().zip(color) {
-                    *channel = ((*channel as u16 + tint as u16) / 2) as u8;
+                let bit = row * box_width + column;
+                let set = mask
+                    .bits
+                    .get(bit / 8)
+                    .is_some_and(|byte| byte & (1 << (bit % 8)) != 0);
+                let offset = 3 * ((y / 2) * half_width + x / 2);
+                if let (true, Some(pixel)) = (set, rgb.get_mut(offset..offset + 3)) {
+                    for (channel, tint) in pixel.iter_mut().zip(color) {
+                        *channel = ((*channel as u16 + tint as u16) / 2) as u8;
+                    }
                 }
             }
         }
@@ -246,10 +275,10 @@ pub fn mask_overlay(masks: &MaskSet, time_ns: u64) -> VizMessage {
         schema: RAW_IMAGE,
         data: raw_image(
             time_ns,
-            frame.width,
-            frame.height,
+            half_width as u32,
+            half_size(frame.height),
             "rgb8",
-            3 * frame.width,
+            3 * half_width as u32,
             &rgb,
         ),
     }
@@ -408,39 +437,103 @@ mod tests {
         assert_eq!(values, vec![1235, 0, 0, 0, 65535, 0]);
     }
 
-    #[test]
-    fn overlay_tints_exactly_the_mask_pixels() {
-        use core3d_api::{F32Array, Frame, Intrinsics, Mask, MaskSet};
-        let frame = Frame {
+    /// 3 x 3 pixels: pixel p = y * 3 + x has colour (10 p, 0, 0) and depth p + 0.5 m.
+    fn three_by_three() -> core3d_api::Frame {
+        use core3d_api::{F32Array, Frame, Intrinsics};
+        Frame {
             index: 0,
             timestamp_s: 0.0,
             width: 3,
-            height: 2,
-            rgb: vec![0; 18],
-            depth_m: F32Array(vec![1.0; 6]),
+            height: 3,
+            rgb: (0..9u8).flat_map(|p| [10 * p, 0, 0]).collect(),
+            depth_m: F32Array((0..9).map(|p| p as f32 + 0.5).collect()),
             camera_to_world: [
                 1.0, 0., 0., 0., 0., 1., 0., 0., 0., 0., 1., 0., 0., 0., 0., 1.,
             ],
             intrinsics: Intrinsics {
-                fx: 1.0,
-                fy: 1.0,
+                fx: 4.0,
+                fy: 6.0,
                 cx: 1.0,
-                cy: 1.0,
+                cy: 1.5,
             },
             source: String::new(),
+        }
+    }
+
+    fn field<'a>(
+        fields: &[(u32, crate::protobuf::ProtoValue<'a>)],
+        number: u32,
+    ) -> crate::protobuf::ProtoValue<'a> {
+        fields.iter().find(|(f, _)| *f == number).unwrap().1
+    }
+
+    #[test]
+    fn even_pixels_keep_every_other_row_and_column_rounding_odd_sizes_up() {
+        // 3 x 2, two values a pixel: pixels 0 and 2 of row 0.
+        let values: Vec<u8> = (0..12).collect();
+        assert_eq!(even_pixels(&values, 3, 2), vec![0, 1, 4, 5]);
+        // 2 x 3, one value a pixel: rows 0 and 2, column 0.
+        assert_eq!(even_pixels(&[1, 2, 3, 4, 5, 6], 2, 1), vec![1, 5]);
+        assert!(even_pixels::<u8>(&[], 0, 3).is_empty());
+        assert_eq!((half_size(3), half_size(4), half_size(0)), (2, 2, 0));
+    }
+
+    #[test]
+    fn the_frame_images_are_at_half_resolution_with_the_calibration_halved() {
+        let messages = frame_messages(&three_by_three(), 0);
+        let by_suffix = |suffix| {
+            let message = messages.iter().find(|m| m.suffix == suffix).unwrap();
+            crate::protobuf::read_fields(&message.data).unwrap()
         };
-        let mask = Mask::from_pixels(&[(1, 0), (2, 1)], 1.0, 0).unwrap();
+        let image = by_suffix("image");
+        // Pixels 0, 2, 6 and 8.
+        assert_eq!(
+            field(&image, 6).as_bytes(),
+            &[0, 0, 0, 20, 0, 0, 60, 0, 0, 80, 0, 0][..]
+        );
+        assert_eq!([2, 3, 5].map(|f| field(&image, f).as_u64()), [2, 2, 6]);
+        let depth = by_suffix("depth");
+        // 0.5, 2.5, 6.5 and 8.5 m in millimetres, little endian u16.
+        let millimetres: Vec<u16> = field(&depth, 6)
+            .as_bytes()
+            .chunks_exact(2)
+            .map(|b| u16::from_le_bytes([b[0], b[1]]))
+            .collect();
+        assert_eq!(millimetres, vec![500, 2500, 6500, 8500]);
+        assert_eq!([2, 3, 5].map(|f| field(&depth, f).as_u64()), [2, 2, 4]);
+        let calibration = by_suffix("calibration");
+        assert_eq!([2, 3].map(|f| field(&calibration, f).as_u64()), [2, 2]);
+        assert_eq!(
+            field(&calibration, 6).as_doubles(),
+            vec![2.0, 0.0, 0.5, 0.0, 3.0, 0.75, 0.0, 0.0, 1.0]
+        );
+        assert_eq!(
+            field(&calibration, 8).as_doubles(),
+            vec![2.0, 0.0, 0.5, 0.0, 0.0, 3.0, 0.75, 0.0, 0.0, 0.0, 1.0, 0.0]
+        );
+    }
+
+    #[test]
+    fn the_overlay_is_the_tinted_image_at_its_even_pixels() {
+        use core3d_api::{Mask, MaskSet};
+        let frame = three_by_three();
+        let mask = Mask::from_pixels(&[(0, 0), (2, 0), (1, 1), (2, 2)], 1.0, 0).unwrap();
         let set = MaskSet {
             frame: std::sync::Arc::new(frame),
             masks: vec![mask],
         };
         let overlay = mask_overlay(&set, 0);
         let fields = crate::protobuf::read_fields(&overlay.data).unwrap();
-        let pixels = fields.iter().find(|(f, _)| *f == 6).unwrap().1.as_bytes();
-        // Colour 0 is (242, 61, 61); halfway from black: (121, 30, 30) at (1,0) and (2,1) only.
-        let tinted: Vec<usize> = (0..6).filter(|p| pixels[3 * p] != 0).collect();
-        assert_eq!(tinted, [1, 5]);
-        assert_eq!(&pixels[3..6], &[121, 30, 30]);
+        let pixels = field(&fields, 6).as_bytes();
+        // 2 x 2: pixels 0, 2, 6 and 8 of the frame. Colour 0 is (242, 61, 61), blended halfway:
+        // 0 -> 121, 20 -> 131, 80 -> 161; pixel 6 (60) is not in the mask, and (1, 1), an odd
+        // pixel, is not shown.
+        assert_eq!(
+            pixels,
+            &[121, 30, 30, 131, 30, 30, 60, 0, 0, 161, 30, 30][..]
+        );
+        // Width, height, step.
+        assert_eq!([2, 3, 5].map(|f| field(&fields, f).as_u64()), [2, 2, 6]);
     }
 
     #[test]

@@ -11,6 +11,7 @@ pub mod foxglove;
 pub mod frame_source;
 pub mod info;
 pub mod live;
+pub mod mcap_records;
 pub mod protobuf;
 pub mod reader;
 pub mod replay;

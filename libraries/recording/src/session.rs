@@ -1,12 +1,12 @@
 //! A recording session: edges hand their messages (as `Arc`s) to an encoder thread, which
-//! encodes them with the codec and builds the Foxglove channels, and that hands the bytes to a
-//! writer thread, which compresses and writes the MCAP file. The pipeline's own threads pay only
+//! encodes them with the codec straight into the open chunk and builds the Foxglove channels,
+//! and that hands full chunks to a writer thread, which compresses and writes the MCAP file. The pipeline's own threads pay only
 //! for a queue push; the two recorder threads share the rest, in the order the messages came,
 //! [`RECORDER_NICENESS`] steps below the graph's priority (so they use the graph's idle time).
 
 use crate::error::RecordingError;
 use crate::foxglove;
-use crate::writer::{ChunkCompression, McapRecorder};
+use crate::writer::{ChunkBuilder, ChunkCompression, McapFile, ToFile, TooMany};
 use core3d_api::{AnyMessage, Frame, MaskSet, MessageType};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -17,9 +17,9 @@ use std::time::{Duration, Instant};
 
 /// Messages waiting for the recorder thread; beyond this the producing edge waits.
 const QUEUE: usize = 64;
-/// Encoded messages waiting for the writer thread: each may be megabytes (a frame's envelope),
-/// so fewer; beyond this the encoder waits.
-const ENCODED_QUEUE: usize = 8;
+/// Full chunks (and definitions) waiting for the writer thread: each chunk is megabytes, so
+/// few; beyond this the encoder waits.
+const CHUNK_QUEUE: usize = 4;
 
 /// Receives what the recorder writes besides the file (the live view).
 pub trait Observer: Send {
@@ -162,11 +162,11 @@ impl RecordingSession {
         observer: Option<Box<dyn Observer>>,
     ) -> Result<(Self, RecordingHandle), RecordingError> {
         let recorder = path
-            .map(|path| McapRecorder::create(path, compression))
+            .map(|path| McapFile::create(path, compression))
             .transpose()?;
         let spawn_error = |e| RecordingError::io(path.unwrap_or(Path::new("recording")), e);
         let (sender, receiver) = sync_channel(QUEUE);
-        let (encoded_sender, encoded_receiver) = sync_channel(ENCODED_QUEUE);
+        let (encoded_sender, encoded_receiver) = sync_channel(CHUNK_QUEUE);
         let (recycle, recycled) = channel();
         let writer = recorder
             .map(|recorder| {
@@ -189,7 +189,7 @@ impl RecordingSession {
                 encode_loop(
                     receiver,
                     encoded_sender,
-                    BufferPool::new(recycled),
+                    recycled,
                     thread_edges,
                     file,
                     foxglove,
@@ -285,85 +285,13 @@ pub fn seconds_to_ns(seconds: f64) -> u64 {
     }
 }
 
-/// Envelope buffers that the writer thread hands back, for the encoder's next envelopes: a
-/// recording encodes megabytes a frame, and fresh memory each time costs a page fault (and a
-/// page cleared) every 4 KB. On the 60-frame synthetic run of `core3d bench record` the pool
-/// saved about 12,000 of the 80,000 page faults that recording adds.
-struct BufferPool {
-    returned: Receiver<Vec<u8>>,
-    spare: Vec<Vec<u8>>,
-    /// The largest envelope asked for so far: the spares hold at most twice that, so a run's
-    /// growing map snapshots do not leave a trail of old ones resident.
-    largest: usize,
-}
-
-impl BufferPool {
-    /// Spare buffers kept at most (the envelopes in flight are fewer).
-    const KEEP: usize = 8;
-
-    fn new(returned: Receiver<Vec<u8>>) -> Self {
-        Self {
-            returned,
-            spare: Vec::new(),
-            largest: 0,
-        }
-    }
-
-    /// The smallest spare buffer that holds `size` bytes, else a new one.
-    fn take(&mut self, size: usize) -> Vec<u8> {
-        self.largest = self.largest.max(size);
-        self.spare.extend(self.returned.try_iter());
-        let fitting = self
-            .spare
-            .iter()
-            .enumerate()
-            .filter(|(_, buffer)| buffer.capacity() >= size)
-            .min_by_key(|(_, buffer)| buffer.capacity())
-            .map(|(index, _)| index);
-        let taken = match fitting {
-            Some(index) => self.spare.swap_remove(index),
-            None => Vec::with_capacity(size),
-        };
-        self.trim();
-        taken
-    }
-
-    /// Keeps the largest spares, at most [`BufferPool::KEEP`] of them and twice the largest
-    /// envelope in bytes: the next envelopes are as large as the last.
-    fn trim(&mut self) {
-        self.spare
-            .sort_unstable_by_key(|buffer| std::cmp::Reverse(buffer.capacity()));
-        let mut held = 0;
-        let budget = 2 * self.largest;
-        let keep = self
-            .spare
-            .iter()
-            .take(Self::KEEP)
-            .take_while(|buffer| {
-                held += buffer.capacity();
-                held <= budget
-            })
-            .count();
-        self.spare.truncate(keep);
-    }
-}
-
-/// What the encoder thread hands the writer thread: one message's envelope (when a file is
-/// written) and its Foxglove messages (when the file carries them), in the order they came.
-struct Encoded {
-    edge: usize,
-    spec: Edge,
-    time: u64,
-    envelope: Option<Vec<u8>>,
-    viz: Vec<foxglove::VizMessage>,
-}
-
-/// Encodes on its own thread (the envelope, the Foxglove images, the live view), so that the
-/// writer thread only compresses and writes: two cores share the recorder's work, in order.
+/// Encodes on its own thread (the envelopes straight into the open chunk, the Foxglove
+/// messages, the live view) and hands full chunks to the writer thread, which only compresses
+/// and writes: two cores share the recorder's work, in order.
 fn encode_loop(
     receiver: Receiver<Job>,
-    sender: SyncSender<Encoded>,
-    mut buffers: BufferPool,
+    sender: SyncSender<ToFile>,
+    recycled: Receiver<Vec<u8>>,
     edges: Arc<Mutex<Vec<Edge>>>,
     file: Option<PathBuf>,
     foxglove: bool,
@@ -381,6 +309,9 @@ fn encode_loop(
             .get(edge)
             .cloned()
     };
+    // With a file: its chunks, and its path for errors.
+    let mut chunks = file.map(|path| (ChunkBuilder::new(), path));
+    let too_many = |path: &Path, error: TooMany| RecordingError::content(path, error.to_string());
     for job in receiver {
         let (edge, seq, data) = match job {
             Job::Edge(edge) => {
@@ -398,92 +329,85 @@ fn encode_loop(
         };
         let time = clock.time_of(seq, &data);
         let started = Instant::now();
-        let envelope = match &file {
-            Some(path) => Some(
-                spec.message_type
-                    .encode_with(&data, &mut |size| buffers.take(size))
-                    .map_err(|e| RecordingError::content(path, format!("{}: {e}", spec.topic)))?,
-            ),
-            None => None,
-        };
+        if let Some((builder, path)) = chunks.as_mut() {
+            let message_type = spec.message_type;
+            let channel = builder
+                .core3d_channel(&spec.topic, message_type.name, message_type.version)
+                .map_err(|e| too_many(path, e))?;
+            builder
+                .message(channel, time, |out| {
+                    message_type.encode_into(&data, out).map(drop)
+                })
+                .map_err(|e| RecordingError::content(&*path, format!("{}: {e}", spec.topic)))?;
+        }
         times.encode += started.elapsed();
         let started = Instant::now();
-        let file_viz = foxglove && file.is_some();
-        let mut viz = Vec::new();
+        let file_viz = foxglove && chunks.is_some();
         if file_viz || observer.is_some() {
-            viz = foxglove::viz_messages(&data, time);
-            if let Some(observer) = observer.as_mut() {
-                for message in &viz {
-                    let topic = format!("{}/{}", spec.viz_topic, message.suffix);
+            for message in foxglove::viz_messages(&data, time) {
+                let topic = format!("{}/{}", spec.viz_topic, message.suffix);
+                if let Some(observer) = observer.as_mut() {
                     observer.foxglove(&topic, message.schema, time, &message.data);
                 }
-            }
-            if !file_viz {
-                viz.clear();
+                if let (true, Some((builder, path))) = (file_viz, chunks.as_mut()) {
+                    let channel = builder
+                        .foxglove_channel(&topic, message.schema)
+                        .map_err(|e| too_many(path, e))?;
+                    let appended: Result<(), std::convert::Infallible> =
+                        builder.message(channel, time, |out| {
+                            out.extend_from_slice(&message.data);
+                            Ok(())
+                        });
+                    let Ok(()) = appended;
+                }
             }
         }
         times.foxglove += started.elapsed();
-        if envelope.is_none() && viz.is_empty() {
-            continue;
+        if let Some((builder, _)) = chunks.as_mut() {
+            for records in recycled.try_iter() {
+                builder.reuse(records);
+            }
+            if send_output(builder, &sender).is_err() {
+                // The writer stopped on an error, which `finish` reports.
+                break;
+            }
         }
-        let encoded = Encoded {
-            edge,
-            spec,
-            time,
-            envelope,
-            viz,
-        };
-        if sender.send(encoded).is_err() {
-            // The writer stopped on an error, which `finish` reports.
-            break;
-        }
+    }
+    if let Some((builder, _)) = chunks.as_mut() {
+        builder.close_chunk();
+        // A stopped writer has reported its error.
+        let _ = send_output(builder, &sender);
     }
     times.cpu = thread_cpu_time();
     Ok(times)
 }
 
+/// Hands what the builder has queued to the writer thread; an error once that has stopped.
+fn send_output(builder: &mut ChunkBuilder, sender: &SyncSender<ToFile>) -> Result<(), ()> {
+    builder
+        .take_output()
+        .try_for_each(|item| sender.send(item).map_err(drop))
+}
+
 fn write_loop(
-    mut recorder: McapRecorder,
-    receiver: Receiver<Encoded>,
+    mut file: McapFile,
+    receiver: Receiver<ToFile>,
     recycle: Sender<Vec<u8>>,
 ) -> Result<RecordingSummary, RecordingError> {
     let mut summary = RecordingSummary::default();
-    let mut channel_of_edge: HashMap<usize, u16> = HashMap::new();
-    for message in receiver {
+    for item in receiver {
         let started = Instant::now();
-        if let Some(envelope) = message.envelope {
-            let channel = match channel_of_edge.get(&message.edge) {
-                Some(&channel) => channel,
-                None => {
-                    let spec = &message.spec;
-                    let channel = recorder.core3d_channel(
-                        &spec.topic,
-                        spec.message_type.name,
-                        spec.message_type.version,
-                    )?;
-                    channel_of_edge.insert(message.edge, channel);
-                    channel
-                }
-            };
-            recorder.write(channel, message.time, &envelope)?;
-            summary.messages += 1;
-            summary.bytes += envelope.len() as u64;
+        if let Some(records) = file.write(item)? {
             // The encoder may have stopped: then the buffer is simply freed.
-            let _ = recycle.send(envelope);
-        }
-        for viz in &message.viz {
-            let topic = format!("{}/{}", message.spec.viz_topic, viz.suffix);
-            let channel = recorder.foxglove_channel(&topic, viz.schema)?;
-            recorder.write(channel, message.time, &viz.data)?;
-            summary.messages += 1;
-            summary.bytes += viz.data.len() as u64;
+            let _ = recycle.send(records);
         }
         summary.times.write += started.elapsed();
     }
     let started = Instant::now();
-    recorder.finish()?;
+    file.finish()?;
     summary.times.finish = started.elapsed();
     summary.times.writer_cpu = thread_cpu_time();
+    (summary.messages, summary.bytes) = file.written();
     Ok(summary)
 }
 
@@ -508,55 +432,6 @@ mod tests {
         // Only that thread: the test's own thread keeps its nice value.
         let own = getpriority_process(Some(rustix::thread::gettid())).unwrap();
         assert_eq!(own, before);
-    }
-
-    #[test]
-    fn the_pool_gives_the_smallest_returned_buffer_that_fits() {
-        let (recycle, returned) = channel();
-        let mut pool = BufferPool::new(returned);
-        assert!(pool.take(600).capacity() >= 600);
-        for capacity in [1000, 200, 50] {
-            recycle.send(Vec::with_capacity(capacity)).unwrap();
-        }
-        let taken = pool.take(150);
-        assert!(
-            (200..1000).contains(&taken.capacity()),
-            "{}",
-            taken.capacity()
-        );
-        // Nothing returned fits: a new buffer; the others stay.
-        assert!(pool.take(5000).capacity() >= 5000);
-        assert_eq!(pool.spare.len(), 2);
-        assert!(pool.take(900).capacity() >= 1000);
-    }
-
-    #[test]
-    fn the_pool_keeps_only_its_largest_spares() {
-        let (recycle, returned) = channel();
-        let mut pool = BufferPool::new(returned);
-        for capacity in 1..=20 {
-            recycle.send(Vec::with_capacity(capacity)).unwrap();
-        }
-        let _ = pool.take(1 << 20);
-        assert_eq!(pool.spare.len(), BufferPool::KEEP);
-        let smallest = pool.spare.iter().map(Vec::capacity).min().unwrap();
-        assert!(smallest > 20 - BufferPool::KEEP, "{smallest}");
-    }
-
-    #[test]
-    fn the_pool_holds_at_most_twice_the_largest_envelope() {
-        let (recycle, returned) = channel();
-        let mut pool = BufferPool::new(returned);
-        let _ = pool.take(100);
-        // Three returned buffers of 80: only two fit in 2 x 100.
-        for _ in 0..3 {
-            recycle.send(Vec::with_capacity(80)).unwrap();
-        }
-        let taken = pool.take(10);
-        assert!(taken.capacity() >= 80);
-        let held: usize = pool.spare.iter().map(Vec::capacity).sum();
-        assert!(held <= 200, "{held}");
-        assert_eq!(pool.spare.len(), 2);
     }
 
     #[test]
@@ -599,9 +474,15 @@ mod tests {
         drop(session);
         let summary = handle.finish().unwrap();
         // The envelope and the four Foxglove messages of a frame (image, depth, pose,
-        // calibration): the envelope's rgb and f32 depth, the image's rgb, the 16-bit depth.
+        // calibration): the envelope's rgb and f32 depth, the half-size image's rgb and 16-bit
+        // depth, and under a kilobyte of fields and headers.
         assert_eq!(summary.messages, 5);
-        assert!(summary.bytes > (64 * 48 * (3 + 4 + 3 + 2)) as u64);
+        let pixels = (64 * 48 * (3 + 4) + 32 * 24 * (3 + 2)) as u64;
+        assert!(
+            (pixels..pixels + 1024).contains(&summary.bytes),
+            "{} bytes",
+            summary.bytes
+        );
         let times = &summary.times;
         for (step, time) in [
             ("encode", times.encode),

@@ -63,16 +63,15 @@ struct EnvelopeIn<T> {
 
 /// Encodes a message with its envelope.
 pub fn encode<T: Message>(message: &T) -> Result<Vec<u8>, CodecError> {
-    encode_with(message, &mut Vec::with_capacity)
+    let mut bytes = Vec::new();
+    encode_into(message, &mut bytes)?;
+    Ok(bytes)
 }
 
-/// Encodes a message with its envelope into the buffer that `buffer_for` gives for the
-/// envelope's exact size (it is cleared first): a caller that encodes many large messages
-/// hands back the buffers of earlier ones instead of touching fresh memory each time.
-pub fn encode_with<T: Message>(
-    message: &T,
-    buffer_for: &mut dyn FnMut(usize) -> Vec<u8>,
-) -> Result<Vec<u8>, CodecError> {
+/// Appends a message with its envelope to `out` and returns the envelope's length: a caller
+/// that gathers many large messages in one buffer (a recording's chunk) encodes each in place
+/// instead of copying it there.
+pub fn encode_into<T: Message>(message: &T, out: &mut Vec<u8>) -> Result<usize, CodecError> {
     let envelope = EnvelopeOut {
         magic: MAGIC,
         kind: T::NAME,
@@ -80,15 +79,17 @@ pub fn encode_with<T: Message>(
         body: message,
     };
     // Two passes: the first only counts bytes (arrays are single slices, so it copies nothing),
-    // the second writes into a buffer of at least that size, so a frame of several MB is not
+    // the second writes into room reserved for exactly that, so a frame of several MB is not
     // copied again each time a growing Vec doubles.
     let mut counter = ByteCounter(0);
     write_named(&envelope, &mut counter)?;
-    let mut bytes = buffer_for(counter.0);
-    bytes.clear();
-    bytes.reserve_exact(counter.0);
-    write_named(&envelope, &mut bytes)?;
-    Ok(bytes)
+    out.reserve_exact(counter.0);
+    let start = out.len();
+    if let Err(error) = write_named(&envelope, &mut *out) {
+        out.truncate(start);
+        return Err(error);
+    }
+    Ok(out.len() - start)
 }
 
 fn write_named<T: Serialize, W: std::io::Write>(value: &T, out: W) -> Result<(), CodecError> {
@@ -180,22 +181,15 @@ mod tests {
     }
 
     #[test]
-    fn encoding_into_a_used_buffer_asks_for_the_exact_size_and_gives_the_same_bytes() {
+    fn encoding_into_a_buffer_appends_the_same_bytes_after_what_it_holds() {
         let message = frame(7, 5);
         let expected = encode(&message).unwrap();
-        let mut asked = Vec::new();
-        let used = vec![0xAB; 4 * expected.len()];
-        let capacity = used.capacity();
-        let mut spare = Some(used);
-        let bytes = encode_with(&message, &mut |size| {
-            asked.push(size);
-            spare.take().unwrap_or_default()
-        })
-        .unwrap();
-        assert_eq!(asked, vec![expected.len()]);
-        assert_eq!(bytes, expected);
-        // The buffer given was used, not replaced.
-        assert_eq!(bytes.capacity(), capacity);
+        let mut out = vec![0xAB; 3];
+        let length = encode_into(&message, &mut out).unwrap();
+        assert_eq!(length, expected.len());
+        assert_eq!(&out[..3], &[0xAB; 3]);
+        assert_eq!(&out[3..], &expected[..]);
+        assert_eq!(out.capacity(), out.len(), "room for exactly the envelope");
     }
 
     fn frame(width: u32, height: u32) -> Frame {

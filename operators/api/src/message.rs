@@ -26,7 +26,7 @@ pub trait Message: Serialize + DeserializeOwned + Send + Sync + 'static {
 pub type AnyMessage = Arc<dyn Any + Send + Sync>;
 
 /// Encodes a type-erased message into the buffer its closure gives for the envelope's size.
-type EncodeFn = fn(&AnyMessage, &mut dyn FnMut(usize) -> Vec<u8>) -> Result<Vec<u8>, CodecError>;
+type EncodeFn = fn(&AnyMessage, &mut Vec<u8>) -> Result<usize, CodecError>;
 
 /// The run-time description of a [`Message`] type, used to type-check graph wiring and to
 /// encode or decode type-erased messages (for transports and recordings).
@@ -60,16 +60,19 @@ impl MessageType {
     }
 
     pub fn encode(&self, message: &AnyMessage) -> Result<Vec<u8>, CodecError> {
-        (self.encode)(message, &mut Vec::with_capacity)
+        let mut bytes = Vec::new();
+        (self.encode)(message, &mut bytes)?;
+        Ok(bytes)
     }
 
-    /// [`MessageType::encode`] into a buffer of the caller's: see [`codec::encode_with`].
-    pub fn encode_with(
+    /// [`MessageType::encode`], appended to a buffer of the caller's: see
+    /// [`codec::encode_into`].
+    pub fn encode_into(
         &self,
         message: &AnyMessage,
-        buffer_for: &mut dyn FnMut(usize) -> Vec<u8>,
-    ) -> Result<Vec<u8>, CodecError> {
-        (self.encode)(message, buffer_for)
+        out: &mut Vec<u8>,
+    ) -> Result<usize, CodecError> {
+        (self.encode)(message, out)
     }
 
     pub fn decode(&self, bytes: &[u8]) -> Result<AnyMessage, CodecError> {
@@ -89,15 +92,12 @@ impl fmt::Display for MessageType {
     }
 }
 
-fn encode_erased<T: Message>(
-    message: &AnyMessage,
-    buffer_for: &mut dyn FnMut(usize) -> Vec<u8>,
-) -> Result<Vec<u8>, CodecError> {
+fn encode_erased<T: Message>(message: &AnyMessage, out: &mut Vec<u8>) -> Result<usize, CodecError> {
     let typed = message.downcast_ref::<T>().ok_or(CodecError::WrongType {
         expected: T::NAME,
         found: "another Rust type".to_string(),
     })?;
-    codec::encode_with(typed, buffer_for)
+    codec::encode_into(typed, out)
 }
 
 fn decode_erased<T: Message>(bytes: &[u8]) -> Result<AnyMessage, CodecError> {
