@@ -275,23 +275,17 @@ fn the_python_mcap_reader_reads_a_recording_and_its_foxglove_channels_decode() {
     assert!(prefix.contains(&hex("core3d.Frame")), "{prefix}");
     // The Foxglove messages hold what the frames and the map hold, the images at half the
     // camera's resolution.
-    let image = &topics["/frames/frames/image"]["first"];
-    assert_eq!(
-        (image["width"].as_u64(), image["height"].as_u64()),
-        (Some(600), Some(340))
-    );
-    assert_eq!(image["encoding"], "rgb8");
-    assert_eq!(image["bytes"], 600 * 340 * 3);
-    let depth = &topics["/frames/frames/depth"]["first"];
-    assert_eq!(depth["encoding"], "16UC1");
-    assert_eq!(depth["bytes"], 600 * 340 * 2);
-    let overlay = &topics["/masks/masks/overlay"]["first"];
-    assert_eq!(
-        (overlay["width"].as_u64(), overlay["height"].as_u64()),
-        (Some(600), Some(340))
-    );
-    assert_eq!(overlay["encoding"], "rgb8");
-    assert_eq!(overlay["bytes"], 600 * 340 * 3);
+    for (topic, encoding, bytes_per_pixel) in [
+        ("/frames/frames/image", "rgb8", 3),
+        ("/frames/frames/depth", "16UC1", 2),
+        ("/masks/masks/overlay", "rgb8", 3),
+    ] {
+        let image = &topics[topic]["first"];
+        let size = (image["width"].as_u64(), image["height"].as_u64());
+        assert_eq!(size, (Some(600), Some(340)), "{topic}");
+        assert_eq!(image["encoding"], encoding, "{topic}");
+        assert_eq!(image["bytes"], 600 * 340 * bytes_per_pixel, "{topic}");
+    }
     let k = &topics["/frames/frames/calibration"]["first"]["K"];
     // The bundled camera's fx 600 and cx 599.5, halved with the image.
     assert_eq!(k[0], 300.0);

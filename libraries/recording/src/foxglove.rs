@@ -48,8 +48,8 @@ pub const CAMERA_FRAME: &str = "camera";
 /// resolution: its pixels at even x and y, odd sizes rounded up, with the calibration to
 /// match. A viewer shows a run as well at half size, and the full frames are in the core3d
 /// channels; a quarter of the pixels costs a quarter to build, write and compress, and at full
-/// size these images were a third of a recording's bytes and most of its compression time on
-/// the bundled Replica frames (`core3d bench record`).
+/// size these images were about 30% of a recording's bytes and of its compression time on the
+/// bundled Replica frames.
 pub fn half_size(n: u32) -> u32 {
     n.div_ceil(2)
 }
@@ -57,7 +57,8 @@ pub fn half_size(n: u32) -> u32 {
 /// The pixels at even x and y of a row-major image `width` pixels wide with `channels` values
 /// per pixel.
 pub fn even_pixels<T: Copy>(values: &[T], width: usize, channels: usize) -> Vec<T> {
-    let mut out = Vec::with_capacity(values.len() / 4 + channels * width);
+    // At most the input: a frame whose size exceeds its pixels asks for no more.
+    let mut out = Vec::with_capacity((values.len() / 4 + channels * width).min(values.len()));
     if width == 0 || channels == 0 {
         return out;
     }
@@ -246,7 +247,11 @@ pub fn mask_overlay(masks: &MaskSet, time_ns: u64) -> VizMessage {
         let (box_width, x0, y0) = (bbox.width() as usize, bbox.x0 as usize, bbox.y0 as usize);
         // Bit i of a mask is pixel (x0 + i % box_width, y0 + i / box_width): walk its even
         // rows and columns.
-        for row in (y0 % 2..bbox.height() as usize).step_by(2) {
+        // Rows the bits reach: a malformed mask with a box larger than its bits stops there.
+        let rows = (mask.bits.len() * 8)
+            .div_ceil(box_width.max(1))
+            .min(bbox.height() as usize);
+        for row in (y0 % 2..rows).step_by(2) {
             let y = y0 + row;
             if y >= height {
                 break;

@@ -24,7 +24,7 @@ pub use info::{format_info, info, RecordingInfo};
 pub use session::{
     Observer, RecorderPriority, RecorderTimes, RecordingHandle, RecordingSession, RecordingSummary,
 };
-pub use writer::{ChunkCompression, McapRecorder};
+pub use writer::ChunkCompression;
 
 /// The operator kinds this crate adds: `frame_source/mcap` and the `replay/*` sources.
 pub fn descriptors() -> Vec<core3d_api::OperatorDescriptor> {

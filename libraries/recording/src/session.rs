@@ -1,8 +1,9 @@
-//! A recording session: edges hand their messages (as `Arc`s) to an encoder thread, which
-//! encodes them with the codec straight into the open chunk and builds the Foxglove channels,
-//! and that hands full chunks to a writer thread, which compresses and writes the MCAP file. The pipeline's own threads pay only
-//! for a queue push; the two recorder threads share the rest, in the order the messages came,
-//! [`RECORDER_NICENESS`] steps below the graph's priority (so they use the graph's idle time).
+//! A recording session: edges hand their messages (as `Arc`s) to an encoder thread, which encodes
+//! them with the codec straight into the open chunk and builds the Foxglove channels, and that
+//! hands full chunks to a writer thread, which compresses and writes the MCAP file. The pipeline's
+//! own threads pay only for a queue push; the two recorder threads share the rest, in the order the
+//! messages came, [`RECORDER_NICENESS`] steps below the graph's priority (so they use the graph's
+//! idle time).
 
 use crate::error::RecordingError;
 use crate::foxglove;
@@ -65,6 +66,8 @@ pub struct RecordingSession {
 
 /// The recorder thread; `finish` closes the file and returns what it wrote.
 pub struct RecordingHandle {
+    /// The file, for errors ("recording" for a live view alone).
+    path: PathBuf,
     encoder: JoinHandle<Result<EncoderTimes, RecordingError>>,
     /// None for a live view without a file.
     writer: Option<JoinHandle<Result<RecordingSummary, RecordingError>>>,
@@ -87,7 +90,7 @@ pub struct RecorderTimes {
     pub encode: Duration,
     /// Building the Foxglove messages (the file's and the live view's).
     pub foxglove: Duration,
-    /// Handing messages to the MCAP writer: chunk compression, CRCs, the file writes.
+    /// Writing full chunks: compression, CRCs, the file writes.
     pub write: Duration,
     /// The last chunk and the summary section.
     pub finish: Duration,
@@ -203,7 +206,11 @@ impl RecordingSession {
                 edges,
                 foxglove,
             },
-            RecordingHandle { encoder, writer },
+            RecordingHandle {
+                path: path.unwrap_or(Path::new("recording")).to_path_buf(),
+                encoder,
+                writer,
+            },
         ))
     }
 
@@ -236,10 +243,7 @@ impl RecordingHandle {
     /// Waits for every queued message to be written (all sessions must be dropped first) and
     /// closes the file.
     pub fn finish(self) -> Result<RecordingSummary, RecordingError> {
-        let panicked = || RecordingError::Content {
-            path: "recording".into(),
-            message: "the recorder thread panicked".into(),
-        };
+        let panicked = || RecordingError::content(&self.path, "the recorder thread panicked");
         let encoded = self.encoder.join().map_err(|_| panicked());
         // The writer ends once the encoder has dropped its sender; its error comes first (an
         // encoder that stopped because the writer did has nothing more to say).
@@ -285,51 +289,48 @@ pub fn seconds_to_ns(seconds: f64) -> u64 {
     }
 }
 
-/// Encodes on its own thread (the envelopes straight into the open chunk, the Foxglove
-/// messages, the live view) and hands full chunks to the writer thread, which only compresses
-/// and writes: two cores share the recorder's work, in order.
-fn encode_loop(
-    receiver: Receiver<Job>,
-    sender: SyncSender<ToFile>,
-    recycled: Receiver<Vec<u8>>,
+/// What the encoder thread keeps from message to message.
+struct Encoder {
     edges: Arc<Mutex<Vec<Edge>>>,
-    file: Option<PathBuf>,
+    clock: Clock,
+    /// With a file: its chunks, and its path for errors.
+    chunks: Option<(ChunkBuilder, PathBuf)>,
     foxglove: bool,
-    mut observer: Option<Box<dyn Observer>>,
-) -> Result<EncoderTimes, RecordingError> {
-    let mut times = EncoderTimes::default();
-    let mut clock = Clock {
-        by_seq: HashMap::new(),
-        latest: 0,
-    };
-    let edge_spec = |edge: usize| {
-        edges
+    observer: Option<Box<dyn Observer>>,
+    times: EncoderTimes,
+}
+
+impl Encoder {
+    fn edge_spec(&self, edge: usize) -> Option<Edge> {
+        self.edges
             .lock()
             .unwrap_or_else(|p| p.into_inner())
             .get(edge)
             .cloned()
-    };
-    // With a file: its chunks, and its path for errors.
-    let mut chunks = file.map(|path| (ChunkBuilder::new(), path));
-    let too_many = |path: &Path, error: TooMany| RecordingError::content(path, error.to_string());
-    for job in receiver {
+    }
+
+    /// Encodes one job into the open chunk (and the live view).
+    fn encode(&mut self, job: Job) -> Result<(), RecordingError> {
         let (edge, seq, data) = match job {
             Job::Edge(edge) => {
-                if let (Some(observer), Some(spec)) = (observer.as_mut(), edge_spec(edge)) {
+                if let (Some(spec), Some(observer)) = (self.edge_spec(edge), self.observer.as_mut())
+                {
                     for (suffix, schema) in foxglove::viz_channels(spec.message_type.name) {
                         observer.plan(&format!("{}/{suffix}", spec.viz_topic), *schema);
                     }
                 }
-                continue;
+                return Ok(());
             }
             Job::Message { edge, seq, data } => (edge, seq, data),
         };
-        let Some(spec) = edge_spec(edge) else {
-            continue;
+        let Some(spec) = self.edge_spec(edge) else {
+            return Ok(());
         };
-        let time = clock.time_of(seq, &data);
+        let time = self.clock.time_of(seq, &data);
+        let too_many =
+            |path: &Path, error: TooMany| RecordingError::content(path, error.to_string());
         let started = Instant::now();
-        if let Some((builder, path)) = chunks.as_mut() {
+        if let Some((builder, path)) = self.chunks.as_mut() {
             let message_type = spec.message_type;
             let channel = builder
                 .core3d_channel(&spec.topic, message_type.name, message_type.version)
@@ -340,30 +341,71 @@ fn encode_loop(
                 })
                 .map_err(|e| RecordingError::content(&*path, format!("{}: {e}", spec.topic)))?;
         }
-        times.encode += started.elapsed();
+        self.times.encode += started.elapsed();
         let started = Instant::now();
-        let file_viz = foxglove && chunks.is_some();
-        if file_viz || observer.is_some() {
+        let file_viz = self.foxglove && self.chunks.is_some();
+        if file_viz || self.observer.is_some() {
             for message in foxglove::viz_messages(&data, time) {
                 let topic = format!("{}/{}", spec.viz_topic, message.suffix);
-                if let Some(observer) = observer.as_mut() {
+                if let Some(observer) = self.observer.as_mut() {
                     observer.foxglove(&topic, message.schema, time, &message.data);
                 }
-                if let (true, Some((builder, path))) = (file_viz, chunks.as_mut()) {
+                if let (true, Some((builder, path))) = (file_viz, self.chunks.as_mut()) {
                     let channel = builder
                         .foxglove_channel(&topic, message.schema)
                         .map_err(|e| too_many(path, e))?;
-                    let appended: Result<(), std::convert::Infallible> =
-                        builder.message(channel, time, |out| {
-                            out.extend_from_slice(&message.data);
-                            Ok(())
-                        });
-                    let Ok(()) = appended;
+                    builder.message_bytes(channel, time, &message.data);
                 }
             }
         }
-        times.foxglove += started.elapsed();
-        if let Some((builder, _)) = chunks.as_mut() {
+        self.times.foxglove += started.elapsed();
+        Ok(())
+    }
+}
+
+/// Encodes on its own thread (the envelopes straight into the open chunk, the Foxglove
+/// messages, the live view) and hands full chunks to the writer thread, which only compresses
+/// and writes: two cores share the recorder's work, in order. Where a message fails to encode
+/// (or its encoding panics), what was recorded before it still reaches the file.
+fn encode_loop(
+    receiver: Receiver<Job>,
+    sender: SyncSender<ToFile>,
+    recycled: Receiver<Vec<u8>>,
+    edges: Arc<Mutex<Vec<Edge>>>,
+    file: Option<PathBuf>,
+    foxglove: bool,
+    observer: Option<Box<dyn Observer>>,
+) -> Result<EncoderTimes, RecordingError> {
+    let mut encoder = Encoder {
+        edges,
+        clock: Clock {
+            by_seq: HashMap::new(),
+            latest: 0,
+        },
+        chunks: file.map(|path| (ChunkBuilder::new(), path)),
+        foxglove,
+        observer,
+        times: EncoderTimes::default(),
+    };
+    let mut failure = None;
+    for job in receiver {
+        let encoded =
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| encoder.encode(job)))
+                .unwrap_or_else(|_| {
+                    let path = encoder
+                        .chunks
+                        .as_ref()
+                        .map_or(Path::new("recording"), |c| &c.1);
+                    Err(RecordingError::content(
+                        path,
+                        "the recorder's encoder panicked",
+                    ))
+                });
+        if let Err(error) = encoded {
+            failure = Some(error);
+            break;
+        }
+        if let Some((builder, _)) = encoder.chunks.as_mut() {
             for records in recycled.try_iter() {
                 builder.reuse(records);
             }
@@ -373,13 +415,16 @@ fn encode_loop(
             }
         }
     }
-    if let Some((builder, _)) = chunks.as_mut() {
+    if let Some((builder, _)) = encoder.chunks.as_mut() {
         builder.close_chunk();
         // A stopped writer has reported its error.
         let _ = send_output(builder, &sender);
     }
-    times.cpu = thread_cpu_time();
-    Ok(times)
+    if let Some(error) = failure {
+        return Err(error);
+    }
+    encoder.times.cpu = thread_cpu_time();
+    Ok(encoder.times)
 }
 
 /// Hands what the builder has queued to the writer thread; an error once that has stopped.
@@ -434,19 +479,9 @@ mod tests {
         assert_eq!(own, before);
     }
 
-    #[test]
-    fn a_finished_recording_reports_its_messages_and_where_its_time_went() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("run.mcap");
-        let (session, handle) = RecordingSession::start(
-            Some(&path),
-            ChunkCompression::Zstd,
-            RecorderPriority::Lowered,
-            true,
-            None,
-        )
-        .unwrap();
-        let frame = Frame {
+    /// A 64 x 48 frame at 1.5 s.
+    fn test_frame() -> AnyMessage {
+        Arc::new(Frame {
             index: 0,
             timestamp_s: 1.5,
             width: 64,
@@ -463,14 +498,74 @@ mod tests {
                 cy: 23.5,
             },
             source: "test".into(),
-        };
-        let edge = session.edge(
+        })
+    }
+
+    fn frames_edge(session: &RecordingSession) -> usize {
+        session.edge(
             "/frames/frames".into(),
             "/frames/frames".into(),
             MessageType::of::<Frame>(),
+        )
+    }
+
+    #[test]
+    fn a_message_that_fails_to_encode_ends_the_recording_with_what_came_before_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("run.mcap");
+        let (session, handle) = RecordingSession::start(
+            Some(&path),
+            ChunkCompression::Zstd,
+            RecorderPriority::Lowered,
+            false,
+            None,
+        )
+        .unwrap();
+        let edge = frames_edge(&session);
+        session.record(edge, 0, &test_frame());
+        // Not a Frame: the codec refuses it.
+        let wrong: AnyMessage = Arc::new(7u32);
+        session.record(edge, 1, &wrong);
+        session.record(edge, 2, &test_frame());
+        drop(session);
+        let error = handle.finish().unwrap_err().to_string();
+        assert!(
+            error.contains("run.mcap") && error.contains("/frames/frames"),
+            "{error}"
         );
-        let message: AnyMessage = Arc::new(frame);
-        session.record(edge, 0, &message);
+        let bytes = std::fs::read(&path).unwrap();
+        let messages: Vec<_> = mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .map(|m| m.unwrap())
+            .collect();
+        assert_eq!(
+            messages.len(),
+            1,
+            "the frame before the failure, none after"
+        );
+        assert_eq!(messages[0].log_time, 1_500_000_000);
+        assert_eq!(
+            core3d_api::codec::decode::<Frame>(&messages[0].data)
+                .unwrap()
+                .width,
+            64
+        );
+    }
+
+    #[test]
+    fn a_finished_recording_reports_its_messages_and_where_its_time_went() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("run.mcap");
+        let (session, handle) = RecordingSession::start(
+            Some(&path),
+            ChunkCompression::Zstd,
+            RecorderPriority::Lowered,
+            true,
+            None,
+        )
+        .unwrap();
+        let edge = frames_edge(&session);
+        session.record(edge, 0, &test_frame());
         drop(session);
         let summary = handle.finish().unwrap();
         // The envelope and the four Foxglove messages of a frame (image, depth, pose,

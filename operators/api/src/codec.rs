@@ -79,11 +79,12 @@ pub fn encode_into<T: Message>(message: &T, out: &mut Vec<u8>) -> Result<usize, 
         body: message,
     };
     // Two passes: the first only counts bytes (arrays are single slices, so it copies nothing),
-    // the second writes into room reserved for exactly that, so a frame of several MB is not
-    // copied again each time a growing Vec doubles.
+    // the second writes into room reserved for that, so a frame of several MB is not copied
+    // again each time a growing Vec doubles. (`reserve`, not `reserve_exact`: a chunk that
+    // gathers many envelopes still grows by doubling; an empty Vec gets exactly the envelope.)
     let mut counter = ByteCounter(0);
     write_named(&envelope, &mut counter)?;
-    out.reserve_exact(counter.0);
+    out.reserve(counter.0);
     let start = out.len();
     if let Err(error) = write_named(&envelope, &mut *out) {
         out.truncate(start);

@@ -25,7 +25,7 @@ pub trait Message: Serialize + DeserializeOwned + Send + Sync + 'static {
 /// A message in flight inside one process: shared by reference, never deep-copied.
 pub type AnyMessage = Arc<dyn Any + Send + Sync>;
 
-/// Encodes a type-erased message into the buffer its closure gives for the envelope's size.
+/// Appends a type-erased message's envelope to a buffer and returns the envelope's length.
 type EncodeFn = fn(&AnyMessage, &mut Vec<u8>) -> Result<usize, CodecError>;
 
 /// The run-time description of a [`Message`] type, used to type-check graph wiring and to

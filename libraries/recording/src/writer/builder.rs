@@ -3,7 +3,7 @@
 
 use super::{widen, ToFile, CORE3D_MESSAGE_ENCODING, CORE3D_SCHEMA_ENCODING, VERSION_KEY};
 use crate::foxglove::FoxgloveSchema;
-use crate::mcap_records::{op, record, try_record, RECORD_PREFIX};
+use crate::mcap_records::{op, record, try_record};
 use std::collections::{BTreeMap, HashMap};
 
 /// Chunk size: large enough to compress well, small enough that little is lost on a crash.
@@ -23,6 +23,8 @@ pub struct FullChunk {
 #[derive(Default)]
 struct OpenChunk {
     records: Vec<u8>,
+    /// The length of `records` after its last whole message.
+    committed: usize,
     bounds: Option<(u64, u64)>,
     index: BTreeMap<u16, Vec<(u64, u64)>>,
     data_bytes: u64,
@@ -42,10 +44,13 @@ pub struct ChunkBuilder {
     spare: Vec<Vec<u8>>,
 }
 
-/// Fails where an id space of the MCAP format is used up.
+/// Fails where an id space of the MCAP format (u16 ids) is used up.
 #[derive(Debug, thiserror::Error)]
-#[error("more than 65535 {0} in one recording")]
-pub struct TooMany(&'static str);
+#[error("more than {limit} {what} in one recording")]
+pub struct TooMany {
+    what: &'static str,
+    limit: u32,
+}
 
 impl ChunkBuilder {
     /// Spare record buffers kept at most: the chunks in flight to the file are few.
@@ -72,16 +77,16 @@ impl ChunkBuilder {
         if let Some(&id) = self.schemas.get(name) {
             return Ok(id);
         }
-        // Schema id 0 means "no schema".
-        let id = u16::try_from(self.schemas.len() + 1).map_err(|_| TooMany("schemas"))?;
+        // Schema id 0 means "no schema": 65535 ids.
+        let id = u16::try_from(self.schemas.len() + 1).map_err(|_| TooMany {
+            what: "schemas",
+            limit: u16::MAX.into(),
+        })?;
         let mut bytes = Vec::new();
         record(&mut bytes, op::SCHEMA, |fields| {
             fields.u16(id).string(name).string(encoding).bytes(data);
         });
-        self.output.push(ToFile::Definition {
-            opcode: op::SCHEMA,
-            record: bytes,
-        });
+        self.output.push(ToFile::Schema(bytes));
         self.schemas.insert(name.to_string(), id);
         Ok(id)
     }
@@ -96,7 +101,10 @@ impl ChunkBuilder {
         if let Some(&id) = self.channels.get(topic) {
             return Ok(id);
         }
-        let id = u16::try_from(self.channels.len()).map_err(|_| TooMany("channels"))?;
+        let id = u16::try_from(self.channels.len()).map_err(|_| TooMany {
+            what: "channels",
+            limit: u32::from(u16::MAX) + 1,
+        })?;
         let mut bytes = Vec::new();
         record(&mut bytes, op::CHANNEL, |fields| {
             fields
@@ -110,10 +118,7 @@ impl ChunkBuilder {
                     }
                 });
         });
-        self.output.push(ToFile::Definition {
-            opcode: op::CHANNEL,
-            record: bytes,
-        });
+        self.output.push(ToFile::Channel(bytes));
         self.channels.insert(topic.to_string(), id);
         Ok(id)
     }
@@ -165,23 +170,24 @@ impl ChunkBuilder {
         let sequence = self.sequences.get(&channel).map_or(1, |last| last + 1);
         let chunk = &mut self.chunk;
         let offset = chunk.records.len();
+        let mut data_start = offset;
         try_record(&mut chunk.records, op::MESSAGE, |fields| {
             fields
                 .u16(channel)
                 .u32(sequence)
                 .u64(log_time_ns)
                 .u64(log_time_ns);
+            data_start = fields.buffer().len();
             write_data(fields.buffer())
         })?;
-        // The record's prefix and fixed fields: opcode, length, channel, sequence, two times.
-        let fixed = RECORD_PREFIX as usize + 2 + 4 + 8 + 8;
-        chunk.data_bytes += (chunk.records.len() - offset - fixed) as u64;
+        chunk.data_bytes += (chunk.records.len() - data_start) as u64;
         chunk
             .index
             .entry(channel)
             .or_default()
             .push((log_time_ns, offset as u64));
         chunk.bounds = widen(chunk.bounds, log_time_ns);
+        chunk.committed = chunk.records.len();
         self.sequences.insert(channel, sequence);
         if chunk.records.len() >= CHUNK_BYTES {
             self.close_chunk();
@@ -189,8 +195,20 @@ impl ChunkBuilder {
         Ok(())
     }
 
-    /// Queues the open chunk for the file (nothing when it is empty).
+    /// [`ChunkBuilder::message`] with data that is already bytes (a Foxglove message).
+    pub fn message_bytes(&mut self, channel: u16, log_time_ns: u64, data: &[u8]) {
+        let appended: Result<(), std::convert::Infallible> =
+            self.message(channel, log_time_ns, |out| {
+                out.extend_from_slice(data);
+                Ok(())
+            });
+        let Ok(()) = appended;
+    }
+
+    /// Queues the open chunk for the file (nothing when it is empty). Bytes after the last
+    /// whole message (a message whose encoder panicked half way) are left out.
     pub fn close_chunk(&mut self) {
+        self.chunk.records.truncate(self.chunk.committed);
         if self.chunk.records.is_empty() {
             return;
         }
@@ -232,7 +250,7 @@ mod tests {
             .take_output()
             .find_map(|item| match item {
                 ToFile::Chunk(chunk) => Some(chunk),
-                ToFile::Definition { .. } => None,
+                ToFile::Schema(_) | ToFile::Channel(_) => None,
             })
             .unwrap();
         // One message record: prefix 9, fixed fields 22, data 4.
@@ -245,7 +263,7 @@ mod tests {
     }
 
     #[test]
-    fn channel_ids_run_out_after_65536_with_an_error() {
+    fn channel_ids_run_out_after_65536_channels_with_an_error() {
         let mut builder = ChunkBuilder::new();
         for n in 0..=u16::MAX as u32 {
             builder
@@ -257,7 +275,7 @@ mod tests {
             .unwrap_err();
         assert_eq!(
             error.to_string(),
-            "more than 65535 channels in one recording"
+            "more than 65536 channels in one recording"
         );
     }
 }

@@ -10,12 +10,12 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Bytes per `write` call. One call for a whole compressed chunk (megabytes) cost the kernel
-/// four times the CPU of the same bytes in 256 KiB calls, in its copy into the page cache
+/// four to eight times the CPU of the same bytes in 256 KiB calls, in its copy into the page cache
 /// (`copy_folio_from_iter_atomic`: 2.4% against 0.3-0.6% of a recorded run's samples, 64 KiB
 /// to 1 MiB calls alike, on the 60-frame run of `core3d bench record`).
 const WRITE_BYTES: usize = 256 << 10;
 
-/// Compresses whole chunks, reusing its context from chunk to chunk.
+/// Compresses whole chunks (zstd reusing its context from chunk to chunk).
 enum Compressor {
     Zstd(zstd::bulk::Compressor<'static>),
     Lz4,
@@ -55,21 +55,30 @@ impl Compressor {
     }
 }
 
-/// The file and how many bytes it holds; none after a failed write or once finished.
+/// The file and how many bytes it holds; none once finished or after a failed write, whose
+/// cause it keeps.
 struct FileSink {
     path: PathBuf,
     file: Option<File>,
     position: u64,
+    failure: Option<String>,
 }
 
 impl FileSink {
-    fn finished(&self) -> RecordingError {
-        RecordingError::content(&self.path, "recording already finished")
+    /// The error for a write to a file that is no longer open.
+    fn closed(&self) -> RecordingError {
+        let message = match &self.failure {
+            Some(cause) => format!(
+                "an earlier write failed ({cause}); the file ends after its last whole chunk"
+            ),
+            None => "recording already finished".to_string(),
+        };
+        RecordingError::content(&self.path, message)
     }
 
     fn append(&mut self, parts: &[&[u8]]) -> Result<(), RecordingError> {
         let Some(file) = self.file.as_mut() else {
-            return Err(self.finished());
+            return Err(self.closed());
         };
         let written = parts
             .iter()
@@ -84,6 +93,7 @@ impl FileSink {
                 // What is on disk ends with a partial record: nothing more is appended, and
                 // readers see the chunks before it.
                 self.file = None;
+                self.failure = Some(error.to_string());
                 Err(RecordingError::io(&self.path, error))
             }
         }
@@ -123,6 +133,7 @@ impl McapFile {
                 path: path.to_path_buf(),
                 file: Some(file),
                 position: 0,
+                failure: None,
             },
             compressor,
             compressed: Vec::new(),
@@ -148,11 +159,11 @@ impl McapFile {
         (self.summary.messages.values().sum(), self.data_bytes)
     }
 
-    /// An error once the file is finished (or a write to it failed).
+    /// An error once the file is finished or a write to it failed.
     pub(super) fn check_open(&self) -> Result<(), RecordingError> {
         match self.sink.file {
             Some(_) => Ok(()),
-            None => Err(self.sink.finished()),
+            None => Err(self.sink.closed()),
         }
     }
 
@@ -160,16 +171,16 @@ impl McapFile {
     pub fn write(&mut self, item: ToFile) -> Result<Option<Vec<u8>>, RecordingError> {
         self.check_open()?;
         match item {
-            ToFile::Definition { opcode, record } => {
+            ToFile::Schema(record) => {
                 self.sink.append(&[&record])?;
-                let summary = &mut self.summary;
-                if opcode == op::SCHEMA {
-                    summary.schemas.extend_from_slice(&record);
-                    summary.schema_count += 1;
-                } else {
-                    summary.channels.extend_from_slice(&record);
-                    summary.channel_count += 1;
-                }
+                self.summary.schemas.extend_from_slice(&record);
+                self.summary.schema_count += 1;
+                Ok(None)
+            }
+            ToFile::Channel(record) => {
+                self.sink.append(&[&record])?;
+                self.summary.channels.extend_from_slice(&record);
+                self.summary.channel_count += 1;
                 Ok(None)
             }
             ToFile::Chunk(chunk) => {
@@ -193,9 +204,6 @@ impl McapFile {
             &self.compressed
         };
         let (start, end) = chunk.bounds;
-        // The Chunk record's fields before its records: times, sizes, CRC, compression, and
-        // the records' u64 length.
-        let content = 8 + 8 + 8 + 4 + 4 + compression.len() + 8 + stored.len();
         let mut header = Vec::with_capacity(64);
         record(&mut header, op::CHUNK, |fields| {
             fields
@@ -206,10 +214,12 @@ impl McapFile {
                 .string(compression)
                 .u64(stored.len() as u64);
         });
-        header[1..9].copy_from_slice(&(content as u64).to_le_bytes());
+        // The records follow these fields inside the same Chunk record: its length counts them.
+        let content = header.len() as u64 - RECORD_PREFIX + stored.len() as u64;
+        header[1..9].copy_from_slice(&content.to_le_bytes());
 
         let chunk_start = self.sink.position;
-        let chunk_length = RECORD_PREFIX + content as u64;
+        let chunk_length = RECORD_PREFIX + content;
         let mut indexes = Vec::new();
         let mut index_offsets = Vec::new();
         for (&channel, entries) in &chunk.index {
@@ -276,10 +286,15 @@ impl McapFile {
     }
 
     /// Writes the data section's end and the summary (schemas, channels, chunk indexes,
-    /// statistics, their offsets, the footer). Idempotent.
+    /// statistics, their offsets, the footer). Idempotent. After a failed write there is no
+    /// summary (the file ends after its last whole chunk, which readers read), and this
+    /// repeats that failure.
     pub fn finish(&mut self) -> Result<(), RecordingError> {
         if self.sink.file.is_none() {
-            return Ok(());
+            return match self.sink.failure {
+                Some(_) => Err(self.sink.closed()),
+                None => Ok(()),
+            };
         }
         // The data section's CRC is left at 0 ("not computed"): each chunk has its own.
         let mut tail = Vec::new();
@@ -326,8 +341,11 @@ impl McapFile {
 
 impl Drop for McapFile {
     fn drop(&mut self) {
-        if let Err(error) = self.finish() {
-            tracing::warn!("{error}");
+        // A failed write has been reported by the call that met it.
+        if self.sink.failure.is_none() {
+            if let Err(error) = self.finish() {
+                tracing::warn!("{error}");
+            }
         }
     }
 }

@@ -7,7 +7,6 @@
 //! fast level by default, [`ZSTD_LEVEL`]), writes it with its message indexes, and at the end
 //! writes the summary (schemas, channels, chunk indexes, statistics). A file cut short by a
 //! crash holds every chunk written before (`core3d mcap info` and the replay read those).
-//! [`McapRecorder`] joins the two on one thread.
 //!
 //! The records are laid out by [`crate::mcap_records`]. The mcap crate's writer is not used:
 //! it takes each message as a finished byte slice and streams it into zstd's multi-threaded
@@ -20,10 +19,6 @@ mod file;
 pub use builder::{ChunkBuilder, FullChunk, TooMany};
 pub use file::McapFile;
 
-use crate::error::RecordingError;
-use crate::foxglove::FoxgloveSchema;
-use std::path::Path;
-
 /// Schema encoding of core3d's own channels: the schema data is a text naming the message type
 /// and its version; the layout is in `docs/messages.md`.
 pub const CORE3D_SCHEMA_ENCODING: &str = "core3d";
@@ -33,13 +28,13 @@ pub const CORE3D_MESSAGE_ENCODING: &str = "msgpack";
 pub const VERSION_KEY: &str = "core3d.version";
 
 /// zstd's level for the chunks: one of its fastest (negative) levels. Camera images and depth
-/// in metres leave little for zstd to find: on the bundled Replica frames (21 MB of messages a
-/// frame with the Foxglove channels; one thread, Python's `zstandard`) level -7 compresses a frame's
-/// chunks in 33 ms to 13.9 MB, level -15 in 26 ms to 15.5 MB, level -30 in 19 ms to 17.2 MB,
-/// and level 1 in 55 ms to 10.1 MB. The graph keeps both cores busy, so these milliseconds
-/// are the recording's cost: in `core3d bench record` (bundled frames, all edges with
-/// Foxglove) level -7 made the run 1.13 times as long, level -15 1.09 times, level -30 1.00
-/// to 1.06 times (for files 11% and 21% larger than at -7).
+/// in metres leave little for zstd to find: a recording of the bundled Replica frames holds
+/// 17.7 MB of messages a frame, and zstd (one thread, Python's `zstandard`) compresses a
+/// frame's chunks at level 1 in 45 ms to 9.2 MB, at -7 in 26 ms to 12.5 MB, at -15 in 20 ms
+/// to 13.9 MB and at -30 in 15 ms to 15.1 MB (LZ4: 32 ms, 12.2 MB). The graph keeps both
+/// cores busy, so these milliseconds are the recording's cost: in `core3d bench record`
+/// (bundled frames, all edges with Foxglove) level -7 made the run 1.13 times as long, -15
+/// 1.09 times and -30 1.00 times (1.07 in a later run of 15 repeats).
 pub const ZSTD_LEVEL: i32 = -30;
 
 /// How the chunks of a recording are compressed. Both are standard MCAP compressions that
@@ -54,13 +49,11 @@ pub enum ChunkCompression {
     Zstd,
 }
 
-/// What the builder hands the file, in the order the file must hold it.
+/// What the builder hands the file, in the order the file must hold it. Schema and Channel
+/// records are written outside the chunks and repeated in the summary.
 pub enum ToFile {
-    /// A Schema or Channel record, written outside the chunks and repeated in the summary.
-    Definition {
-        opcode: u8,
-        record: Vec<u8>,
-    },
+    Schema(Vec<u8>),
+    Channel(Vec<u8>),
     Chunk(FullChunk),
 }
 
@@ -72,90 +65,65 @@ pub(super) fn widen(bounds: Option<(u64, u64)>, time: u64) -> Option<(u64, u64)>
     })
 }
 
-/// A builder and its file on one thread.
-pub struct McapRecorder {
-    builder: ChunkBuilder,
-    file: McapFile,
-}
-
-impl McapRecorder {
-    pub fn create(path: &Path, compression: ChunkCompression) -> Result<Self, RecordingError> {
-        Ok(Self {
-            builder: ChunkBuilder::new(),
-            file: McapFile::create(path, compression)?,
-        })
-    }
-
-    fn too_many(&self, error: TooMany) -> RecordingError {
-        RecordingError::content(self.file.path(), error.to_string())
-    }
-
-    /// Writes what the builder has queued.
-    fn flush(&mut self) -> Result<(), RecordingError> {
-        let output: Vec<ToFile> = self.builder.take_output().collect();
-        for item in output {
-            if let Some(records) = self.file.write(item)? {
-                self.builder.reuse(records);
-            }
-        }
-        Ok(())
-    }
-
-    /// The channel of a core3d edge carrying `type_name` at `version`.
-    pub fn core3d_channel(
-        &mut self,
-        topic: &str,
-        type_name: &str,
-        version: u16,
-    ) -> Result<u16, RecordingError> {
-        let channel = self.builder.core3d_channel(topic, type_name, version);
-        let channel = channel.map_err(|e| self.too_many(e))?;
-        self.flush()?;
-        Ok(channel)
-    }
-
-    /// The channel of a Foxglove well-known schema (protobuf).
-    pub fn foxglove_channel(
-        &mut self,
-        topic: &str,
-        schema: FoxgloveSchema,
-    ) -> Result<u16, RecordingError> {
-        let channel = self.builder.foxglove_channel(topic, schema);
-        let channel = channel.map_err(|e| self.too_many(e))?;
-        self.flush()?;
-        Ok(channel)
-    }
-
-    pub fn write(
-        &mut self,
-        channel: u16,
-        log_time_ns: u64,
-        data: &[u8],
-    ) -> Result<(), RecordingError> {
-        self.file.check_open()?;
-        let appended: Result<(), std::convert::Infallible> =
-            self.builder.message(channel, log_time_ns, |out| {
-                out.extend_from_slice(data);
-                Ok(())
-            });
-        let Ok(()) = appended;
-        self.flush()
-    }
-
-    /// Writes the last chunk and the summary. Idempotent.
-    pub fn finish(&mut self) -> Result<(), RecordingError> {
-        self.builder.close_chunk();
-        self.flush()?;
-        self.file.finish()
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::error::RecordingError;
+    use crate::foxglove::FoxgloveSchema;
     use crate::mcap_records::{op, MAGIC};
     use builder::CHUNK_BYTES;
     use std::collections::BTreeMap;
+    use std::path::Path;
+
+    /// A builder and its file on one thread, as the session's two threads use them.
+    struct OneThread {
+        builder: ChunkBuilder,
+        file: McapFile,
+    }
+
+    impl OneThread {
+        fn create(path: &Path, compression: ChunkCompression) -> Self {
+            Self {
+                builder: ChunkBuilder::new(),
+                file: McapFile::create(path, compression).unwrap(),
+            }
+        }
+
+        /// Writes what the builder has queued.
+        fn flush(&mut self) -> Result<(), RecordingError> {
+            let output: Vec<ToFile> = self.builder.take_output().collect();
+            for item in output {
+                if let Some(records) = self.file.write(item)? {
+                    self.builder.reuse(records);
+                }
+            }
+            Ok(())
+        }
+
+        fn core3d_channel(&mut self, topic: &str, type_name: &str, version: u16) -> u16 {
+            let channel = self.builder.core3d_channel(topic, type_name, version);
+            self.flush().unwrap();
+            channel.unwrap()
+        }
+
+        fn foxglove_channel(&mut self, topic: &str, schema: FoxgloveSchema) -> u16 {
+            let channel = self.builder.foxglove_channel(topic, schema);
+            self.flush().unwrap();
+            channel.unwrap()
+        }
+
+        fn write(&mut self, channel: u16, time: u64, data: &[u8]) -> Result<(), RecordingError> {
+            self.file.check_open()?;
+            self.builder.message_bytes(channel, time, data);
+            self.flush()
+        }
+
+        fn finish(&mut self) -> Result<(), RecordingError> {
+            self.builder.close_chunk();
+            self.flush()?;
+            self.file.finish()
+        }
+    }
 
     /// Words of a small random vocabulary in random order: zstd's level 1 finds far more of
     /// their repeats than its fast levels, so the compressed size tells the levels apart.
@@ -187,8 +155,8 @@ mod tests {
         assert!(data.len() < CHUNK_BYTES, "one chunk");
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("level.mcap");
-        let mut recorder = McapRecorder::create(&path, ChunkCompression::Zstd).unwrap();
-        let channel = recorder.core3d_channel("/a/b", "core3d.Frame", 1).unwrap();
+        let mut recorder = OneThread::create(&path, ChunkCompression::Zstd);
+        let channel = recorder.core3d_channel("/a/b", "core3d.Frame", 1);
         recorder.write(channel, 0, &data).unwrap();
         recorder.finish().unwrap();
         let file = std::fs::metadata(&path).unwrap().len() as i64;
@@ -230,13 +198,9 @@ mod tests {
     fn two_channel_file(compression: ChunkCompression) -> (tempfile::TempDir, Vec<u8>) {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("two.mcap");
-        let mut recorder = McapRecorder::create(&path, compression).unwrap();
-        let frames = recorder
-            .core3d_channel("/a/frames", "core3d.Frame", 2)
-            .unwrap();
-        let image = recorder
-            .foxglove_channel("/a/frames/image", crate::foxglove::RAW_IMAGE)
-            .unwrap();
+        let mut recorder = OneThread::create(&path, compression);
+        let frames = recorder.core3d_channel("/a/frames", "core3d.Frame", 2);
+        let image = recorder.foxglove_channel("/a/frames/image", crate::foxglove::RAW_IMAGE);
         // Three chunks: each 5 MB image closes one, with the frame before it.
         for (time, size) in [
             (10u64, 100usize),
@@ -338,8 +302,8 @@ mod tests {
             .collect();
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("noise.mcap");
-        let mut recorder = McapRecorder::create(&path, ChunkCompression::Zstd).unwrap();
-        let channel = recorder.core3d_channel("/n/n", "core3d.Frame", 1).unwrap();
+        let mut recorder = OneThread::create(&path, ChunkCompression::Zstd);
+        let channel = recorder.core3d_channel("/n/n", "core3d.Frame", 1);
         recorder.write(channel, 1, &noise).unwrap();
         recorder.finish().unwrap();
         let bytes = std::fs::read(&path).unwrap();
