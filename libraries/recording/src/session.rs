@@ -501,6 +501,20 @@ mod tests {
         })
     }
 
+    /// A recording into `run.mcap` of a new folder, with the Foxglove channels or not.
+    fn frames_session(foxglove: bool) -> (tempfile::TempDir, RecordingSession, RecordingHandle) {
+        let dir = tempfile::tempdir().unwrap();
+        let (session, handle) = RecordingSession::start(
+            Some(&dir.path().join("run.mcap")),
+            ChunkCompression::Zstd,
+            RecorderPriority::Lowered,
+            foxglove,
+            None,
+        )
+        .unwrap();
+        (dir, session, handle)
+    }
+
     fn frames_edge(session: &RecordingSession) -> usize {
         session.edge(
             "/frames/frames".into(),
@@ -511,16 +525,8 @@ mod tests {
 
     #[test]
     fn a_message_that_fails_to_encode_ends_the_recording_with_what_came_before_it() {
-        let dir = tempfile::tempdir().unwrap();
+        let (dir, session, handle) = frames_session(false);
         let path = dir.path().join("run.mcap");
-        let (session, handle) = RecordingSession::start(
-            Some(&path),
-            ChunkCompression::Zstd,
-            RecorderPriority::Lowered,
-            false,
-            None,
-        )
-        .unwrap();
         let edge = frames_edge(&session);
         session.record(edge, 0, &test_frame());
         // Not a Frame: the codec refuses it.
@@ -554,16 +560,7 @@ mod tests {
 
     #[test]
     fn a_finished_recording_reports_its_messages_and_where_its_time_went() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("run.mcap");
-        let (session, handle) = RecordingSession::start(
-            Some(&path),
-            ChunkCompression::Zstd,
-            RecorderPriority::Lowered,
-            true,
-            None,
-        )
-        .unwrap();
+        let (_dir, session, handle) = frames_session(true);
         let edge = frames_edge(&session);
         session.record(edge, 0, &test_frame());
         drop(session);
