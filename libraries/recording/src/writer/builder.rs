@@ -32,7 +32,6 @@ struct OpenChunk {
 
 /// The encoding half: assigns schema and channel ids, appends message records to the open
 /// chunk, and queues what the file must write next.
-#[derive(Default)]
 pub struct ChunkBuilder {
     schemas: HashMap<String, u16>,
     channels: HashMap<String, u16>,
@@ -52,12 +51,35 @@ pub struct TooMany {
     limit: u32,
 }
 
+impl Default for ChunkBuilder {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 impl ChunkBuilder {
     /// Spare record buffers kept at most: the chunks in flight to the file are few.
     const SPARE: usize = 2;
 
     pub fn new() -> Self {
-        Self::default()
+        Self {
+            schemas: HashMap::new(),
+            channels: HashMap::new(),
+            sequences: HashMap::new(),
+            chunk: OpenChunk {
+                records: Self::fresh_records(),
+                ..OpenChunk::default()
+            },
+            output: Vec::new(),
+            spare: Vec::new(),
+        }
+    }
+
+    /// A new chunk buffer with room for a chunk and its last message: growing one by doubling
+    /// copied each chunk again (3% of the recorder's samples on the bundled frames), and room
+    /// not written to costs no memory.
+    fn fresh_records() -> Vec<u8> {
+        Vec::with_capacity(2 * CHUNK_BYTES)
     }
 
     /// Hands back the records of a chunk the file has written.
@@ -212,8 +234,9 @@ impl ChunkBuilder {
         if self.chunk.records.is_empty() {
             return;
         }
+        let records = self.spare.pop().unwrap_or_else(Self::fresh_records);
         let next = OpenChunk {
-            records: self.spare.pop().unwrap_or_default(),
+            records,
             ..OpenChunk::default()
         };
         let full = std::mem::replace(&mut self.chunk, next);
