@@ -185,7 +185,7 @@ const LONG_VARIANTS: [Variant; 3] = [
 /// long enough that the recorder's start and its last chunk are a small part of the run, as
 /// they are in a real recording.
 const LONG_FRAMES: u32 = 60;
-const LONG_REPEATS: usize = 3;
+const LONG_REPEATS: usize = 5;
 /// Repeats of the bundled run: each takes half a second, so its median needs more of them to
 /// settle (at 5 the variants' order changed from one bench run to the next).
 const BUNDLED_REPEATS: usize = 15;
