@@ -151,7 +151,7 @@ pub fn frame_messages(frame: &Frame, time_ns: u64) -> Vec<VizMessage> {
             half_width,
             half_height,
             "rgb8",
-            3 * half_width,
+            half_width.saturating_mul(3),
             &even_pixels(&frame.rgb, width, 3),
         ),
     }];
@@ -163,7 +163,7 @@ pub fn frame_messages(frame: &Frame, time_ns: u64) -> Vec<VizMessage> {
             half_width,
             half_height,
             "16UC1",
-            2 * half_width,
+            half_width.saturating_mul(2),
             &depth_millimetres(&even_pixels(&frame.depth_m.0, width, 1)),
         ),
     });
@@ -241,22 +241,23 @@ pub fn mask_overlay(masks: &MaskSet, time_ns: u64) -> VizMessage {
     let (width, height) = (frame.width as usize, frame.height as usize);
     let half_width = half_size(frame.width) as usize;
     let mut rgb = even_pixels(&frame.rgb, width, 3);
+    // The rows the image has (fewer than the frame claims where its pixels are short).
+    let half_rows = rgb.len() / (3 * half_width).max(1);
     for (index, mask) in masks.masks.iter().enumerate() {
         let color = object_color(index as u32);
         let bbox = mask.bbox;
         let (box_width, x0, y0) = (bbox.width() as usize, bbox.x0 as usize, bbox.y0 as usize);
         // Bit i of a mask is pixel (x0 + i % box_width, y0 + i / box_width): walk its even
-        // rows and columns.
-        // Rows the bits reach: a malformed mask with a box larger than its bits stops there.
-        let rows = (mask.bits.len() * 8)
-            .div_ceil(box_width.max(1))
-            .min(bbox.height() as usize);
+        // rows and columns, as far as its bits and the image reach.
+        let bits = mask.bits.len() * 8;
+        let rows = bits.div_ceil(box_width.max(1)).min(bbox.height() as usize);
         for row in (y0 % 2..rows).step_by(2) {
             let y = y0 + row;
-            if y >= height {
+            if y >= height || y / 2 >= half_rows {
                 break;
             }
-            for column in (x0 % 2..box_width).step_by(2) {
+            let columns = box_width.min(bits.saturating_sub(row * box_width));
+            for column in (x0 % 2..columns).step_by(2) {
                 let x = x0 + column;
                 if x >= width {
                     break;
@@ -283,7 +284,7 @@ pub fn mask_overlay(masks: &MaskSet, time_ns: u64) -> VizMessage {
             half_width as u32,
             half_size(frame.height),
             "rgb8",
-            3 * half_width as u32,
+            (half_width as u32).saturating_mul(3),
             &rgb,
         ),
     }
@@ -539,6 +540,40 @@ mod tests {
         );
         // Width, height, step.
         assert_eq!([2, 3, 5].map(|f| field(&fields, f).as_u64()), [2, 2, 6]);
+    }
+
+    #[test]
+    fn a_frame_and_mask_larger_than_their_pixels_and_bits_give_an_empty_overlay_at_once() {
+        use core3d_api::{BBox2, Mask, MaskSet};
+        let mut frame = three_by_three();
+        // Sizes that the 9 pixels and the 8 bits do not hold: the walk stops at what is there.
+        (frame.width, frame.height) = (u32::MAX, u32::MAX);
+        let mask = Mask {
+            bbox: BBox2 {
+                x0: 0,
+                y0: 0,
+                x1: u32::MAX,
+                y1: u32::MAX,
+            },
+            bits: vec![0xFF],
+            area: 8,
+            score: 1.0,
+            level: 0,
+            stability: None,
+        };
+        let set = MaskSet {
+            frame: std::sync::Arc::new(frame),
+            masks: vec![mask],
+        };
+        let overlay = mask_overlay(&set, 0);
+        let fields = crate::protobuf::read_fields(&overlay.data).unwrap();
+        // No pixels (protobuf leaves an empty field out).
+        assert!(fields
+            .iter()
+            .all(|(f, v)| *f != 6 || v.as_bytes().is_empty()));
+        // The row step saturates instead of overflowing.
+        assert_eq!(field(&fields, 5).as_u64(), u64::from(u32::MAX));
+        assert_eq!(frame_messages(&set.frame, 0).len(), 4);
     }
 
     #[test]

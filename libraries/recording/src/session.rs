@@ -243,12 +243,17 @@ impl RecordingHandle {
     /// Waits for every queued message to be written (all sessions must be dropped first) and
     /// closes the file.
     pub fn finish(self) -> Result<RecordingSummary, RecordingError> {
-        let panicked = || RecordingError::content(&self.path, "the recorder thread panicked");
-        let encoded = self.encoder.join().map_err(|_| panicked());
+        let panicked = |thread: &str| {
+            RecordingError::content(
+                &self.path,
+                format!("the recorder's {thread} thread panicked"),
+            )
+        };
+        let encoded = self.encoder.join().map_err(|_| panicked("encoder"));
         // The writer ends once the encoder has dropped its sender; its error comes first (an
         // encoder that stopped because the writer did has nothing more to say).
         let mut summary = match self.writer {
-            Some(writer) => writer.join().map_err(|_| panicked())??,
+            Some(writer) => writer.join().map_err(|_| panicked("writer"))??,
             None => RecordingSummary::default(),
         };
         let encoder = encoded??;
@@ -391,14 +396,19 @@ fn encode_loop(
     for job in receiver {
         let encoded =
             std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| encoder.encode(job)))
-                .unwrap_or_else(|_| {
+                .unwrap_or_else(|payload| {
                     let path = encoder
                         .chunks
                         .as_ref()
                         .map_or(Path::new("recording"), |c| &c.1);
+                    let what = payload
+                        .downcast_ref::<&str>()
+                        .map(|text| text.to_string())
+                        .or_else(|| payload.downcast_ref::<String>().cloned())
+                        .unwrap_or_default();
                     Err(RecordingError::content(
                         path,
-                        "the recorder's encoder panicked",
+                        format!("the recorder's encoder panicked: {what}"),
                     ))
                 });
         if let Err(error) = encoded {

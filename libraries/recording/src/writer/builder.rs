@@ -253,6 +253,18 @@ impl ChunkBuilder {
 mod tests {
     use super::*;
 
+    /// Closes the open chunk and takes it from the builder's output.
+    fn closed_chunk(builder: &mut ChunkBuilder) -> FullChunk {
+        builder.close_chunk();
+        builder
+            .take_output()
+            .find_map(|item| match item {
+                ToFile::Chunk(chunk) => Some(chunk),
+                ToFile::Schema(_) | ToFile::Channel(_) => None,
+            })
+            .unwrap()
+    }
+
     #[test]
     fn a_message_whose_data_fails_leaves_the_chunk_as_it_was() {
         let mut builder = ChunkBuilder::new();
@@ -268,14 +280,7 @@ mod tests {
             Err("cannot encode")
         });
         assert_eq!(failed, Err("cannot encode"));
-        builder.close_chunk();
-        let chunk = builder
-            .take_output()
-            .find_map(|item| match item {
-                ToFile::Chunk(chunk) => Some(chunk),
-                ToFile::Schema(_) | ToFile::Channel(_) => None,
-            })
-            .unwrap();
+        let chunk = closed_chunk(&mut builder);
         // One message record: prefix 9, fixed fields 22, data 4.
         assert_eq!(chunk.records.len(), 9 + 22 + 4);
         assert_eq!((chunk.bounds, chunk.data_bytes), ((5, 5), 4));
@@ -283,6 +288,24 @@ mod tests {
         // The failed message took no sequence number.
         builder.message(channel, 7, |_| Ok::<(), ()>(())).unwrap();
         assert_eq!(builder.sequences[&channel], 2);
+    }
+
+    #[test]
+    fn a_message_whose_encoder_panics_half_way_is_left_out_of_the_chunk() {
+        let mut builder = ChunkBuilder::new();
+        let channel = builder.core3d_channel("/a/b", "core3d.Frame", 1).unwrap();
+        builder.message_bytes(channel, 5, b"kept");
+        let panicked = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            let _ = builder.message(channel, 6, |out| -> Result<(), ()> {
+                out.extend_from_slice(b"half an envelope");
+                panic!("encoder bug");
+            });
+        }));
+        assert!(panicked.is_err());
+        let chunk = closed_chunk(&mut builder);
+        // The first message only: prefix 9, fixed fields 22, data 4.
+        assert_eq!(chunk.records.len(), 9 + 22 + 4);
+        assert_eq!(chunk.index[&channel], vec![(5, 0)]);
     }
 
     #[test]

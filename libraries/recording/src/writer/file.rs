@@ -349,3 +349,33 @@ impl Drop for McapFile {
         }
     }
 }
+
+#[cfg(all(test, target_os = "linux"))]
+mod tests {
+    use super::*;
+    use crate::writer::ChunkBuilder;
+
+    #[test]
+    fn after_a_failed_write_the_file_repeats_its_cause_and_has_no_summary() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("full.mcap");
+        let mut file = McapFile::create(&path, ChunkCompression::Zstd).unwrap();
+        // Every write to /dev/full fails with "no space left on device".
+        file.sink.file = Some(File::options().write(true).open("/dev/full").unwrap());
+        let mut builder = ChunkBuilder::new();
+        builder.core3d_channel("/a/b", "core3d.Frame", 1).unwrap();
+        let first = builder.take_output().next().unwrap();
+        let error = file.write(first).unwrap_err().to_string();
+        assert!(error.contains("full.mcap"), "{error}");
+        builder.core3d_channel("/c/d", "core3d.Frame", 1).unwrap();
+        let second = builder.take_output().next().unwrap();
+        let again = file.write(second).unwrap_err().to_string();
+        assert!(again.contains("an earlier write failed"), "{again}");
+        assert!(
+            again.contains(&error[error.find(": ").unwrap() + 2..]),
+            "{again} / {error}"
+        );
+        let finished = file.finish().unwrap_err().to_string();
+        assert_eq!(finished, again);
+    }
+}
