@@ -434,7 +434,7 @@ fn a_remote_failure_names_machine_node_kind_and_frame() {
         m_err
             .contains("node `frames` (frame_source/replica) on machine `sensor` failed at frame 2")
             && m_err.contains("depth000002.png"),
-        "mapper: {m_err}"
+        "mapper: {m_err}\nSENSOR: {s_err}"
     );
     // Nothing lost: the mapper still wrote the map of the frames before the failure.
     assert!(mapper.join("map.c3d").exists());

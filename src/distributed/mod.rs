@@ -29,6 +29,10 @@ use std::time::Duration;
 /// one, so this is the delay added to that report).
 const STATUS_GRACE: Duration = Duration::from_secs(1);
 
+/// How long a machine that reported a failure waits, at most, for its neighbours to answer it
+/// (each publishes its stop within 50 ms of hearing it) or leave, before it leaves itself.
+const FAILURE_HEARD: Duration = Duration::from_secs(5);
+
 #[derive(Debug, thiserror::Error)]
 pub enum DistributedError {
     #[error(transparent)]
@@ -108,8 +112,11 @@ pub fn run_on_machine(
     peer.on_remote_stop(move || stop.request_stop());
     let publisher = peer.clone();
     let own = machine.to_string();
+    let reported_failure = Arc::new(AtomicBool::new(false));
+    let reported = reported_failure.clone();
     let run_options = RunOptions {
         on_failure: FailureHook::new(move |failure| {
+            reported.store(true, Ordering::SeqCst);
             let status = PeerStatus::Failed(RemoteFailure {
                 machine: own.clone(),
                 node: failure.node.clone(),
@@ -134,7 +141,22 @@ pub fn run_on_machine(
         publish_stopped(&peer, &options.stop);
     }
     drop(run_options);
+    let outcome = conclude(result, &peer, graph, machine, options);
+    if reported_failure.load(Ordering::SeqCst) {
+        peer.wait_until_heard(&plan.neighbours, FAILURE_HEARD);
+    }
+    outcome
+}
 
+/// What a machine's run comes to, once its own part has ended: its report, or the error to
+/// give (a peer lost, another machine's failure or Ctrl-C, its own failure).
+fn conclude(
+    result: Result<RunReport, RunError>,
+    peer: &Peer,
+    graph: &Graph,
+    machine: &str,
+    options: &RunOptions,
+) -> Result<RunReport, DistributedError> {
     let report = match &result {
         Ok(report) => report.clone(),
         Err(RunError::NodeFailed { report, .. }) => (**report).clone(),

@@ -127,6 +127,48 @@ impl Shared {
         drop(waited.unwrap_or_else(|poison| poison.into_inner()));
     }
 
+    /// Waits up to `timeout` while one of `machines` is still there and has sent no status.
+    /// A machine that reported its own failure stays until the others have answered it (their
+    /// stop) or left: leaving at once, its status could still be queued when its session
+    /// closes, while its token's deletion, which travels at a higher priority, reaches them,
+    /// and they would report it as lost instead of naming the failure.
+    pub(crate) fn wait_until_heard(&self, machines: &[String], timeout: Duration) {
+        let waited = self
+            .changed
+            .wait_timeout_while(self.lock(), timeout, |state| {
+                machines.iter().any(|machine| {
+                    state
+                        .get(machine.as_str())
+                        .is_some_and(|s| s.alive && s.status.is_none())
+                })
+            });
+        drop(waited.unwrap_or_else(|poison| poison.into_inner()));
+    }
+
+    /// See [`Peer::lost_machines`].
+    fn lost_machines(&self) -> Vec<String> {
+        let mut lost: Vec<String> = self
+            .lock()
+            .iter()
+            .filter(|(_, state)| {
+                state.lost
+                    && !matches!(
+                        state.status,
+                        Some(
+                            PeerStatus::Failed(_)
+                                | PeerStatus::Stopped {
+                                    interrupted: true,
+                                    ..
+                                }
+                        )
+                    )
+            })
+            .map(|(name, _)| name.clone())
+            .collect();
+        lost.sort();
+        lost
+    }
+
     fn on_liveliness(&self, machine: &str, kind: SampleKind) {
         let mut machines = self.lock();
         let state = machines.entry(machine.to_string()).or_default();
@@ -158,7 +200,26 @@ impl Shared {
         {
             first_of(&self.first_interrupted, machine);
         }
-        self.lock().entry(machine.to_string()).or_default().status = Some(status);
+        {
+            let mut machines = self.lock();
+            let state = machines.entry(machine.to_string()).or_default();
+            // A failing machine also publishes its stop a moment later: the failure (or a
+            // Ctrl-C) is what it said, and a later `stopped` must not hide it, or its token's
+            // deletion would read as a lost machine.
+            let telling = matches!(
+                state.status,
+                Some(
+                    PeerStatus::Failed(_)
+                        | PeerStatus::Stopped {
+                            interrupted: true,
+                            ..
+                        }
+                )
+            );
+            if !telling {
+                state.status = Some(status);
+            }
+        }
         self.changed.notify_all();
         if stopping {
             if let Some(callback) = self
@@ -341,31 +402,17 @@ impl Peer {
         self.shared.settle_lost(grace);
     }
 
+    /// See `Shared::wait_until_heard`: after reporting a failure, waits up to `timeout` until
+    /// each of `machines` has answered (a status) or left.
+    pub fn wait_until_heard(&self, machines: &[String], timeout: Duration) {
+        self.shared.wait_until_heard(machines, timeout);
+    }
+
     /// The machines whose liveliness token disappeared before they finished, less those that
     /// reported a failure or their own Ctrl-C first (they left on purpose: their failure or
     /// interruption is what to report).
     pub fn lost_machines(&self) -> Vec<String> {
-        let mut lost: Vec<String> = self
-            .shared
-            .lock()
-            .iter()
-            .filter(|(_, state)| {
-                state.lost
-                    && !matches!(
-                        state.status,
-                        Some(
-                            PeerStatus::Failed(_)
-                                | PeerStatus::Stopped {
-                                    interrupted: true,
-                                    ..
-                                }
-                        )
-                    )
-            })
-            .map(|(name, _)| name.clone())
-            .collect();
-        lost.sort();
-        lost
+        self.shared.lost_machines()
     }
 
     pub fn publish_status(&self, status: &PeerStatus) -> Result<(), TransportError> {
@@ -449,6 +496,72 @@ mod tests {
             shared.lock()["b"].status,
             Some(PeerStatus::Failed(_))
         ));
+    }
+
+    #[test]
+    fn a_failure_followed_by_its_stop_is_not_a_lost_machine() {
+        let shared = shared();
+        shared.on_liveliness("b", SampleKind::Put);
+        shared.on_status(
+            "b",
+            PeerStatus::Failed(RemoteFailure {
+                machine: "b".into(),
+                node: "frames".into(),
+                kind: "frame_source/replica".into(),
+                frame: Some(2),
+                message: "no depth".into(),
+            }),
+        );
+        // What a failing machine publishes next, then its token's deletion.
+        let stopped = PeerStatus::Stopped {
+            machine: "b".into(),
+            interrupted: false,
+        };
+        shared.on_status("b", stopped);
+        shared.on_liveliness("b", SampleKind::Delete);
+        assert!(matches!(
+            shared.lock()["b"].status,
+            Some(PeerStatus::Failed(_))
+        ));
+        assert!(shared.lock()["b"].lost, "its token did disappear");
+        assert!(
+            shared.lost_machines().is_empty(),
+            "its failure is what to report"
+        );
+    }
+
+    #[test]
+    fn a_failing_machine_waits_until_the_others_answered_or_left() {
+        let shared = shared();
+        for machine in ["b", "c"] {
+            shared.on_liveliness(machine, SampleKind::Put);
+        }
+        let others = ["b".to_string(), "c".to_string()];
+        let late = shared.clone();
+        let answers = std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_millis(100));
+            let stopped = PeerStatus::Stopped {
+                machine: "b".into(),
+                interrupted: false,
+            };
+            late.on_status("b", stopped);
+            std::thread::sleep(Duration::from_millis(100));
+            late.on_liveliness("c", SampleKind::Delete);
+        });
+        let started = Instant::now();
+        shared.wait_until_heard(&others, Duration::from_secs(5));
+        let waited = started.elapsed();
+        answers.join().unwrap();
+        assert!(waited >= Duration::from_millis(200), "{waited:?}");
+        assert!(waited < Duration::from_secs(4), "{waited:?}");
+        // A machine that never answers is waited for only the timeout.
+        let silent = self::shared();
+        silent.on_liveliness("b", SampleKind::Put);
+        let started = Instant::now();
+        silent.wait_until_heard(&others[..1], Duration::from_millis(200));
+        let waited = started.elapsed();
+        assert!(waited >= Duration::from_millis(200), "{waited:?}");
+        assert!(waited < Duration::from_secs(2), "{waited:?}");
     }
 
     #[test]
