@@ -112,11 +112,8 @@ pub fn run_on_machine(
     peer.on_remote_stop(move || stop.request_stop());
     let publisher = peer.clone();
     let own = machine.to_string();
-    let reported_failure = Arc::new(AtomicBool::new(false));
-    let reported = reported_failure.clone();
     let run_options = RunOptions {
         on_failure: FailureHook::new(move |failure| {
-            reported.store(true, Ordering::SeqCst);
             let status = PeerStatus::Failed(RemoteFailure {
                 machine: own.clone(),
                 node: failure.node.clone(),
@@ -141,8 +138,10 @@ pub fn run_on_machine(
         publish_stopped(&peer, &options.stop);
     }
     drop(run_options);
+    // A node of this machine failed: the hook above published it.
+    let failed_here = matches!(result, Err(RunError::NodeFailed { .. }));
     let outcome = conclude(result, &peer, graph, machine, options);
-    if reported_failure.load(Ordering::SeqCst) {
+    if failed_here {
         peer.wait_until_heard(&plan.neighbours, FAILURE_HEARD);
     }
     outcome

@@ -467,6 +467,17 @@ mod tests {
         Shared::new("g", "a", Duration::from_secs(30))
     }
 
+    /// Machine `b`'s failure at frame 2 of its frame source.
+    fn b_failed() -> PeerStatus {
+        PeerStatus::Failed(RemoteFailure {
+            machine: "b".into(),
+            node: "frames".into(),
+            kind: "frame_source/replica".into(),
+            frame: Some(2),
+            message: "no depth".into(),
+        })
+    }
+
     #[test]
     fn a_failure_that_trails_the_token_s_deletion_is_waited_for() {
         let shared = shared();
@@ -475,16 +486,7 @@ mod tests {
         let late = shared.clone();
         let sender = std::thread::spawn(move || {
             std::thread::sleep(Duration::from_millis(100));
-            late.on_status(
-                "b",
-                PeerStatus::Failed(RemoteFailure {
-                    machine: "b".into(),
-                    node: "frames".into(),
-                    kind: "frame_source/replica".into(),
-                    frame: Some(2),
-                    message: "no depth".into(),
-                }),
-            );
+            late.on_status("b", b_failed());
         });
         let started = Instant::now();
         shared.settle_lost(Duration::from_secs(5));
@@ -502,16 +504,7 @@ mod tests {
     fn a_failure_followed_by_its_stop_is_not_a_lost_machine() {
         let shared = shared();
         shared.on_liveliness("b", SampleKind::Put);
-        shared.on_status(
-            "b",
-            PeerStatus::Failed(RemoteFailure {
-                machine: "b".into(),
-                node: "frames".into(),
-                kind: "frame_source/replica".into(),
-                frame: Some(2),
-                message: "no depth".into(),
-            }),
-        );
+        shared.on_status("b", b_failed());
         // What a failing machine publishes next, then its token's deletion.
         let stopped = PeerStatus::Stopped {
             machine: "b".into(),
