@@ -4,7 +4,7 @@
 //! recording (default: the bundled sample) into a map and prints its largest objects.
 
 use core3d::graph::{validate, GraphSpec, NodeSpec};
-use core3d::{run, Registry, RunOptions};
+use core3d::{run, RunOptions};
 
 fn main() -> anyhow::Result<()> {
     let mut args = std::env::args().skip(1);
@@ -20,14 +20,14 @@ fn main() -> anyhow::Result<()> {
                 .input("frames", "frames/frames")
                 .replicas(2),
         )
-        .node(NodeSpec::new("segments", "back_projector").input("masks", "masks/masks"))
+        .node(NodeSpec::new("segments", "back_projector/dbscan").input("masks", "masks/masks"))
         .node(
-            NodeSpec::new("merge", "merger")
+            NodeSpec::new("merge", "merger/iov")
                 .input("segments", "segments/segments")
                 .param("gamma", 0.3),
         )
-        .node(NodeSpec::new("write", "map_writer").input("map", "merge/map"));
-    let graph = validate(&spec, &Registry::builtin())?;
+        .node(NodeSpec::new("write", "map_writer/files").input("map", "merge/map"));
+    let graph = validate(&spec, &core3d::builtin::registry())?;
     let report = run(
         &graph,
         &RunOptions {

@@ -7,7 +7,7 @@
 //! `cargo run --example custom_operator`
 
 use core3d::graph::{parse_graph_file, validate};
-use core3d::{run, Registry, RunOptions};
+use core3d::{run, RunOptions};
 use core3d_api::{
     Frame, Input, NodeInstance, Operator, OperatorDescriptor, OperatorError, Outputs, ParamProblem,
     Params, PortSpec,
@@ -83,7 +83,7 @@ fn depth_histogram() -> OperatorDescriptor {
 }
 
 fn main() -> anyhow::Result<()> {
-    let mut registry = Registry::builtin();
+    let mut registry = core3d::builtin::registry();
     registry.register(depth_histogram())?;
     let spec = parse_graph_file("examples/custom_operator.yaml".as_ref())?;
     let graph = validate(&spec, &registry)?;

@@ -22,7 +22,7 @@ nodes:
       frames: frames/frames
 
   - id: segments
-    operator: back_projector
+    operator: back_projector/dbscan
     inputs:
       masks: masks/masks
 
@@ -40,7 +40,7 @@ nodes:
       framed: pair/framed
 
   - id: merge
-    operator: merger
+    operator: merger/iov
     inputs:
       segments: embed/segments
 
@@ -52,6 +52,6 @@ nodes:
       map: merge/map
 
   - id: write
-    operator: map_writer
+    operator: map_writer/files
     inputs:
       map: label/map

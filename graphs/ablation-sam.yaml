@@ -23,7 +23,7 @@ nodes:
       frames: frames/frames
 
   - id: segments
-    operator: back_projector
+    operator: back_projector/dbscan
     inputs:
       masks: masks/masks
 
@@ -41,7 +41,7 @@ nodes:
       framed: pair/framed
 
   - id: merge
-    operator: merger
+    operator: merger/iov
     inputs:
       segments: embed/segments
 
@@ -53,6 +53,6 @@ nodes:
       map: merge/map
 
   - id: write
-    operator: map_writer
+    operator: map_writer/files
     inputs:
       map: label/map

@@ -21,7 +21,7 @@ nodes:
     replicas: 2
 
   - id: segments
-    operator: back_projector
+    operator: back_projector/dbscan
     inputs:
       masks: masks/masks
 
@@ -39,7 +39,7 @@ nodes:
       framed: pair/framed
 
   - id: merge
-    operator: merger
+    operator: merger/iov
     inputs:
       segments: embed/segments
 
@@ -51,6 +51,6 @@ nodes:
       map: merge/map
 
   - id: write
-    operator: map_writer
+    operator: map_writer/files
     inputs:
       map: label/map

@@ -31,7 +31,7 @@ nodes:
       frames: frames/frames
 
   - id: segments
-    operator: back_projector
+    operator: back_projector/dbscan
     inputs:
       masks: masks/masks
 
@@ -49,7 +49,7 @@ nodes:
       framed: pair/framed
 
   - id: merge
-    operator: merger
+    operator: merger/iov
     inputs:
       segments: embed/segments
 
@@ -61,6 +61,6 @@ nodes:
       map: merge/map
 
   - id: write
-    operator: map_writer
+    operator: map_writer/files
     inputs:
       map: label/map

@@ -25,20 +25,20 @@ nodes:
     replicas: 2
 
   - id: segments
-    operator: back_projector
+    operator: back_projector/dbscan
     machine: mapper
     inputs:
       masks: masks/masks
     replicas: 2
 
   - id: merge
-    operator: merger
+    operator: merger/iov
     machine: mapper
     inputs:
       segments: segments/segments
 
   - id: write
-    operator: map_writer
+    operator: map_writer/files
     machine: mapper
     inputs:
       map: merge/map

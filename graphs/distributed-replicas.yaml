@@ -23,19 +23,19 @@ nodes:
       frames: frames/frames
 
   - id: segments
-    operator: back_projector
+    operator: back_projector/dbscan
     inputs:
       masks: masks/masks
     replicas: {sensor: 1, mapper: 1}
 
   - id: merge
-    operator: merger
+    operator: merger/iov
     machine: mapper
     inputs:
       segments: segments/segments
 
   - id: write
-    operator: map_writer
+    operator: map_writer/files
     machine: mapper
     inputs:
       map: merge/map

@@ -12,19 +12,19 @@ nodes:
       frames: frames/frames
     replicas: 2
   - id: segments
-    operator: back_projector
+    operator: back_projector/dbscan
     inputs:
       masks: masks/masks
   - id: merge
-    operator: merger
+    operator: merger/iov
     inputs:
       segments: segments/segments
   - id: write
-    operator: map_writer
+    operator: map_writer/files
     inputs:
       map: merge/map
   - id: scene
-    operator: scene_writer
+    operator: map_writer/scene
     inputs:
       frames: frames/frames
   - id: queries
@@ -32,7 +32,7 @@ nodes:
     params:
       path: examples/queries.txt
   - id: resolve
-    operator: query_resolver
+    operator: query_resolver/core3d
     params:
       parser: deterministic
       selector: geometric
@@ -40,6 +40,6 @@ nodes:
       map: merge/map
       queries: queries/queries
   - id: answers
-    operator: answer_writer
+    operator: answer_writer/jsonl
     inputs:
       answers: resolve/answers

@@ -14,12 +14,12 @@ nodes:
       frames: frames/frames
     replicas: 2
   - id: segments
-    operator: back_projector
+    operator: back_projector/dbscan
     inputs:
       masks: masks/masks
     replicas: 2
   - id: merge
-    operator: merger
+    operator: merger/iov
     inputs:
       segments: segments/segments
   - id: label
@@ -27,10 +27,10 @@ nodes:
     inputs:
       map: merge/map
   - id: write
-    operator: map_writer
+    operator: map_writer/files
     inputs:
       map: label/map
   - id: scene
-    operator: scene_writer
+    operator: map_writer/scene
     inputs:
       frames: frames/frames

@@ -1,23 +1,21 @@
-//! core3d: a dataflow framework that turns RGB-D video into an open-vocabulary 3D object map.
+//! The `core3d` tools on top of the libraries: the command line (`cli`), benchmarks, evaluation,
+//! synthetic ground truth, rendering, and the list of built-in operator kinds ([`builtin`]).
 //!
-//! This crate is the framework: graph files ([`graph`]), the operator registry ([`registry`])
-//! and the threaded runtime ([`runtime`]). It knows operators only through their descriptors
-//! (`core3d_api`); the built-in operators live in `core3d_operators` and are linked by the
-//! binary and by [`registry::Registry::builtin`].
+//! The framework itself is `core3d-framework`, re-exported here (graphs, registry, runtime,
+//! distributed runs) so that tests and examples can say `core3d::graph`.
 
 pub mod bench;
+pub mod builtin;
 pub mod cli;
-pub mod distributed;
+#[cfg(all(feature = "models", feature = "query"))]
+pub mod clip_text_embedder;
 pub mod eval;
-pub mod graph;
-pub mod mask_preview;
-pub mod recording;
-pub mod registry;
 pub mod render;
-pub mod runtime;
 pub mod synth;
 
-pub use core3d_api as api;
-pub use graph::{Diagnostic, Graph, GraphError};
-pub use registry::Registry;
-pub use runtime::{run, RunError, RunOptions, RunReport};
+#[cfg(feature = "distributed")]
+pub use core3d_framework::distributed;
+pub use core3d_framework::{
+    api, graph, registry, run, runtime, Diagnostic, Graph, GraphError, Registry, RunError,
+    RunOptions, RunReport,
+};

@@ -74,10 +74,10 @@ fn operators_lists_every_kind_with_ports_and_params() {
         "frame_source/scannet",
         "frame_source/3dmatch",
         "mask_generator/geometric",
-        "back_projector",
-        "merger",
-        "map_writer",
-        "scene_writer",
+        "back_projector/dbscan",
+        "merger/iov",
+        "map_writer/files",
+        "map_writer/scene",
     ] {
         assert!(stdout.contains(kind), "missing {kind}");
     }
@@ -86,7 +86,7 @@ fn operators_lists_every_kind_with_ports_and_params() {
     assert!(stdout.contains("stateful (no replicas)"));
     let filtered = core3d(&["operators", "merger"]);
     let (stdout, _) = text(&filtered);
-    assert!(stdout.starts_with("merger") && !stdout.contains("frame_source"));
+    assert!(stdout.starts_with("merger/iov") && !stdout.contains("frame_source"));
 }
 
 #[test]

@@ -131,7 +131,7 @@ fn workers_on_two_machines_write_the_single_process_map() {
 /// `replicas: {a: 2, b: 1}` with the spread node's producer and consumer on `a`: `b` hosts
 /// one worker and listens too, so that a spy peer connected to both sees every data key
 /// either of them puts on Zenoh.
-const SPREAD_GRAPH: &str = "name: spread\nmachines: [a, b]\nnodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: a\n    params: {count: 150, width: 64, height: 48}\n  - id: masks\n    operator: mask_generator/geometric\n    machine: a\n    inputs: {frames: frames/frames}\n  - id: segments\n    operator: back_projector\n    inputs: {masks: masks/masks}\n    replicas: {a: 2, b: 1}\n  - id: merge\n    operator: merger\n    machine: a\n    inputs: {segments: segments/segments}\n  - id: write\n    operator: map_writer\n    machine: a\n    inputs: {map: merge/map}\n";
+const SPREAD_GRAPH: &str = "name: spread\nmachines: [a, b]\nnodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: a\n    params: {count: 150, width: 64, height: 48}\n  - id: masks\n    operator: mask_generator/geometric\n    machine: a\n    inputs: {frames: frames/frames}\n  - id: segments\n    operator: back_projector/dbscan\n    inputs: {masks: masks/masks}\n    replicas: {a: 2, b: 1}\n  - id: merge\n    operator: merger/iov\n    machine: a\n    inputs: {segments: segments/segments}\n  - id: write\n    operator: map_writer/files\n    machine: a\n    inputs: {map: merge/map}\n";
 
 /// Only the lanes to and from `b`'s worker cross Zenoh: the deal to `a`'s two workers and
 /// their outputs to `a`'s merger are in-process channels (no key carries them), and the map
@@ -259,6 +259,7 @@ fn kill_one_side(victim: &str, survivor: &str) {
             && stderr.contains(&format!("core3d/endless/alive/{victim}")),
         "{stderr}"
     );
+    // hang bound: a dead peer is noticed within the lease, not waited for forever.
     assert!(took < Duration::from_secs(10), "{took:?}");
 }
 
@@ -345,6 +346,7 @@ fn kill_in_chain(victim: &str, mesh: bool) -> Vec<(String, Option<i32>, String)>
                 code.is_some(),
                 "`{machine}` still ran 10 s after `{victim}` died"
             );
+            // hang bound: every machine leaves after a peer dies.
             assert!(took < Duration::from_secs(10), "{took:?}");
             (machine, code, stderr)
         })
@@ -460,7 +462,7 @@ fn running_a_machine_the_graph_does_not_name_is_an_error() {
 
 fn problems(yaml: &str) -> String {
     let spec = core3d::graph::parse_graph(yaml, Path::new("placed.yaml")).unwrap();
-    match core3d::graph::validate(&spec, &core3d::Registry::builtin()) {
+    match core3d::graph::validate(&spec, &core3d::builtin::registry()) {
         Ok(_) => String::new(),
         Err(error) => error.to_string(),
     }
@@ -509,13 +511,13 @@ fn placements_are_validated() {
 
 #[test]
 fn spread_replicas_are_validated() {
-    let base = "name: placed\nmachines: [a, b]\nnodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: a\n  - id: masks\n    operator: mask_generator/geometric\n    machine: a\n    inputs: {frames: frames/frames}\n  - id: segments\n    operator: back_projector\n    inputs: {masks: masks/masks}\n";
+    let base = "name: placed\nmachines: [a, b]\nnodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: a\n  - id: masks\n    operator: mask_generator/geometric\n    machine: a\n    inputs: {frames: frames/frames}\n  - id: segments\n    operator: back_projector/dbscan\n    inputs: {masks: masks/masks}\n";
     let stateful = problems(&format!(
-        "{base}    machine: a\n  - id: merge\n    operator: merger\n    inputs: {{segments: segments/segments}}\n    replicas: {{a: 1, b: 1}}\n"
+        "{base}    machine: a\n  - id: merge\n    operator: merger/iov\n    inputs: {{segments: segments/segments}}\n    replicas: {{a: 1, b: 1}}\n"
     ));
     assert!(
         stateful.contains(
-            "`merger` is stateful and cannot be spread over machines (replicas: {a: 1, b: 1})"
+            "`merger/iov` is stateful and cannot be spread over machines (replicas: {a: 1, b: 1})"
         ),
         "{stateful}"
     );
@@ -559,13 +561,14 @@ fn a_spread_map_of_any_total_is_rejected_on_sources_and_stateful_nodes() {
         "{source}"
     );
 
-    let base = "name: placed\nmachines: [a, b]\nnodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: a\n  - id: masks\n    operator: mask_generator/geometric\n    machine: a\n    inputs: {frames: frames/frames}\n  - id: segments\n    operator: back_projector\n    machine: a\n    inputs: {masks: masks/masks}\n";
+    let base = "name: placed\nmachines: [a, b]\nnodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: a\n  - id: masks\n    operator: mask_generator/geometric\n    machine: a\n    inputs: {frames: frames/frames}\n  - id: segments\n    operator: back_projector/dbscan\n    machine: a\n    inputs: {masks: masks/masks}\n";
     let stateful = problems(&format!(
-        "{base}  - id: merge\n    operator: merger\n    inputs: {{segments: segments/segments}}\n    replicas: {{b: 1}}\n"
+        "{base}  - id: merge\n    operator: merger/iov\n    inputs: {{segments: segments/segments}}\n    replicas: {{b: 1}}\n"
     ));
     assert!(
-        stateful
-            .contains("`merger` is stateful and cannot be spread over machines (replicas: {b: 1})"),
+        stateful.contains(
+            "`merger/iov` is stateful and cannot be spread over machines (replicas: {b: 1})"
+        ),
         "{stateful}"
     );
 }
@@ -573,7 +576,7 @@ fn a_spread_map_of_any_total_is_rejected_on_sources_and_stateful_nodes() {
 #[test]
 fn a_spread_node_with_several_inputs_is_rejected_whatever_its_kind() {
     // `pair/frame_segments` reads two inputs; a spread worker would be fed only the first.
-    let yaml = "name: placed\nmachines: [a, b]\nnodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: a\n  - id: masks\n    operator: mask_generator/geometric\n    machine: a\n    inputs: {frames: frames/frames}\n  - id: segments\n    operator: back_projector\n    machine: a\n    inputs: {masks: masks/masks}\n  - id: pair\n    operator: pair/frame_segments\n    inputs: {frames: frames/frames, segments: segments/segments}\n    replicas: {b: 1}\n";
+    let yaml = "name: placed\nmachines: [a, b]\nnodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: a\n  - id: masks\n    operator: mask_generator/geometric\n    machine: a\n    inputs: {frames: frames/frames}\n  - id: segments\n    operator: back_projector/dbscan\n    machine: a\n    inputs: {masks: masks/masks}\n  - id: pair\n    operator: pair/frame_segments\n    inputs: {frames: frames/frames, segments: segments/segments}\n    replicas: {b: 1}\n";
     let several = problems(yaml);
     assert!(
         several.contains("a node spread over machines takes exactly one wired input (2 are wired)"),
@@ -603,6 +606,7 @@ fn without_a_machines_list_a_misspelt_machine_fails_fast_with_the_graph_s_machin
             .contains("no node is placed on machine `mapper`; the graph's machines: mappr, sensor"),
         "{stderr}"
     );
+    // hang bound: a bad placement fails before any waiting for peers.
     assert!(started.elapsed() < Duration::from_secs(10), "{stderr}");
 }
 

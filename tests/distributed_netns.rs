@@ -3,7 +3,7 @@
 //! is a veth pair with `tc netem` where the kernel has netem, otherwise a TUN device in each
 //! namespace joined by `tests/netns/impair_relay.py`, which forwards IP packets in user space
 //! with the same delay and seeded loss. Needs root and iproute2 (`.ci/run` installs it); when
-//! namespaces cannot be created the test says so on stderr and passes.
+//! namespaces cannot be created the test fails, saying why.
 
 mod distributed_support;
 
@@ -266,12 +266,10 @@ fn in_namespace(ns: &str, args: &[&str]) -> std::process::Child {
 fn two_namespaces_over_a_lossy_delayed_veth_write_the_single_process_map() {
     let mut link = match Link::create() {
         Ok(link) => link,
-        Err(why) => {
-            eprintln!(
-                "NOT RUN: {why}; this test needs root, iproute2, and netem or /dev/net/tun with python3"
-            );
-            return;
-        }
+        // A check that cannot run fails: it never passes unchecked.
+        Err(why) => panic!(
+            "cannot set up the namespaces: {why}; this test needs root, iproute2, and netem or /dev/net/tun with python3 (`.ci/run` installs iproute2 and runs as root)"
+        ),
     };
     match &link.impairment {
         Impairment::Netem => {

@@ -124,12 +124,12 @@ fn a_python_failure_names_machine_node_kind_and_frame_on_the_core3d_side() {
     let (code, stderr, _) = finish(core, LIMIT);
     assert_eq!(py_code, Some(1), "python: {py_err}");
     assert!(
-        py_err.contains("node `masks` (external) on machine `python` failed at frame 2: ValueError: no depth bands in this frame"),
+        py_err.contains("node `masks` (external/process) on machine `python` failed at frame 2: ValueError: no depth bands in this frame"),
         "python: {py_err}"
     );
     assert_eq!(code, Some(1), "host: {stderr}");
     assert!(
-        stderr.contains("node `masks` (external) on machine `python` failed at frame 2: ValueError: no depth bands in this frame"),
+        stderr.contains("node `masks` (external/process) on machine `python` failed at frame 2: ValueError: no depth bands in this frame"),
         "host: {stderr}"
     );
     // Nothing lost: the host wrote the map of what it received.
@@ -151,7 +151,7 @@ fn endless_graph(dir: &Path) -> String {
     let path = dir.join("endless-py.yaml");
     std::fs::write(
         &path,
-        "name: endless-py\nmachines: [a, py]\nnodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: a\n    params: {count: 100000000, width: 64, height: 48}\n  - id: relay\n    operator: external\n    machine: py\n    inputs: {frames: frames/frames}\n    params: {inputs: {frames: core3d.Frame}, outputs: {frames: core3d.Frame}}\n  - id: drop\n    operator: util/discard_frames\n    machine: a\n    inputs: {frames: relay/frames}\n",
+        "name: endless-py\nmachines: [a, py]\nnodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: a\n    params: {count: 100000000, width: 64, height: 48}\n  - id: relay\n    operator: external/process\n    machine: py\n    inputs: {frames: frames/frames}\n    params: {inputs: {frames: core3d.Frame}, outputs: {frames: core3d.Frame}}\n  - id: drop\n    operator: util/discard_frames\n    machine: a\n    inputs: {frames: relay/frames}\n",
     )
     .unwrap();
     path.to_str().unwrap().to_string()
@@ -194,6 +194,7 @@ fn killing_the_python_process_stops_core3d_naming_it() {
         stderr.contains("lost machine `py`") && stderr.contains("core3d/endless-py/alive/py"),
         "{stderr}"
     );
+    // hang bound: a dead Python peer is noticed within the lease.
     assert!(took < Duration::from_secs(10), "{took:?}");
 }
 
@@ -232,6 +233,7 @@ fn ctrl_c_while_the_python_process_waits_for_its_peers_exits_130_without_a_trace
     assert_eq!(code, Some(130), "{stderr}");
     assert!(stderr.contains("interrupted (Ctrl-C)"), "{stderr}");
     assert!(!stderr.contains("Traceback"), "{stderr}");
+    // hang bound: Ctrl-C ends the waiting Python node at once.
     assert!(took < Duration::from_secs(10), "{took:?}");
 }
 
@@ -289,6 +291,7 @@ fn killing_core3d_stops_the_python_process_naming_it() {
         stderr.contains("lost machine `a`") && stderr.contains("core3d/endless-py/alive/a"),
         "{stderr}"
     );
+    // hang bound: the Python node notices its dead peer within the lease.
     assert!(took < Duration::from_secs(10), "{took:?}");
 }
 
@@ -398,7 +401,7 @@ fn run(args: &[&str]) -> (i32, String, String) {
 
 fn problems(yaml: &str) -> String {
     let spec = core3d::graph::parse_graph(yaml, Path::new("ext.yaml")).unwrap();
-    match core3d::graph::validate(&spec, &core3d::Registry::builtin()) {
+    match core3d::graph::validate(&spec, &core3d::builtin::registry()) {
         Ok(_) => String::new(),
         Err(error) => error.to_string(),
     }
@@ -409,13 +412,13 @@ const FRAMES: &str = "name: ext\nmachines: [a, py]\nnodes:\n  - id: frames\n    
 #[test]
 fn external_wiring_is_validated_like_builtin_kinds() {
     let ok = problems(&format!(
-        "{FRAMES}  - id: masks\n    operator: external\n    machine: py\n    inputs: {{frames: frames/frames}}\n    params: {{inputs: {{frames: core3d.Frame}}, outputs: {{masks: core3d.MaskSet}}}}\n  - id: seg\n    operator: back_projector\n    machine: a\n    inputs: {{masks: masks/masks}}\n"
+        "{FRAMES}  - id: masks\n    operator: external/process\n    machine: py\n    inputs: {{frames: frames/frames}}\n    params: {{inputs: {{frames: core3d.Frame}}, outputs: {{masks: core3d.MaskSet}}}}\n  - id: seg\n    operator: back_projector/dbscan\n    machine: a\n    inputs: {{masks: masks/masks}}\n"
     ));
     assert_eq!(ok, "");
 
     // A declared MaskSet input cannot take frames; the typed-port check names both types.
     let mismatch = problems(&format!(
-        "{FRAMES}  - id: masks\n    operator: external\n    machine: py\n    inputs: {{frames: frames/frames}}\n    params: {{inputs: {{frames: core3d.MaskSet}}}}\n"
+        "{FRAMES}  - id: masks\n    operator: external/process\n    machine: py\n    inputs: {{frames: frames/frames}}\n    params: {{inputs: {{frames: core3d.MaskSet}}}}\n"
     ));
     assert!(
         mismatch.contains("ext.yaml:10")
@@ -425,7 +428,7 @@ fn external_wiring_is_validated_like_builtin_kinds() {
 
     // Its outputs are typed too: a back-projector cannot read a Frame output.
     let downstream = problems(&format!(
-        "{FRAMES}  - id: relay\n    operator: external\n    machine: py\n    inputs: {{frames: frames/frames}}\n    params: {{inputs: {{frames: core3d.Frame}}, outputs: {{frames: core3d.Frame}}}}\n  - id: seg\n    operator: back_projector\n    machine: a\n    inputs: {{masks: relay/frames}}\n"
+        "{FRAMES}  - id: relay\n    operator: external/process\n    machine: py\n    inputs: {{frames: frames/frames}}\n    params: {{inputs: {{frames: core3d.Frame}}, outputs: {{frames: core3d.Frame}}}}\n  - id: seg\n    operator: back_projector/dbscan\n    machine: a\n    inputs: {{masks: relay/frames}}\n"
     ));
     assert!(
         downstream.contains("takes `core3d.MaskSet`, but `relay/frames` produces `core3d.Frame`"),
@@ -433,15 +436,15 @@ fn external_wiring_is_validated_like_builtin_kinds() {
     );
 
     let undeclared = problems(&format!(
-        "{FRAMES}  - id: masks\n    operator: external\n    machine: py\n    inputs: {{frames: frames/frames}}\n    params: {{inputs: {{depth: core3d.Frame}}}}\n"
+        "{FRAMES}  - id: masks\n    operator: external/process\n    machine: py\n    inputs: {{frames: frames/frames}}\n    params: {{inputs: {{depth: core3d.Frame}}}}\n"
     ));
     assert!(
-        undeclared.contains("`external` has no input port `frames`; its inputs: depth"),
+        undeclared.contains("`external/process` has no input port `frames`; its inputs: depth"),
         "{undeclared}"
     );
 
     let unknown_type = problems(&format!(
-        "{FRAMES}  - id: masks\n    operator: external\n    machine: py\n    inputs: {{frames: frames/frames}}\n    params: {{inputs: {{frames: core3d.Image}}}}\n"
+        "{FRAMES}  - id: masks\n    operator: external/process\n    machine: py\n    inputs: {{frames: frames/frames}}\n    params: {{inputs: {{frames: core3d.Image}}}}\n"
     ));
     assert!(
         unknown_type.contains("unknown message type `core3d.Image`"),
@@ -449,7 +452,7 @@ fn external_wiring_is_validated_like_builtin_kinds() {
     );
 
     let shared = problems(&format!(
-        "{FRAMES}  - id: masks\n    operator: external\n    machine: a\n    inputs: {{frames: frames/frames}}\n    params: {{inputs: {{frames: core3d.Frame}}}}\n"
+        "{FRAMES}  - id: masks\n    operator: external/process\n    machine: a\n    inputs: {{frames: frames/frames}}\n    params: {{inputs: {{frames: core3d.Frame}}}}\n"
     ));
     assert!(
         shared.contains("an external node needs a machine of its own, but `a` also holds `frames`"),
@@ -457,7 +460,7 @@ fn external_wiring_is_validated_like_builtin_kinds() {
     );
 
     let unplaced = problems(
-        "nodes:\n  - id: frames\n    operator: frame_source/blank\n  - id: masks\n    operator: external\n    inputs: {frames: frames/frames}\n    params: {inputs: {frames: core3d.Frame}}\n",
+        "nodes:\n  - id: frames\n    operator: frame_source/blank\n  - id: masks\n    operator: external/process\n    inputs: {frames: frames/frames}\n    params: {inputs: {frames: core3d.Frame}}\n",
     );
     assert!(
         unplaced
@@ -466,7 +469,7 @@ fn external_wiring_is_validated_like_builtin_kinds() {
     );
 
     let replicated = problems(&format!(
-        "{FRAMES}  - id: masks\n    operator: external\n    machine: py\n    replicas: 2\n    inputs: {{frames: frames/frames}}\n    params: {{inputs: {{frames: core3d.Frame}}}}\n"
+        "{FRAMES}  - id: masks\n    operator: external/process\n    machine: py\n    replicas: 2\n    inputs: {{frames: frames/frames}}\n    params: {{inputs: {{frames: core3d.Frame}}}}\n"
     ));
     assert!(
         replicated.contains("an external node runs as one process: it takes no `replicas:`"),

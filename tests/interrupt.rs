@@ -53,6 +53,7 @@ fn ctrl_c_writes_the_map_within_a_second_or_so() {
     );
     // Draining the ~30 frames queued in the pipeline took several seconds; stopping at the
     // frame boundary takes one frame of the slowest stage plus writing the map.
+    // hang bound: Ctrl-C stops at the frame boundary rather than draining the queues.
     assert!(took < Duration::from_millis(1500), "exit took {took:?}");
 
     let json: serde_json::Value =
@@ -130,6 +131,7 @@ fn ctrl_c_on_the_producer_ends_a_distributed_run_cleanly() {
     assert!(status.success());
     let wait = |child: std::process::Child, limit: Duration| {
         let id = child.id();
+        // bounded by its one message: the child's output.
         let (sender, receiver) = std::sync::mpsc::channel();
         std::thread::spawn(move || {
             let _ = sender.send(child.wait_with_output());

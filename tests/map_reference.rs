@@ -7,7 +7,6 @@
 mod common;
 
 use core3d::graph::{apply_input_path, apply_set, parse_graph_file, parse_set, validate};
-use core3d::Registry;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 
@@ -88,7 +87,7 @@ fn check(name: &str, graph: &str, input: &Path) {
 /// `check` with `--set node.param=value` overrides applied to the graph.
 fn check_with(name: &str, graph: &str, input: &Path, sets: &[&str]) {
     let out = tempfile::tempdir().unwrap();
-    let registry = Registry::builtin();
+    let registry = core3d::builtin::registry();
     let mut spec = parse_graph_file(&common::root().join(graph)).unwrap();
     apply_input_path(&mut spec, &registry, input.to_str().unwrap()).unwrap();
     let overrides: Vec<_> = sets.iter().map(|s| parse_set(s).unwrap()).collect();

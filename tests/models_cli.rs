@@ -99,8 +99,8 @@ fn clip_graph_labels_and_embeds_every_object() {
     assert_eq!(mined["mode"], "embedding");
     let candidates = mined["candidates"].as_array().unwrap();
     assert_eq!(candidates.len(), 5, "top_k = 5");
-    use core3d_operators::query::scene::TextEmbedder;
-    let text = core3d_models::text_embedder::ClipTextEmbedder::open(
+    use core3d_query::map_view::TextEmbedder;
+    let text = core3d::clip_text_embedder::ClipTextEmbedder::open(
         "tests/models/clip-tiny",
         &Default::default(),
     )
@@ -444,12 +444,12 @@ fn clip_query_graph(dir: &Path, model: &str) -> std::path::PathBuf {
         "params": {"path": queries.to_str().unwrap()}}),
     );
     nodes.push(
-        serde_json::json!({"id": "resolve", "operator": "query_resolver",
+        serde_json::json!({"id": "resolve", "operator": "query_resolver/core3d",
         "params": {"model": model},
         "inputs": {"map": "label/map", "queries": "queries/queries"}}),
     );
     nodes.push(
-        serde_json::json!({"id": "answers", "operator": "answer_writer",
+        serde_json::json!({"id": "answers", "operator": "answer_writer/jsonl",
         "inputs": {"answers": "resolve/answers"}}),
     );
     let path = dir.join("clip-query.yaml");
@@ -481,8 +481,8 @@ fn query_resolver_node_mines_by_clip_text_similarity_with_a_model() {
         .map(|l| serde_json::from_str(l).unwrap())
         .collect();
     assert_eq!(answers.len(), 2);
-    use core3d_operators::query::scene::TextEmbedder;
-    let text = core3d_models::text_embedder::ClipTextEmbedder::open(
+    use core3d_query::map_view::TextEmbedder;
+    let text = core3d::clip_text_embedder::ClipTextEmbedder::open(
         "tests/models/clip-tiny",
         &Default::default(),
     )
@@ -541,7 +541,7 @@ fn query_resolver_node_with_a_missing_model_folder_names_it() {
 
 #[test]
 fn model_free_query_resolver_rejects_a_model_param() {
-    let descriptor = core3d_operators::query::operator::resolver_descriptor(None);
+    let descriptor = core3d_query::operator::resolver_descriptor(None);
     let params = serde_json::json!({"model": "tests/models/clip-tiny"});
     let context = core3d_api::BuildContext {
         node_id: "resolve".into(),
@@ -555,9 +555,9 @@ fn model_free_query_resolver_rejects_a_model_param() {
     };
     assert!(error.contains("core3d-models"), "{error}");
     // The registry's query_resolver is the model layer's.
-    let registry = core3d::Registry::builtin();
+    let registry = core3d::builtin::registry();
     let built = registry
-        .get("query_resolver")
+        .get("query_resolver/core3d")
         .unwrap()
         .build(params.as_object().unwrap(), &context);
     assert!(built.is_ok());

@@ -8,12 +8,12 @@ mod common;
 
 use core3d::eval::sr3d::{oracle_map, read_scene_objects};
 use core3d::synth::SynthOptions;
-use core3d_operators::query::llm::selection_prompt;
-use core3d_operators::query::orientation::{direction_of_yaw, geometric_front, yaw_degrees};
-use core3d_operators::query::relations::Anchors;
-use core3d_operators::query::resolver::OrientationTrace;
-use core3d_operators::query::scene::Scene;
-use core3d_operators::query::walls::wall_yaw_reading_boxes;
+use core3d_query::llm::selection_prompt;
+use core3d_query::map_view::Scene;
+use core3d_query::orientation::{direction_of_yaw, geometric_front, yaw_degrees};
+use core3d_query::relations::Anchors;
+use core3d_query::resolver::OrientationTrace;
+use core3d_query::walls::wall_yaw_reading_boxes;
 use serde_json::Value;
 
 /// The angle the prompt gives for `side` ("Forward", "Left", "Right", "Back").
@@ -96,7 +96,7 @@ fn prompt_angles_follow_the_constructed_fronts_of_a_synthetic_room() {
             "{text}: estimated front {front:?}, constructed {true_front:?}"
         );
 
-        let parsed = core3d_operators::query::parse::parse(text).unwrap();
+        let parsed = core3d_query::parse::parse(text).unwrap();
         let candidates: Vec<_> = scene
             .objects
             .iter()
@@ -131,7 +131,7 @@ fn prompt_angles_follow_the_constructed_fronts_of_a_synthetic_room() {
         // The query's side points from the anchor to its target, and to no other candidate
         // as far.
         let direction = direction_of_yaw(angle(&prompt, side));
-        let along = |o: &core3d_operators::query::scene::SceneObject| {
+        let along = |o: &core3d_query::map_view::SceneObject| {
             (o.centroid[0] - anchor.centroid[0]) * direction[0]
                 + (o.centroid[1] - anchor.centroid[1]) * direction[1]
         };

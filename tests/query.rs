@@ -4,8 +4,8 @@
 mod common;
 
 use core3d::eval::sr3d::{evaluate, read_scene_objects, MapSource};
-use core3d_operators::query::scene::normalise_label;
-use core3d_operators::query::{parse, Resolver, ResolverConfig};
+use core3d_query::map_view::normalise_label;
+use core3d_query::{parse, Resolver, ResolverConfig};
 use std::path::Path;
 
 fn sr3d() -> std::path::PathBuf {
@@ -133,7 +133,7 @@ fn the_oracle_maps_read_their_wall_directions() {
     ];
     for (name, low, high) in expected {
         let map = shared_scene(name);
-        let reading = core3d_operators::query::wall_boxes::read_wall_boxes(&map);
+        let reading = core3d_query::wall_boxes::read_wall_boxes(&map);
         println!("{name}: {reading:?}");
         assert!(
             (low..=high).contains(&reading.yaw),
@@ -141,7 +141,7 @@ fn the_oracle_maps_read_their_wall_directions() {
             reading.yaw
         );
         assert_eq!(
-            core3d_operators::query::walls::wall_yaw_reading_boxes(&map),
+            core3d_query::walls::wall_yaw_reading_boxes(&map),
             reading.yaw
         );
     }
@@ -170,8 +170,8 @@ fn a_vanishing_turn_gives_the_axis_aligned_fronts_on_the_shared_maps() {
     // slab reading of walls: at a turn of 0.001 degrees scene0046's view-dependent A@0.25
     // fell from 97.0 to 81.8 while the axis-aligned search gave 97.0. A turn that vanishes
     // must give the axis-aligned front for every object of every shared scene.
-    use core3d_operators::query::orientation::geometric_front;
-    use core3d_operators::query::scene::Scene;
+    use core3d_query::map_view::Scene;
+    use core3d_query::orientation::geometric_front;
     let mut checked = 0;
     for name in [
         "scene0011_00",
@@ -440,7 +440,7 @@ fn query_bad_input_is_reported() {
 
 #[test]
 fn an_unknown_object_tag_gives_no_answer_with_a_reason() {
-    use core3d_operators::query::scene::{box_object, map_from_boxes};
+    use core3d_query::map_view::{box_object, map_from_boxes};
     let dir = tempfile::tempdir().unwrap();
     let map = map_from_boxes(&[
         box_object(0, "table", [0.0, 0.0, 0.4], [1.0, 1.0, 0.8]),
@@ -520,7 +520,7 @@ fn turned_synthetic_oracle_rooms_answer_like_the_axis_aligned_one() {
             turn_scene_descriptions(&dir.path().join("sr3d/scenes"), &scenes, yaw);
             let scene_file = std::fs::read_dir(&scenes).unwrap().next().unwrap().unwrap();
             let map = oracle_map_of(&scene_file.path());
-            let read = core3d_operators::query::walls::wall_yaw_reading_boxes(&map);
+            let read = core3d_query::walls::wall_yaw_reading_boxes(&map);
             assert!(
                 (read - yaw).abs() <= 3.0,
                 "seed {seed}: turned {yaw}, read {read}"

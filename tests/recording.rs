@@ -136,9 +136,9 @@ fn write_graph(dir: &Path, name: &str, source: &str, consumer_input: &str) -> Pa
             "frames",
             "frames/frames",
         ),
-        ("segments", "back_projector", "masks", "masks/masks"),
-        ("merge", "merger", "segments", "segments/segments"),
-        ("write", "map_writer", "map", "merge/map"),
+        ("segments", "back_projector/dbscan", "masks", "masks/masks"),
+        ("merge", "merger/iov", "segments", "segments/segments"),
+        ("write", "map_writer/files", "map", "merge/map"),
     ];
     let start = stages
         .iter()

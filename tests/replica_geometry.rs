@@ -4,13 +4,12 @@ mod common;
 
 use common::mesh_distance::MeshIndex;
 use core3d::graph::{parse_graph_file, validate};
-use core3d::Registry;
 use core3d_operators::map_writer::ply::read_ply;
 
 #[test]
 fn fused_replica_map_lies_on_the_mesh() {
     let out = tempfile::tempdir().unwrap();
-    let registry = Registry::builtin();
+    let registry = core3d::builtin::registry();
     let mut spec = parse_graph_file(&common::root().join("graphs/geometric.yaml")).unwrap();
     core3d::graph::apply_input_path(
         &mut spec,

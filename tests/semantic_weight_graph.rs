@@ -9,7 +9,6 @@ mod common;
 
 use common::root;
 use core3d::graph::{apply_set, parse_graph_file, parse_set, validate, NodeSpec};
-use core3d::Registry;
 use core3d_api::{
     Input, NodeInstance, Operator, OperatorDescriptor, OperatorError, Outputs, PortSpec, Segments3D,
 };
@@ -71,7 +70,7 @@ fn semantic_weight_reaches_the_merger_as_the_appendix_defines_it() {
     spec.nodes
         .push(NodeSpec::new("probe", "test/segments_probe").input("segments", "embed/segments"));
     let seen: Seen = Arc::default();
-    let mut registry = Registry::builtin();
+    let mut registry = core3d::builtin::registry();
     let probe_seen = seen.clone();
     registry
         .register(

@@ -3,12 +3,11 @@
 mod common;
 
 use core3d::graph::{parse_graph_file, validate};
-use core3d::Registry;
 
 fn problems(name: &str) -> Vec<(u64, Option<String>, String)> {
     let path = common::root().join("tests/graphs").join(name);
     let spec = parse_graph_file(&path).unwrap();
-    let error = match validate(&spec, &Registry::builtin()) {
+    let error = match validate(&spec, &core3d::builtin::registry()) {
         Ok(_) => panic!("{name} should not validate"),
         Err(error) => error,
     };
@@ -48,7 +47,7 @@ fn every_problem_is_reported_with_its_line_and_node() {
     assert!(duplicate.2.contains("first declared at line 8"));
     let unknown = find(&found, "unknown operator `mask_generator/nope`");
     assert_eq!(unknown.0, 15);
-    assert!(unknown.2.contains("known kinds: ") && unknown.2.contains("back_projector,"));
+    assert!(unknown.2.contains("known kinds: ") && unknown.2.contains("back_projector/dbscan,"));
     assert!(unknown.2.contains("mask_generator/geometric"));
     let mismatch = find(&found, "type mismatch");
     assert_eq!(mismatch.0, 19);
@@ -81,7 +80,7 @@ fn cycles_are_reported() {
 
 #[test]
 fn the_shipped_graphs_validate() {
-    let registry = Registry::builtin();
+    let registry = core3d::builtin::registry();
     for entry in std::fs::read_dir(common::root().join("graphs")).unwrap() {
         let path = entry.unwrap().path();
         let spec = parse_graph_file(&path).unwrap();
@@ -106,20 +105,20 @@ nodes:
     inputs:
       frames: frames/frames
   - id: segments
-    operator: back_projector
+    operator: back_projector/dbscan
     inputs:
       masks: masks/masks
 {projector_params}
   - id: merge
-    operator: merger
+    operator: merger/iov
     inputs:
       segments: segments/segments
   - id: write
-    operator: map_writer
+    operator: map_writer/files
     inputs:
       map: merge/map
   - id: scene
-    operator: scene_writer
+    operator: map_writer/scene
     inputs:
       frames: frames/frames
 {scene_params}
@@ -129,7 +128,7 @@ nodes:
 
 fn scene_voxel(text: &str) -> Result<f64, Vec<String>> {
     let spec = core3d::graph::parse_graph(text, std::path::Path::new("linked.yaml")).unwrap();
-    match validate(&spec, &Registry::builtin()) {
+    match validate(&spec, &core3d::builtin::registry()) {
         Ok(graph) => {
             let scene = &graph.nodes[graph.node_index("scene").unwrap()];
             Ok(scene.params["voxel_size"].as_f64().unwrap())
@@ -175,7 +174,7 @@ fn a_scene_voxel_size_other_than_the_back_projectors_is_rejected_naming_both_nod
     let mut text = scene_graph("    params:\n      voxel_size: 0.02", "");
     text.push_str(
         "  - id: segments_b
-    operator: back_projector
+    operator: back_projector/dbscan
     params:
       voxel_size: 0.04
     inputs:
@@ -187,5 +186,38 @@ fn a_scene_voxel_size_other_than_the_back_projectors_is_rejected_naming_both_nod
     assert!(
         joined.contains("`segments`") && joined.contains("`segments_b`") && joined.contains("0.04"),
         "{joined}"
+    );
+}
+
+#[test]
+fn renamed_kinds_keep_working_under_their_former_names_with_a_warning() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("old-names.yaml");
+    std::fs::write(
+        &file,
+        "nodes:\n  - id: frames\n    operator: frame_source/blank\n    params: {count: 2, width: 32, height: 24}\n  - id: masks\n    operator: mask_generator/geometric\n    inputs: {frames: frames/frames}\n  - id: segments\n    operator: back_projector\n    inputs: {masks: masks/masks}\n  - id: merge\n    operator: merger\n    inputs: {segments: segments/segments}\n  - id: write\n    operator: map_writer\n    inputs: {map: merge/map}\n  - id: scene\n    operator: scene_writer\n    inputs: {frames: frames/frames}\n",
+    )
+    .unwrap();
+    let spec = parse_graph_file(&file).unwrap();
+    let graph = validate(&spec, &core3d::builtin::registry()).unwrap();
+    let kinds: Vec<&str> = graph
+        .nodes
+        .iter()
+        .map(|n| n.descriptor.kind.as_str())
+        .collect();
+    for kind in [
+        "back_projector/dbscan",
+        "merger/iov",
+        "map_writer/files",
+        "map_writer/scene",
+    ] {
+        assert!(kinds.contains(&kind), "{kinds:?}");
+    }
+    let (code, _, stderr) = common::run_core3d(&["validate", file.to_str().unwrap()]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stderr.contains("node `merge`: operator `merger` is now called `merger/iov`")
+            && stderr.contains("old-names.yaml:12"),
+        "{stderr}"
     );
 }

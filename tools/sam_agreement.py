@@ -37,11 +37,11 @@ nodes:
     inputs:
       frames: frames/frames
   - id: segments
-    operator: back_projector
+    operator: back_projector/dbscan
     inputs:
       masks: masks/masks
   - id: merge
-    operator: merger
+    operator: merger/iov
     inputs:
       segments: segments/segments
 """

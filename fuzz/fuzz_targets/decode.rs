@@ -4,16 +4,11 @@
 #![no_main]
 
 use core3d_api::{
-    codec, EmbeddedMasks, Frame, MaskSet, ObjectMap, Query, QueryAnswer, Segments3D,
+    codec, EmbeddedMasks, Frame, FramedSegments, MaskSet, ObjectMap, Query, QueryAnswer,
+    Segments3D,
 };
+use core3d_wire as wire;
 use libfuzzer_sys::fuzz_target;
-
-#[path = "../../transport/src/wire.rs"]
-#[allow(dead_code)]
-mod wire;
-
-#[path = "../../operators/models/src/messages.rs"]
-mod messages;
 
 fuzz_target!(|bytes: &[u8]| {
     let _ = wire::decode_credit(bytes);
@@ -26,7 +21,7 @@ fuzz_target!(|bytes: &[u8]| {
     let _ = codec::decode::<MaskSet>(payload);
     let _ = codec::decode::<EmbeddedMasks>(payload);
     let _ = codec::decode::<Segments3D>(payload);
-    let _ = codec::decode::<messages::FramedSegments>(payload);
+    let _ = codec::decode::<FramedSegments>(payload);
     let _ = codec::decode::<ObjectMap>(payload);
     let _ = codec::decode::<Query>(payload);
     let _ = codec::decode::<QueryAnswer>(payload);

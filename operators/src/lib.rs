@@ -3,7 +3,6 @@
 
 pub mod back_projector;
 pub mod frame_source;
-pub mod geometry;
 pub mod map_writer;
 pub mod mask_generator;
 pub mod merger;
@@ -20,9 +19,8 @@ pub fn builtin() -> Vec<OperatorDescriptor> {
     all.extend(back_projector::descriptors());
     all.extend(merger::descriptors());
     all.extend(map_writer::descriptors());
-    all.push(map_writer::scene::descriptor());
+    all.push(map_writer::scene_writer::descriptor());
     all.extend(oracle::descriptors());
-    all.extend(query::operator::descriptors());
     all.extend(util::descriptors());
     all
 }
@@ -39,4 +37,3 @@ mod tests {
     }
 }
 pub mod ground_truth;
-pub mod query;

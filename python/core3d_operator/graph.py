@@ -8,7 +8,9 @@ from typing import Dict, List, Optional
 
 import yaml
 
-KIND = "external"
+KIND = "external/process"
+# Its name before 0.2, still accepted (core3d warns about it).
+FORMER_KINDS = ("external",)
 DEFAULT_CHANNEL_CAPACITY = 4
 
 
@@ -98,7 +100,7 @@ def plan(path: str, node_id: str, capacity: Optional[int] = None) -> Plan:
     node = nodes.get(node_id)
     if node is None:
         raise GraphError(f"{path}: no node `{node_id}`; its nodes: {', '.join(map(str, nodes))}")
-    if node.get("operator") != KIND:
+    if node.get("operator") != KIND and node.get("operator") not in FORMER_KINDS:
         raise GraphError(f"{path}: node `{node_id}` is `{node.get('operator')}`, not `operator: {KIND}`")
     machine = node.get("machine")
     if not isinstance(machine, str):

@@ -333,13 +333,13 @@ class Runner:
             self._status(
                 "failed",
                 node=self.plan.node,
-                kind="external",
+                kind="external/process",
                 frame=seq,
                 message=message,
             )
             where = "at end of stream" if seq is None else f"at frame {seq}"
             raise RunError(
-                f"node `{self.plan.node}` (external) on machine `{self.plan.machine}` failed {where}: {message}"
+                f"node `{self.plan.node}` (external/process) on machine `{self.plan.machine}` failed {where}: {message}"
             ) from error
 
     def _remote_failure(self) -> Optional[RunError]:

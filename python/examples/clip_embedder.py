@@ -10,7 +10,7 @@ cos(e, t_class), at least 1e-3, as core3d computes it.
 Graph (excerpt):
 
     - id: embed
-      operator: external
+      operator: external/process
       machine: gpu
       inputs: {framed: framed/framed}
       params:

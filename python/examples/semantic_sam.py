@@ -9,7 +9,7 @@ predicted IoU (the certainty the filter compares with tau_cer).
 Graph (excerpt):
 
     - id: candidates
-      operator: external
+      operator: external/process
       machine: gpu
       inputs: {frames: frames/frames}
       params:

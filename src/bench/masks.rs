@@ -9,7 +9,7 @@
 //! and segment-anything, outside the project's venv; docs/models.md).
 
 use anyhow::{bail, Context, Result};
-use core3d_models::sam::pair::SamPair;
+use core3d_models::sam::networks::SamPair;
 use core3d_models::{Manifest, SessionConfig, Task};
 use core3d_operators::mask_generator::automatic::SamAmgSettings;
 use std::fmt::Write;

@@ -15,13 +15,16 @@
 //!   masks per frame, the share of time outside onnxruntime. Not part of `all` (needs a model).
 
 mod backproject;
+#[cfg(feature = "models")]
 mod embed;
+#[cfg(feature = "models")]
 mod masks;
+#[cfg(feature = "recording")]
 mod record;
+#[cfg(feature = "distributed")]
 mod zenoh;
 
 use crate::graph::{validate, GraphSpec, NodeSpec};
-use crate::registry::Registry;
 use crate::runtime::{run, RunOptions};
 use anyhow::{bail, Result};
 use core3d_api::{CameraView, F32Array, Frame, Intrinsics, Mask, Segment3D, Segments3D};
@@ -41,18 +44,28 @@ pub fn run_named(which: &str, frames: u64) -> Result<String> {
     match which {
         "pipeline" => report.push_str(&pipeline(frames)?),
         "merger" => report.push_str(&merger_scaling()),
+        #[cfg(feature = "recording")]
         "record" => report.push_str(&record::record_overhead()?),
+        #[cfg(feature = "models")]
         "embed" => report.push_str(&embed::embed()?),
         "backproject" => report.push_str(&backproject::run()?),
+        #[cfg(feature = "models")]
         "masks" => report.push_str(&masks::run()?),
+        #[cfg(feature = "distributed")]
         "zenoh" => report.push_str(&zenoh::run_bench(frames)?),
         "all" => {
             report.push_str(&pipeline(frames)?);
             report.push('\n');
             report.push_str(&merger_scaling());
-            report.push('\n');
-            report.push_str(&record::record_overhead()?);
+            #[cfg(feature = "recording")]
+            {
+                report.push('\n');
+                report.push_str(&record::record_overhead()?);
+            }
         }
+        name if ["record", "embed", "masks", "zenoh"].contains(&name) => bail!(
+            "benchmark `{which}` needs a feature this core3d was built without (see `cargo build --features`)"
+        ),
         other => bail!(
             "unknown benchmark `{other}`; choose pipeline, merger, backproject, record, embed, masks, zenoh or all"
         ),
@@ -91,7 +104,7 @@ fn core3d_pipeline(frames: u64) -> Result<f64> {
     spec = spec.node(
         NodeSpec::new("sink", "util/discard_frames").input("frames", &format!("{previous}/frames")),
     );
-    let graph = validate(&spec, &Registry::builtin())?;
+    let graph = validate(&spec, &crate::builtin::registry())?;
     let report = run(&graph, &RunOptions::default())?;
     Ok(report.frames as f64 / report.elapsed.as_secs_f64())
 }

@@ -12,9 +12,8 @@
 //! The recorded runs have the merger's snapshots on, as `--record` has, and each writes a new
 //! file.
 
+use crate::cli::record::{enable_snapshots, Recording, DEFAULT_SNAPSHOT_EVERY};
 use crate::graph::{apply_input_path, parse_graph_file, validate, Graph, GraphSpec};
-use crate::recording::{enable_snapshots, Recording, DEFAULT_SNAPSHOT_EVERY};
-use crate::registry::Registry;
 use crate::runtime::{run, RunOptions};
 use crate::synth::{self, SynthOptions};
 use anyhow::{anyhow, Context, Result};
@@ -219,7 +218,7 @@ fn measure_both(spec: &GraphSpec, scratch: &Path) -> Result<String> {
     synth::generate(&synth, &options, |_, _| {})?;
     let mut long = spec.clone();
     let path = synth.to_string_lossy().into_owned();
-    apply_input_path(&mut long, &Registry::builtin(), &path).map_err(|d| anyhow!("{d}"))?;
+    apply_input_path(&mut long, &crate::builtin::registry(), &path).map_err(|d| anyhow!("{d}"))?;
     text.push_str(&measure(
         &format!(
             "{GRAPH} on a synthetic recording of {LONG_FRAMES} frames at {}x{}",
@@ -244,7 +243,7 @@ fn measure(
     variants: &[Variant],
 ) -> Result<String> {
     let repeats = repeats.max(1);
-    let graph = validate(spec, &Registry::builtin())?;
+    let graph = validate(spec, &crate::builtin::registry())?;
     // What `--record` runs: the graph with the merger's snapshots turned on.
     let recorded_graphs: Vec<Graph> = variants
         .iter()

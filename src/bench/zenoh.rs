@@ -8,7 +8,6 @@
 
 use super::{blank_frame, machine, HEIGHT, WIDTH};
 use crate::graph::{validate, GraphSpec, NodeSpec};
-use crate::registry::Registry;
 use crate::runtime::{run, RunOptions};
 use anyhow::{bail, Context, Result};
 use std::fmt::Write;
@@ -181,7 +180,7 @@ fn one_process(frames: u64) -> Result<f64> {
                 .param("height", HEIGHT),
         )
         .node(NodeSpec::new("drop", "util/discard_frames").input("frames", "frames/frames"));
-    let graph = validate(&spec, &Registry::builtin())?;
+    let graph = validate(&spec, &crate::builtin::registry())?;
     let options = RunOptions {
         channel_capacity: Some(WINDOW as usize),
         ..RunOptions::default()
@@ -325,7 +324,7 @@ mod tests {
         for delay_ms in [0, SLOW_MS] {
             let yaml = graph_yaml(10, delay_ms);
             let spec = crate::graph::parse_graph(&yaml, Path::new("bench.yaml")).unwrap();
-            let graph = validate(&spec, &Registry::builtin()).unwrap();
+            let graph = validate(&spec, &crate::builtin::registry()).unwrap();
             assert_eq!(crate::distributed::machines(&graph), ["a", "b"]);
         }
     }

@@ -5,7 +5,7 @@ use core3d_models::clip::context::ContextParams;
 use core3d_models::ops::embedder::ContextClipParams;
 use std::path::PathBuf;
 
-#[derive(clap::Args)]
+#[derive(clap::Args, Clone, Debug)]
 pub struct EmbedArgs {
     /// Model folder (model.yaml with a clip_image network; clip_text too for --labels).
     #[arg(long, value_name = "DIR")]
@@ -98,6 +98,24 @@ fn embed_texts<'a>(
             embedding,
         })
         .collect())
+}
+
+/// `core3d embed`: the crop settings from `--graph`/`--node` when given, else the defaults.
+pub fn execute(
+    args: &EmbedArgs,
+    registry: &core3d_framework::Registry,
+) -> anyhow::Result<std::process::ExitCode> {
+    let context = match (&args.graph, &args.node) {
+        (Some(file), Some(node)) => {
+            let graph = match super::graph::load(file, registry, &args.sets, None) {
+                Ok(graph) => graph,
+                Err(error) => return Ok(super::report_graph_error(&error)),
+            };
+            node_params(&graph, node)?
+        }
+        _ => Default::default(),
+    };
+    run(args, context)
 }
 
 /// Runs `core3d embed` with crop scales and weights `context`.

@@ -10,10 +10,10 @@
 //! points on it; an object is under-segmented when two or more instances each hold more than
 //! 25% of its points.
 
+use core3d_api::labels::normalise_label;
 use core3d_api::ObjectMap;
-use core3d_operators::geometry::kdtree::KdTree;
+use core3d_geometry::kdtree::KdTree;
 use core3d_operators::ground_truth::GroundTruth;
-use core3d_operators::query::scene::normalise_label;
 use serde::Serialize;
 use std::collections::BTreeMap;
 

@@ -3,6 +3,8 @@
 pub mod confusion;
 pub mod instances;
 pub mod iou;
+#[cfg(feature = "query")]
 pub mod query_text;
 pub mod semseg;
+#[cfg(feature = "query")]
 pub mod sr3d;

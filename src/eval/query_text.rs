@@ -1,6 +1,6 @@
 //! The human-readable form of a query answer and its trace.
 
-use core3d_operators::query::Answer;
+use core3d_query::Answer;
 use std::fmt::Write;
 
 fn point(p: [f32; 3]) -> String {

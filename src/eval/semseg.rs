@@ -6,11 +6,11 @@
 //! classes that the ground truth of at least one scored point carries, less the excluded ones.
 
 use super::confusion::{Confusion, SemsegScores};
+use core3d_api::labels::normalise_label;
 use core3d_api::ObjectMap;
-use core3d_operators::geometry::kdtree::KdTree;
+use core3d_geometry::kdtree::KdTree;
 use core3d_operators::ground_truth::GroundTruth;
-use core3d_operators::map_writer::{ply, scene::SCENE_PLY};
-use core3d_operators::query::scene::normalise_label;
+use core3d_operators::map_writer::{ply, scene_writer::SCENE_PLY};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 

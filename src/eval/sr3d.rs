@@ -5,8 +5,8 @@
 
 use super::iou::{box_iou, corners};
 use core3d_api::ObjectMap;
-use core3d_operators::query::scene::{box_object, map_from_boxes, SceneObject};
-use core3d_operators::query::{parse, Resolver};
+use core3d_query::map_view::{box_object, map_from_boxes, SceneObject};
+use core3d_query::{parse, Resolver};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -117,7 +117,7 @@ pub struct QueryOutcome {
     /// For view-dependent queries: the anchor whose front was used, and that front's yaw
     /// (degrees counter-clockwise from +x) with where it came from.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub orientation: Option<core3d_operators::query::resolver::OrientationTrace>,
+    pub orientation: Option<core3d_query::resolver::OrientationTrace>,
 }
 
 fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, EvalError> {

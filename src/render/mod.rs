@@ -124,7 +124,7 @@ fn draw_panel(
     let colors: Vec<[u8; 3]> = map
         .objects
         .iter()
-        .map(|o| core3d_recording::foxglove::object_color(o.id))
+        .map(|o| core3d_api::palette::object_color(o.id))
         .collect();
     for (index, p) in &projected {
         let (px, py) = to_pixel(*p);
@@ -217,7 +217,7 @@ mod tests {
         let image = render(&map, 100, false);
         assert_eq!((image.width(), image.height()), (200, 75));
         let find = |id: u32| {
-            let color = image::Rgb(core3d_recording::foxglove::object_color(id));
+            let color = image::Rgb(core3d_api::palette::object_color(id));
             (100..200)
                 .flat_map(|x| (0..75).map(move |y| (x, y)))
                 .find(|&(x, y)| *image.get_pixel(x, y) == color)

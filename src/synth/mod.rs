@@ -6,15 +6,15 @@
 mod queries;
 mod raycast;
 mod rng;
-mod scene;
+mod room;
 
-pub use scene::CLASSES;
+pub use room::CLASSES;
 
 use anyhow::{Context, Result};
 use core3d_operators::frame_source::replica::{CamParams, CamParamsFile};
 use core3d_operators::ground_truth::{instance_label_path, semantic_label_path};
 use raycast::{look_at, render};
-use scene::{build_room, Room};
+use room::{build_room, Room};
 use serde::Serialize;
 use std::io::Write;
 use std::path::Path;

@@ -4,8 +4,8 @@
 //! instance, and side relations use the anchor's true front (known by construction, unknown
 //! to the resolver).
 
-use super::scene::{Instance, CLASSES};
-use core3d_operators::query::relations::point_segment_distance;
+use super::room::{Instance, CLASSES};
+use core3d_geometry::segment::point_segment_distance;
 use serde::Serialize;
 use std::collections::BTreeMap;
 

@@ -1,7 +1,7 @@
 //! A ray caster over axis-aligned boxes: exact depth, colour with Lambert shading and a
 //! procedural texture, and instance and class labels per pixel.
 
-use super::scene::{Part, Room};
+use super::room::{Part, Room};
 
 /// Pinhole camera with OpenCV axes; `camera_to_world` is row-major 4x4.
 #[derive(Clone, Debug)]

@@ -68,6 +68,7 @@ pub fn assert_gave_up_waiting_for(child: Child, graph: &str, machine: &str, limi
         )),
         "{stderr}"
     );
+    // hang bound: it waits out --peer-timeout (2 s), then gives up within `limit`.
     assert!(took >= Duration::from_secs(2) && took < limit, "{took:?}");
 }
 

@@ -14,15 +14,15 @@ nodes:
   - id: masks
     operator: mask_generator/nope
   - id: lift
-    operator: back_projector
+    operator: back_projector/dbscan
     inputs:
       masks: frames/frames
   - id: merge
-    operator: merger
+    operator: merger/iov
     replicas: 3
     inputs:
       segments: ghost/segments
   - id: write
-    operator: map_writer
+    operator: map_writer/files
     inputs:
       mapp: merge/map

@@ -14,17 +14,17 @@ nodes:
     params: {band_m: 0.4, near_m: 0.1, far_m: 8.0, min_area: 400}
 
   - id: segments
-    operator: back_projector
+    operator: back_projector/dbscan
     inputs:
       masks: masks/masks
     replicas: 2
 
   - id: merge
-    operator: merger
+    operator: merger/iov
     inputs:
       segments: segments/segments
 
   - id: write
-    operator: map_writer
+    operator: map_writer/files
     inputs:
       map: merge/map

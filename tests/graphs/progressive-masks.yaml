@@ -12,14 +12,14 @@ nodes:
     inputs:
       frames: frames/frames
   - id: segments
-    operator: back_projector
+    operator: back_projector/dbscan
     inputs:
       masks: masks/masks
   - id: merge
-    operator: merger
+    operator: merger/iov
     inputs:
       segments: segments/segments
   - id: write
-    operator: map_writer
+    operator: map_writer/files
     inputs:
       map: merge/map

@@ -13,7 +13,7 @@ nodes:
       path: examples/data/replica-office0-4f
 
   - id: masks
-    operator: external
+    operator: external/process
     machine: python
     inputs:
       frames: frames/frames
@@ -23,20 +23,20 @@ nodes:
       config: {band_m: 0.4, near_m: 0.1, far_m: 8.0, min_area: 400}
 
   - id: segments
-    operator: back_projector
+    operator: back_projector/dbscan
     machine: host
     inputs:
       masks: masks/masks
     replicas: 2
 
   - id: merge
-    operator: merger
+    operator: merger/iov
     machine: host
     inputs:
       segments: segments/segments
 
   - id: write
-    operator: map_writer
+    operator: map_writer/files
     machine: host
     inputs:
       map: merge/map

@@ -216,23 +216,7 @@ pub fn depth_millimetres(depth_m: &[f32]) -> Vec<u8> {
     bytes
 }
 
-/// A distinct, stable colour per object id (golden-ratio hue steps).
-pub fn object_color(id: u32) -> [u8; 3] {
-    let hue = (id as f64 * 0.618_033_988_75).fract() * 6.0;
-    let (saturation, value) = (0.75, 0.95);
-    let c = value * saturation;
-    let x = c * (1.0 - ((hue % 2.0) - 1.0).abs());
-    let m = value - c;
-    let (r, g, b) = match hue as u32 {
-        0 => (c, x, 0.0),
-        1 => (x, c, 0.0),
-        2 => (0.0, c, x),
-        3 => (0.0, x, c),
-        4 => (x, 0.0, c),
-        _ => (c, 0.0, x),
-    };
-    [r, g, b].map(|v| ((v + m) * 255.0).round() as u8)
-}
+pub use core3d_api::palette::object_color;
 
 /// The masks tinted over the camera image, at half its resolution (see [`half_size`]): the
 /// full-resolution overlay's pixels at even x and y.

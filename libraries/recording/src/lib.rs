@@ -14,14 +14,14 @@ pub mod live;
 pub mod mcap_records;
 pub mod protobuf;
 pub mod reader;
+pub mod recorder;
 pub mod replay;
 pub mod sensor;
-pub mod session;
 pub mod writer;
 
 pub use error::RecordingError;
 pub use info::{format_info, info, RecordingInfo};
-pub use session::{
+pub use recorder::{
     Observer, RecorderPriority, RecorderTimes, RecordingHandle, RecordingSession, RecordingSummary,
 };
 pub use writer::ChunkCompression;

@@ -3,12 +3,12 @@
 //! paper's refinement: a mask spanning objects that are apart in 3D becomes one segment per
 //! cluster, each projected back to its own 2D mask). Segments under a minimum size are dropped.
 
-use crate::geometry::{dbscan::dbscan, voxel};
 use core3d_api::{
     require_at_least_one, require_non_negative, require_positive, valid_depth, EmbeddedMasks,
     F32Array, Frame, Input, Mask, MaskSet, NodeInstance, Operator, OperatorDescriptor,
     OperatorError, Outputs, ParamProblem, Params, PortSpec, Segment3D, Segments3D,
 };
+use core3d_geometry::{dbscan::dbscan, voxel};
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -116,9 +116,12 @@ impl Params for BackProjectorParams {
     }
 }
 
+/// The back-projector's kind name.
+pub const KIND: &str = "back_projector/dbscan";
+
 pub fn descriptors() -> Vec<OperatorDescriptor> {
     vec![OperatorDescriptor::new::<BackProjectorParams, _>(
-        "back_projector",
+        KIND,
         "Masks to world-space 3D segments: pinhole back-projection, voxel downsampling, DBSCAN split",
         |params, _| Ok(NodeInstance::Operator(Box::new(BackProjector { params }))),
     )
@@ -126,7 +129,8 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
     .input(PortSpec::of::<EmbeddedMasks>("embedded", "masks with embeddings").optional())
     .exactly_one_of(&["masks", "embedded"])
     .output(PortSpec::of::<Segments3D>("segments", "3D segments per frame"))
-    .replicable()]
+    .replicable()
+    .formerly("back_projector")]
 }
 
 pub struct BackProjector {
@@ -718,7 +722,7 @@ mod tests {
         }
         let (points, colors, assignment) = projector.downsampled(&lifted);
         let params = &projector.params;
-        let labels = crate::geometry::dbscan::sequential(
+        let labels = core3d_geometry::dbscan::sequential(
             &points,
             params.dbscan_eps,
             params.dbscan_min_points,

@@ -3,7 +3,7 @@
 //! Each file is written to a temporary name and renamed, so a reader never sees half a file.
 
 pub mod ply;
-pub mod scene;
+pub mod scene_writer;
 
 use core3d_api::{
     codec, BuildContext, Input, MapObject, NodeInstance, ObjectMap, Operator, OperatorDescriptor,
@@ -32,7 +32,7 @@ impl Params for MapWriterParams {
 
 pub fn descriptors() -> Vec<OperatorDescriptor> {
     vec![OperatorDescriptor::new::<MapWriterParams, _>(
-        "map_writer",
+        "map_writer/files",
         "Writes map.ply, objects.json and map.c3d into the run's output folder",
         |params, context: &BuildContext| {
             Ok(NodeInstance::Operator(Box::new(MapWriter {
@@ -40,7 +40,8 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
             })))
         },
     )
-    .input(PortSpec::of::<ObjectMap>("map", "the object map"))]
+    .input(PortSpec::of::<ObjectMap>("map", "the object map"))
+    .formerly("map_writer")]
 }
 
 struct MapWriter {

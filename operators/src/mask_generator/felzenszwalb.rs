@@ -1,6 +1,6 @@
 //! Graph-based segmentation (Felzenszwalb & Huttenlocher, 2004) on a weighted grid graph.
 
-use crate::geometry::union_find::UnionFind;
+use core3d_geometry::union_find::UnionFind;
 
 /// An edge between grid cells `a` and `b`.
 #[derive(Clone, Copy, Debug)]

@@ -9,8 +9,8 @@ pub mod automatic;
 mod depth_bands;
 mod felzenszwalb;
 mod geometric;
-mod level_filter;
 pub mod progressive;
+mod progressive_filter;
 
 pub use depth_bands::DepthBandsParams;
 pub use geometric::GeometricParams;
@@ -47,10 +47,10 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
     .input(PortSpec::of::<Frame>("frames", "RGB-D frames"))
     .output(PortSpec::of::<MaskSet>("masks", "one mask set per frame"))
     .replicable(),
-    OperatorDescriptor::new::<level_filter::ProgressiveFilterParams, _>(
+    OperatorDescriptor::new::<progressive_filter::ProgressiveFilterParams, _>(
         "mask_generator/progressive_filter",
         "The paper's progressive multi-granularity filter over candidate masks made elsewhere (level = granularity, score = certainty), e.g. by a Semantic-SAM node in Python",
-        |params, _| Ok(level_filter::build(params)),
+        |params, _| Ok(progressive_filter::build(params)),
     )
     .input(PortSpec::of::<MaskSet>("candidates", "candidate masks of every granularity level"))
     .output(PortSpec::of::<MaskSet>("masks", "the masks kept, level by level"))

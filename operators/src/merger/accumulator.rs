@@ -3,9 +3,9 @@
 //! segment and the weighted embedding sum. Its size is bounded by the object's extent, not by
 //! the number of views, and two components join by folding the smaller into the larger.
 
-use crate::geometry::fast_hash::IntMap;
-use crate::geometry::voxel;
 use core3d_api::{ObjectView, Segment3D};
+use core3d_geometry::fast_hash::IntMap;
+use core3d_geometry::voxel;
 use std::collections::hash_map::Entry;
 
 /// Sums of the points (and colours) that fell into one point voxel.

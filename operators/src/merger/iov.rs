@@ -30,7 +30,7 @@ impl MergeCriterion {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::voxel::{intersection_count, pack};
+    use core3d_geometry::voxel::{intersection_count, pack};
 
     const CRITERION: MergeCriterion = MergeCriterion {
         gamma: 0.3,

@@ -30,12 +30,12 @@ mod weights;
 pub use iov::{iov, MergeCriterion};
 pub use weights::{view_weight, DepthWeight};
 
-use crate::geometry::{fast_hash::IntMap, union_find::UnionFind, voxel};
 use accumulator::Accumulator;
 use core3d_api::{
     require_non_negative, require_positive, CameraView, Input, NodeInstance, ObjectMap, Operator,
     OperatorDescriptor, OperatorError, Outputs, ParamProblem, Params, PortSpec, Segments3D,
 };
+use core3d_geometry::{fast_hash::IntMap, union_find::UnionFind, voxel};
 use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
 use std::collections::HashMap;
@@ -128,7 +128,7 @@ impl Params for MergerParams {
 
 pub fn descriptors() -> Vec<OperatorDescriptor> {
     vec![OperatorDescriptor::new::<MergerParams, _>(
-        "merger",
+        "merger/iov",
         "Fuses per-view 3D segments into objects (symmetric-balanced IoV, union-find, weighted embedding average); emits the map at end of stream",
         |params, _| Ok(NodeInstance::Operator(Box::new(Merger::new(params)))),
     )
@@ -137,7 +137,8 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
     .output(PortSpec::of::<ObjectMap>(
         "snapshots",
         "the map so far, every `snapshot_every` frames (nothing when 0)",
-    ))]
+    ))
+    .formerly("merger")]
 }
 
 /// What the merger keeps of each segment for the refinements: a few numbers, not its points.

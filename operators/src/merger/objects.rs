@@ -1,8 +1,8 @@
 //! Building one map object from the accumulated components of a group.
 
 use super::accumulator::Accumulator;
-use crate::geometry::voxel;
 use core3d_api::{F32Array, I32Array, MapObject};
+use core3d_geometry::voxel;
 
 pub(crate) fn build_object(id: u32, group: &Accumulator) -> MapObject {
     let (points, colors) = group.points_and_colors();

@@ -1,12 +1,12 @@
 //! Oracle operators that read ground truth instead of running a model, for measuring the 3D
 //! stages alone: masks from the instance label images, labels from the ground-truth points.
 
-use crate::geometry::kdtree::KdTree;
 use crate::ground_truth::{instance_label_path, read_ground_truth, recording_root, GroundTruth};
 use core3d_api::{
     Frame, Input, MaskSet, NodeInstance, ObjectMap, Operator, OperatorDescriptor, OperatorError,
     Outputs, Params, PortSpec,
 };
+use core3d_geometry::kdtree::KdTree;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -1,0 +1,31 @@
+//! The core3d operator API: what an operator sees of the framework.
+//!
+//! An operator is a params struct, typed input and output ports, and a processing function over
+//! [`Input`]s that writes to [`Outputs`]. It never sees threads, channels or transports; the
+//! runtime (in the `core3d` crate) drives it. Messages are plain data with a name and a version
+//! ([`Message`]) and one binary codec ([`codec`]) that other languages can read.
+
+pub mod buffers;
+pub mod codec;
+pub mod descriptor;
+pub mod error;
+pub mod labels;
+pub mod message;
+pub mod messages;
+pub mod operator;
+pub mod palette;
+pub mod params;
+
+pub use buffers::{F32Array, I32Array};
+pub use descriptor::{
+    BuildContext, BuildError, MessageTypes, OperatorDescriptor, ParamLink, PortSpec, Process,
+};
+pub use error::{CodecError, OperatorError};
+pub use message::{AnyMessage, Message, MessageType};
+pub use messages::*;
+pub use operator::{
+    Disconnected, Input, NodeInstance, Operator, OutputSink, Outputs, Source, SourceStatus,
+};
+pub use params::{
+    require_at_least_one, require_non_negative, require_positive, ParamDoc, ParamProblem, Params,
+};

@@ -1,0 +1,120 @@
+//! The model operators: crop embedders, the frame pairer that feeds them, the CLIP labeler.
+
+pub mod embedder;
+pub mod frame_segments;
+pub mod labeler;
+
+use crate::classes::{load_classes, prompt};
+use crate::clip::{cosine, ClipTextEncoder};
+use crate::error::ModelError;
+use crate::folder::resolve_model_folder;
+use crate::manifest::{Manifest, Task};
+use crate::session::{ExecutionProvider, SessionConfig};
+use core3d_api::{require_at_least_one, OperatorDescriptor, ParamProblem};
+
+pub fn descriptors() -> Vec<OperatorDescriptor> {
+    let mut all = vec![frame_segments::descriptor()];
+    all.extend(embedder::descriptors());
+    all.push(labeler::descriptor());
+    all
+}
+
+/// Loads the manifest of the folder a node's `model` param names (or `CORE3D_MODELS` finds).
+pub(crate) fn load_model(model: &str, tasks: &[Task]) -> Result<Manifest, ModelError> {
+    let folder = resolve_model_folder("model", model, tasks)?;
+    Manifest::load(&folder)
+}
+
+pub(crate) fn session_config(
+    intra_op_threads: usize,
+    execution_provider: ExecutionProvider,
+) -> SessionConfig {
+    SessionConfig {
+        intra_op_threads,
+        execution_provider,
+    }
+}
+
+pub(crate) fn check_batch(problems: &mut Vec<ParamProblem>, batch_size: usize) {
+    require_at_least_one(problems, "batch_size", batch_size as u64);
+}
+
+/// Text embeddings of a class list under a prompt template.
+pub struct ClassTexts {
+    pub names: Vec<String>,
+    pub embeddings: Vec<Vec<f32>>,
+}
+
+impl ClassTexts {
+    pub fn embed(
+        encoder: &mut ClipTextEncoder,
+        classes_file: &str,
+        template: &str,
+    ) -> Result<Self, ModelError> {
+        let names = load_classes(classes_file)?;
+        let prompts: Vec<String> = names.iter().map(|name| prompt(template, name)).collect();
+        let embeddings = encoder.embed(&prompts)?;
+        Ok(Self { names, embeddings })
+    }
+
+    /// `(class index, cosine similarity)`, best first.
+    pub fn ranked(&self, embedding: &[f32]) -> Vec<(usize, f32)> {
+        let mut scores: Vec<(usize, f32)> = self
+            .embeddings
+            .iter()
+            .map(|t| cosine(embedding, t))
+            .enumerate()
+            .collect();
+        scores.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+        scores
+    }
+
+    /// The paper's semantic weight `w_s = max_s cos(e, t_s)` (appendix "Mask Merging"), kept
+    /// at or above [`MIN_SEMANTIC_WEIGHT`] so that a view never gets a zero or negative merge
+    /// weight.
+    pub fn semantic_weight(&self, embedding: &[f32]) -> f32 {
+        let best = self
+            .embeddings
+            .iter()
+            .map(|t| cosine(embedding, t))
+            .fold(f32::NEG_INFINITY, f32::max);
+        best.max(MIN_SEMANTIC_WEIGHT)
+    }
+}
+
+pub const MIN_SEMANTIC_WEIGHT: f32 = 1e-3;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn classes(embeddings: Vec<Vec<f32>>) -> ClassTexts {
+        let names = (0..embeddings.len()).map(|i| format!("c{i}")).collect();
+        ClassTexts { names, embeddings }
+    }
+
+    #[test]
+    fn semantic_weight_is_the_best_cosine() {
+        // e = (3,4)/5. cos with (1,0) = 0.6, with (0,2) = 0.8, with (-1,-1) = -7/(5*sqrt 2).
+        let texts = classes(vec![vec![1.0, 0.0], vec![0.0, 2.0], vec![-1.0, -1.0]]);
+        let w = texts.semantic_weight(&[3.0, 4.0]);
+        assert!((w - 0.8).abs() < 1e-6, "{w}");
+        // Unnormalised embedding, same direction: same weight.
+        assert!((texts.semantic_weight(&[0.3, 0.4]) - 0.8).abs() < 1e-6);
+    }
+
+    #[test]
+    fn semantic_weight_is_floored() {
+        // Every cosine negative (-1 and -0.6): floored at 1e-3, never zero or negative.
+        let texts = classes(vec![vec![-1.0, 0.0], vec![-3.0, 4.0]]);
+        assert_eq!(texts.semantic_weight(&[1.0, 0.0]), MIN_SEMANTIC_WEIGHT);
+        // Orthogonal (cosine 0) and a zero embedding: the floor too.
+        let texts = classes(vec![vec![0.0, 1.0]]);
+        assert_eq!(texts.semantic_weight(&[1.0, 0.0]), MIN_SEMANTIC_WEIGHT);
+        assert_eq!(texts.semantic_weight(&[0.0, 0.0]), MIN_SEMANTIC_WEIGHT);
+        // A small positive cosine above the floor is kept as it is: cos = 0.01.
+        let texts = classes(vec![vec![0.01, (1.0f32 - 1e-4).sqrt()]]);
+        let w = texts.semantic_weight(&[1.0, 0.0]);
+        assert!((w - 0.01).abs() < 1e-6, "{w}");
+    }
+}

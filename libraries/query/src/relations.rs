@@ -1,0 +1,205 @@
+//! The deterministic geometric resolver: picks one candidate for every relation from 3D boxes
+//! (z is up). Lower score is better; ties go to the lower id.
+
+use super::map_view::SceneObject;
+use super::model::Relation;
+
+fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+fn norm(v: [f32; 3]) -> f32 {
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+}
+
+/// Distance between the centroids.
+pub fn centroid_distance(a: &SceneObject, b: &SceneObject) -> f32 {
+    norm(sub(a.centroid, b.centroid))
+}
+
+/// Distance between the boxes (0 when they touch or overlap).
+pub fn box_distance(a: &SceneObject, b: &SceneObject) -> f32 {
+    let mut squared = 0.0;
+    for axis in 0..3 {
+        let gap = (a.min[axis] - b.max[axis])
+            .max(b.min[axis] - a.max[axis])
+            .max(0.0);
+        squared += gap * gap;
+    }
+    squared.sqrt()
+}
+
+/// Horizontal distance between centroids.
+pub fn horizontal_distance(a: &SceneObject, b: &SceneObject) -> f32 {
+    let d = sub(a.centroid, b.centroid);
+    (d[0] * d[0] + d[1] * d[1]).sqrt()
+}
+
+/// Overlap of the two boxes' footprints, as a fraction of the smaller footprint.
+pub fn footprint_overlap(a: &SceneObject, b: &SceneObject) -> f32 {
+    let overlap =
+        |axis: usize| (a.max[axis].min(b.max[axis]) - a.min[axis].max(b.min[axis])).max(0.0);
+    let area = |o: &SceneObject| (o.max[0] - o.min[0]).max(0.0) * (o.max[1] - o.min[1]).max(0.0);
+    let smaller = area(a).min(area(b));
+    if smaller <= 0.0 {
+        0.0
+    } else {
+        overlap(0) * overlap(1) / smaller
+    }
+}
+
+pub use core3d_geometry::segment::point_segment_distance;
+
+/// The anchors of a query: `groups[i]` holds the objects that may be anchor name `i`.
+pub struct Anchors<'a> {
+    pub groups: Vec<Vec<&'a SceneObject>>,
+    /// Unit horizontal vector pointing out of the first anchor's front, for view-dependent
+    /// relations.
+    pub front: Option<[f32; 2]>,
+}
+
+/// How a candidate scored, for the trace.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Scored {
+    pub id: u32,
+    pub score: f32,
+    /// The anchor it was scored against.
+    pub anchor: Option<u32>,
+}
+
+fn best_over(
+    anchors: &[&SceneObject],
+    target: &SceneObject,
+    score: impl Fn(&SceneObject, &SceneObject) -> f32,
+) -> (f32, Option<u32>) {
+    anchors
+        .iter()
+        .filter(|a| a.id != target.id)
+        .map(|a| (score(target, a), Some(a.id)))
+        .min_by(|x, y| x.0.total_cmp(&y.0))
+        .unwrap_or((f32::INFINITY, None))
+}
+
+/// Scores every target candidate under `relation`; the first of the result is the choice.
+pub fn rank(relation: Relation, targets: &[&SceneObject], anchors: &Anchors) -> Vec<Scored> {
+    let first = anchors.groups.first().map(Vec::as_slice).unwrap_or(&[]);
+    let mut scored: Vec<Scored> = targets
+        .iter()
+        .map(|target| {
+            let (score, anchor) = match relation {
+                Relation::None => (-target.volume(), None),
+                Relation::Closest => best_over(first, target, centroid_distance),
+                Relation::Farthest => {
+                    let (distance, anchor) = best_over(first, target, centroid_distance);
+                    (-distance, anchor)
+                }
+                Relation::Between => between(target, anchors),
+                Relation::Above => best_over(first, target, |t, a| vertical(t, a, 1.0)),
+                Relation::Below => best_over(first, target, |t, a| vertical(t, a, -1.0)),
+                Relation::SupportedBy => best_over(first, target, support),
+                Relation::Supporting => best_over(first, target, |t, a| support(a, t)),
+                Relation::Left | Relation::Right | Relation::Front | Relation::Back => {
+                    match anchors.front {
+                        Some(front) => best_over(first, target, |t, a| side(t, a, relation, front)),
+                        None => best_over(first, target, centroid_distance),
+                    }
+                }
+            };
+            Scored {
+                id: target.id,
+                score,
+                anchor,
+            }
+        })
+        .collect();
+    scored.sort_by(|a, b| a.score.total_cmp(&b.score).then(a.id.cmp(&b.id)));
+    scored
+}
+
+/// Between: distance from the target's centroid to the segment joining the two anchors
+/// (the closest pair of instances when names repeat).
+fn between(target: &SceneObject, anchors: &Anchors) -> (f32, Option<u32>) {
+    let (Some(first), Some(second)) = (anchors.groups.first(), anchors.groups.get(1)) else {
+        return (f32::INFINITY, None);
+    };
+    let mut best = (f32::INFINITY, None);
+    for a in first.iter().filter(|a| a.id != target.id) {
+        for b in second.iter().filter(|b| b.id != target.id && b.id != a.id) {
+            let d = point_segment_distance(target.centroid, a.centroid, b.centroid);
+            if d < best.0 {
+                best = (d, Some(a.id));
+            }
+        }
+    }
+    best
+}
+
+/// Above (`sign` = 1) or below (-1): the target must be higher (lower) than the anchor;
+/// among those, the one closest horizontally wins.
+fn vertical(target: &SceneObject, anchor: &SceneObject, sign: f32) -> f32 {
+    let rise = sign * (target.centroid[2] - anchor.centroid[2]);
+    let horizontal = horizontal_distance(target, anchor);
+    if rise > 0.0 {
+        horizontal
+    } else {
+        100.0 + horizontal - rise
+    }
+}
+
+/// Support: how well `top` rests on `base`: the gap between top's bottom and base's top,
+/// plus the horizontal offset when the footprints do not overlap.
+fn support(top: &SceneObject, base: &SceneObject) -> f32 {
+    let gap = (top.min[2] - base.max[2]).abs();
+    let above = top.centroid[2] > base.centroid[2];
+    let overlap = footprint_overlap(top, base);
+    let offset = if overlap > 0.0 {
+        0.0
+    } else {
+        horizontal_distance(top, base)
+    };
+    gap + offset + if above { 0.0 } else { 100.0 }
+}
+
+/// Half-angle by which Sr3D's side regions widen away from the anchor's face, degrees.
+const SECTION_WIDENING_DEG: f32 = 10.0;
+/// Sr3D widens a side region over at most this distance from the face, metres (and over
+/// twice the anchor's depth on that side when that is less).
+const SECTION_WIDENING_REACH_M: f32 = 1.0;
+
+/// Left / right / front / back of `anchor` as seen by an observer facing its front, scored the
+/// way Sr3D defines the sides: the region on that side of the anchor's box, as wide as the box
+/// (widening by 10 degrees near it) and reaching away from its face. Candidates in the region
+/// rank first, by distance; then those merely on that side of the anchor, by how far their
+/// direction is from the side's (a candidate straight out to the side beats one that is
+/// mostly ahead); the ones on the other side last.
+fn side(target: &SceneObject, anchor: &SceneObject, relation: Relation, front: [f32; 2]) -> f32 {
+    let right = super::orientation::observer_right(front);
+    let direction = match relation {
+        Relation::Right => right,
+        Relation::Left => [-right[0], -right[1]],
+        Relation::Front => front,
+        _ => [-front[0], -front[1]],
+    };
+    let lateral_axis = [-direction[1], direction[0]];
+    let offset = sub(target.centroid, anchor.centroid);
+    let along = offset[0] * direction[0] + offset[1] * direction[1];
+    let lateral = (offset[0] * lateral_axis[0] + offset[1] * lateral_axis[1]).abs();
+    let distance = (offset[0] * offset[0] + offset[1] * offset[1]).sqrt();
+    if along <= 0.0 {
+        return 200.0 + distance;
+    }
+    let extent = anchor.extent();
+    let depth = (direction[0] * extent[0]).abs() + (direction[1] * extent[1]).abs();
+    let width = (lateral_axis[0] * extent[0]).abs() + (lateral_axis[1] * extent[1]).abs();
+    let beyond_face = along - depth / 2.0;
+    let reach = (2.0 * depth).min(SECTION_WIDENING_REACH_M);
+    let widening = SECTION_WIDENING_DEG.to_radians().tan() * beyond_face.clamp(0.0, reach);
+    if beyond_face >= 0.0 && lateral <= width / 2.0 + widening {
+        distance
+    } else {
+        100.0 + 10.0 * (1.0 - along / distance) + 0.001 * distance
+    }
+}
+
+#[cfg(test)]
+mod tests;
