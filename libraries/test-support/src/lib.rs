@@ -48,13 +48,28 @@ pub fn core3d(args: &[&str]) -> Command {
     command
 }
 
+/// `core3d ARGS` run to its end with stdout and stderr captured.
+pub fn core3d_output(args: &[&str]) -> std::process::Output {
+    core3d(args)
+        .stdout(Stdio::piped())
+        .output()
+        .expect("core3d starts")
+}
+
 /// Runs `core3d ARGS` to its end: exit code (-1 when killed by a signal), stdout, stderr.
 /// Fails the test if the binary panicked.
 pub fn run_core3d(args: &[&str]) -> (i32, String, String) {
-    let output = core3d(args)
+    run_to_end(&mut core3d(args))
+}
+
+/// Runs `command` (a [`core3d`] with more settings, say) to its end, capturing its output:
+/// exit code (-1 when killed by a signal), stdout, stderr. Fails the test on a panic.
+pub fn run_to_end(command: &mut Command) -> (i32, String, String) {
+    let output = command
         .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
         .output()
-        .expect("core3d starts");
+        .expect("the command starts");
     let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
     let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
     assert!(!stderr.contains("panicked"), "{stderr}");

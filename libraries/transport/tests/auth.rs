@@ -5,12 +5,10 @@
 //! wrong password is refused and never sees the listener's liveliness token.
 #![cfg(feature = "auth")]
 
-mod support;
-
+use core3d_test_support::{free_port, rerun_ignored_test};
 use core3d_transport::{NetworkOptions, Peer};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
-use support::{free_port, rerun_ignored_test};
 
 const GRAPH: &str = "auth";
 

@@ -5,12 +5,10 @@
 //! send `n` may only return after the consumer handed on message `n - W`, so the producer
 //! never has more than `W` messages ahead of the consumer, and it spends its time waiting.
 
-mod support;
-
+use core3d_test_support::{free_port, rerun_ignored_test};
 use core3d_transport::{NetworkOptions, Peer, PeerStatus};
 use std::process::Stdio;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
-use support::{free_port, rerun_ignored_test};
 
 const GRAPH: &str = "credit";
 const PATH: [&str; 3] = ["source", "out", "consumer"];

@@ -1,27 +1,16 @@
 //! The model graphs and commands end to end on the tiny CLIP test models.
 
-mod common;
-
-use common::root;
+use crate::common::root;
 use std::path::Path;
 use std::process::Command;
 
 /// Runs `core3d` in the repository root with extra environment: exit code, stdout, stderr.
 fn core3d(args: &[&str], env: &[(&str, &str)]) -> (i32, String, String) {
-    let mut command = Command::new(env!("CARGO_BIN_EXE_core3d"));
+    let mut command = core3d_test_support::core3d(args);
     command
-        .args(args)
-        .current_dir(root())
-        .env_remove("RUST_LOG")
-        .env_remove("CORE3D_MODELS");
-    for (key, value) in env {
-        command.env(key, value);
-    }
-    let output = command.output().unwrap();
-    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
-    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
-    assert!(!stderr.contains("panicked"), "{stderr}");
-    (output.status.code().unwrap_or(-1), stdout, stderr)
+        .env_remove("CORE3D_MODELS")
+        .envs(env.iter().copied());
+    core3d_test_support::run_to_end(&mut command)
 }
 
 fn read_json(path: &Path) -> serde_json::Value {

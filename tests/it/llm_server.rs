@@ -11,9 +11,7 @@
 //! timeout (the requests carry `max_tokens`, so a model that ignores the format still stops),
 //! and every query gets an answer, from the LLM's parse or from the deterministic fallback.
 
-mod common;
-
-use common::root;
+use crate::common::root;
 use std::io::{Read, Write};
 use std::net::{TcpListener, TcpStream};
 use std::path::PathBuf;

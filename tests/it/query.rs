@@ -1,7 +1,7 @@
 //! Retrieval: the Sr3D+ protocol with the oracle map, `core3d query` on a fused map, and bad
 //! input of every kind.
 
-mod common;
+use crate::common;
 
 use core3d::eval::sr3d::{evaluate, read_scene_objects, MapSource};
 use core3d_query::map_view::normalise_label;

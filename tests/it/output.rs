@@ -1,9 +1,7 @@
 //! What the commands write to the terminal: one updating progress line on a TTY and nothing
 //! when piped, and a quiet end when stdout's reader goes away (`| head -1`).
 
-mod common;
-
-use common::root;
+use crate::common::root;
 use std::process::{Command, Stdio};
 
 /// Runs core3d with `args` under a pseudo-terminal (util-linux `script`), returning what the

@@ -1,7 +1,7 @@
 //! Synthetic ground truth: deterministic scenes, the oracle graph's accuracy through the eval
 //! commands, Sr3D on synthetic queries, and bad input.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 

@@ -1,6 +1,6 @@
 //! Validation reports every problem of a graph at once, each with file, line and node.
 
-mod common;
+use crate::common;
 
 use core3d::graph::{parse_graph_file, validate};
 

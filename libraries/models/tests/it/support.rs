@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 pub fn repo_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+    core3d_test_support::root()
 }
 
 pub fn clip_tiny() -> PathBuf {
@@ -15,19 +15,7 @@ pub fn clip_tiny() -> PathBuf {
 
 /// The venv's Python, or a failure telling the user to provision it.
 pub fn python() -> PathBuf {
-    let python = std::env::var_os("CORE3D_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| repo_root().join(".venv/bin/python"));
-    let ok = Command::new(&python)
-        .args(["-c", "import onnxruntime, numpy"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    assert!(
-        ok,
-        "{} cannot import onnxruntime and numpy: run scripts/setup",
-        python.display()
-    );
-    python
+    core3d_test_support::python(&["onnxruntime", "numpy"])
 }
 
 /// Runs a Python `script` with `args` in the venv and returns what it printed; a failure

@@ -1,9 +1,7 @@
 //! Ctrl-C stops a run at the next frame boundary: the sources stop, queued frames are dropped
 //! unprocessed, and what the merger had is still written as a readable map.
 
-mod common;
-
-use common::{root, run_core3d};
+use crate::common::{root, run_core3d};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 

@@ -1,26 +1,12 @@
-//! Helpers shared by the integration tests.
+//! Helpers shared by the integration tests (over `core3d-test-support`).
 #![allow(dead_code)]
 
 pub mod mesh_distance;
 
 use std::path::{Path, PathBuf};
 
-/// Runs the `core3d` binary in the repository root: exit code, stdout, stderr. Fails the
-/// test if the binary panicked.
-pub fn run_core3d(args: &[&str]) -> (i32, String, String) {
-    let output = std::process::Command::new(env!("CARGO_BIN_EXE_core3d"))
-        .args(args)
-        .current_dir(root())
-        .env_remove("RUST_LOG")
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
-    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
-    assert!(!stderr.contains("panicked"), "{stderr}");
-    (output.status.code().unwrap_or(-1), stdout, stderr)
-}
+pub use core3d_test_support::{root, run_core3d};
 
-/// The repository root.
 /// Runs a validated graph in-process, its outputs in `out`.
 pub fn run_into(graph: &core3d::Graph, out: &Path) -> core3d::RunReport {
     core3d::run(
@@ -31,10 +17,6 @@ pub fn run_into(graph: &core3d::Graph, out: &Path) -> core3d::RunReport {
         },
     )
     .unwrap()
-}
-
-pub fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
 pub fn replica_sample() -> PathBuf {

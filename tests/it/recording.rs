@@ -3,9 +3,7 @@
 //! schemas; recordings written by independent writers (ROS 2 CDR through `mcap-ros2-support`,
 //! the Foxglove SDK) give `frame_source/replica`'s map; bad recordings give clear errors.
 
-mod common;
-
-use common::{copy_tree, replica_sample, root, run_core3d};
+use crate::common::{copy_tree, replica_sample, root, run_core3d};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;

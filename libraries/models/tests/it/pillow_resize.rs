@@ -7,11 +7,9 @@
 //! same way, byte for byte (before, the `image` crate's triangle filter resized for SAM, and one
 //! random-weight vit_b mask pair had pixel IoU 0.71 with PyTorch's; see docs/models.md).
 
-mod support;
-
+use crate::support::*;
 use core3d_models::clip::crops::preprocess_into;
 use core3d_models::sam::preprocess::{preprocess, resized_shape};
-use support::*;
 
 const MEAN: [f32; 3] = [0.481_454_66, 0.457_827_5, 0.408_210_73];
 const STD: [f32; 3] = [0.268_629_54, 0.261_302_6, 0.275_777_1];

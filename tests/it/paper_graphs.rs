@@ -3,9 +3,7 @@
 //! (`CORE3D_MODELS=tests/models`), and `core3d masks` writes the hand-computed masks of the
 //! analytic SAM-contract models. Needs `scripts/setup` (the onnxruntime library).
 
-mod common;
-
-use common::root;
+use crate::common::root;
 use core3d::graph::{parse_graph_file, GraphSpec, NodeSpec};
 use std::path::{Path, PathBuf};
 use std::process::Command;

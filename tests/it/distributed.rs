@@ -1,11 +1,11 @@
 //! Distributed runs over Zenoh on 127.0.0.1 (multicast scouting off, explicit endpoints): the
 //! same map as one process, failures and deaths that cross processes, the peer timeout.
 
-mod common;
+use crate::common;
 
-mod distributed_support;
+use crate::distributed_support;
 
-use distributed_support::{assert_gave_up_waiting_for, core3d, finish, free_port};
+use crate::distributed_support::{assert_gave_up_waiting_for, core3d, finish, free_port};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -150,7 +150,7 @@ fn same_machine_lanes_of_a_spread_node_stay_in_process() {
         format!("tcp/127.0.0.1:{port_a}"),
         format!("tcp/127.0.0.1:{port_b}"),
     );
-    let script = distributed_support::root().join("tests/distributed_support/spy.py");
+    let script = distributed_support::root().join("tests/scripts/spy.py");
     let mut spy = distributed_support::python_process(&script, &["spread", &at_a, &at_b])
         .stdin(std::process::Stdio::piped())
         .stdout(std::process::Stdio::piped())

@@ -2,9 +2,7 @@
 //! gives the same map as core3d's built-in twin, and failures, deaths and timeouts cross the
 //! language boundary as they cross machines. Needs `scripts/setup` (the venv's eclipse-zenoh).
 
-mod distributed_support;
-
-use distributed_support::{
+use crate::distributed_support::{
     assert_gave_up_waiting_for, core3d, finish, free_port, interrupt, python, python_process, root,
 };
 use std::path::Path;

@@ -1,11 +1,9 @@
 //! Networks exported with a fixed batch axis: the encoders pad the last, partial batch and
 //! keep only the real rows.
 
-mod support;
-
+use crate::support::*;
 use core3d_models::clip::{ClipImageEncoder, ClipTextEncoder};
 use core3d_models::{Manifest, SessionConfig};
-use support::*;
 
 /// A copy of clip-tiny whose networks take exactly 4 rows, manifest and checksums to match.
 fn fixed_batch_copy() -> tempfile::TempDir {

@@ -4,7 +4,7 @@
 //! resolver's own estimator on the oracle map; the prompt's angle for the query's side must
 //! point from the anchor to the target the query was built for.
 
-mod common;
+use crate::common;
 
 use core3d::eval::sr3d::{oracle_map, read_scene_objects};
 use core3d::synth::SynthOptions;

@@ -1,18 +1,11 @@
 //! The `core3d` binary: commands, bad input of every kind, exit codes. No panic, no backtrace.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::{Command, Output};
 
-fn core3d(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_core3d"))
-        .args(args)
-        .current_dir(common::root())
-        .env_remove("RUST_LOG")
-        .output()
-        .unwrap()
-}
+use core3d_test_support::core3d_output as core3d;
 
 fn text(output: &Output) -> (String, String) {
     let stdout = String::from_utf8_lossy(&output.stdout).into_owned();

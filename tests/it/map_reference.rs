@@ -4,7 +4,7 @@
 //! A deliberate change rewrites the references with `CORE3D_WRITE_MAP_REFERENCE=1 cargo test
 //! --test map_reference` and explains itself in docs/map-reference.md.
 
-mod common;
+use crate::common;
 
 use core3d::graph::{apply_input_path, apply_set, parse_graph_file, parse_set, validate};
 use serde_json::{json, Value};

@@ -1,8 +1,8 @@
 //! Acceptance: the fused map of the 4 bundled Replica office0 frames lies on the scene's mesh.
 
-mod common;
+use crate::common;
 
-use common::mesh_distance::MeshIndex;
+use crate::common::mesh_distance::MeshIndex;
 use core3d::graph::{parse_graph_file, validate};
 use core3d_operators::map_writer::ply::read_ply;
 

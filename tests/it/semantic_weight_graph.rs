@@ -5,9 +5,9 @@
 //! probe on the embedder's output sees what the merger receives; the expected values are
 //! computed here, independently of the operators' code.
 
-mod common;
+use crate::common;
 
-use common::root;
+use crate::common::root;
 use core3d::graph::{apply_set, parse_graph_file, parse_set, validate, NodeSpec};
 use core3d_api::{
     Input, NodeInstance, Operator, OperatorDescriptor, OperatorError, Outputs, PortSpec, Segments3D,

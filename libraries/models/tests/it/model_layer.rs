@@ -1,12 +1,10 @@
 //! The model layer end to end on the tiny CLIP pair: manifest, checksums, sessions, and the
 //! outputs against onnxruntime-python on the same tensors.
 
-mod support;
-
+use crate::support::*;
 use core3d_models::{
     Manifest, ModelError, ModelSession, SessionConfig, Task, TensorData, TensorInput,
 };
-use support::*;
 
 fn open(folder: &std::path::Path, task: Task) -> Result<ModelSession, ModelError> {
     let manifest = Manifest::load(folder)?;

@@ -5,9 +5,7 @@
 //! with the same delay and seeded loss. Needs root and iproute2 (`.ci/run` installs it); when
 //! namespaces cannot be created the test fails, saying why.
 
-mod distributed_support;
-
-use distributed_support::{core3d, finish, root};
+use crate::distributed_support::{core3d, finish, root};
 use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 use std::process::{Child, ChildStdout, Command, Stdio};
