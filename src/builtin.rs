@@ -29,7 +29,7 @@ fn descriptors() -> Vec<core3d_api::OperatorDescriptor> {
     all
 }
 
-/// With the model layer, `query_resolver`'s `model` param opens a CLIP text network.
+/// With the model layer, `query_resolver/core3d`'s `model` param opens a CLIP text network.
 #[cfg(feature = "query")]
 fn text_embedder_opener() -> Option<core3d_query::operator::TextEmbedderOpener> {
     #[cfg(feature = "models")]

@@ -29,7 +29,7 @@ impl ClipTextEmbedder {
     }
 }
 
-/// What `query_resolver` calls to open its `model` param.
+/// What `query_resolver/core3d` calls to open its `model` param.
 pub fn opener() -> TextEmbedderOpener {
     Arc::new(|model: &str| {
         let embedder = ClipTextEmbedder::open(model, &SessionConfig::default())

@@ -1,5 +1,5 @@
 //! The subcommands of `core3d`, one module each; [`execute`] dispatches to them. Clap types
-//! live here and nowhere else in the workspace (a test checks that).
+//! live in this crate (here and in `render`) and in no library (a test checks that).
 
 pub mod bench;
 #[cfg(feature = "distributed")]

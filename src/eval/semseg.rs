@@ -36,7 +36,7 @@ pub enum Coverage<'a> {
 
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
-    #[error("{0}: no scene reconstruction (scene.ply is written by a `scene_writer` node fed by the frame source, as in graphs/*.yaml); rerun the graph with one, or pass --coverage objects to score the objects' points only")]
+    #[error("{0}: no scene reconstruction (scene.ply is written by a `map_writer/scene` node fed by the frame source, as in graphs/*.yaml); rerun the graph with one, or pass --coverage objects to score the objects' points only")]
     Missing(PathBuf),
     #[error(transparent)]
     Ply(#[from] ply::PlyError),

@@ -1,4 +1,4 @@
-//! Python operators (`python/`, `operator: external`) on 127.0.0.1: a numpy mask generator
+//! Python operators (`python/`, `operator: external/process`) on 127.0.0.1: a numpy mask generator
 //! gives the same map as core3d's built-in twin, and failures, deaths and timeouts cross the
 //! language boundary as they cross machines. Needs `scripts/setup` (the venv's eclipse-zenoh).
 

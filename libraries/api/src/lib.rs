@@ -2,7 +2,7 @@
 //!
 //! An operator is a params struct, typed input and output ports, and a processing function over
 //! [`Input`]s that writes to [`Outputs`]. It never sees threads, channels or transports; the
-//! runtime (in the `core3d` crate) drives it. Messages are plain data with a name and a version
+//! runtime (in `core3d-framework`) drives it. Messages are plain data with a name and a version
 //! ([`Message`]) and one binary codec ([`codec`]) that other languages can read.
 
 pub mod buffers;
@@ -15,6 +15,7 @@ pub mod messages;
 pub mod operator;
 pub mod palette;
 pub mod params;
+pub mod ports;
 
 pub use buffers::{F32Array, I32Array};
 pub use descriptor::{
@@ -29,3 +30,4 @@ pub use operator::{
 pub use params::{
     require_at_least_one, require_non_negative, require_positive, ParamDoc, ParamProblem, Params,
 };
+pub use ports::{InPort, OutPort};

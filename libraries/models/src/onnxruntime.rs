@@ -63,7 +63,13 @@ static RUNTIME: OnceLock<Result<OrtRuntime, String>> = OnceLock::new();
 
 /// The process's onnxruntime, loaded on first use from [`find_library`]'s answer.
 pub fn runtime() -> Result<&'static OrtRuntime, ModelError> {
-    let loaded = RUNTIME.get_or_init(|| load().map_err(|error| error.to_string()));
+    // Only the cause is kept: the error is built anew around it below, so it is said once.
+    let loaded = RUNTIME.get_or_init(|| {
+        load().map_err(|error| match error {
+            ModelError::LibraryLoad { message, .. } => message,
+            other => other.to_string(),
+        })
+    });
     match loaded {
         Ok(runtime) => Ok(runtime),
         // A failed load is remembered as text: onnxruntime cannot be loaded twice.

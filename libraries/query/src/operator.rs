@@ -5,14 +5,29 @@ use super::map_view::TextEmbedder;
 use super::resolver::{Resolver, ResolverConfig};
 use core3d_api::{
     BuildContext, Input, NodeInstance, ObjectMap, Operator, OperatorDescriptor, OperatorError,
-    Outputs, ParamProblem, Params, PortSpec, Query, QueryAnswer, Source, SourceStatus,
+    Outputs, ParamProblem, Params, Query, QueryAnswer, Source, SourceStatus,
 };
+use core3d_api::{InPort, OutPort};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::Arc;
 
-/// The query operator kinds; `opener` gives `query_resolver` its CLIP text embedder (see
+const QUERIES_OUT: OutPort<Query> = OutPort::new("queries");
+const MAP: InPort<ObjectMap> = InPort::new("map");
+const QUERIES: InPort<Query> = InPort::new("queries");
+const ANSWERS_OUT: OutPort<QueryAnswer> = OutPort::new("answers");
+const ANSWERS_IN: InPort<QueryAnswer> = InPort::new("answers");
+
+core3d_api::inputs! {
+    /// What the resolver receives: the map (once), or a query.
+    enum Received {
+        Map(ObjectMap) = MAP,
+        Query(Query) = QUERIES,
+    }
+}
+
+/// The query operator kinds; `opener` gives `query_resolver/core3d` its CLIP text embedder (see
 /// [`resolver_descriptor`]).
 pub fn descriptors(opener: Option<TextEmbedderOpener>) -> Vec<OperatorDescriptor> {
     vec![
@@ -31,7 +46,7 @@ pub fn descriptors(opener: Option<TextEmbedderOpener>) -> Vec<OperatorDescriptor
                 Ok(NodeInstance::Source(Box::new(QueryFile { queries, next: 0 })))
             },
         )
-        .output(PortSpec::of::<Query>("queries", "one query per line of the file")),
+        .output(QUERIES_OUT.spec("one query per line of the file")),
         resolver_descriptor(opener),
         OperatorDescriptor::new::<AnswerWriterParams, _>(
             "answer_writer/jsonl",
@@ -43,17 +58,17 @@ pub fn descriptors(opener: Option<TextEmbedderOpener>) -> Vec<OperatorDescriptor
                 })))
             },
         )
-        .input(PortSpec::of::<QueryAnswer>("answers", "answers to write"))
+        .input(ANSWERS_IN.spec("answers to write"))
         .formerly("answer_writer"),
     ]
 }
 
-/// Opens the CLIP text network of a model folder for `query_resolver`'s `model` param. The
+/// Opens the CLIP text network of a model folder for `query_resolver/core3d`'s `model` param. The
 /// model layer (`core3d-models`) supplies it, so this crate needs no onnxruntime.
 pub type TextEmbedderOpener =
     Arc<dyn Fn(&str) -> Result<Box<dyn TextEmbedder>, OperatorError> + Send + Sync>;
 
-/// `query_resolver`; with `opener`, a non-empty `model` param gives the resolver a CLIP text
+/// `query_resolver/core3d`; with `opener`, a non-empty `model` param gives the resolver a CLIP text
 /// embedder, without one it is a build error.
 pub fn resolver_descriptor(opener: Option<TextEmbedderOpener>) -> OperatorDescriptor {
     OperatorDescriptor::new::<ResolverConfig, _>(
@@ -72,9 +87,9 @@ pub fn resolver_descriptor(opener: Option<TextEmbedderOpener>) -> OperatorDescri
             Ok(NodeInstance::Operator(Box::new(resolver)))
         },
     )
-    .input(PortSpec::of::<ObjectMap>("map", "the object map"))
-    .input(PortSpec::of::<Query>("queries", "queries to answer"))
-    .output(PortSpec::of::<QueryAnswer>("answers", "one answer per query"))
+    .input(MAP.spec("the object map"))
+    .input(QUERIES.spec("queries to answer"))
+    .output(ANSWERS_OUT.spec("one answer per query"))
     .formerly("query_resolver")
 }
 
@@ -110,7 +125,7 @@ impl Source for QueryFile {
             id: self.next as u64,
             text: text.clone(),
         };
-        outputs.send::<Query>("queries", self.next as u64, query)?;
+        QUERIES_OUT.send(outputs, self.next as u64, query)?;
         self.next += 1;
         Ok(SourceStatus::Continue)
     }
@@ -172,36 +187,32 @@ impl QueryResolver {
 
 impl Operator for QueryResolver {
     fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
-        match input.port {
-            "map" => {
-                let map = input.get::<ObjectMap>()?;
+        match Received::read(input)? {
+            Received::Map(map) => {
                 self.map = Some(map.clone());
                 for (seq, query) in std::mem::take(&mut self.waiting) {
                     let answer = self.answer(Some(&map), &query);
-                    outputs.send::<QueryAnswer>("answers", seq, answer)?;
+                    ANSWERS_OUT.send(outputs, seq, answer)?;
                 }
                 Ok(())
             }
-            _ => {
-                let query = input.get::<Query>()?;
-                match self.map.clone() {
-                    Some(map) => {
-                        let answer = self.answer(Some(&map), &query);
-                        outputs.send::<QueryAnswer>("answers", input.seq, answer)
-                    }
-                    None => {
-                        self.waiting.push((input.seq, query));
-                        Ok(())
-                    }
+            Received::Query(query) => match self.map.clone() {
+                Some(map) => {
+                    let answer = self.answer(Some(&map), &query);
+                    ANSWERS_OUT.send(outputs, input.seq, answer)
                 }
-            }
+                None => {
+                    self.waiting.push((input.seq, query));
+                    Ok(())
+                }
+            },
         }
     }
 
     fn finish(&mut self, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
         for (seq, query) in std::mem::take(&mut self.waiting) {
             let answer = self.answer(None, &query);
-            outputs.send::<QueryAnswer>("answers", seq, answer)?;
+            ANSWERS_OUT.send(outputs, seq, answer)?;
         }
         Ok(())
     }
@@ -246,7 +257,7 @@ struct AnswerLine<'a> {
 
 impl Operator for AnswerWriter {
     fn process(&mut self, input: &Input, _outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
-        let answer = input.get::<QueryAnswer>()?;
+        let answer = ANSWERS_IN.get(input)?;
         let line = AnswerLine {
             id: answer.id,
             text: &answer.text,

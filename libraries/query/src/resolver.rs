@@ -36,7 +36,7 @@ pub enum OrientationKind {
     Vlm,
 }
 
-/// Everything the resolver can be configured with (the `query_resolver` operator's params).
+/// Everything the resolver can be configured with (the `query_resolver/core3d` operator's params).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ResolverConfig {
@@ -54,7 +54,7 @@ pub struct ResolverConfig {
     /// The vision-language model (verification and orientation).
     pub vlm: ChatConfig,
     /// CLIP model folder whose text network mines candidates by similarity (opened by
-    /// whoever builds the resolver: `query_resolver`, `core3d query`); empty: by label.
+    /// whoever builds the resolver: `query_resolver/core3d`, `core3d query`); empty: by label.
     pub model: String,
     /// Read the wall direction of a map without points (an oracle map of boxes) from its wall
     /// boxes and layout (`wall_boxes`); off: such a map reads as axis-aligned. On by default

@@ -5,7 +5,7 @@
 //! (`schemas/make_foxglove_descriptors.py`).
 //!
 //! Encoded by hand rather than through the `foxglove` crate: that crate's MCAP and WebSocket
-//! layers pull in prost, tokio and a TLS-capable WebSocket stack for six flat messages whose
+//! layers pull in prost, tokio and a TLS-capable WebSocket stack for flat messages whose
 //! wire format is a few dozen lines here.
 
 use crate::protobuf::ProtoWriter;

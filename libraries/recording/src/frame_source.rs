@@ -6,12 +6,16 @@
 use crate::reader;
 use crate::replay::RecordedStream;
 use crate::sensor::assemble::{self, CameraAxes, FrameStream, SensorTopics};
+use core3d_api::OutPort;
 use core3d_api::{
     require_non_negative, require_positive, Frame, NodeInstance, OperatorDescriptor, OperatorError,
-    Outputs, ParamProblem, Params, PortSpec, Source, SourceStatus,
+    Outputs, ParamProblem, Params, Source, SourceStatus,
 };
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+/// The frames, as the frame sources of `core3d-operators` name them.
+const FRAMES: OutPort<Frame> = OutPort::new(crate::replay::FRAMES);
 
 /// Params of `frame_source/mcap`.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -153,7 +157,7 @@ impl Source for McapFrameSource {
         };
         match frame {
             Some(frame) => {
-                outputs.send::<Frame>(crate::replay::FRAMES, self.seq, frame)?;
+                FRAMES.send(outputs, self.seq, frame)?;
                 self.seq += 1;
                 Ok(SourceStatus::Continue)
             }
@@ -240,6 +244,6 @@ pub fn descriptor() -> OperatorDescriptor {
         "Frames from an MCAP file: core3d's own --record files (exact replay), or ROS 2 / Foxglove camera recordings (colour + depth + calibration + TF/pose topics)",
         |params, _| build(params),
     )
-    .output(PortSpec::of::<Frame>(crate::replay::FRAMES, "RGB-D frames in recording order"))
+    .output(FRAMES.spec("RGB-D frames in recording order"))
     .frame_source("path")
 }

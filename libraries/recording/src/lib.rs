@@ -1,4 +1,4 @@
-//! MCAP recordings for core3d: record any edge of a run ([`session`], [`writer`]), replay it
+//! MCAP recordings for core3d: record any edge of a run ([`recorder`], [`writer`]), replay it
 //! ([`replay`]), inspect a file ([`info`]), and the Foxglove well-known schemas for looking at
 //! a run ([`foxglove`]).
 //!

@@ -5,9 +5,10 @@
 //! other tools' recordings.
 
 use crate::reader::{self, ChannelSummary, MessageIter};
+use core3d_api::OutPort;
 use core3d_api::{
     EmbeddedMasks, MaskSet, Message, NodeInstance, ObjectMap, OperatorDescriptor, OperatorError,
-    Outputs, ParamProblem, Params, PortSpec, Segments3D, Source, SourceStatus,
+    Outputs, ParamProblem, Params, Segments3D, Source, SourceStatus,
 };
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -174,7 +175,7 @@ impl<T: Message> Source for ReplaySource<T> {
     fn next(&mut self, outputs: &mut Outputs<'_>) -> Result<SourceStatus, OperatorError> {
         match self.stream.next_message()? {
             Some(message) => {
-                outputs.send::<T>(MESSAGES, self.seq, message)?;
+                OutPort::<T>::new(MESSAGES).send(outputs, self.seq, message)?;
                 self.seq += 1;
                 Ok(SourceStatus::Continue)
             }
@@ -203,7 +204,7 @@ fn replay_descriptor<T: Message>(kind: &str, what: &'static str) -> OperatorDesc
             })))
         },
     )
-    .output(PortSpec::of::<T>(MESSAGES, what))
+    .output(OutPort::<T>::new(MESSAGES).spec(what))
 }
 
 pub fn descriptors() -> Vec<OperatorDescriptor> {

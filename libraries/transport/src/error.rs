@@ -42,21 +42,38 @@ pub(crate) fn without_source_locations(text: &str) -> String {
     let mut rest = text;
     while let Some(at) = rest.find(" at ") {
         let after = &rest[at + 4..];
-        let token_end = after.find(char::is_whitespace).unwrap_or(after.len());
-        let token = after[..token_end].trim_end_matches('.');
-        let is_location = token.rsplit_once(':').is_some_and(|(file, line)| {
-            file.ends_with(".rs") && line.chars().all(|c| c.is_ascii_digit()) && !line.is_empty()
-        });
-        if is_location {
-            out.push_str(&rest[..at]);
-            rest = &after[token_end..];
-        } else {
-            out.push_str(&rest[..at + 4]);
-            rest = after;
+        match source_location_len(after) {
+            Some(len) => {
+                out.push_str(&rest[..at]);
+                rest = &after[len..];
+            }
+            None => {
+                out.push_str(&rest[..at + 4]);
+                rest = after;
+            }
         }
     }
     out.push_str(rest);
     out
+}
+
+/// The length of the `FILE.rs:LINE` (and the `.` after it) that `text` starts with, if it does.
+fn source_location_len(text: &str) -> Option<usize> {
+    let word_end = text.find(char::is_whitespace).unwrap_or(text.len());
+    let file_end = text[..word_end].find(".rs:")? + ".rs:".len();
+    let digits = text[file_end..word_end]
+        .bytes()
+        .take_while(u8::is_ascii_digit)
+        .count();
+    if digits == 0 {
+        return None;
+    }
+    let end = file_end + digits;
+    Some(if text[end..].starts_with('.') {
+        end + 1
+    } else {
+        end
+    })
 }
 
 #[cfg(test)]
@@ -71,6 +88,13 @@ mod tests {
             "Invalid endpoint `x` - Caused by bad scheme"
         );
         assert_eq!(without_source_locations("look at me: ok"), "look at me: ok");
+        // Inside a quoted JSON error: what follows the location stays.
+        assert_eq!(
+            without_source_locations(
+                r#"msg: "bad: nonsense at /r/zenoh-protocol/src/core/endpoint.rs:615.", line 1"#
+            ),
+            r#"msg: "bad: nonsense", line 1"#
+        );
         assert_eq!(without_source_locations("ends at"), "ends at");
     }
 }

@@ -6,8 +6,9 @@
 use core3d_api::{
     require_at_least_one, require_non_negative, require_positive, valid_depth, EmbeddedMasks,
     F32Array, Frame, Input, Mask, MaskSet, NodeInstance, Operator, OperatorDescriptor,
-    OperatorError, Outputs, ParamProblem, Params, PortSpec, Segment3D, Segments3D,
+    OperatorError, Outputs, ParamProblem, Params, Segment3D, Segments3D,
 };
+use core3d_api::{InPort, OutPort};
 use core3d_geometry::{dbscan::dbscan, voxel};
 use serde::{Deserialize, Serialize};
 
@@ -119,16 +120,28 @@ impl Params for BackProjectorParams {
 /// The back-projector's kind name.
 pub const KIND: &str = "back_projector/dbscan";
 
+const MASKS: InPort<MaskSet> = InPort::new("masks");
+const EMBEDDED: InPort<EmbeddedMasks> = InPort::new("embedded");
+const SEGMENTS: OutPort<Segments3D> = OutPort::new("segments");
+
+core3d_api::inputs! {
+    /// What the back-projector receives: masks, or masks with their embeddings.
+    enum Received {
+        Masks(MaskSet) = MASKS,
+        Embedded(EmbeddedMasks) = EMBEDDED,
+    }
+}
+
 pub fn descriptors() -> Vec<OperatorDescriptor> {
     vec![OperatorDescriptor::new::<BackProjectorParams, _>(
         KIND,
         "Masks to world-space 3D segments: pinhole back-projection, voxel downsampling, DBSCAN split",
         |params, _| Ok(NodeInstance::Operator(Box::new(BackProjector { params }))),
     )
-    .input(PortSpec::of::<MaskSet>("masks", "masks without embeddings").optional())
-    .input(PortSpec::of::<EmbeddedMasks>("embedded", "masks with embeddings").optional())
+    .input(MASKS.spec("masks without embeddings").optional())
+    .input(EMBEDDED.spec("masks with embeddings").optional())
     .exactly_one_of(&["masks", "embedded"])
-    .output(PortSpec::of::<Segments3D>("segments", "3D segments per frame"))
+    .output(SEGMENTS.spec("3D segments per frame"))
     .replicable()
     .formerly("back_projector")]
 }
@@ -569,12 +582,9 @@ impl BackProjector {
 
 impl Operator for BackProjector {
     fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
-        let (mask_set, embedded) = match input.port {
-            "embedded" => {
-                let embedded = input.get::<EmbeddedMasks>()?;
-                (embedded.mask_set.clone(), Some(embedded))
-            }
-            _ => (input.get::<MaskSet>()?, None),
+        let (mask_set, embedded) = match Received::read(input)? {
+            Received::Embedded(embedded) => (embedded.mask_set.clone(), Some(embedded)),
+            Received::Masks(masks) => (masks, None),
         };
         let frame = &mask_set.frame;
         frame.check_sizes().map_err(OperatorError::invalid)?;
@@ -605,8 +615,8 @@ impl Operator for BackProjector {
                 segments.push(segment);
             }
         }
-        outputs.send::<Segments3D>(
-            "segments",
+        SEGMENTS.send(
+            outputs,
             input.seq,
             Segments3D {
                 camera: frame.camera_view(),

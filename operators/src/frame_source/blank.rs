@@ -87,7 +87,7 @@ impl Source for BlankSource {
             return Ok(SourceStatus::Exhausted);
         }
         // The pixels are shared: a blank frame costs one Arc clone, as the benchmark intends.
-        outputs.send::<Frame>(FRAMES, self.next, self.template.clone())?;
+        FRAMES.send(outputs, self.next, self.template.clone())?;
         self.next += 1;
         Ok(SourceStatus::Continue)
     }

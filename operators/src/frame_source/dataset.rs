@@ -242,7 +242,7 @@ impl Source for DatasetSource {
             self.cursor += 1;
             match self.load(files) {
                 Ok(frame) => {
-                    outputs.send::<Frame>(FRAMES, self.seq, frame)?;
+                    FRAMES.send(outputs, self.seq, frame)?;
                     self.seq += 1;
                     return Ok(SourceStatus::Continue);
                 }

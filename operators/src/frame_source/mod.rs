@@ -15,13 +15,13 @@ pub mod tum;
 pub use blank::BlankParams;
 pub use dataset::{FrameFiles, OnBadFrame, SourceParams};
 
-use core3d_api::{Frame, OperatorDescriptor, PortSpec};
+use core3d_api::{Frame, OperatorDescriptor, OutPort, PortSpec};
 
-/// Output port name of every frame source.
-pub const FRAMES: &str = "frames";
+/// The output port of every frame source.
+pub const FRAMES: OutPort<Frame> = OutPort::new("frames");
 
 fn frames_port() -> PortSpec {
-    PortSpec::of::<Frame>(FRAMES, "RGB-D frames in recording order")
+    FRAMES.spec("RGB-D frames in recording order")
 }
 
 pub fn descriptors() -> Vec<OperatorDescriptor> {

@@ -5,9 +5,10 @@
 pub mod ply;
 pub mod scene_writer;
 
+use core3d_api::InPort;
 use core3d_api::{
     codec, BuildContext, Input, MapObject, NodeInstance, ObjectMap, Operator, OperatorDescriptor,
-    OperatorError, Outputs, Params, PortSpec,
+    OperatorError, Outputs, Params,
 };
 use serde::{Deserialize, Serialize};
 use std::io::Write;
@@ -30,6 +31,8 @@ impl Params for MapWriterParams {
     )];
 }
 
+const MAP: InPort<ObjectMap> = InPort::new("map");
+
 pub fn descriptors() -> Vec<OperatorDescriptor> {
     vec![OperatorDescriptor::new::<MapWriterParams, _>(
         "map_writer/files",
@@ -40,7 +43,7 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
             })))
         },
     )
-    .input(PortSpec::of::<ObjectMap>("map", "the object map"))
+    .input(MAP.spec("the object map"))
     .formerly("map_writer")]
 }
 
@@ -173,7 +176,7 @@ pub fn read_map(path: &Path) -> Result<ObjectMap, OperatorError> {
 
 impl Operator for MapWriter {
     fn process(&mut self, input: &Input, _outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
-        let map = input.get::<ObjectMap>()?;
+        let map = MAP.get(input)?;
         write_map(&self.dir, &map)?;
         tracing::info!(dir = %self.dir.display(), objects = map.objects.len(), "map written");
         Ok(())

@@ -4,9 +4,10 @@
 //! regions no object covers count.
 
 use super::{ply, write_atomically};
+use core3d_api::InPort;
 use core3d_api::{
     require_non_negative, valid_depth, BuildContext, Frame, Input, NodeInstance, Operator,
-    OperatorDescriptor, OperatorError, Outputs, ParamLink, ParamProblem, Params, PortSpec,
+    OperatorDescriptor, OperatorError, Outputs, ParamLink, ParamProblem, Params,
 };
 use core3d_geometry::{fast_hash::IntMap, voxel};
 use serde::{Deserialize, Serialize};
@@ -50,6 +51,8 @@ impl Params for SceneWriterParams {
     }
 }
 
+const FRAMES: InPort<Frame> = InPort::new("frames");
+
 pub fn descriptor() -> OperatorDescriptor {
     OperatorDescriptor::new::<SceneWriterParams, _>(
         "map_writer/scene",
@@ -61,7 +64,7 @@ pub fn descriptor() -> OperatorDescriptor {
             })))
         },
     )
-    .input(PortSpec::of::<Frame>("frames", "the recording's frames"))
+    .input(FRAMES.spec("the recording's frames"))
     .follows(ParamLink {
         param: "voxel_size",
         leader_kind: crate::back_projector::KIND,
@@ -151,7 +154,7 @@ struct SceneWriter {
 
 impl Operator for SceneWriter {
     fn process(&mut self, input: &Input, _outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
-        let frame = input.get::<Frame>()?;
+        let frame = FRAMES.get(input)?;
         self.cloud.add_frame(&frame);
         Ok(())
     }

@@ -235,10 +235,10 @@ impl GeometricMasks {
 
 impl Operator for GeometricMasks {
     fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
-        let frame = input.get::<Frame>()?;
+        let frame = super::FRAMES.get(input)?;
         frame.check_sizes().map_err(OperatorError::invalid)?;
         let masks = self.masks(&frame);
-        outputs.send::<MaskSet>("masks", input.seq, MaskSet { frame, masks })
+        super::MASKS.send(outputs, input.seq, MaskSet { frame, masks })
     }
 }
 

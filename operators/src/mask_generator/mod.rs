@@ -28,7 +28,14 @@ pub(crate) fn region_masks<'a>(
         .collect()
 }
 
-use core3d_api::{Frame, MaskSet, OperatorDescriptor, PortSpec};
+use core3d_api::{Frame, InPort, MaskSet, OperatorDescriptor, OutPort};
+
+/// The input of the frame-reading generators.
+pub(crate) const FRAMES: InPort<Frame> = InPort::new("frames");
+/// The output of every mask generator.
+pub(crate) const MASKS: OutPort<MaskSet> = OutPort::new("masks");
+/// The progressive filter's input.
+pub(crate) const CANDIDATES: InPort<MaskSet> = InPort::new("candidates");
 
 pub fn descriptors() -> Vec<OperatorDescriptor> {
     vec![OperatorDescriptor::new::<GeometricParams, _>(
@@ -36,23 +43,23 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
         "Learning-free masks: graph-based segmentation (Felzenszwalb-Huttenlocher) over depth discontinuities, surface normals and colour",
         |params, _| Ok(geometric::build(params)),
     )
-    .input(PortSpec::of::<Frame>("frames", "RGB-D frames"))
-    .output(PortSpec::of::<MaskSet>("masks", "one mask set per frame"))
+    .input(FRAMES.spec("RGB-D frames"))
+    .output(MASKS.spec("one mask set per frame"))
     .replicable(),
     OperatorDescriptor::new::<DepthBandsParams, _>(
         "mask_generator/depth_bands",
         "Learning-free masks: one mask per depth band of band_m metres (the back-projector's DBSCAN separates objects within a band)",
         |params, _| Ok(depth_bands::build(params)),
     )
-    .input(PortSpec::of::<Frame>("frames", "RGB-D frames"))
-    .output(PortSpec::of::<MaskSet>("masks", "one mask set per frame"))
+    .input(FRAMES.spec("RGB-D frames"))
+    .output(MASKS.spec("one mask set per frame"))
     .replicable(),
     OperatorDescriptor::new::<progressive_filter::ProgressiveFilterParams, _>(
         "mask_generator/progressive_filter",
         "The paper's progressive multi-granularity filter over candidate masks made elsewhere (level = granularity, score = certainty), e.g. by a Semantic-SAM node in Python",
         |params, _| Ok(progressive_filter::build(params)),
     )
-    .input(PortSpec::of::<MaskSet>("candidates", "candidate masks of every granularity level"))
-    .output(PortSpec::of::<MaskSet>("masks", "the masks kept, level by level"))
+    .input(CANDIDATES.spec("candidate masks of every granularity level"))
+    .output(MASKS.spec("the masks kept, level by level"))
     .replicable()]
 }

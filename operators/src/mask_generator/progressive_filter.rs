@@ -45,23 +45,23 @@ impl Params for ProgressiveFilterParams {
 }
 
 pub fn build(params: ProgressiveFilterParams) -> NodeInstance {
-    NodeInstance::Operator(Box::new(LevelFilter { params }))
+    NodeInstance::Operator(Box::new(ProgressiveFilter { params }))
 }
 
-struct LevelFilter {
+struct ProgressiveFilter {
     params: ProgressiveFilterParams,
 }
 
-impl Operator for LevelFilter {
+impl Operator for ProgressiveFilter {
     fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
-        let candidates = input.get::<MaskSet>()?;
+        let candidates = super::CANDIDATES.get(input)?;
         let frame = candidates.frame.clone();
         let masks = self.filter(&candidates.masks);
-        outputs.send::<MaskSet>("masks", input.seq, MaskSet { frame, masks })
+        super::MASKS.send(outputs, input.seq, MaskSet { frame, masks })
     }
 }
 
-impl LevelFilter {
+impl ProgressiveFilter {
     fn filter(&self, candidates: &[Mask]) -> Vec<Mask> {
         let thresholds: Vec<f32> = self
             .params
@@ -90,7 +90,7 @@ mod tests {
 
     #[test]
     fn candidates_are_filtered_level_by_level() {
-        let filter = LevelFilter {
+        let filter = ProgressiveFilter {
             params: ProgressiveFilterParams {
                 certainty_threshold: 0.5,
                 overlap_thresholds: vec![1.0, 0.5],

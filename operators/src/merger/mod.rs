@@ -33,8 +33,9 @@ pub use weights::{view_weight, DepthWeight};
 use accumulator::Accumulator;
 use core3d_api::{
     require_non_negative, require_positive, CameraView, Input, NodeInstance, ObjectMap, Operator,
-    OperatorDescriptor, OperatorError, Outputs, ParamProblem, Params, PortSpec, Segments3D,
+    OperatorDescriptor, OperatorError, Outputs, ParamProblem, Params, Segments3D,
 };
+use core3d_api::{InPort, OutPort};
 use core3d_geometry::{fast_hash::IntMap, union_find::UnionFind, voxel};
 use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
@@ -126,16 +127,19 @@ impl Params for MergerParams {
     }
 }
 
+const SEGMENTS: InPort<Segments3D> = InPort::new("segments");
+const MAP: OutPort<ObjectMap> = OutPort::new("map");
+const SNAPSHOTS: OutPort<ObjectMap> = OutPort::new("snapshots");
+
 pub fn descriptors() -> Vec<OperatorDescriptor> {
     vec![OperatorDescriptor::new::<MergerParams, _>(
         "merger/iov",
         "Fuses per-view 3D segments into objects (symmetric-balanced IoV, union-find, weighted embedding average); emits the map at end of stream",
         |params, _| Ok(NodeInstance::Operator(Box::new(Merger::new(params)))),
     )
-    .input(PortSpec::of::<Segments3D>("segments", "3D segments per frame"))
-    .output(PortSpec::of::<ObjectMap>("map", "the object map, once, at end of stream"))
-    .output(PortSpec::of::<ObjectMap>(
-        "snapshots",
+    .input(SEGMENTS.spec("3D segments per frame"))
+    .output(MAP.spec("the object map, once, at end of stream"))
+    .output(SNAPSHOTS.spec(
         "the map so far, every `snapshot_every` frames (nothing when 0)",
     ))
     .formerly("merger")]
@@ -575,7 +579,7 @@ fn absorb_contained<'a>(
 
 impl Operator for Merger {
     fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
-        let frame = input.get::<Segments3D>()?;
+        let frame = SEGMENTS.get(input)?;
         for segment in &frame.segments {
             if segment.points.len() % 3 != 0 {
                 return Err(OperatorError::invalid(
@@ -587,7 +591,7 @@ impl Operator for Merger {
         let every = self.params.snapshot_every;
         if every > 0 && self.cameras.len().is_multiple_of(every) {
             let snapshot = self.map();
-            outputs.send::<ObjectMap>("snapshots", input.seq, snapshot)?;
+            SNAPSHOTS.send(outputs, input.seq, snapshot)?;
         }
         Ok(())
     }
@@ -599,7 +603,7 @@ impl Operator for Merger {
             objects = map.objects.len(),
             "merged"
         );
-        outputs.send::<ObjectMap>("map", self.cameras.len() as u64, map)
+        MAP.send(outputs, self.cameras.len() as u64, map)
     }
 }
 

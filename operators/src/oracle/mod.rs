@@ -4,12 +4,18 @@
 use crate::ground_truth::{instance_label_path, read_ground_truth, recording_root, GroundTruth};
 use core3d_api::{
     Frame, Input, MaskSet, NodeInstance, ObjectMap, Operator, OperatorDescriptor, OperatorError,
-    Outputs, Params, PortSpec,
+    Outputs, Params,
 };
+use core3d_api::{InPort, OutPort};
 use core3d_geometry::kdtree::KdTree;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+
+const FRAMES: InPort<Frame> = InPort::new("frames");
+const MASKS: OutPort<MaskSet> = OutPort::new("masks");
+const MAP_IN: InPort<ObjectMap> = InPort::new("map");
+const MAP_OUT: OutPort<ObjectMap> = OutPort::new("map");
 
 pub fn descriptors() -> Vec<OperatorDescriptor> {
     vec![
@@ -18,16 +24,16 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
             "Masks from ground-truth instance images (labels/instanceNNNNNN.png beside results/), one per instance",
             |params, _| Ok(NodeInstance::Operator(Box::new(OracleMasks { params }))),
         )
-        .input(PortSpec::of::<Frame>("frames", "RGB-D frames of a recording with instance labels"))
-        .output(PortSpec::of::<MaskSet>("masks", "one mask per visible instance"))
+        .input(FRAMES.spec("RGB-D frames of a recording with instance labels"))
+        .output(MASKS.spec("one mask per visible instance"))
         .replicable(),
         OperatorDescriptor::new::<OracleLabelParams, _>(
             "labeler/oracle",
             "Labels each object with the majority ground-truth class of its points (nearest ground-truth point)",
             |params, _| Ok(NodeInstance::Operator(Box::new(OracleLabeler { params, cache: None }))),
         )
-        .input(PortSpec::of::<ObjectMap>("map", "an unlabelled object map"))
-        .output(PortSpec::of::<ObjectMap>("map", "the same map with labels and scores")),
+        .input(MAP_IN.spec("an unlabelled object map"))
+        .output(MAP_OUT.spec("the same map with labels and scores")),
     ]
 }
 
@@ -74,7 +80,7 @@ fn root_for(configured: &str, frame_source: &str) -> Result<PathBuf, OperatorErr
 
 impl Operator for OracleMasks {
     fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
-        let frame = input.get::<Frame>()?;
+        let frame = FRAMES.get(input)?;
         let root = root_for(&self.params.labels, &frame.source)?;
         let path = instance_label_path(&root, frame.index);
         let image = image::open(&path)
@@ -103,7 +109,7 @@ impl Operator for OracleMasks {
             }
         }
         let masks = crate::mask_generator::region_masks(pixels.values(), self.params.min_area);
-        outputs.send::<MaskSet>("masks", input.seq, MaskSet { frame, masks })
+        MASKS.send(outputs, input.seq, MaskSet { frame, masks })
     }
 }
 
@@ -150,7 +156,7 @@ pub fn label_by_majority(map: &mut ObjectMap, gt: &GroundTruth, tree: &KdTree) {
 
 impl Operator for OracleLabeler {
     fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
-        let mut map = (*input.get::<ObjectMap>()?).clone();
+        let mut map = (*MAP_IN.get(input)?).clone();
         let root = if self.params.gt.is_empty() {
             let source = map
                 .cameras
@@ -176,6 +182,6 @@ impl Operator for OracleLabeler {
         if let Some((_, gt, tree)) = &self.cache {
             label_by_majority(&mut map, gt, tree);
         }
-        outputs.send::<ObjectMap>("map", input.seq, map)
+        MAP_OUT.send(outputs, input.seq, map)
     }
 }

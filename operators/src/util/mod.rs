@@ -1,9 +1,12 @@
 //! Plumbing operators: for benchmarks, tests and graph debugging.
 
 use core3d_api::{
-    Frame, Input, NodeInstance, Operator, OperatorDescriptor, OperatorError, Outputs, ParamProblem,
-    Params, PortSpec,
+    Frame, InPort, Input, NodeInstance, Operator, OperatorDescriptor, OperatorError, OutPort,
+    Outputs, ParamProblem, Params,
 };
+
+const FRAMES_IN: InPort<Frame> = InPort::new("frames");
+const FRAMES_OUT: OutPort<Frame> = OutPort::new("frames");
 use serde::{Deserialize, Serialize};
 use std::time::Duration;
 
@@ -50,8 +53,8 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
             "Passes frames through unchanged (by reference)",
             |_, _| Ok(NodeInstance::Operator(Box::new(Relay))),
         )
-        .input(PortSpec::of::<Frame>("frames", "frames in"))
-        .output(PortSpec::of::<Frame>("frames", "the same frames out"))
+        .input(FRAMES_IN.spec("frames in"))
+        .output(FRAMES_OUT.spec("the same frames out"))
         .replicable(),
         OperatorDescriptor::new::<DiscardParams, _>(
             "util/discard_frames",
@@ -62,7 +65,7 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
                 })))
             },
         )
-        .input(PortSpec::of::<Frame>("frames", "frames in"))
+        .input(FRAMES_IN.spec("frames in"))
         .replicable(),
     ]
 }
@@ -71,7 +74,7 @@ struct Relay;
 
 impl Operator for Relay {
     fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
-        outputs.send::<Frame>("frames", input.seq, input.get::<Frame>()?)
+        FRAMES_OUT.send(outputs, input.seq, FRAMES_IN.get(input)?)
     }
 }
 
@@ -81,7 +84,7 @@ struct Discard {
 
 impl Operator for Discard {
     fn process(&mut self, input: &Input, _outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
-        input.get::<Frame>().map(drop)?;
+        FRAMES_IN.get(input).map(drop)?;
         if !self.delay.is_zero() {
             std::thread::sleep(self.delay);
         }

@@ -1,4 +1,4 @@
-//! `operator: external`: a node that runs outside core3d, in another process that speaks the
+//! `operator: external/process` (formerly `external`): a node that runs outside core3d, in another process that speaks the
 //! distributed protocol (the Python package in `python/`, or any other language). The graph
 //! declares its ports and their message types in its params, so validation checks its wiring
 //! like any built-in kind's; it is placed on a machine of its own, and every edge to or from it

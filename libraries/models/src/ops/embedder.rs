@@ -10,8 +10,9 @@ use crate::session::ExecutionProvider;
 use core3d_api::FramedSegments;
 use core3d_api::{
     require_non_negative, BuildContext, F32Array, Input, NodeInstance, Operator,
-    OperatorDescriptor, OperatorError, Outputs, ParamProblem, Params, PortSpec, Segments3D,
+    OperatorDescriptor, OperatorError, Outputs, ParamProblem, Params, Segments3D,
 };
+use core3d_api::{InPort, OutPort};
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -194,17 +195,14 @@ impl Params for MaskClipParams {
     }
 }
 
+const FRAMED: InPort<FramedSegments> = InPort::new("framed");
+const SEGMENTS: OutPort<Segments3D> = OutPort::new("segments");
+
 pub fn descriptors() -> Vec<OperatorDescriptor> {
     let ports = |descriptor: OperatorDescriptor| {
         descriptor
-            .input(PortSpec::of::<FramedSegments>(
-                "framed",
-                "segments with their frame (pair/frame_segments)",
-            ))
-            .output(PortSpec::of::<Segments3D>(
-                "segments",
-                "the same segments with embedding and semantic weight w_s",
-            ))
+            .input(FRAMED.spec("segments with their frame (pair/frame_segments)"))
+            .output(SEGMENTS.spec("the same segments with embedding and semantic weight w_s"))
             .replicable()
     };
     vec![
@@ -303,13 +301,13 @@ impl SegmentEmbedder {
 
 impl Operator for SegmentEmbedder {
     fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
-        let framed = input.get::<FramedSegments>()?;
+        let framed = FRAMED.get(input)?;
         let segments = self.embed(&framed).map_err(|error| {
             OperatorError::invalid(format!(
                 "frame {} ({}): {error}",
                 framed.frame.index, framed.frame.source
             ))
         })?;
-        outputs.send::<Segments3D>("segments", input.seq, segments)
+        SEGMENTS.send(outputs, input.seq, segments)
     }
 }

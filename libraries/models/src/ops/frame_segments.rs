@@ -5,8 +5,9 @@
 use core3d_api::FramedSegments;
 use core3d_api::{
     Frame, Input, NodeInstance, Operator, OperatorDescriptor, OperatorError, Outputs, Params,
-    PortSpec, Segments3D,
+    Segments3D,
 };
+use core3d_api::{InPort, OutPort};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -19,15 +20,27 @@ impl Params for PairParams {
     const DOCS: &'static [(&'static str, &'static str)] = &[];
 }
 
+const FRAMES: InPort<Frame> = InPort::new("frames");
+const SEGMENTS: InPort<Segments3D> = InPort::new("segments");
+const FRAMED: OutPort<FramedSegments> = OutPort::new("framed");
+
+core3d_api::inputs! {
+    /// What the pairer receives: a frame, or the segments cut from one.
+    enum Received {
+        Frame(Frame) = FRAMES,
+        Segments(Segments3D) = SEGMENTS,
+    }
+}
+
 pub fn descriptor() -> OperatorDescriptor {
     OperatorDescriptor::new::<PairParams, _>(
         "pair/frame_segments",
         "Joins each frame with the segments cut from it (by stream position), for the crop embedders",
         |_, _| Ok(NodeInstance::Operator(Box::new(FramePairer::default()))),
     )
-    .input(PortSpec::of::<Frame>("frames", "the RGB-D frames"))
-    .input(PortSpec::of::<Segments3D>("segments", "the back-projector's segments of those frames"))
-    .output(PortSpec::of::<FramedSegments>("framed", "each frame's segments with the frame"))
+    .input(FRAMES.spec("the RGB-D frames"))
+    .input(SEGMENTS.spec("the back-projector's segments of those frames"))
+    .output(FRAMED.spec("each frame's segments with the frame"))
 }
 
 #[derive(Default)]
@@ -39,10 +52,13 @@ struct FramePairer {
 impl Operator for FramePairer {
     fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
         let seq = input.seq;
-        if input.port == "frames" {
-            self.frames.insert(seq, input.get::<Frame>()?);
-        } else {
-            self.segments.insert(seq, input.get::<Segments3D>()?);
+        match Received::read(input)? {
+            Received::Frame(frame) => {
+                self.frames.insert(seq, frame);
+            }
+            Received::Segments(segments) => {
+                self.segments.insert(seq, segments);
+            }
         }
         if self.frames.contains_key(&seq) && self.segments.contains_key(&seq) {
             let (Some(frame), Some(segments)) =
@@ -58,7 +74,7 @@ impl Operator for FramePairer {
             }
             // Frames the mask generator skipped never get segments; drop those older.
             self.frames.retain(|&kept, _| kept > seq);
-            outputs.send::<FramedSegments>("framed", seq, FramedSegments { frame, segments })?;
+            FRAMED.send(outputs, seq, FramedSegments { frame, segments })?;
         }
         Ok(())
     }

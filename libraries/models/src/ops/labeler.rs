@@ -9,8 +9,9 @@ use crate::ops::embedder::DEFAULT_TEMPLATE;
 use crate::session::ExecutionProvider;
 use core3d_api::{
     require_at_least_one, Input, NodeInstance, ObjectMap, Operator, OperatorDescriptor,
-    OperatorError, Outputs, ParamProblem, Params, PortSpec,
+    OperatorError, Outputs, ParamProblem, Params,
 };
+use core3d_api::{InPort, OutPort};
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -73,9 +74,12 @@ pub fn descriptor() -> OperatorDescriptor {
             Ok(NodeInstance::Operator(Box::new(labeler)))
         },
     )
-    .input(PortSpec::of::<ObjectMap>("map", "an object map with embeddings"))
-    .output(PortSpec::of::<ObjectMap>("map", "the same map with labels, scores and top-k labels"))
+    .input(MAP_IN.spec("an object map with embeddings"))
+    .output(MAP_OUT.spec("the same map with labels, scores and top-k labels"))
 }
+
+const MAP_IN: InPort<ObjectMap> = InPort::new("map");
+const MAP_OUT: OutPort<ObjectMap> = OutPort::new("map");
 
 pub struct ClipLabeler {
     classes: ClassTexts,
@@ -130,12 +134,12 @@ impl ClipLabeler {
 
 impl Operator for ClipLabeler {
     fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
-        let mut map = (*input.get::<ObjectMap>()?).clone();
+        let mut map = (*MAP_IN.get(input)?).clone();
         let unembedded = self.label(&mut map)?;
         if unembedded > 0 {
             tracing::warn!("{unembedded} objects have no embedding and stay unlabelled: put a crop embedder before the merger");
         }
-        outputs.send::<ObjectMap>("map", input.seq, map)
+        MAP_OUT.send(outputs, input.seq, map)
     }
 }
 

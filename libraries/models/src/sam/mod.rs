@@ -13,8 +13,9 @@ use crate::manifest::{Manifest, Task};
 use crate::session::{ExecutionProvider, SessionConfig};
 use core3d_api::{
     Frame, Input, MaskSet, NodeInstance, Operator, OperatorDescriptor, OperatorError, Outputs,
-    ParamProblem, Params, PortSpec,
+    ParamProblem, Params,
 };
+use core3d_api::{InPort, OutPort};
 use core3d_operators::mask_generator::automatic::{ProgressiveSettings, SamAmgSettings};
 use networks::SamPair;
 use serde::{Deserialize, Serialize};
@@ -187,9 +188,12 @@ struct SamMaskGenerator {
     procedure: Procedure,
 }
 
+const FRAMES: InPort<Frame> = InPort::new("frames");
+const MASKS: OutPort<MaskSet> = OutPort::new("masks");
+
 impl Operator for SamMaskGenerator {
     fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
-        let frame = input.get::<Frame>()?;
+        let frame = FRAMES.get(input)?;
         let (width, height) = (frame.width, frame.height);
         let level_channels = self.pair.level_channels().to_vec();
         let mut decoder = self.pair.encode(&frame.rgb, width, height)?;
@@ -199,7 +203,7 @@ impl Operator for SamMaskGenerator {
                 settings.generate(&mut decoder, &level_channels, width, height)?
             }
         };
-        outputs.send::<MaskSet>("masks", input.seq, MaskSet { frame, masks })
+        MASKS.send(outputs, input.seq, MaskSet { frame, masks })
     }
 }
 
@@ -216,8 +220,8 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
                 })))
             },
         )
-        .input(PortSpec::of::<Frame>("frames", "RGB-D frames"))
-        .output(PortSpec::of::<MaskSet>("masks", "one mask set per frame"))
+        .input(FRAMES.spec("RGB-D frames"))
+        .output(MASKS.spec("one mask set per frame"))
         .replicable(),
         OperatorDescriptor::new::<SemanticSamParams, _>(
             "mask_generator/semantic_sam",
@@ -230,8 +234,8 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
                 })))
             },
         )
-        .input(PortSpec::of::<Frame>("frames", "RGB-D frames"))
-        .output(PortSpec::of::<MaskSet>("masks", "one mask set per frame, in the order kept; each mask's level is its granularity level"))
+        .input(FRAMES.spec("RGB-D frames"))
+        .output(MASKS.spec("one mask set per frame, in the order kept; each mask's level is its granularity level"))
         .replicable(),
     ]
 }
