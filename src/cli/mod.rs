@@ -88,13 +88,13 @@ pub fn execute(command: Command) -> Result<ExitCode> {
     }
 }
 
-/// An error and its causes, each said once: a cause whose text its parent's message already
-/// holds (`cannot load X: <cause>`) is not repeated after it.
+/// An error and its causes, each said once: a cause whose text the message before it already
+/// ends with (`cannot load X: <cause>`) is not repeated after it.
 pub fn error_chain(error: &anyhow::Error) -> String {
     let mut text = String::new();
     for cause in error.chain() {
         let message = cause.to_string();
-        if message.is_empty() || text.contains(&message) {
+        if message.is_empty() || text.ends_with(&message) {
             continue;
         }
         if !text.is_empty() {
@@ -147,5 +147,8 @@ mod tests {
     fn distinct_causes_are_all_said() {
         let error = anyhow::anyhow!("disk full").context("cannot write out/map.ply");
         assert_eq!(error_chain(&error), "cannot write out/map.ply: disk full");
+        // A cause that merely occurs inside the message is another cause: it is said.
+        let error = anyhow::anyhow!("1").context("cannot read run 1 of 2");
+        assert_eq!(error_chain(&error), "cannot read run 1 of 2: 1");
     }
 }

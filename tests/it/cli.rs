@@ -428,11 +428,7 @@ fn ctrl_c_stops_the_run_gracefully() {
         .spawn()
         .unwrap();
     std::thread::sleep(std::time::Duration::from_millis(1500));
-    let status = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(status.success());
+    core3d_test_support::interrupt(&child);
     let output = child.wait_with_output().unwrap();
     let (stdout, stderr) = text(&output);
     assert_eq!(output.status.code(), Some(130), "{stderr}");
@@ -518,4 +514,87 @@ fn merger_snapshots_leave_the_final_map_unchanged() {
         std::fs::read(plain.join("map.c3d")).unwrap(),
         std::fs::read(with_snapshots.join("map.c3d")).unwrap()
     );
+}
+
+#[test]
+fn run_makes_the_output_folder_and_the_recording_s_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("new/out");
+    let record = dir.path().join("new/rec/run.mcap");
+    let (code, _, stderr) = core3d_test_support::run_core3d(&[
+        "run",
+        "graphs/geometric.yaml",
+        "--out",
+        out.to_str().unwrap(),
+        "--record",
+        record.to_str().unwrap(),
+        "-q",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(out.join("map.ply").exists() && record.exists(), "{stderr}");
+}
+
+#[test]
+fn newcomer_errors_say_each_cause_once_without_build_paths() {
+    use core3d_test_support::{expect_errors, ExpectError};
+    let dir = tempfile::tempdir().unwrap();
+    let bad_endpoint = dir.path().join("zenoh.json5");
+    std::fs::write(&bad_endpoint, r#"{listen: {endpoints: ["nonsense"]}}"#).unwrap();
+    let bad_endpoint = bad_endpoint.to_str().unwrap();
+    expect_errors(&[
+        ExpectError {
+            args: &[
+                "run",
+                "graphs/geometric.yaml",
+                "--replicas",
+                "masks=100000000",
+            ],
+            code: 2,
+            says: &["100000000 replicas is more than the 256 a node may have"],
+        },
+        ExpectError {
+            args: &["validate", "graphs/"],
+            code: 2,
+            says: &["graphs/", "Is a directory"],
+        },
+        ExpectError {
+            args: &[
+                "run",
+                "graphs/distributed-2.yaml",
+                "--machine",
+                "sensor",
+                "--zenoh-config",
+                bad_endpoint,
+            ],
+            code: 1,
+            says: &["bad zenoh configuration", "nonsense"],
+        },
+    ]);
+    // Each cause once: the message of a directory given as a graph does not repeat itself.
+    let (_, _, stderr) = core3d_test_support::run_core3d(&["validate", "graphs/"]);
+    assert_eq!(stderr.matches("Is a directory").count(), 1, "{stderr}");
+    let (_, _, stderr) = core3d_test_support::run_core3d(&[
+        "run",
+        "graphs/distributed-2.yaml",
+        "--machine",
+        "sensor",
+        "--zenoh-config",
+        bad_endpoint,
+    ]);
+    assert!(!stderr.contains(".rs:"), "{stderr}");
+}
+
+#[test]
+fn a_broken_onnxruntime_library_is_named_once() {
+    let (_, stdout, stderr) = core3d_test_support::run_to_end(
+        core3d_test_support::core3d(&["doctor"]).env("ORT_DYLIB_PATH", "/etc/passwd"),
+    );
+    let text = format!("{stdout}{stderr}");
+    assert!(text.contains("/etc/passwd"), "{text}");
+    assert_eq!(
+        text.matches("cannot load the onnxruntime library").count(),
+        1,
+        "{text}"
+    );
+    assert_eq!(text.matches("run `scripts/setup`").count(), 1, "{text}");
 }

@@ -4,7 +4,7 @@
 //!
 //! ```sh
 //! CORE3D_LLAMA_PYTHON=~/venv-llama/bin/python CORE3D_LLAMA_GGUF=~/venv-llama/gemma3-270m-q4_k_m.gguf \
-//!     cargo test --release --test llm_server -- --ignored --nocapture
+//!     cargo test --release --test it llm_server:: -- --ignored --nocapture
 //! ```
 //!
 //! What it proves: every request of `eval sr3d --set parser=llm` ends before the client's

@@ -2,7 +2,7 @@
 //! run on its bundled sample and its objects are compared with a stored compact reference
 //! (object count; per object the point count, centroid and box within 1e-5 m, the label).
 //! A deliberate change rewrites the references with `CORE3D_WRITE_MAP_REFERENCE=1 cargo test
-//! --test map_reference` and explains itself in docs/map-reference.md.
+//! --test it map_reference::` and explains itself in docs/map-reference.md.
 
 use crate::common;
 

@@ -6,7 +6,6 @@
 use crate::common::root;
 use core3d::graph::{parse_graph_file, GraphSpec, NodeSpec};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 const PAPER: &str = "graphs/core3d.yaml";
 /// The progressive generator in the learning-free pipeline (no CLIP nodes).
@@ -18,18 +17,11 @@ const ABLATIONS: [(&str, &[&str]); 3] = [
     ("graphs/ablation-single-granularity.yaml", &["masks"]),
 ];
 
+/// `core3d ARGS` with the analytic and tiny test models as CORE3D_MODELS.
 fn core3d(args: &[&str]) -> (i32, String, String) {
-    let output = Command::new(env!("CARGO_BIN_EXE_core3d"))
-        .args(args)
-        .current_dir(root())
-        .env("CORE3D_MODELS", root().join("tests/models"))
-        .env_remove("RUST_LOG")
-        .output()
-        .expect("run core3d");
-    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
-    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
-    assert!(!stderr.contains("panicked"), "{stderr}");
-    (output.status.code().unwrap_or(-1), stdout, stderr)
+    let mut command = core3d_test_support::core3d(args);
+    command.env("CORE3D_MODELS", root().join("tests/models"));
+    core3d_test_support::run_to_end(&mut command)
 }
 
 fn spec(file: &str) -> GraphSpec {

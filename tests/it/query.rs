@@ -12,9 +12,7 @@ fn sr3d() -> std::path::PathBuf {
     common::root().join("tests/data/sr3d-plus")
 }
 
-fn core3d(args: &[&str]) -> (i32, String, String) {
-    common::run_core3d(args)
-}
+use crate::common::run_core3d as core3d;
 
 #[test]
 fn the_parser_reads_every_shared_sr3d_query() {

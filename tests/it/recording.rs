@@ -11,22 +11,7 @@ use std::sync::OnceLock;
 
 /// The project venv's Python (from `scripts/setup`), or a failure saying how to get it.
 fn python() -> PathBuf {
-    let path = std::env::var_os("CORE3D_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root().join(".venv/bin/python"));
-    let ready = Command::new(&path)
-        .args([
-            "-c",
-            "import mcap, mcap_ros2, foxglove, foxglove_schemas_protobuf",
-        ])
-        .status()
-        .is_ok_and(|s| s.success());
-    assert!(
-        ready,
-        "{} lacks mcap / mcap-ros2-support / foxglove-sdk / foxglove-schemas-protobuf: run scripts/setup",
-        path.display()
-    );
-    path
+    core3d_test_support::python(&["mcap", "mcap_ros2", "foxglove", "foxglove_schemas_protobuf"])
 }
 
 fn run_python(args: &[&str]) -> String {
@@ -435,11 +420,7 @@ fn ctrl_c_leaves_a_readable_recording() {
         .spawn()
         .unwrap();
     std::thread::sleep(std::time::Duration::from_millis(1500));
-    let status = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(status.success());
+    core3d_test_support::interrupt(&child);
     let output = child.wait_with_output().unwrap();
     assert_eq!(output.status.code(), Some(130));
     let (_, stdout, _) = run_core3d(&["mcap", "info", mcap.to_str().unwrap(), "--json"]);
@@ -782,12 +763,7 @@ fn bad_recordings_give_clear_errors() {
 
 #[test]
 fn the_live_view_serves_the_growing_map_over_foxglove_websocket() {
-    // A free loopback port.
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
+    let port = core3d_test_support::free_port();
     let address = format!("127.0.0.1:{port}");
     let dir = tempfile::tempdir().unwrap();
     // The run waits for the client, and the merger sends the map after every frame.

@@ -1,13 +1,9 @@
 //! Synthetic ground truth: deterministic scenes, the oracle graph's accuracy through the eval
 //! commands, Sr3D on synthetic queries, and bad input.
 
-use crate::common;
-
 use std::path::Path;
 
-fn core3d(args: &[&str]) -> (i32, String, String) {
-    common::run_core3d(args)
-}
+use crate::common::run_core3d as core3d;
 
 fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
     let mut found = Vec::new();

@@ -108,7 +108,7 @@ pub fn setup_library_dirs() -> Vec<PathBuf> {
     if let Some(root) = std::env::var_os("CORE3D_ROOT") {
         dirs.push(PathBuf::from(root).join(".cache/onnxruntime"));
     }
-    // The checkout this binary was built from (operators/models/../..).
+    // The checkout this binary was built from (libraries/models/../..).
     let built_from = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../.cache/onnxruntime");
     dirs.push(built_from);
     if let Ok(cwd) = std::env::current_dir() {

@@ -1,10 +1,10 @@
 use std::fmt;
 use std::path::PathBuf;
 
-/// A place in a graph file; line and column are 1-based, 0 when unknown.
 /// A problem found while checking a graph: where, the node at fault (if one), the message.
 pub(crate) type Problem = (Location, Option<String>, String);
 
+/// A place in a graph file; line and column are 1-based, 0 when unknown.
 #[derive(Clone, Debug, Default, PartialEq, Eq, PartialOrd, Ord)]
 pub struct Location {
     pub line: u64,

@@ -7,13 +7,13 @@ use crate::registry::Registry;
 use core3d_api::OperatorDescriptor;
 use serde_json::{Map, Value};
 use std::borrow::Cow;
+use std::collections::{BTreeMap, HashMap};
+use std::path::PathBuf;
 
 /// The most replicas a node may have, over all machines: each is a thread with its own
 /// operator instance (a model session, say), and far more threads than any machine has cores
 /// only costs memory.
 pub const MAX_REPLICAS: u32 = 256;
-use std::collections::{BTreeMap, HashMap};
-use std::path::PathBuf;
 
 /// Default bound of every channel, in messages.
 pub const DEFAULT_CHANNEL_CAPACITY: usize = 4;

@@ -21,7 +21,7 @@ use serde_json::{json, Value};
 use std::collections::HashMap;
 use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender};
+use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tungstenite::handshake::server::{ErrorResponse, Request, Response};
@@ -41,8 +41,11 @@ const READ_LIMIT: usize = 1 << 20;
 /// Frames queued for one client, at most. When a client's queue is full the recorder's thread
 /// waits for the client's thread to send (as it waited on the socket when it wrote to clients
 /// itself): a slow viewer slows the run down rather than missing frames, and a client that is
-/// gone (its thread has ended) is skipped at once.
+/// gone (its thread has ended) is skipped at once. A viewer that takes nothing for
+/// `STALLED_VIEWER` is stalled: it gets nothing more, so it cannot hang the run.
 const QUEUE: usize = 8;
+/// How long the recorder waits on a full client queue before it gives that viewer up.
+const STALLED_VIEWER: Duration = Duration::from_secs(10);
 /// How long a client's thread waits for a queued frame before it looks for requests again, and
 /// how often a handshake in progress looks whether the server stopped.
 const POLL: Duration = Duration::from_millis(10);
@@ -59,11 +62,45 @@ struct Channel {
     latest: Option<(u64, Vec<u8>)>,
 }
 
+/// Frames for one client's thread to send, in order. Dropping every sender asks the thread to
+/// send what is queued, then close.
+#[derive(Clone)]
+struct Outbox {
+    queue: SyncSender<Message>,
+    /// Set once the viewer took nothing for `STALLED_VIEWER`: it is sent nothing more.
+    stalled: Arc<AtomicBool>,
+}
+
+impl Outbox {
+    /// Queues `message`, waiting while the queue is full, for `STALLED_VIEWER` at most.
+    fn deliver(&self, message: Message) {
+        if self.stalled.load(Ordering::Relaxed) {
+            return;
+        }
+        let deadline = Instant::now() + STALLED_VIEWER;
+        let mut message = message;
+        loop {
+            match self.queue.try_send(message) {
+                Ok(()) | Err(TrySendError::Disconnected(_)) => return,
+                Err(TrySendError::Full(back)) if Instant::now() < deadline => {
+                    message = back;
+                    std::thread::sleep(Duration::from_millis(2));
+                }
+                Err(TrySendError::Full(_)) => {
+                    tracing::warn!(
+                        "a live viewer took nothing for {STALLED_VIEWER:?}; it is sent nothing more"
+                    );
+                    self.stalled.store(true, Ordering::Relaxed);
+                    return;
+                }
+            }
+        }
+    }
+}
+
 struct Client {
     id: u64,
-    /// Frames for the client's thread to send, in order. Dropping it asks the thread to send
-    /// what is queued, then close.
-    outgoing: SyncSender<Message>,
+    outgoing: Outbox,
     /// A handle of the client's socket, to cut the client off when it does not close in time.
     socket: TcpStream,
     /// Subscription id -> channel id.
@@ -173,14 +210,13 @@ impl LiveServer {
             let text = advertisement(&[state.channels.last().expect("just pushed")]);
             // The clients of now: one that connects later has the channel in its first
             // advertisement.
-            let clients: Vec<SyncSender<Message>> =
-                state.clients.iter().map(|c| c.outgoing.clone()).collect();
+            let clients: Vec<Outbox> = state.clients.iter().map(|c| c.outgoing.clone()).collect();
             (id, Utf8Bytes::from(text), clients)
         };
         // Outside the lock: a client's thread takes it to answer requests, and a full queue
         // waits for that thread. A client that is gone is removed by its thread.
         for client in clients {
-            let _ = client.send(Message::Text(advertised.clone()));
+            client.deliver(Message::Text(advertised.clone()));
         }
         id
     }
@@ -193,7 +229,7 @@ impl Observer for LiveServer {
 
     fn foxglove(&mut self, topic: &str, schema: FoxgloveSchema, time_ns: u64, data: &[u8]) {
         let id = self.channel_id(topic, schema);
-        let subscribers: Vec<(SyncSender<Message>, u32)> = {
+        let subscribers: Vec<(Outbox, u32)> = {
             let mut state = lock(&self.state);
             if let Some(channel) = state.channels.iter_mut().find(|c| c.id == id) {
                 channel.latest = Some((time_ns, data.to_vec()));
@@ -214,7 +250,7 @@ impl Observer for LiveServer {
                 .collect()
         };
         for (client, subscription) in subscribers {
-            let _ = client.send(message_data(subscription, time_ns, data));
+            client.deliver(message_data(subscription, time_ns, data));
         }
     }
 }
@@ -352,7 +388,10 @@ fn serve(stream: TcpStream, state: &Mutex<State>, stop: &AtomicBool) -> Result<(
         let id = shared.next_client;
         shared.clients.push(Client {
             id,
-            outgoing,
+            outgoing: Outbox {
+                queue: outgoing,
+                stalled: Arc::new(AtomicBool::new(false)),
+            },
             socket,
             subscriptions: HashMap::new(),
         });
