@@ -67,17 +67,19 @@ struct Channel {
 #[derive(Clone)]
 struct Outbox {
     queue: SyncSender<Message>,
-    /// Set once the viewer took nothing for `STALLED_VIEWER`: it is sent nothing more.
+    /// Set once the viewer took nothing for `stall_limit`: it is sent nothing more.
     stalled: Arc<AtomicBool>,
+    /// `STALLED_VIEWER`, shorter in tests.
+    stall_limit: Duration,
 }
 
 impl Outbox {
-    /// Queues `message`, waiting while the queue is full, for `STALLED_VIEWER` at most.
+    /// Queues `message`, waiting while the queue is full, for `stall_limit` at most.
     fn deliver(&self, message: Message) {
         if self.stalled.load(Ordering::Relaxed) {
             return;
         }
-        let deadline = Instant::now() + STALLED_VIEWER;
+        let deadline = Instant::now() + self.stall_limit;
         let mut message = message;
         loop {
             match self.queue.try_send(message) {
@@ -88,7 +90,8 @@ impl Outbox {
                 }
                 Err(TrySendError::Full(_)) => {
                     tracing::warn!(
-                        "a live viewer took nothing for {STALLED_VIEWER:?}; it is sent nothing more"
+                        "a live viewer took nothing for {:?}; it is sent nothing more",
+                        self.stall_limit
                     );
                     self.stalled.store(true, Ordering::Relaxed);
                     return;
@@ -109,6 +112,8 @@ struct Client {
 
 #[derive(Default)]
 struct State {
+    /// How long a full client queue is waited on (`STALLED_VIEWER`; zero: not set yet).
+    stall_limit: Option<Duration>,
     channels: Vec<Channel>,
     clients: Vec<Client>,
     next_client: u64,
@@ -176,6 +181,12 @@ impl LiveServer {
 
     pub fn address(&self) -> SocketAddr {
         self.address
+    }
+
+    /// Viewers that connect from now on are given up after `limit` of a full queue.
+    #[cfg(test)]
+    fn set_stall_limit(&self, limit: Duration) {
+        lock(&self.state).stall_limit = Some(limit);
     }
 
     /// Waits until a viewer has connected (finished its WebSocket handshake) or `timeout` has
@@ -383,6 +394,7 @@ fn serve(stream: TcpStream, state: &Mutex<State>, stop: &AtomicBool) -> Result<(
         // Taken under the same lock as the registration: every channel is in this
         // advertisement or advertised through the queue, none in both.
         let greeting = [info.to_string(), advertisement(&channels)];
+        let stall_limit = shared.stall_limit.unwrap_or(STALLED_VIEWER);
         shared.next_client += 1;
         shared.serving += 1;
         let id = shared.next_client;
@@ -391,6 +403,7 @@ fn serve(stream: TcpStream, state: &Mutex<State>, stop: &AtomicBool) -> Result<(
             outgoing: Outbox {
                 queue: outgoing,
                 stalled: Arc::new(AtomicBool::new(false)),
+                stall_limit,
             },
             socket,
             subscriptions: HashMap::new(),

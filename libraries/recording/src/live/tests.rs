@@ -271,3 +271,40 @@ fn a_client_that_sends_garbage_is_dropped_and_the_server_goes_on() {
     assert_eq!(binary(&mut viewer), expected_message_data(3, 6, b"second"));
     assert!(clients_become(&server, 1));
 }
+
+#[test]
+fn a_viewer_that_stops_reading_is_given_up_and_the_run_goes_on() {
+    let mut server = start();
+    server.set_stall_limit(Duration::from_millis(200));
+    server.plan("/merge/map/points", POINT_CLOUD);
+    server.foxglove("/merge/map/points", POINT_CLOUD, 1, b"first");
+    let (mut stalled, _) = connect(&server, Some(SUBPROTOCOL)).unwrap();
+    greeted(&mut stalled);
+    send(
+        &mut stalled,
+        json!({"op": "subscribe", "subscriptions": [{"id": 1, "channelId": 1}]}),
+    );
+    assert_eq!(binary(&mut stalled), expected_message_data(1, 1, b"first"));
+    // The viewer reads nothing more: once the socket's buffers and its queue are full, the
+    // recorder's sends wait 200 ms, give the viewer up, and go on.
+    let (done, finished) = std::sync::mpsc::sync_channel(1);
+    let flood = std::thread::spawn(move || {
+        let payload = vec![7u8; 4 << 20];
+        for time in 2..42 {
+            server.foxglove("/merge/map/points", POINT_CLOUD, time, &payload);
+        }
+        let _ = done.send(());
+        server
+    });
+    // hang bound: without the stall limit the 40 sends of 4 MB would wait for the viewer forever.
+    let sent = finished.recv_timeout(Duration::from_secs(60));
+    assert!(
+        sent.is_ok(),
+        "the recorder still waits for a viewer that stopped reading"
+    );
+    let server = flood.join().unwrap();
+    // A viewer that connects afterwards is served as usual.
+    let (mut fresh, _) = connect(&server, Some(SUBPROTOCOL)).unwrap();
+    greeted(&mut fresh);
+    drop(stalled);
+}
