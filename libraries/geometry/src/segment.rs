@@ -1,10 +1,12 @@
-//! Distances to line segments.
+//! Distances to points and line segments.
 
-fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+/// `a - b`.
+pub fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
-fn norm(v: [f32; 3]) -> f32 {
+/// The Euclidean length of `v`.
+pub fn norm(v: [f32; 3]) -> f32 {
     (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
 }
 

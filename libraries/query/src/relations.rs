@@ -4,13 +4,7 @@
 use super::map_view::SceneObject;
 use super::model::Relation;
 
-fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn norm(v: [f32; 3]) -> f32 {
-    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
-}
+use core3d_geometry::segment::{norm, sub};
 
 /// Distance between the centroids.
 pub fn centroid_distance(a: &SceneObject, b: &SceneObject) -> f32 {

@@ -22,6 +22,11 @@ fn same(a: &Value, b: &Value) -> bool {
     }
 }
 
+/// Whether two kinds declare the same link (their `why` may be worded differently).
+fn same_link(a: &ParamLink, b: &ParamLink) -> bool {
+    (a.param, a.leader_kind, a.leader_param) == (b.param, b.leader_kind, b.leader_param)
+}
+
 fn shown(value: &Value) -> String {
     match value.as_f64() {
         Some(number) => format!("{}", number as f32),
@@ -40,11 +45,7 @@ pub(super) fn resolve(
     let mut links: Vec<&ParamLink> = Vec::new();
     for descriptor in descriptors.iter().flatten() {
         for link in &descriptor.links {
-            let known = links.iter().any(|l| {
-                (l.param, l.leader_kind, l.leader_param)
-                    == (link.param, link.leader_kind, link.leader_param)
-            });
-            if !known {
+            if !links.iter().any(|known| same_link(known, link)) {
                 links.push(link);
             }
         }
@@ -82,13 +83,7 @@ pub(super) fn resolve(
             )
         };
         for (index, (node, descriptor)) in spec.nodes.iter().zip(descriptors).enumerate() {
-            let follows = |d: &&OperatorDescriptor| {
-                d.links.iter().any(|l| {
-                    (l.param, l.leader_kind, l.leader_param)
-                        == (link.param, link.leader_kind, link.leader_param)
-                })
-            };
-            if !descriptor.is_some_and(|d| follows(&d)) {
+            if !descriptor.is_some_and(|d| d.links.iter().any(|l| same_link(l, link))) {
                 continue;
             }
             if let Some((other_id, other_value)) = disagreeing {

@@ -4,7 +4,7 @@
 use super::diagnostic::{Diagnostic, GraphError, Location};
 use super::spec::{GraphSpec, NodeSpec};
 use crate::registry::Registry;
-use core3d_api::OperatorDescriptor;
+use core3d_api::{MessageTypes, OperatorDescriptor};
 use serde_json::{Map, Value};
 use std::borrow::Cow;
 use std::collections::{BTreeMap, HashMap};
@@ -109,10 +109,12 @@ pub fn validate(spec: &GraphSpec, registry: &Registry) -> Result<Graph, GraphErr
         }
     }
 
+    // What a kind whose ports come from its params may name, gathered once for all nodes.
+    let types = registry.message_types();
     let owned: Vec<Option<Cow<OperatorDescriptor>>> = spec
         .nodes
         .iter()
-        .map(|node| check_node(&mut checker, node, registry))
+        .map(|node| check_node(&mut checker, node, registry, &types))
         .collect();
     let descriptors: Vec<Option<&OperatorDescriptor>> =
         owned.iter().map(|d| d.as_deref()).collect();
@@ -209,6 +211,7 @@ fn check_node<'r>(
     checker: &mut Checker,
     node: &NodeSpec,
     registry: &'r Registry,
+    types: &MessageTypes,
 ) -> Option<Cow<'r, OperatorDescriptor>> {
     let Some(descriptor) = registry.get(&node.operator) else {
         let message = format!(
@@ -233,7 +236,7 @@ fn check_node<'r>(
         .iter()
         .map(|(name, value)| (name.clone(), value.value.clone()))
         .collect();
-    let (descriptor, problems) = descriptor.for_node(&params, &registry.message_types());
+    let (descriptor, problems) = descriptor.for_node(&params, types);
     for problem in problems {
         let location = problem
             .param
