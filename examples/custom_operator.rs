@@ -9,16 +9,18 @@
 use core3d::graph::{parse_graph_file, validate};
 use core3d::{run, RunOptions};
 use core3d_api::{
-    Frame, Input, NodeInstance, Operator, OperatorDescriptor, OperatorError, Outputs, ParamProblem,
-    Params, PortSpec,
+    Frame, Input, NodeInstance, Operator, OperatorDescriptor, OperatorError, Outputs, ParamDocs,
+    ParamProblem, Params, PortSpec,
 };
 use serde::{Deserialize, Serialize};
 
 /// Params of the depth histogram.
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize, Deserialize, ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 struct HistogramParams {
+    /// bin width in metres
     bin_m: f32,
+    /// depths at or beyond this go to the last bin
     max_m: f32,
 }
 
@@ -32,11 +34,6 @@ impl Default for HistogramParams {
 }
 
 impl Params for HistogramParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[
-        ("bin_m", "bin width in metres"),
-        ("max_m", "depths at or beyond this go to the last bin"),
-    ];
-
     fn check(&self) -> Vec<ParamProblem> {
         if self.bin_m > 0.0 && self.max_m > self.bin_m {
             Vec::new()

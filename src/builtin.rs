@@ -51,4 +51,68 @@ mod tests {
         assert_eq!(kinds.len(), count);
         assert_eq!(registry().kinds().count(), count);
     }
+
+    #[test]
+    fn every_param_of_every_kind_is_documented_once() {
+        for descriptor in descriptors() {
+            let mut names: Vec<&str> = Vec::new();
+            for param in &descriptor.params {
+                assert!(
+                    !param.doc.trim().is_empty(),
+                    "{}: param `{}` has no doc comment",
+                    descriptor.kind,
+                    param.name
+                );
+                assert!(
+                    !names.contains(&param.name.as_str()),
+                    "{}: param `{}` is documented twice (a flattened group repeats it)",
+                    descriptor.kind,
+                    param.name
+                );
+                names.push(&param.name);
+            }
+        }
+    }
+
+    #[test]
+    #[cfg(feature = "models")]
+    fn model_kinds_share_one_session_group() {
+        // Every kind with a `model` param, but the resolver's: there an empty `model` means
+        // mining candidates by label, not "find the folder" (ARCHITECTURE.md, core3d-models).
+        let model_kinds: Vec<_> = descriptors()
+            .into_iter()
+            .filter(|d| d.params.iter().any(|p| p.name == "model"))
+            .filter(|d| d.kind != "query_resolver/core3d")
+            .collect();
+        let kinds: Vec<&str> = model_kinds.iter().map(|d| d.kind.as_str()).collect();
+        assert_eq!(
+            kinds.len(),
+            5,
+            "the model kinds changed: {kinds:?}; check their session params"
+        );
+        for descriptor in &model_kinds {
+            let kind = &descriptor.kind;
+            let session: Vec<&str> = descriptor
+                .params
+                .iter()
+                .map(|p| p.name.as_str())
+                .filter(|name| ["model", "intra_op_threads", "execution_provider"].contains(name))
+                .collect();
+            assert_eq!(
+                session,
+                ["model", "intra_op_threads", "execution_provider"],
+                "{kind}"
+            );
+            let model = descriptor
+                .params
+                .iter()
+                .find(|p| p.name == "model")
+                .expect("model");
+            assert!(
+                model.doc.starts_with("model folder: a path"),
+                "{kind}: {}",
+                model.doc
+            );
+        }
+    }
 }

@@ -5,7 +5,10 @@
 //!   each frame at every hop (what hand-off by reference avoids).
 //! - `merger`: the merger on a synthetic scene with 1x and 10x as many objects; near-linear
 //!   cost means a ratio near 10.
-//! - `record`: the geometric graph with and without `--record` of every edge (`record.rs`).
+//! - `record`: the geometric graph with and without `--record` of every edge (`record.rs`),
+//!   and the writer comparison.
+//! - `writers` (`record.rs`, part of `record`): one recording's messages written again by
+//!   core3d's MCAP writer and by the mcap crate's.
 //! - `embed` (its own module, not part of `all`): the CLIP crop embedder on a ViT-B/32-shaped
 //!   encoder.
 //! - `backproject`: see `backproject.rs`.
@@ -46,6 +49,8 @@ pub fn run_named(which: &str, frames: u64) -> Result<String> {
         "merger" => report.push_str(&merger_scaling()),
         #[cfg(feature = "recording")]
         "record" => report.push_str(&record::record_overhead()?),
+        #[cfg(feature = "recording")]
+        "writers" => report.push_str(&record::writers()?),
         #[cfg(feature = "models")]
         "embed" => report.push_str(&embed::embed()?),
         "backproject" => report.push_str(&backproject::run()?),
@@ -63,11 +68,11 @@ pub fn run_named(which: &str, frames: u64) -> Result<String> {
                 report.push_str(&record::record_overhead()?);
             }
         }
-        name if ["record", "embed", "masks", "zenoh"].contains(&name) => bail!(
+        name if ["record", "writers", "embed", "masks", "zenoh"].contains(&name) => bail!(
             "benchmark `{which}` needs a feature this core3d was built without (see `cargo build --features`)"
         ),
         other => bail!(
-            "unknown benchmark `{other}`; choose pipeline, merger, backproject, record, embed, masks, zenoh or all"
+            "unknown benchmark `{other}`; choose pipeline, merger, backproject, record, writers, embed, masks, zenoh or all"
         ),
     }
     Ok(report)

@@ -67,7 +67,7 @@ pub fn node_params(graph: &crate::graph::Graph, node: &str) -> anyhow::Result<Co
     let params: ContextClipParams =
         serde_json::from_value(serde_json::Value::Object(found.params.clone()))
             .with_context(|| format!("{}: params of node `{node}`", graph.file.display()))?;
-    Ok(params.context())
+    Ok(params.crops)
 }
 
 #[derive(serde::Serialize)]

@@ -201,12 +201,7 @@ pub fn run(graph: &Graph, request: &MaskRequest<'_>) -> Result<MaskSummary> {
         );
     }
     let frame = read_frame(request)?;
-    let context = BuildContext {
-        node_id: node.id.clone(),
-        out_dir: request.out.to_path_buf(),
-        replica: 0,
-        replicas: 1,
-    };
+    let context = BuildContext::new(node.id.clone(), request.out.to_path_buf(), 0, 1);
     let instance = descriptor
         .build(&node.params, &context)
         .with_context(|| format!("cannot build node `{}` ({})", node.id, descriptor.kind))?;

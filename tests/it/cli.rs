@@ -541,7 +541,7 @@ fn newcomer_errors_say_each_cause_once_without_build_paths() {
     let bad_endpoint = dir.path().join("zenoh.json5");
     std::fs::write(&bad_endpoint, r#"{listen: {endpoints: ["nonsense"]}}"#).unwrap();
     let bad_endpoint = bad_endpoint.to_str().unwrap();
-    expect_errors(&[
+    let stderrs = expect_errors(&[
         ExpectError {
             args: &[
                 "run",
@@ -571,17 +571,14 @@ fn newcomer_errors_say_each_cause_once_without_build_paths() {
         },
     ]);
     // Each cause once: the message of a directory given as a graph does not repeat itself.
-    let (_, _, stderr) = core3d_test_support::run_core3d(&["validate", "graphs/"]);
-    assert_eq!(stderr.matches("Is a directory").count(), 1, "{stderr}");
-    let (_, _, stderr) = core3d_test_support::run_core3d(&[
-        "run",
-        "graphs/distributed-2.yaml",
-        "--machine",
-        "sensor",
-        "--zenoh-config",
-        bad_endpoint,
-    ]);
-    assert!(!stderr.contains(".rs:"), "{stderr}");
+    assert_eq!(
+        stderrs[1].matches("Is a directory").count(),
+        1,
+        "{}",
+        stderrs[1]
+    );
+    // No source location inside the cargo registry.
+    assert!(!stderrs[2].contains(".rs:"), "{}", stderrs[2]);
 }
 
 #[test]

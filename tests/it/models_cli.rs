@@ -532,12 +532,7 @@ fn query_resolver_node_with_a_missing_model_folder_names_it() {
 fn model_free_query_resolver_rejects_a_model_param() {
     let descriptor = core3d_query::operator::resolver_descriptor(None);
     let params = serde_json::json!({"model": "tests/models/clip-tiny"});
-    let context = core3d_api::BuildContext {
-        node_id: "resolve".into(),
-        out_dir: std::env::temp_dir(),
-        replica: 0,
-        replicas: 1,
-    };
+    let context = core3d_api::BuildContext::new("resolve", std::env::temp_dir(), 0, 1);
     let error = match descriptor.build(params.as_object().unwrap(), &context) {
         Ok(_) => panic!("built a CLIP resolver without the model layer"),
         Err(error) => error.to_string(),

@@ -5,8 +5,8 @@ use core3d::graph::{validate, GraphSpec, NodeSpec};
 use core3d::runtime::{RunError, StopHandle};
 use core3d::{run, Registry, RunOptions};
 use core3d_api::{
-    Input, Message, NodeInstance, Operator, OperatorDescriptor, OperatorError, Outputs, Params,
-    PortSpec, Source, SourceStatus,
+    Input, Message, NodeInstance, Operator, OperatorDescriptor, OperatorError, Outputs, ParamDocs,
+    Params, PortSpec, Source, SourceStatus,
 };
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -42,19 +42,22 @@ impl Message for Token {
     const VERSION: u16 = 1;
 }
 
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize, ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 struct TestParams {
+    /// tokens the counter emits
     count: u64,
+    /// payload bytes carried by each token
     payload_bytes: usize,
+    /// index of the token the jitter fails on with an error (null: none)
     fail_at: Option<u64>,
+    /// index of the token the jitter panics on (null: none)
     panic_at: Option<u64>,
+    /// milliseconds the recorders sleep per token
     sleep_ms: u64,
 }
 
-impl Params for TestParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[];
-}
+impl Params for TestParams {}
 
 struct Counter {
     params: TestParams,

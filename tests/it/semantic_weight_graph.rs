@@ -26,13 +26,11 @@ impl Operator for Probe {
     }
 }
 
-#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize, core3d_api::ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 struct NoParams {}
 
-impl core3d_api::Params for NoParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[];
-}
+impl core3d_api::Params for NoParams {}
 
 /// The paper's depth weight (alpha 0.5, full weight from 1.5 m to 2.5 m).
 fn depth_weight(depth: f32) -> f64 {

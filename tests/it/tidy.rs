@@ -67,7 +67,8 @@ fn dependencies() -> Dependencies {
 fn each_library_depends_only_on_the_layers_below_it() {
     // The layers of ARCHITECTURE.md; `core3d` (the binary) may depend on every crate.
     let allowed: &[(&str, &[&str])] = &[
-        ("core3d-api", &[]),
+        ("core3d-api-derive", &[]),
+        ("core3d-api", &["core3d-api-derive"]),
         ("core3d-wire", &[]),
         ("core3d-geometry", &[]),
         ("core3d-test-support", &[]),

@@ -4,6 +4,7 @@ use crate::error::OperatorError;
 use crate::message::{Message, MessageType};
 use crate::operator::NodeInstance;
 use crate::params::{param_docs, parse_params, ParamDoc, ParamProblem, Params};
+use crate::ports::{OutPort, Output};
 use serde_json::{Map, Value};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -36,7 +37,8 @@ impl PortSpec {
     }
 }
 
-/// What a node gets to know about its place in the graph when it is built.
+/// What a node gets to know about its place in the graph when it is built, and where it gets
+/// the handles of its output ports ([`BuildContext::output`]).
 #[derive(Clone, Debug)]
 pub struct BuildContext {
     pub node_id: String,
@@ -45,6 +47,52 @@ pub struct BuildContext {
     /// Which replica this instance is (0-based) and how many there are.
     pub replica: u32,
     pub replicas: u32,
+    /// The output ports of the descriptor being built (set by [`OperatorDescriptor::build`]).
+    outputs: Vec<PortSpec>,
+}
+
+impl BuildContext {
+    pub fn new(
+        node_id: impl Into<String>,
+        out_dir: impl Into<PathBuf>,
+        replica: u32,
+        replicas: u32,
+    ) -> Self {
+        Self {
+            node_id: node_id.into(),
+            out_dir: out_dir.into(),
+            replica,
+            replicas,
+            outputs: Vec::new(),
+        }
+    }
+
+    /// The handle of output `port`: the node's descriptor must declare it, with message type
+    /// `T`. A node that would send on a port it did not declare fails here, when the graph is
+    /// built, instead of at its first message; and sending through the handle needs no lookup
+    /// by name.
+    pub fn output<T: Message>(&self, port: OutPort<T>) -> Result<Output<T>, OperatorError> {
+        let found = self
+            .outputs
+            .iter()
+            .position(|spec| spec.name == port.name());
+        match found {
+            Some(index) if self.outputs[index].message.name == T::NAME => {
+                Ok(Output::new(index, port.name()))
+            }
+            // The runtime names the node around this message.
+            Some(index) => Err(OperatorError::invalid(format!(
+                "it takes output `{}` as {} but its kind declares it as {}",
+                port.name(),
+                T::NAME,
+                self.outputs[index].message.name
+            ))),
+            None => Err(OperatorError::invalid(format!(
+                "it takes output `{}`, which its kind does not declare",
+                port.name()
+            ))),
+        }
+    }
 }
 
 type BuildFn =
@@ -268,7 +316,11 @@ impl OperatorDescriptor {
         params: &Map<String, Value>,
         context: &BuildContext,
     ) -> Result<NodeInstance, BuildError> {
-        (self.build)(params, context)
+        let context = BuildContext {
+            outputs: self.outputs.clone(),
+            ..context.clone()
+        };
+        (self.build)(params, &context)
     }
 
     pub fn input_port(&self, name: &str) -> Option<&PortSpec> {

@@ -5,6 +5,9 @@
 //! runtime (in `core3d-framework`) drives it. Messages are plain data with a name and a version
 //! ([`Message`]) and one binary codec ([`codec`]) that other languages can read.
 
+// The derives name `::core3d_api::..`, which must resolve inside this crate too.
+extern crate self as core3d_api;
+
 pub mod buffers;
 pub mod codec;
 pub mod descriptor;
@@ -18,6 +21,7 @@ pub mod params;
 pub mod ports;
 
 pub use buffers::{F32Array, I32Array};
+pub use core3d_api_derive::ParamDocs;
 pub use descriptor::{
     BuildContext, BuildError, MessageTypes, OperatorDescriptor, ParamLink, PortSpec, Process,
 };
@@ -28,6 +32,7 @@ pub use operator::{
     Disconnected, Input, NodeInstance, Operator, OutputSink, Outputs, Source, SourceStatus,
 };
 pub use params::{
-    require_at_least_one, require_non_negative, require_positive, ParamDoc, ParamProblem, Params,
+    require_at_least_one, require_non_negative, require_positive, ParamDoc, ParamDocs,
+    ParamProblem, Params,
 };
-pub use ports::{InPort, OutPort};
+pub use ports::{InPort, OutPort, Output};

@@ -78,6 +78,27 @@ impl<'a> Outputs<'a> {
             .map_err(|Disconnected| OperatorError::OutputsClosed)
     }
 
+    /// Sends on the port at `index` of the node's declared outputs, named `name`: what an
+    /// [`crate::ports::Output`] handle found when the node was built.
+    pub(crate) fn send_at<T: Message>(
+        &mut self,
+        index: usize,
+        name: &'static str,
+        seq: u64,
+        message: impl Into<Arc<T>>,
+    ) -> Result<(), OperatorError> {
+        match self.ports.get(index) {
+            Some(spec) if spec.name == name && spec.message.name == T::NAME => {}
+            // Outputs of another descriptor than the one the node was built from: the name
+            // path finds the port or names what is wrong.
+            _ => return self.send(name, seq, message),
+        }
+        let data: Arc<T> = message.into();
+        self.sink
+            .send(index, seq, data)
+            .map_err(|Disconnected| OperatorError::OutputsClosed)
+    }
+
     /// Sends a type-erased message (decoded by a transport) on the port named `port`,
     /// checking that it holds the port's message type.
     pub fn send_any(

@@ -1,5 +1,5 @@
 //! The colour each object is drawn in, by every viewer of a map (Foxglove channels, `core3d
-//! render`), so an object looks the same everywhere.
+//! render`, `map.ply`), so an object looks the same everywhere.
 
 /// A distinct, stable colour per object id (golden-ratio hue steps).
 pub fn object_color(id: u32) -> [u8; 3] {

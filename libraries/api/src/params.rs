@@ -5,12 +5,12 @@ use serde::de::DeserializeOwned;
 use serde::Serialize;
 use serde_json::{Map, Value};
 
-/// An operator's params struct. Implementors derive `Serialize`, `Deserialize` and `Default`
-/// with `#[serde(default, deny_unknown_fields)]`; `Default` holds the paper's values.
-pub trait Params: Serialize + DeserializeOwned + Default + 'static {
-    /// One line of documentation per field: `(name, doc)`.
-    const DOCS: &'static [(&'static str, &'static str)];
-
+/// An operator's params struct. Implementors derive `Serialize`, `Deserialize`, `Default` and
+/// [`ParamDocs`](crate::ParamDocs) with `#[serde(default)]`; `Default` holds the paper's values.
+/// Unknown names are rejected by [`parse_params`], which compares them with the defaults, so
+/// groups shared by several kinds can be `#[serde(flatten)]`ed in (serde's
+/// `deny_unknown_fields` does not work with `flatten`).
+pub trait Params: Serialize + DeserializeOwned + Default + ParamDocs + 'static {
     /// Value checks that the types alone do not express (ranges, required fields).
     fn check(&self) -> Vec<ParamProblem> {
         Vec::new()
@@ -32,6 +32,28 @@ impl ParamProblem {
             message: message.into(),
         }
     }
+}
+
+/// The documentation of a params struct's fields, one line each: `(name, doc)`, in declaration
+/// order. Derived (`#[derive(ParamDocs)]`) from the fields' doc comments; a flattened field
+/// contributes its own type's docs. A param without a doc comment does not compile:
+///
+/// ```compile_fail
+/// #[derive(core3d_api::ParamDocs)]
+/// struct Undocumented {
+///     radius: f32,
+/// }
+/// ```
+///
+/// ```
+/// #[derive(core3d_api::ParamDocs)]
+/// struct Documented {
+///     /// neighbourhood radius (m)
+///     radius: f32,
+/// }
+/// ```
+pub trait ParamDocs {
+    fn param_docs(docs: &mut Vec<(&'static str, &'static str)>);
 }
 
 /// Adds a problem unless `value` is a finite number above 0 (NaN fails).
@@ -66,10 +88,12 @@ pub struct ParamDoc {
     pub doc: String,
 }
 
-/// The params of `P` with their defaults, in declaration order of `P::DOCS`.
+/// The params of `P` with their defaults, in declaration order of `P`'s fields.
 pub fn param_docs<P: Params>() -> Vec<ParamDoc> {
     let defaults = default_map::<P>();
-    let mut docs: Vec<ParamDoc> = P::DOCS
+    let mut documented = Vec::new();
+    P::param_docs(&mut documented);
+    let mut docs: Vec<ParamDoc> = documented
         .iter()
         .map(|(name, doc)| ParamDoc {
             name: name.to_string(),
@@ -78,7 +102,7 @@ pub fn param_docs<P: Params>() -> Vec<ParamDoc> {
         })
         .collect();
     for (name, default) in &defaults {
-        if !P::DOCS.iter().any(|(documented, _)| documented == name) {
+        if !documented.iter().any(|(known, _)| known == name) {
             docs.push(ParamDoc {
                 name: name.clone(),
                 default: default.clone(),
@@ -149,6 +173,7 @@ pub fn parse_params<P: Params>(given: &Map<String, Value>) -> Result<P, Vec<Para
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ParamDocs;
     use serde::Deserialize;
 
     #[test]
@@ -162,11 +187,30 @@ mod tests {
         assert_eq!(problems[0].message, "stride must be at least 1");
     }
 
-    #[derive(Debug, Serialize, Deserialize)]
-    #[serde(default, deny_unknown_fields)]
+    #[derive(Debug, Serialize, Deserialize, ParamDocs)]
+    #[serde(default)]
     struct Demo {
+        /// radius
         eps: f32,
+        /// label,
+        /// on two lines
         name: String,
+        #[serde(flatten)]
+        shared: Shared,
+    }
+
+    /// A group of params shared by several kinds, flattened into each.
+    #[derive(Debug, Serialize, Deserialize, ParamDocs)]
+    #[serde(default)]
+    struct Shared {
+        /// worker threads
+        threads: usize,
+    }
+
+    impl Default for Shared {
+        fn default() -> Self {
+            Self { threads: 2 }
+        }
     }
 
     impl Default for Demo {
@@ -174,13 +218,12 @@ mod tests {
             Self {
                 eps: 0.5,
                 name: "x".into(),
+                shared: Shared::default(),
             }
         }
     }
 
     impl Params for Demo {
-        const DOCS: &'static [(&'static str, &'static str)] =
-            &[("eps", "radius"), ("name", "label")];
         fn check(&self) -> Vec<ParamProblem> {
             if self.eps <= 0.0 {
                 vec![ParamProblem::new("eps", "eps must be positive")]
@@ -211,7 +254,7 @@ mod tests {
             .find(|p| p.param.as_deref() == Some("epz"))
             .unwrap();
         assert!(
-            unknown.message.contains("valid params: eps, name"),
+            unknown.message.contains("valid params: eps, name, threads"),
             "{}",
             unknown.message
         );
@@ -237,6 +280,26 @@ mod tests {
         let docs = param_docs::<Demo>();
         assert_eq!(docs[0].name, "eps");
         assert_eq!(docs[0].default, serde_json::json!(0.5));
-        assert_eq!(docs[1].doc, "label");
+        assert_eq!(docs[1].doc, "label, on two lines");
+    }
+
+    #[test]
+    fn a_flattened_group_is_documented_by_its_own_doc_comments() {
+        let docs = param_docs::<Demo>();
+        let names: Vec<&str> = docs.iter().map(|doc| doc.name.as_str()).collect();
+        assert_eq!(names, ["eps", "name", "threads"]);
+        assert_eq!(docs[2].doc, "worker threads");
+        assert_eq!(docs[2].default, serde_json::json!(2));
+    }
+
+    #[test]
+    fn a_flattened_param_is_set_and_checked_like_any_other() {
+        let demo: Demo = parse_params(&map(serde_json::json!({"threads": 5}))).unwrap();
+        assert_eq!(demo.shared.threads, 5);
+        assert_eq!(demo.eps, 0.5);
+        let problems =
+            parse_params::<Demo>(&map(serde_json::json!({"threads": "many"}))).unwrap_err();
+        assert_eq!(problems[0].param.as_deref(), Some("threads"));
+        assert!(problems[0].message.contains("bad value for `threads`"));
     }
 }

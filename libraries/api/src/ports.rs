@@ -1,8 +1,10 @@
 //! Typed port handles for built-in kinds. A kind declares each port once as a constant
 //! (`const MASKS: InPort<MaskSet> = InPort::new("masks");`) and uses that constant both in its
-//! descriptor (`.input(MASKS.spec("..."))`) and when it reads or sends, so a misspelt port is an
-//! unknown constant and a wrong message type a type error: both fail to compile instead of
-//! failing at run time. Kinds whose ports come from their params (`external/process`, Python
+//! descriptor (`.input(MASKS.spec("..."))`) and when it reads, so a misspelt port is an unknown
+//! constant and a wrong message type a type error: both fail to compile instead of failing at
+//! run time. To send, a node takes an [`Output`] handle for each output when it is built
+//! ([`crate::BuildContext::output`]), which checks the port against the node's descriptor: a
+//! node cannot send on a port it did not declare, and finds out when the graph is built. Kinds whose ports come from their params (`external/process`, Python
 //! nodes) keep the string-named path of [`Input::get`] and [`Outputs::send_any`], which
 //! validation checks when the graph is built.
 //!
@@ -16,13 +18,23 @@ use crate::operator::{Input, Outputs};
 use std::marker::PhantomData;
 use std::sync::Arc;
 
-/// An input port that carries `T`.
-pub struct InPort<T: Message> {
+/// A port that carries `T`, in direction `D` ([`In`] or [`Out`]): one declaration serves both.
+pub struct Port<T: Message, D> {
     name: &'static str,
-    message: PhantomData<fn() -> T>,
+    message: PhantomData<fn() -> (T, D)>,
 }
 
-impl<T: Message> InPort<T> {
+/// The direction of an input port.
+pub enum In {}
+/// The direction of an output port.
+pub enum Out {}
+
+/// An input port that carries `T`.
+pub type InPort<T> = Port<T, In>;
+/// An output port that carries `T`; a node sends through the [`Output`] handle it takes for it.
+pub type OutPort<T> = Port<T, Out>;
+
+impl<T: Message, D> Port<T, D> {
     pub const fn new(name: &'static str) -> Self {
         Self {
             name,
@@ -34,11 +46,14 @@ impl<T: Message> InPort<T> {
         self.name
     }
 
-    /// The port as the descriptor declares it (required; see [`PortSpec::optional`]).
+    /// The port as the descriptor declares it (an input is required; see
+    /// [`PortSpec::optional`]).
     pub fn spec(&self, doc: &'static str) -> PortSpec {
         PortSpec::of::<T>(self.name, doc)
     }
+}
 
+impl<T: Message> Port<T, In> {
     /// Whether `input` arrived on this port.
     pub fn is(&self, input: &Input) -> bool {
         input.port == self.name
@@ -53,27 +68,21 @@ impl<T: Message> InPort<T> {
     }
 }
 
-/// An output port that carries `T`.
-pub struct OutPort<T: Message> {
+/// A built node's handle of one of its output ports ([`crate::BuildContext::output`]): the
+/// port was found in the node's descriptor with message type `T` when the node was built.
+pub struct Output<T: Message> {
+    index: usize,
     name: &'static str,
     message: PhantomData<fn() -> T>,
 }
 
-impl<T: Message> OutPort<T> {
-    pub const fn new(name: &'static str) -> Self {
+impl<T: Message> Output<T> {
+    pub(crate) fn new(index: usize, name: &'static str) -> Self {
         Self {
+            index,
             name,
             message: PhantomData,
         }
-    }
-
-    pub const fn name(&self) -> &'static str {
-        self.name
-    }
-
-    /// The port as the descriptor declares it.
-    pub fn spec(&self, doc: &'static str) -> PortSpec {
-        PortSpec::of::<T>(self.name, doc)
     }
 
     /// Sends `message` on this port, tagged with stream position `seq`.
@@ -83,7 +92,22 @@ impl<T: Message> OutPort<T> {
         seq: u64,
         message: impl Into<Arc<T>>,
     ) -> Result<(), OperatorError> {
-        outputs.send::<T>(self.name, seq, message)
+        outputs.send_at::<T>(self.index, self.name, seq, message)
+    }
+}
+
+// Handles are plain indices: copying one is as cheap as a reference to it.
+impl<T: Message> Clone for Output<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<T: Message> Copy for Output<T> {}
+
+impl<T: Message> std::fmt::Debug for Output<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Output({} #{}: {})", self.name, self.index, T::NAME)
     }
 }
 
@@ -179,13 +203,68 @@ mod tests {
         }
     }
 
+    /// A descriptor with outputs MASKS-as-output and ECHO, and a context built from it.
+    fn built_context() -> crate::BuildContext {
+        use crate::descriptor::{BuildContext, OperatorDescriptor};
+        use std::sync::Mutex;
+        const MASKS_OUT: OutPort<MaskSet> = OutPort::new("masks");
+        #[derive(Default, serde::Serialize, serde::Deserialize, crate::ParamDocs)]
+        struct NoParams {}
+        impl crate::Params for NoParams {}
+        let seen: Arc<Mutex<Option<BuildContext>>> = Arc::default();
+        let keep = seen.clone();
+        let descriptor =
+            OperatorDescriptor::new::<NoParams, _>("test/echo", "echo", move |_, context| {
+                *keep.lock().unwrap() = Some(context.clone());
+                Err(OperatorError::invalid("not built"))
+            })
+            .output(MASKS_OUT.spec("masks"))
+            .output(ECHO.spec("queries back"));
+        let _ = descriptor.build(
+            &Default::default(),
+            &BuildContext::new("echo", "/tmp", 0, 1),
+        );
+        let context = seen.lock().unwrap().take().unwrap();
+        context
+    }
+
     #[test]
-    fn a_typed_output_sends_on_its_declared_port() {
-        let ports = [MASKS.spec("unused as an output"), ECHO.spec("queries back")];
+    fn a_handle_sends_on_the_port_it_was_resolved_to() {
+        let context = built_context();
+        let echo = context.output(ECHO).unwrap();
+        let ports = [MASKS.spec("masks"), ECHO.spec("queries back")];
         let mut sink = Sent(Vec::new());
         let mut outputs = Outputs::new(&ports, &mut sink);
-        ECHO.send(&mut outputs, 7, query("q")).unwrap();
+        echo.send(&mut outputs, 7, query("q")).unwrap();
         assert_eq!(sink.0, [(1, 7)]);
         assert_eq!(ECHO.spec("d").message.name, "core3d.Query");
+    }
+
+    #[test]
+    fn a_handle_for_an_undeclared_or_mistyped_port_fails_when_the_node_is_built() {
+        let context = built_context();
+        const UNDECLARED: OutPort<Query> = OutPort::new("answers");
+        let error = context.output(UNDECLARED).unwrap_err().to_string();
+        assert!(
+            error.contains("it takes output `answers`, which its kind does not declare"),
+            "{error}"
+        );
+        const MISTYPED: OutPort<Query> = OutPort::new("masks");
+        let error = context.output(MISTYPED).unwrap_err().to_string();
+        assert!(
+            error.contains("as core3d.Query but its kind declares it as core3d.MaskSet"),
+            "{error}"
+        );
+    }
+
+    #[test]
+    fn a_handle_used_with_other_outputs_falls_back_to_the_name() {
+        let echo = built_context().output(ECHO).unwrap();
+        // Index 1 there, index 0 here.
+        let ports = [ECHO.spec("queries back")];
+        let mut sink = Sent(Vec::new());
+        let mut outputs = Outputs::new(&ports, &mut sink);
+        echo.send(&mut outputs, 2, query("q")).unwrap();
+        assert_eq!(sink.0, [(0, 2)]);
     }
 }

@@ -1,94 +1,62 @@
-//! A static 3D k-d tree for nearest-neighbour queries (ground-truth label transfer).
+//! Nearest-neighbour queries over a static 3D point set (ground-truth label transfer), on
+//! `kiddo`'s immutable k-d tree. This wrapper keeps the one query core3d asks and its answer
+//! for points and queries that are not finite: such points are never nearest, and such a
+//! query has no nearest point.
 
-/// Points split at the median along the widest axis, stored implicitly in one permuted array.
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
+
 pub struct KdTree {
-    points: Vec<[f32; 3]>,
-    /// Original index of each stored point.
+    tree: Option<ImmutableKdTree<f32, 3>>,
+    /// Index (into the points given to `new`) of each point the tree holds: the finite ones.
     index: Vec<u32>,
-    /// Split axis of each node (the node's point is the median of its range).
-    axis: Vec<u8>,
 }
 
 impl KdTree {
     pub fn new(points: &[[f32; 3]]) -> Self {
-        let mut order: Vec<u32> = (0..points.len() as u32).collect();
-        let mut axis = vec![0u8; points.len()];
-        build(points, &mut order, &mut axis, 0);
-        Self {
-            points: order.iter().map(|&i| points[i as usize]).collect(),
-            index: order,
-            axis,
+        let mut index = Vec::with_capacity(points.len());
+        let mut finite = Vec::with_capacity(points.len());
+        for (i, point) in points.iter().enumerate() {
+            // Beyond u32::MAX points the tree's item ids end; ground truth holds millions.
+            let Ok(i) = u32::try_from(i) else { break };
+            if point.iter().all(|c| c.is_finite()) {
+                index.push(i);
+                finite.push(*point);
+            }
         }
+        // The build fails only where item ids overflow, which the u32 bound above rules out;
+        // were it to fail, the tree is empty rather than inconsistent.
+        let tree = if finite.is_empty() {
+            None
+        } else {
+            ImmutableKdTree::new_from_slice(&finite).ok()
+        };
+        if tree.is_none() {
+            index.clear();
+        }
+        Self { tree, index }
     }
 
     pub fn len(&self) -> usize {
-        self.points.len()
+        self.index.len()
     }
 
     pub fn is_empty(&self) -> bool {
-        self.points.is_empty()
+        self.index.is_empty()
     }
 
     /// Index (into the points given to `new`) of the nearest point and its squared distance.
     pub fn nearest(&self, query: [f32; 3]) -> Option<(usize, f32)> {
-        if self.points.is_empty() {
+        let tree = self.tree.as_ref()?;
+        if !query.iter().all(|c| c.is_finite()) {
             return None;
         }
-        let mut best = (usize::MAX, f32::INFINITY);
-        self.search(0, self.points.len(), query, &mut best);
-        Some((self.index[best.0] as usize, best.1))
+        let found = tree
+            .query(&query)
+            .nearest_one::<SquaredEuclidean<f32>>()
+            .execute();
+        let position = usize::try_from(found.item).ok()?;
+        Some((*self.index.get(position)? as usize, found.distance))
     }
-
-    fn search(&self, start: usize, end: usize, query: [f32; 3], best: &mut (usize, f32)) {
-        if start >= end {
-            return;
-        }
-        let middle = (start + end) / 2;
-        let point = self.points[middle];
-        let d = (point[0] - query[0]).powi(2)
-            + (point[1] - query[1]).powi(2)
-            + (point[2] - query[2]).powi(2);
-        if d < best.1 {
-            *best = (middle, d);
-        }
-        let axis = self.axis[middle] as usize;
-        let delta = query[axis] - point[axis];
-        let (near, far) = if delta < 0.0 {
-            ((start, middle), (middle + 1, end))
-        } else {
-            ((middle + 1, end), (start, middle))
-        };
-        self.search(near.0, near.1, query, best);
-        if delta * delta < best.1 {
-            self.search(far.0, far.1, query, best);
-        }
-    }
-}
-
-fn build(points: &[[f32; 3]], order: &mut [u32], axis_of: &mut [u8], offset: usize) {
-    // A leaf keeps axis 0; an empty range owns no slot (its offset belongs to a neighbour).
-    if order.len() <= 1 {
-        return;
-    }
-    let mut low = [f32::INFINITY; 3];
-    let mut high = [f32::NEG_INFINITY; 3];
-    for &i in order.iter() {
-        for a in 0..3 {
-            low[a] = low[a].min(points[i as usize][a]);
-            high[a] = high[a].max(points[i as usize][a]);
-        }
-    }
-    let axis = (0..3)
-        .max_by(|&a, &b| (high[a] - low[a]).total_cmp(&(high[b] - low[b])))
-        .unwrap_or(0);
-    let middle = order.len() / 2;
-    order.select_nth_unstable_by(middle, |&x, &y| {
-        points[x as usize][axis].total_cmp(&points[y as usize][axis])
-    });
-    axis_of[offset + middle] = axis as u8;
-    let (left, right) = order.split_at_mut(middle);
-    build(points, left, axis_of, offset);
-    build(points, &mut right[1..], axis_of, offset + middle + 1);
 }
 
 #[cfg(test)]
@@ -134,5 +102,44 @@ mod tests {
         assert_eq!(tree.nearest([0.0, 1.6, 0.0]).unwrap().0, 2);
         let (index, distance) = tree.nearest([-1.0, 0.0, 0.0]).unwrap();
         assert_eq!((index, distance), (0, 1.0));
+    }
+
+    #[test]
+    fn coplanar_and_repeated_points_find_a_nearest_at_the_least_distance() {
+        // A floor at z = 0 on a 1 cm grid, every point twice (synthetic rooms have both).
+        let mut points = Vec::new();
+        for x in 0..60 {
+            for y in 0..60 {
+                let point = [x as f32 * 0.01, y as f32 * 0.01, 0.0];
+                points.extend([point, point]);
+            }
+        }
+        let tree = KdTree::new(&points);
+        assert_eq!(tree.len(), 7200);
+        let query = [0.101, 0.2, 0.5];
+        let (index, distance) = tree.nearest(query).unwrap();
+        // Nearest: grid point (10, 20), 0.5 m below the query and 1 mm aside.
+        let expected = [10.0 * 0.01, 20.0 * 0.01, 0.0];
+        assert_eq!(points[index], expected);
+        let squared: f32 = (0..3).map(|i| (expected[i] - query[i]).powi(2)).sum();
+        assert_eq!(distance, squared);
+        assert!((distance - 0.250_001).abs() < 1e-5, "{distance}");
+    }
+
+    #[test]
+    fn points_that_are_not_finite_are_never_nearest_and_keep_the_others_indices() {
+        let tree = KdTree::new(&[
+            [f32::NAN, 0.0, 0.0],
+            [5.0, 0.0, 0.0],
+            [f32::INFINITY, 0.0, 0.0],
+            [0.0, 0.0, 1.0],
+        ]);
+        assert_eq!(tree.len(), 2);
+        // (0, 0, 0): 1 m from point 3, 5 m from point 1.
+        assert_eq!(tree.nearest([0.0, 0.0, 0.0]), Some((3, 1.0)));
+        assert_eq!(tree.nearest([4.0, 0.0, 0.0]), Some((1, 1.0)));
+        assert_eq!(tree.nearest([f32::NAN, 0.0, 0.0]), None);
+        assert!(KdTree::new(&[[f32::NAN; 3]]).is_empty());
+        assert_eq!(KdTree::new(&[[f32::NAN; 3]]).nearest([0.0; 3]), None);
     }
 }

@@ -1,7 +1,44 @@
 //! Class lists for zero-shot labels and the semantic weight w_s.
 
 use crate::error::ModelError;
+use core3d_api::{ParamDocs, ParamProblem};
+use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+/// The prompt template of the class texts unless a node sets its own.
+pub const DEFAULT_TEMPLATE: &str = "a photo of a {}";
+
+/// The class list and its prompt template, flattened into the params of every kind that embeds
+/// class texts (the crop embedders' w_s, the labeler's labels).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize, ParamDocs)]
+#[serde(default)]
+pub struct ClassPrompts {
+    /// class list file, one name per line (empty: the shipped ScanNet200 list); a per-scene
+    /// list goes here
+    pub classes: String,
+    /// prompt template for each class, `{}` standing for the class name
+    pub template: String,
+}
+
+impl Default for ClassPrompts {
+    fn default() -> Self {
+        Self {
+            classes: String::new(),
+            template: DEFAULT_TEMPLATE.to_string(),
+        }
+    }
+}
+
+impl ClassPrompts {
+    pub fn check(&self, problems: &mut Vec<ParamProblem>) {
+        if !self.template.contains("{}") {
+            problems.push(ParamProblem::new(
+                "template",
+                "the template needs a {} for the class name",
+            ));
+        }
+    }
+}
 
 /// The ScanNet200 class names, the default indoor list (the paper's appendix uses a list of
 /// about 200 indoor classes for w_s).
@@ -42,6 +79,21 @@ pub fn prompt(template: &str, class: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_template_without_a_place_for_the_class_is_a_problem_naming_it() {
+        let mut problems = Vec::new();
+        ClassPrompts::default().check(&mut problems);
+        assert!(problems.is_empty());
+        let no_slot = ClassPrompts {
+            template: "a photo".into(),
+            ..ClassPrompts::default()
+        };
+        no_slot.check(&mut problems);
+        assert_eq!(problems.len(), 1);
+        assert_eq!(problems[0].param.as_deref(), Some("template"));
+        assert_eq!(prompt("a photo of a {}.", "chair"), "a photo of a chair.");
+    }
 
     #[test]
     fn shipped_list_has_the_200_scannet_classes() {

@@ -25,8 +25,8 @@ pub use manifest::{
 };
 pub use onnxruntime::{find_library, runtime, OrtRuntime};
 pub use session::{
-    ExecutionProvider, ModelSession, OutputData, SessionConfig, TensorData, TensorInput,
-    TensorOutput,
+    ExecutionProvider, ModelSession, OutputData, SessionConfig, SessionParams, TensorData,
+    TensorInput, TensorOutput,
 };
 
 use core3d_api::OperatorDescriptor;

@@ -2,11 +2,11 @@
 //! needs: the five boxes, the per-crop embeddings, the weights, the combination and the top
 //! labels (`core3d embed`).
 
+use crate::classes::{ClassPrompts, DEFAULT_TEMPLATE};
 use crate::clip::context::{ContextEmbedder, ContextParams, CropKind, CropSet};
 use crate::clip::{ClipImageEncoder, ClipTextEncoder};
 use crate::error::ModelError;
 use crate::manifest::{Manifest, Task};
-use crate::ops::embedder::DEFAULT_TEMPLATE;
 use crate::ops::ClassTexts;
 use crate::session::SessionConfig;
 use core3d_api::Mask;
@@ -103,7 +103,11 @@ pub fn embed_mask(
             let file_text = file
                 .to_str()
                 .ok_or_else(|| ModelError::io(file, "not a UTF-8 path"))?;
-            let classes = ClassTexts::embed(&mut text, file_text, DEFAULT_TEMPLATE)?;
+            let prompts = ClassPrompts {
+                classes: file_text.to_string(),
+                template: DEFAULT_TEMPLATE.to_string(),
+            };
+            let classes = ClassTexts::embed(&mut text, &prompts)?;
             Some(
                 classes
                     .ranked(&result.embedding)

@@ -4,6 +4,7 @@
 use crate::error::ModelError;
 use crate::manifest::{DType, Dim, Manifest, NetworkSpec, Task, TensorSpec};
 use crate::onnxruntime::runtime;
+use core3d_api::ParamDocs;
 use ort::session::Session;
 use ort::value::{TensorElementType, TensorRef, ValueType};
 use serde::{Deserialize, Serialize};
@@ -43,6 +44,44 @@ impl Default for SessionConfig {
         Self {
             intra_op_threads: 1,
             execution_provider: ExecutionProvider::Cpu,
+        }
+    }
+}
+
+/// The params every model node shares, flattened into its params: the model folder and how its
+/// onnxruntime sessions run.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize, ParamDocs)]
+#[serde(default)]
+pub struct SessionParams {
+    /// model folder: a path, or a name under CORE3D_MODELS; empty: the one folder under
+    /// CORE3D_MODELS with the networks this kind needs (its description names them)
+    pub model: String,
+    /// onnxruntime intra-op threads per replica (0: onnxruntime's default)
+    pub intra_op_threads: usize,
+    /// cpu, or cuda with an onnxruntime library built for it
+    pub execution_provider: ExecutionProvider,
+}
+
+impl Default for SessionParams {
+    fn default() -> Self {
+        SessionParams::with_threads(SessionConfig::default().intra_op_threads)
+    }
+}
+
+impl SessionParams {
+    /// The default session with `intra_op_threads` threads (0: onnxruntime's default).
+    pub fn with_threads(intra_op_threads: usize) -> Self {
+        Self {
+            model: String::new(),
+            intra_op_threads,
+            execution_provider: ExecutionProvider::Cpu,
+        }
+    }
+
+    pub fn config(&self) -> SessionConfig {
+        SessionConfig {
+            intra_op_threads: self.intra_op_threads,
+            execution_provider: self.execution_provider,
         }
     }
 }

@@ -5,9 +5,9 @@ use super::map_view::TextEmbedder;
 use super::resolver::{Resolver, ResolverConfig};
 use core3d_api::{
     BuildContext, Input, NodeInstance, ObjectMap, Operator, OperatorDescriptor, OperatorError,
-    Outputs, ParamProblem, Params, Query, QueryAnswer, Source, SourceStatus,
+    Outputs, ParamDocs, ParamProblem, Params, Query, QueryAnswer, Source, SourceStatus,
 };
-use core3d_api::{InPort, OutPort};
+use core3d_api::{InPort, OutPort, Output};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::PathBuf;
@@ -34,7 +34,8 @@ pub fn descriptors(opener: Option<TextEmbedderOpener>) -> Vec<OperatorDescriptor
         OperatorDescriptor::new::<QueryFileParams, _>(
             "query_source/file",
             "Queries from a text file, one per line (blank lines and lines starting with # are skipped)",
-            |params, _| {
+            |params, context| {
+                let output = context.output(QUERIES_OUT)?;
                 let path = PathBuf::from(&params.path);
                 let text = std::fs::read_to_string(&path).map_err(|e| OperatorError::file(&path, e))?;
                 let queries: Vec<String> = text
@@ -43,7 +44,11 @@ pub fn descriptors(opener: Option<TextEmbedderOpener>) -> Vec<OperatorDescriptor
                     .filter(|l| !l.is_empty() && !l.starts_with('#'))
                     .map(str::to_string)
                     .collect();
-                Ok(NodeInstance::Source(Box::new(QueryFile { queries, next: 0 })))
+                Ok(NodeInstance::Source(Box::new(QueryFile {
+                    queries,
+                    next: 0,
+                    output,
+                })))
             },
         )
         .output(QUERIES_OUT.spec("one query per line of the file")),
@@ -74,8 +79,8 @@ pub fn resolver_descriptor(opener: Option<TextEmbedderOpener>) -> OperatorDescri
     OperatorDescriptor::new::<ResolverConfig, _>(
         "query_resolver/core3d",
         "Answers natural-language queries over the object map (parse, candidates, VLM checks, orientation, choice); queries that arrive before the map wait for it",
-        move |params, _| {
-            let mut resolver = QueryResolver::new(params.clone());
+        move |params, context| {
+            let mut resolver = QueryResolver::new(params.clone(), context.output(ANSWERS_OUT)?);
             if !params.model.is_empty() {
                 let Some(open) = &opener else {
                     return Err(OperatorError::invalid(
@@ -93,15 +98,14 @@ pub fn resolver_descriptor(opener: Option<TextEmbedderOpener>) -> OperatorDescri
     .formerly("query_resolver")
 }
 
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize, ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 pub struct QueryFileParams {
+    /// text file of queries (required)
     pub path: String,
 }
 
 impl Params for QueryFileParams {
-    const DOCS: &'static [(&'static str, &'static str)] =
-        &[("path", "text file of queries (required)")];
     fn check(&self) -> Vec<ParamProblem> {
         if self.path.trim().is_empty() {
             vec![ParamProblem::new("path", "missing param `path`")]
@@ -114,6 +118,7 @@ impl Params for QueryFileParams {
 struct QueryFile {
     queries: Vec<String>,
     next: usize,
+    output: Output<Query>,
 }
 
 impl Source for QueryFile {
@@ -125,7 +130,7 @@ impl Source for QueryFile {
             id: self.next as u64,
             text: text.clone(),
         };
-        QUERIES_OUT.send(outputs, self.next as u64, query)?;
+        self.output.send(outputs, self.next as u64, query)?;
         self.next += 1;
         Ok(SourceStatus::Continue)
     }
@@ -139,14 +144,16 @@ struct QueryResolver {
     resolver: Resolver,
     map: Option<Arc<ObjectMap>>,
     waiting: Vec<(u64, Arc<Query>)>,
+    answers: Output<QueryAnswer>,
 }
 
 impl QueryResolver {
-    fn new(config: ResolverConfig) -> Self {
+    fn new(config: ResolverConfig, answers: Output<QueryAnswer>) -> Self {
         Self {
             resolver: Resolver::new(config),
             map: None,
             waiting: Vec::new(),
+            answers,
         }
     }
 
@@ -192,14 +199,14 @@ impl Operator for QueryResolver {
                 self.map = Some(map.clone());
                 for (seq, query) in std::mem::take(&mut self.waiting) {
                     let answer = self.answer(Some(&map), &query);
-                    ANSWERS_OUT.send(outputs, seq, answer)?;
+                    self.answers.send(outputs, seq, answer)?;
                 }
                 Ok(())
             }
             Received::Query(query) => match self.map.clone() {
                 Some(map) => {
                     let answer = self.answer(Some(&map), &query);
-                    ANSWERS_OUT.send(outputs, input.seq, answer)
+                    self.answers.send(outputs, input.seq, answer)
                 }
                 None => {
                     self.waiting.push((input.seq, query));
@@ -212,15 +219,16 @@ impl Operator for QueryResolver {
     fn finish(&mut self, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
         for (seq, query) in std::mem::take(&mut self.waiting) {
             let answer = self.answer(None, &query);
-            ANSWERS_OUT.send(outputs, seq, answer)?;
+            self.answers.send(outputs, seq, answer)?;
         }
         Ok(())
     }
 }
 
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize, Deserialize, ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 pub struct AnswerWriterParams {
+    /// file name under the run's --out folder
     pub file: String,
 }
 
@@ -232,10 +240,7 @@ impl Default for AnswerWriterParams {
     }
 }
 
-impl Params for AnswerWriterParams {
-    const DOCS: &'static [(&'static str, &'static str)] =
-        &[("file", "file name under the run's --out folder")];
-}
+impl Params for AnswerWriterParams {}
 
 struct AnswerWriter {
     path: PathBuf,

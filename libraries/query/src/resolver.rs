@@ -37,28 +37,32 @@ pub enum OrientationKind {
 }
 
 /// Everything the resolver can be configured with (the `query_resolver/core3d` operator's params).
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize, Deserialize, core3d_api::ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 pub struct ResolverConfig {
+    /// `deterministic` (Sr3D language, no network) or `llm` (the paper's parsing prompt)
     pub parser: ParserKind,
+    /// `geometric` (relations from 3D boxes) or `llm` (the paper's selection prompt)
     pub selector: SelectorKind,
+    /// `geometric` (front faces away from the wall behind) or `vlm` (numbered grid of views)
     pub orientation: OrientationKind,
-    /// Candidates kept per name when ranking by embedding similarity.
+    /// candidates per name when ranking by CLIP similarity
     pub top_k: usize,
-    /// A candidate whose voxels overlap a larger one beyond this fraction is a duplicate.
+    /// drop a candidate whose voxels overlap a larger one beyond this fraction
     pub dedup_overlap: f32,
-    /// Ask the VLM whether each candidate is really the named object.
+    /// ask the VLM whether each candidate is the named object (red box in its best view)
     pub verify: bool,
-    /// The text LLM (parsing and selection).
+    /// text model: {base_url, model, api_key_env, timeout_s}
     pub llm: ChatConfig,
-    /// The vision-language model (verification and orientation).
+    /// vision model: {base_url, model, api_key_env, timeout_s}
     pub vlm: ChatConfig,
-    /// CLIP model folder whose text network mines candidates by similarity (opened by
-    /// whoever builds the resolver: `query_resolver/core3d`, `core3d query`); empty: by label.
+    // Its text network is opened by whoever builds the resolver (`query_resolver/core3d`,
+    // `core3d query`).
+    /// CLIP model folder (path, or name under $CORE3D_MODELS): candidates by CLIP text
+    /// similarity on an embedded map; empty: by label
     pub model: String,
-    /// Read the wall direction of a map without points (an oracle map of boxes) from its wall
-    /// boxes and layout (`wall_boxes`); off: such a map reads as axis-aligned. On by default
-    /// (README, "Queries over the map").
+    /// a map without points (oracle boxes) reads its wall direction from its wall boxes' turn
+    /// and the layout's sign; default true (false: such a map reads as axis-aligned)
     pub box_walls: bool,
 }
 
@@ -489,49 +493,6 @@ fn rotate_to_front(side_direction: [f32; 2], side: Side) -> [f32; 2] {
 }
 
 impl core3d_api::Params for ResolverConfig {
-    const DOCS: &'static [(&'static str, &'static str)] = &[
-        (
-            "parser",
-            "`deterministic` (Sr3D language, no network) or `llm` (the paper's parsing prompt)",
-        ),
-        (
-            "selector",
-            "`geometric` (relations from 3D boxes) or `llm` (the paper's selection prompt)",
-        ),
-        (
-            "orientation",
-            "`geometric` (front faces away from the wall behind) or `vlm` (numbered grid of views)",
-        ),
-        (
-            "top_k",
-            "candidates per name when ranking by CLIP similarity",
-        ),
-        (
-            "dedup_overlap",
-            "drop a candidate whose voxels overlap a larger one beyond this fraction",
-        ),
-        (
-            "verify",
-            "ask the VLM whether each candidate is the named object (red box in its best view)",
-        ),
-        (
-            "llm",
-            "text model: {base_url, model, api_key_env, timeout_s}",
-        ),
-        (
-            "vlm",
-            "vision model: {base_url, model, api_key_env, timeout_s}",
-        ),
-        (
-            "model",
-            "CLIP model folder (path, or name under $CORE3D_MODELS): candidates by CLIP text similarity on an embedded map; empty: by label",
-        ),
-        (
-            "box_walls",
-            "a map without points (oracle boxes) reads its wall direction from its wall boxes' turn and the layout's sign; default true (false: such a map reads as axis-aligned)",
-        ),
-    ];
-
     fn check(&self) -> Vec<core3d_api::ParamProblem> {
         self.problems()
             .into_iter()

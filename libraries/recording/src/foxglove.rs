@@ -1,44 +1,54 @@
 //! Foxglove's well-known schemas (protobuf encoding) for the visualisation channels: the camera
 //! image, the depth image, a mask overlay, the camera pose, the calibration, the map as a point
-//! cloud coloured by object and the objects as labelled boxes. The schema data is each
-//! message's FileDescriptorSet, taken from the published `foxglove-schemas-protobuf` package
-//! (`schemas/make_foxglove_descriptors.py`).
-//!
-//! Encoded by hand rather than through the `foxglove` crate: that crate's MCAP and WebSocket
-//! layers pull in prost, tokio and a TLS-capable WebSocket stack for flat messages whose
-//! wire format is a few dozen lines here.
+//! cloud coloured by object and the objects as labelled boxes. The message types, their
+//! encoding (prost) and their schemas (FileDescriptorSets) are the official `foxglove` crate's
+//! (`foxglove::messages`, default features off: no WebSocket, TLS or tokio); this module only
+//! says what goes into them.
 
-use crate::protobuf::ProtoWriter;
 use core3d_api::{valid_depth, Frame, MaskSet, ObjectMap};
+use foxglove::bytes::Bytes;
+use foxglove::messages::{
+    packed_element_field::NumericType, CameraCalibration, Color, CubePrimitive, FrameTransform,
+    PackedElementField, PointCloud, Pose, Quaternion, RawImage, SceneEntity, SceneUpdate,
+    TextPrimitive, Timestamp, Vector3,
+};
+use foxglove::Encode;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
+use std::borrow::Cow;
 
-/// A Foxglove schema: its name and FileDescriptorSet.
+/// A Foxglove schema: its name and where its FileDescriptorSet comes from.
 #[derive(Clone, Copy, Debug)]
 pub struct FoxgloveSchema {
     pub name: &'static str,
-    pub descriptor_set: &'static [u8],
+    schema: fn() -> Option<foxglove::Schema>,
 }
 
-pub const RAW_IMAGE: FoxgloveSchema = FoxgloveSchema {
-    name: "foxglove.RawImage",
-    descriptor_set: include_bytes!("../schemas/foxglove.RawImage.bin"),
-};
-pub const CAMERA_CALIBRATION: FoxgloveSchema = FoxgloveSchema {
-    name: "foxglove.CameraCalibration",
-    descriptor_set: include_bytes!("../schemas/foxglove.CameraCalibration.bin"),
-};
-pub const FRAME_TRANSFORM: FoxgloveSchema = FoxgloveSchema {
-    name: "foxglove.FrameTransform",
-    descriptor_set: include_bytes!("../schemas/foxglove.FrameTransform.bin"),
-};
-pub const POINT_CLOUD: FoxgloveSchema = FoxgloveSchema {
-    name: "foxglove.PointCloud",
-    descriptor_set: include_bytes!("../schemas/foxglove.PointCloud.bin"),
-};
-pub const SCENE_UPDATE: FoxgloveSchema = FoxgloveSchema {
-    name: "foxglove.SceneUpdate",
-    descriptor_set: include_bytes!("../schemas/foxglove.SceneUpdate.bin"),
-};
+impl FoxgloveSchema {
+    const fn of<T: Encode>(name: &'static str) -> Self {
+        Self {
+            name,
+            schema: T::get_schema,
+        }
+    }
+
+    /// The schema's FileDescriptorSet (protobuf), as the `foxglove` crate ships it.
+    pub fn descriptor_set(&self) -> Cow<'static, [u8]> {
+        (self.schema)().map_or(Cow::Borrowed(&[]), |schema| schema.data)
+    }
+}
+
+pub const RAW_IMAGE: FoxgloveSchema = FoxgloveSchema::of::<RawImage>("foxglove.RawImage");
+pub const CAMERA_CALIBRATION: FoxgloveSchema =
+    FoxgloveSchema::of::<CameraCalibration>("foxglove.CameraCalibration");
+pub const FRAME_TRANSFORM: FoxgloveSchema =
+    FoxgloveSchema::of::<FrameTransform>("foxglove.FrameTransform");
+pub const POINT_CLOUD: FoxgloveSchema = FoxgloveSchema::of::<PointCloud>("foxglove.PointCloud");
+pub const SCENE_UPDATE: FoxgloveSchema = FoxgloveSchema::of::<SceneUpdate>("foxglove.SceneUpdate");
+
+/// The message's protobuf bytes, in a buffer of the size it needs.
+fn encoded(message: &impl prost::Message) -> Vec<u8> {
+    message.encode_to_vec()
+}
 
 /// The frame ids the channels use: poses and points stay in the map's own world frame.
 pub const WORLD_FRAME: &str = "world";
@@ -77,35 +87,43 @@ pub struct VizMessage {
     pub data: Vec<u8>,
 }
 
-fn timestamp(writer: &mut ProtoWriter, field: u32, time_ns: u64) {
-    writer.with(field, |t| {
-        t.uint(1, time_ns / 1_000_000_000);
-        t.uint(2, time_ns % 1_000_000_000);
-    });
+fn timestamp(time_ns: u64) -> Option<Timestamp> {
+    // Seconds as u32 last until 2106; a later time saturates rather than wraps.
+    let seconds = u32::try_from(time_ns / 1_000_000_000).unwrap_or(u32::MAX);
+    Some(Timestamp::new(seconds, (time_ns % 1_000_000_000) as u32))
 }
 
-fn vector3(writer: &mut ProtoWriter, field: u32, v: [f64; 3]) {
-    writer.with(field, |w| {
-        w.double(1, v[0]);
-        w.double(2, v[1]);
-        w.double(3, v[2]);
-    });
+fn vector3(v: [f64; 3]) -> Option<Vector3> {
+    Some(Vector3 {
+        x: v[0],
+        y: v[1],
+        z: v[2],
+    })
 }
 
-fn quaternion(writer: &mut ProtoWriter, field: u32, q: [f64; 4]) {
-    writer.with(field, |w| {
-        w.double(1, q[0]);
-        w.double(2, q[1]);
-        w.double(3, q[2]);
-        w.double(4, q[3]);
-    });
+fn quaternion(q: [f64; 4]) -> Option<Quaternion> {
+    Some(Quaternion {
+        x: q[0],
+        y: q[1],
+        z: q[2],
+        w: q[3],
+    })
 }
 
-fn identity_pose(writer: &mut ProtoWriter, field: u32, position: [f64; 3]) {
-    writer.with(field, |pose| {
-        vector3(pose, 1, position);
-        quaternion(pose, 2, [0.0, 0.0, 0.0, 1.0]);
-    });
+fn identity_pose(position: [f64; 3]) -> Option<Pose> {
+    Some(Pose {
+        position: vector3(position),
+        orientation: quaternion([0.0, 0.0, 0.0, 1.0]),
+    })
+}
+
+fn color(rgba: [f64; 4]) -> Option<Color> {
+    Some(Color {
+        r: rgba[0],
+        g: rgba[1],
+        b: rgba[2],
+        a: rgba[3],
+    })
 }
 
 fn raw_image(
@@ -114,18 +132,17 @@ fn raw_image(
     height: u32,
     encoding: &str,
     step: u32,
-    data: &[u8],
+    data: Vec<u8>,
 ) -> Vec<u8> {
-    let mut w = ProtoWriter::new();
-    w.bytes.reserve(data.len() + 64);
-    timestamp(&mut w, 1, time_ns);
-    w.fixed32(2, width);
-    w.fixed32(3, height);
-    w.string(4, encoding);
-    w.fixed32(5, step);
-    w.bytes(6, data);
-    w.string(7, CAMERA_FRAME);
-    w.bytes
+    encoded(&RawImage {
+        timestamp: timestamp(time_ns),
+        frame_id: CAMERA_FRAME.to_string(),
+        width,
+        height,
+        encoding: encoding.to_string(),
+        step,
+        data: Bytes::from(data),
+    })
 }
 
 /// Rotation of a row-major 4x4 rigid transform as a unit quaternion (x, y, z, w).
@@ -152,7 +169,7 @@ pub fn frame_messages(frame: &Frame, time_ns: u64) -> Vec<VizMessage> {
             half_height,
             "rgb8",
             half_width.saturating_mul(3),
-            &even_pixels(&frame.rgb, width, 3),
+            even_pixels(&frame.rgb, width, 3),
         ),
     }];
     messages.push(VizMessage {
@@ -164,39 +181,39 @@ pub fn frame_messages(frame: &Frame, time_ns: u64) -> Vec<VizMessage> {
             half_height,
             "16UC1",
             half_width.saturating_mul(2),
-            &depth_millimetres(&even_pixels(&frame.depth_m.0, width, 1)),
+            depth_millimetres(&even_pixels(&frame.depth_m.0, width, 1)),
         ),
     });
     let pose = &frame.camera_to_world;
-    let mut transform = ProtoWriter::new();
-    timestamp(&mut transform, 1, time_ns);
-    transform.string(2, WORLD_FRAME);
-    transform.string(3, CAMERA_FRAME);
-    vector3(&mut transform, 4, [pose[3], pose[7], pose[11]]);
-    quaternion(&mut transform, 5, rotation_quaternion(pose));
     messages.push(VizMessage {
         suffix: "pose",
         schema: FRAME_TRANSFORM,
-        data: transform.bytes,
+        data: encoded(&FrameTransform {
+            timestamp: timestamp(time_ns),
+            parent_frame_id: WORLD_FRAME.to_string(),
+            child_frame_id: CAMERA_FRAME.to_string(),
+            translation: vector3([pose[3], pose[7], pose[11]]),
+            rotation: quaternion(rotation_quaternion(pose)),
+        }),
     });
     // Half-resolution pixel (i, j) is full-resolution pixel (2i, 2j): the focal lengths and the
     // principal point halve.
     let k = &frame.intrinsics;
     let (fx, fy, cx, cy) = (k.fx / 2.0, k.fy / 2.0, k.cx / 2.0, k.cy / 2.0);
-    let mut calibration = ProtoWriter::new();
-    timestamp(&mut calibration, 1, time_ns);
-    calibration.fixed32(2, half_width);
-    calibration.fixed32(3, half_height);
-    calibration.string(4, "plumb_bob");
-    calibration.doubles(5, &[0.0; 5]);
-    calibration.doubles(6, &[fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0]);
-    calibration.doubles(7, &[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]);
-    calibration.doubles(8, &[fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0]);
-    calibration.string(9, CAMERA_FRAME);
     messages.push(VizMessage {
         suffix: "calibration",
         schema: CAMERA_CALIBRATION,
-        data: calibration.bytes,
+        data: encoded(&CameraCalibration {
+            timestamp: timestamp(time_ns),
+            frame_id: CAMERA_FRAME.to_string(),
+            width: half_width,
+            height: half_height,
+            distortion_model: "plumb_bob".to_string(),
+            d: vec![0.0; 5],
+            k: vec![fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0],
+            r: vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            p: vec![fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+        }),
     });
     messages
 }
@@ -269,7 +286,7 @@ pub fn mask_overlay(masks: &MaskSet, time_ns: u64) -> VizMessage {
             half_size(frame.height),
             "rgb8",
             (half_width as u32).saturating_mul(3),
-            &rgb,
+            rgb,
         ),
     }
 }
@@ -289,80 +306,77 @@ pub fn map_messages(map: &ObjectMap, time_ns: u64) -> Vec<VizMessage> {
             points.extend_from_slice(&[r, g, b, 255]);
         }
     }
-    let mut cloud = ProtoWriter::new();
-    timestamp(&mut cloud, 1, time_ns);
-    cloud.string(2, WORLD_FRAME);
-    identity_pose(&mut cloud, 3, [0.0; 3]);
-    cloud.fixed32(4, POINT_STRIDE);
-    // PackedElementField.type: FLOAT32 = 7, UINT8 = 1.
-    let fields = [
-        ("x", 0, 7),
-        ("y", 4, 7),
-        ("z", 8, 7),
-        ("red", 12, 1),
-        ("green", 13, 1),
-        ("blue", 14, 1),
-        ("alpha", 15, 1),
-    ];
-    for (name, offset, numeric_type) in fields {
-        cloud.with(5, |field| {
-            field.string(1, name);
-            field.fixed32(2, offset);
-            field.uint(3, numeric_type);
-        });
-    }
-    cloud.bytes(6, &points);
+    let field = |name: &str, offset: u32, numeric_type: NumericType| PackedElementField {
+        name: name.to_string(),
+        offset,
+        r#type: numeric_type as i32,
+    };
+    let cloud = PointCloud {
+        timestamp: timestamp(time_ns),
+        frame_id: WORLD_FRAME.to_string(),
+        pose: identity_pose([0.0; 3]),
+        point_stride: POINT_STRIDE,
+        fields: vec![
+            field("x", 0, NumericType::Float32),
+            field("y", 4, NumericType::Float32),
+            field("z", 8, NumericType::Float32),
+            field("red", 12, NumericType::Uint8),
+            field("green", 13, NumericType::Uint8),
+            field("blue", 14, NumericType::Uint8),
+            field("alpha", 15, NumericType::Uint8),
+        ],
+        data: Bytes::from(points),
+    };
 
-    let mut scene = ProtoWriter::new();
-    for object in &map.objects {
-        let [r, g, b] = object_color(object.id).map(|c| c as f64 / 255.0);
-        let center: [f64; 3] =
-            std::array::from_fn(|i| (object.bbox_min[i] as f64 + object.bbox_max[i] as f64) / 2.0);
-        let size: [f64; 3] =
-            std::array::from_fn(|i| (object.bbox_max[i] - object.bbox_min[i]) as f64);
-        let label = match &object.label {
-            Some(label) => format!("{} {label}", object.id),
-            None => format!("object {}", object.id),
-        };
-        scene.with(2, |entity| {
-            timestamp(entity, 1, time_ns);
-            entity.string(2, WORLD_FRAME);
-            entity.string(3, &format!("object-{}", object.id));
-            entity.with(8, |cube| {
-                identity_pose(cube, 1, center);
-                vector3(cube, 2, size);
-                cube.with(3, |color| {
-                    color.double(1, r);
-                    color.double(2, g);
-                    color.double(3, b);
-                    color.double(4, 0.3);
-                });
+    let entities = map
+        .objects
+        .iter()
+        .map(|object| {
+            let [r, g, b] = object_color(object.id).map(|c| c as f64 / 255.0);
+            let center: [f64; 3] = std::array::from_fn(|i| {
+                (object.bbox_min[i] as f64 + object.bbox_max[i] as f64) / 2.0
             });
-            entity.with(13, |text| {
-                identity_pose(text, 1, [center[0], center[1], object.bbox_max[2] as f64]);
-                text.bool(2, true);
-                text.double(3, 14.0);
-                text.bool(4, true);
-                text.with(5, |color| {
-                    color.double(1, 1.0);
-                    color.double(2, 1.0);
-                    color.double(3, 1.0);
-                    color.double(4, 1.0);
-                });
-                text.string(6, &label);
-            });
-        });
-    }
+            let size: [f64; 3] =
+                std::array::from_fn(|i| (object.bbox_max[i] - object.bbox_min[i]) as f64);
+            let label = match &object.label {
+                Some(label) => format!("{} {label}", object.id),
+                None => format!("object {}", object.id),
+            };
+            SceneEntity {
+                timestamp: timestamp(time_ns),
+                frame_id: WORLD_FRAME.to_string(),
+                id: format!("object-{}", object.id),
+                cubes: vec![CubePrimitive {
+                    pose: identity_pose(center),
+                    size: vector3(size),
+                    color: color([r, g, b, 0.3]),
+                }],
+                texts: vec![TextPrimitive {
+                    pose: identity_pose([center[0], center[1], object.bbox_max[2] as f64]),
+                    billboard: true,
+                    font_size: 14.0,
+                    scale_invariant: true,
+                    color: color([1.0; 4]),
+                    text: label,
+                }],
+                ..SceneEntity::default()
+            }
+        })
+        .collect();
+    let scene = SceneUpdate {
+        deletions: Vec::new(),
+        entities,
+    };
     vec![
         VizMessage {
             suffix: "points",
             schema: POINT_CLOUD,
-            data: cloud.bytes,
+            data: encoded(&cloud),
         },
         VizMessage {
             suffix: "objects",
             schema: SCENE_UPDATE,
-            data: scene.bytes,
+            data: encoded(&scene),
         },
     ]
 }
@@ -450,11 +464,8 @@ mod tests {
         }
     }
 
-    fn field<'a>(
-        fields: &[(u32, crate::protobuf::ProtoValue<'a>)],
-        number: u32,
-    ) -> crate::protobuf::ProtoValue<'a> {
-        fields.iter().find(|(f, _)| *f == number).unwrap().1
+    fn decoded<T: prost::Message + Default>(data: &[u8]) -> T {
+        T::decode(data).unwrap()
     }
 
     #[test]
@@ -471,36 +482,51 @@ mod tests {
     #[test]
     fn the_frame_images_are_at_half_resolution_with_the_calibration_halved() {
         let messages = frame_messages(&three_by_three(), 0);
-        let by_suffix = |suffix| {
-            let message = messages.iter().find(|m| m.suffix == suffix).unwrap();
-            crate::protobuf::read_fields(&message.data).unwrap()
-        };
-        let image = by_suffix("image");
+        let data = |suffix| &messages.iter().find(|m| m.suffix == suffix).unwrap().data[..];
+        let image: RawImage = decoded(data("image"));
         // Pixels 0, 2, 6 and 8.
         assert_eq!(
-            field(&image, 6).as_bytes(),
+            &image.data[..],
             &[0, 0, 0, 20, 0, 0, 60, 0, 0, 80, 0, 0][..]
         );
-        assert_eq!([2, 3, 5].map(|f| field(&image, f).as_u64()), [2, 2, 6]);
-        let depth = by_suffix("depth");
+        assert_eq!((image.width, image.height, image.step), (2, 2, 6));
+        assert_eq!(
+            (image.encoding.as_str(), image.frame_id.as_str()),
+            ("rgb8", "camera")
+        );
+        let depth: RawImage = decoded(data("depth"));
         // 0.5, 2.5, 6.5 and 8.5 m in millimetres, little endian u16.
-        let millimetres: Vec<u16> = field(&depth, 6)
-            .as_bytes()
+        let millimetres: Vec<u16> = depth
+            .data
             .chunks_exact(2)
             .map(|b| u16::from_le_bytes([b[0], b[1]]))
             .collect();
         assert_eq!(millimetres, vec![500, 2500, 6500, 8500]);
-        assert_eq!([2, 3, 5].map(|f| field(&depth, f).as_u64()), [2, 2, 4]);
-        let calibration = by_suffix("calibration");
-        assert_eq!([2, 3].map(|f| field(&calibration, f).as_u64()), [2, 2]);
+        assert_eq!((depth.width, depth.height, depth.step), (2, 2, 4));
+        let calibration: CameraCalibration = decoded(data("calibration"));
+        assert_eq!((calibration.width, calibration.height), (2, 2));
         assert_eq!(
-            field(&calibration, 6).as_doubles(),
+            calibration.k,
             vec![2.0, 0.0, 0.5, 0.0, 3.0, 0.75, 0.0, 0.0, 1.0]
         );
         assert_eq!(
-            field(&calibration, 8).as_doubles(),
+            calibration.p,
             vec![2.0, 0.0, 0.5, 0.0, 0.0, 3.0, 0.75, 0.0, 0.0, 0.0, 1.0, 0.0]
         );
+        let pose: FrameTransform = decoded(data("pose"));
+        assert_eq!(
+            (pose.parent_frame_id.as_str(), pose.child_frame_id.as_str()),
+            ("world", "camera")
+        );
+        assert_eq!(pose.rotation.unwrap().w, 1.0);
+    }
+
+    #[test]
+    fn a_timestamp_is_seconds_and_nanoseconds() {
+        let messages = frame_messages(&three_by_three(), 3_000_000_007);
+        let image: RawImage = decoded(&messages[0].data);
+        let stamp = image.timestamp.unwrap();
+        assert_eq!((stamp.sec(), stamp.nsec()), (3, 7));
     }
 
     #[test]
@@ -512,18 +538,15 @@ mod tests {
             frame: std::sync::Arc::new(frame),
             masks: vec![mask],
         };
-        let overlay = mask_overlay(&set, 0);
-        let fields = crate::protobuf::read_fields(&overlay.data).unwrap();
-        let pixels = field(&fields, 6).as_bytes();
+        let overlay: RawImage = decoded(&mask_overlay(&set, 0).data);
         // 2 x 2: pixels 0, 2, 6 and 8 of the frame. Colour 0 is (242, 61, 61), blended halfway:
         // 0 -> 121, 20 -> 131, 80 -> 161; pixel 6 (60) is not in the mask, and (1, 1), an odd
         // pixel, is not shown.
         assert_eq!(
-            pixels,
+            &overlay.data[..],
             &[121, 30, 30, 131, 30, 30, 60, 0, 0, 161, 30, 30][..]
         );
-        // Width, height, step.
-        assert_eq!([2, 3, 5].map(|f| field(&fields, f).as_u64()), [2, 2, 6]);
+        assert_eq!((overlay.width, overlay.height, overlay.step), (2, 2, 6));
     }
 
     #[test]
@@ -549,15 +572,64 @@ mod tests {
             frame: std::sync::Arc::new(frame),
             masks: vec![mask],
         };
-        let overlay = mask_overlay(&set, 0);
-        let fields = crate::protobuf::read_fields(&overlay.data).unwrap();
-        // No pixels (protobuf leaves an empty field out).
-        assert!(fields
-            .iter()
-            .all(|(f, v)| *f != 6 || v.as_bytes().is_empty()));
+        let overlay: RawImage = decoded(&mask_overlay(&set, 0).data);
+        assert!(overlay.data.is_empty());
         // The row step saturates instead of overflowing.
-        assert_eq!(field(&fields, 5).as_u64(), u64::from(u32::MAX));
+        assert_eq!(overlay.step, u32::MAX);
         assert_eq!(frame_messages(&set.frame, 0).len(), 4);
+    }
+
+    #[test]
+    fn the_map_is_a_cloud_coloured_by_object_and_labelled_boxes() {
+        use core3d_api::{F32Array, MapObject};
+        let object = MapObject {
+            id: 3,
+            points: F32Array(vec![1.0, 2.0, 3.0]),
+            bbox_min: [0.0, 0.0, 0.0],
+            bbox_max: [2.0, 4.0, 1.0],
+            label: Some("chair".into()),
+            ..MapObject::default()
+        };
+        let map = ObjectMap {
+            objects: vec![object],
+            ..ObjectMap::default()
+        };
+        let messages = map_messages(&map, 0);
+        let cloud: PointCloud = decoded(&messages[0].data);
+        assert_eq!(cloud.point_stride, 16);
+        assert_eq!(cloud.fields.len(), 7);
+        assert_eq!(cloud.fields[3].name, "red");
+        assert_eq!(cloud.fields[3].r#type, NumericType::Uint8 as i32);
+        let [r, g, b] = object_color(3);
+        let mut point: Vec<u8> = [1.0f32, 2.0, 3.0]
+            .iter()
+            .flat_map(|c| c.to_le_bytes())
+            .collect();
+        point.extend([r, g, b, 255]);
+        assert_eq!(&cloud.data[..], &point[..]);
+        let scene: SceneUpdate = decoded(&messages[1].data);
+        let entity = &scene.entities[0];
+        assert_eq!(entity.id, "object-3");
+        let cube = &entity.cubes[0];
+        assert_eq!(cube.pose.unwrap().position.unwrap().y, 2.0);
+        assert_eq!(cube.size.unwrap().y, 4.0);
+        assert_eq!(entity.texts[0].text, "3 chair");
+    }
+
+    #[test]
+    fn every_schema_is_the_crates_descriptor_set_under_its_name() {
+        for schema in [
+            RAW_IMAGE,
+            CAMERA_CALIBRATION,
+            FRAME_TRANSFORM,
+            POINT_CLOUD,
+            SCENE_UPDATE,
+        ] {
+            let official = (schema.schema)().unwrap();
+            assert_eq!(official.name, schema.name);
+            assert_eq!(official.encoding, "protobuf");
+            assert!(schema.descriptor_set().len() > 100, "{}", schema.name);
+        }
     }
 
     #[test]

@@ -6,11 +6,12 @@
 use crate::reader;
 use crate::replay::RecordedStream;
 use crate::sensor::assemble::{self, CameraAxes, FrameStream, SensorTopics};
-use core3d_api::OutPort;
+use core3d_api::ParamDocs;
 use core3d_api::{
     require_non_negative, require_positive, Frame, NodeInstance, OperatorDescriptor, OperatorError,
     Outputs, ParamProblem, Params, Source, SourceStatus,
 };
+use core3d_api::{BuildContext, OutPort, Output};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -18,22 +19,42 @@ use std::path::Path;
 const FRAMES: OutPort<Frame> = OutPort::new(crate::replay::FRAMES);
 
 /// Params of `frame_source/mcap`.
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize, Deserialize, ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 pub struct McapSourceParams {
+    /// the MCAP file (required; `core3d run --input` sets it)
     pub path: String,
+    /// core3d recordings: the recorded frame edge `/NODE/PORT` (null: the only core3d.Frame
+    /// channel)
     pub topic: Option<String>,
+    /// other recordings: sensor_msgs/msg/Image or CompressedImage, foxglove.RawImage or
+    /// CompressedImage (rgb8, bgr8, rgba8, bgra8, mono8, jpeg, png)
     pub color_topic: Option<String>,
+    /// other recordings: depth image (16UC1/mono16 raw units, 32FC1 metres, 16-bit png),
+    /// registered to colour
     pub depth_topic: Option<String>,
+    /// other recordings: sensor_msgs/msg/CameraInfo or foxglove.CameraCalibration
     pub camera_info_topic: Option<String>,
+    /// other recordings: tf2_msgs/msg/TFMessage, geometry_msgs/msg/PoseStamped,
+    /// foxglove.FrameTransform(s)
     pub pose_topic: Option<String>,
+    /// the map's frame in the transform tree (null: the root above camera_frame)
     pub world_frame: Option<String>,
+    /// the camera's frame in the transform tree (null: the depth images' frame_id)
     pub camera_frame: Option<String>,
+    /// `optical`: camera_frame is x right, y down, z forward (ROS *_optical_frame, OpenCV);
+    /// `body`: x forward, y left, z up
     pub camera_axes: CameraAxes,
+    /// integer depth: raw units per metre (1000 for millimetres)
     pub depth_scale: f64,
+    /// depth beyond this many metres is invalid (0: no limit)
     pub depth_trunc: f64,
+    /// colour and pose must lie within this of each depth image's time; other depth images are
+    /// skipped with a count in the log
     pub time_tolerance_ms: f64,
+    /// use every stride-th frame
     pub stride: u32,
+    /// stop after this many frames (null: all)
     pub max_frames: Option<u64>,
 }
 
@@ -66,23 +87,6 @@ const FOREIGN: [&str; 4] = [
 ];
 
 impl Params for McapSourceParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[
-        ("path", "the MCAP file (required; `core3d run --input` sets it)"),
-        ("topic", "core3d recordings: the recorded frame edge `/NODE/PORT` (null: the only core3d.Frame channel)"),
-        ("color_topic", "other recordings: sensor_msgs/msg/Image or CompressedImage, foxglove.RawImage or CompressedImage (rgb8, bgr8, rgba8, bgra8, mono8, jpeg, png)"),
-        ("depth_topic", "other recordings: depth image (16UC1/mono16 raw units, 32FC1 metres, 16-bit png), registered to colour"),
-        ("camera_info_topic", "other recordings: sensor_msgs/msg/CameraInfo or foxglove.CameraCalibration"),
-        ("pose_topic", "other recordings: tf2_msgs/msg/TFMessage, geometry_msgs/msg/PoseStamped, foxglove.FrameTransform(s)"),
-        ("world_frame", "the map's frame in the transform tree (null: the root above camera_frame)"),
-        ("camera_frame", "the camera's frame in the transform tree (null: the depth images' frame_id)"),
-        ("camera_axes", "`optical`: camera_frame is x right, y down, z forward (ROS *_optical_frame, OpenCV); `body`: x forward, y left, z up"),
-        ("depth_scale", "integer depth: raw units per metre (1000 for millimetres)"),
-        ("depth_trunc", "depth beyond this many metres is invalid (0: no limit)"),
-        ("time_tolerance_ms", "colour and pose must lie within this of each depth image's time; other depth images are skipped with a count in the log"),
-        ("stride", "use every stride-th frame"),
-        ("max_frames", "stop after this many frames (null: all)"),
-    ];
-
     fn check(&self) -> Vec<ParamProblem> {
         let mut problems = Vec::new();
         if self.path.trim().is_empty() {
@@ -138,6 +142,7 @@ struct McapFrameSource {
     frames: Frames,
     expected: Option<u64>,
     seq: u64,
+    output: Output<Frame>,
 }
 
 impl Source for McapFrameSource {
@@ -157,7 +162,7 @@ impl Source for McapFrameSource {
         };
         match frame {
             Some(frame) => {
-                FRAMES.send(outputs, self.seq, frame)?;
+                self.output.send(outputs, self.seq, frame)?;
                 self.seq += 1;
                 Ok(SourceStatus::Continue)
             }
@@ -170,7 +175,8 @@ impl Source for McapFrameSource {
     }
 }
 
-fn build(params: McapSourceParams) -> Result<NodeInstance, OperatorError> {
+fn build(params: McapSourceParams, context: &BuildContext) -> Result<NodeInstance, OperatorError> {
+    let output = context.output(FRAMES)?;
     let path = Path::new(&params.path);
     if !path.is_file() {
         return Err(OperatorError::file(path, "MCAP file not found"));
@@ -203,6 +209,7 @@ fn build(params: McapSourceParams) -> Result<NodeInstance, OperatorError> {
             expected: Some(stream.len() as u64),
             frames: Frames::Sensor(Box::new(stream)),
             seq: 0,
+            output,
         }
     } else {
         let max = params
@@ -217,6 +224,7 @@ fn build(params: McapSourceParams) -> Result<NodeInstance, OperatorError> {
             },
             expected: params.max_frames,
             seq: 0,
+            output,
         }
     };
     Ok(NodeInstance::Source(Box::new(source)))
@@ -242,7 +250,7 @@ pub fn descriptor() -> OperatorDescriptor {
     OperatorDescriptor::new::<McapSourceParams, _>(
         "frame_source/mcap",
         "Frames from an MCAP file: core3d's own --record files (exact replay), or ROS 2 / Foxglove camera recordings (colour + depth + calibration + TF/pose topics)",
-        |params, _| build(params),
+        build,
     )
     .output(FRAMES.spec("RGB-D frames in recording order"))
     .frame_source("path")

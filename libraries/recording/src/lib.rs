@@ -12,7 +12,6 @@ pub mod frame_source;
 pub mod info;
 pub mod live;
 pub mod mcap_records;
-pub mod protobuf;
 pub mod reader;
 pub mod recorder;
 pub mod replay;

@@ -5,11 +5,12 @@
 //! other tools' recordings.
 
 use crate::reader::{self, ChannelSummary, MessageIter};
-use core3d_api::OutPort;
+use core3d_api::ParamDocs;
 use core3d_api::{
     EmbeddedMasks, MaskSet, Message, NodeInstance, ObjectMap, OperatorDescriptor, OperatorError,
     Outputs, ParamProblem, Params, Segments3D, Source, SourceStatus,
 };
+use core3d_api::{OutPort, Output};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -19,27 +20,18 @@ pub const MESSAGES: &str = "messages";
 pub const FRAMES: &str = "frames";
 
 /// Params of a `replay/*` source.
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize, ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 pub struct ReplayParams {
+    /// the MCAP file written by `core3d run --record` (required)
     pub path: String,
+    /// the recorded edge, `/NODE/PORT` (null: the only channel of this message type)
     pub topic: Option<String>,
+    /// stop after this many messages (null: all)
     pub max_messages: Option<u64>,
 }
 
 impl Params for ReplayParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[
-        (
-            "path",
-            "the MCAP file written by `core3d run --record` (required)",
-        ),
-        (
-            "topic",
-            "the recorded edge, `/NODE/PORT` (null: the only channel of this message type)",
-        ),
-        ("max_messages", "stop after this many messages (null: all)"),
-    ];
-
     fn check(&self) -> Vec<ParamProblem> {
         if self.path.trim().is_empty() {
             vec![ParamProblem::new(
@@ -166,16 +158,17 @@ impl<T: Message> RecordedStream<T> {
     }
 }
 
-struct ReplaySource<T> {
+struct ReplaySource<T: Message> {
     stream: RecordedStream<T>,
     seq: u64,
+    output: Output<T>,
 }
 
 impl<T: Message> Source for ReplaySource<T> {
     fn next(&mut self, outputs: &mut Outputs<'_>) -> Result<SourceStatus, OperatorError> {
         match self.stream.next_message()? {
             Some(message) => {
-                OutPort::<T>::new(MESSAGES).send(outputs, self.seq, message)?;
+                self.output.send(outputs, self.seq, message)?;
                 self.seq += 1;
                 Ok(SourceStatus::Continue)
             }
@@ -192,7 +185,8 @@ fn replay_descriptor<T: Message>(kind: &str, what: &'static str) -> OperatorDesc
             what,
             T::NAME
         ),
-        |params, _| {
+        |params, context| {
+            let output = context.output(OutPort::<T>::new(MESSAGES))?;
             let stream = RecordedStream::<T>::open(
                 Path::new(&params.path),
                 params.topic.as_deref(),
@@ -201,6 +195,7 @@ fn replay_descriptor<T: Message>(kind: &str, what: &'static str) -> OperatorDesc
             Ok(NodeInstance::Source(Box::new(ReplaySource {
                 stream,
                 seq: 0,
+                output,
             })))
         },
     )

@@ -84,8 +84,10 @@ pub struct ExpectError<'a> {
 }
 
 /// Runs every case; fails naming the first whose exit code or stderr is not as expected.
-/// No case may print a backtrace or a build path.
-pub fn expect_errors(cases: &[ExpectError<'_>]) {
+/// No case may print a backtrace or a build path. Returns each case's stderr, in order, for
+/// checks of its own.
+pub fn expect_errors(cases: &[ExpectError<'_>]) -> Vec<String> {
+    let mut stderrs = Vec::with_capacity(cases.len());
     for case in cases {
         let (code, _, stderr) = run_core3d(case.args);
         assert_eq!(code, case.code, "core3d {:?}: {stderr}", case.args);
@@ -101,7 +103,9 @@ pub fn expect_errors(cases: &[ExpectError<'_>]) {
             "core3d {:?}: {stderr}",
             case.args
         );
+        stderrs.push(stderr);
     }
+    stderrs
 }
 
 /// Waits for `child` at most `limit`; kills it on overrun. Exit code (None: killed), stderr

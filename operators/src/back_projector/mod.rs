@@ -6,24 +6,51 @@
 use core3d_api::{
     require_at_least_one, require_non_negative, require_positive, valid_depth, EmbeddedMasks,
     F32Array, Frame, Input, Mask, MaskSet, NodeInstance, Operator, OperatorDescriptor,
-    OperatorError, Outputs, ParamProblem, Params, Segment3D, Segments3D,
+    OperatorError, Outputs, ParamDocs, ParamProblem, Params, Segment3D, Segments3D,
 };
-use core3d_api::{InPort, OutPort};
+use core3d_api::{InPort, OutPort, Output};
 use core3d_geometry::{dbscan::dbscan, voxel};
 use serde::{Deserialize, Serialize};
 
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize, Deserialize, ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 pub struct BackProjectorParams {
+    /// voxel edge (m) for downsampling each mask's points before DBSCAN; 0 keeps every pixel
     pub voxel_size: f32,
+    /// DBSCAN neighbourhood radius (m); ConceptGraphs' value
     pub dbscan_eps: f32,
+    /// DBSCAN core-point threshold, the point itself included
     pub dbscan_min_points: usize,
+    /// segments with fewer (downsampled) points are dropped
     pub min_segment_points: usize,
+    /// pieces of a mask joined by a run of its invalid-depth pixels (object edges) count as
+    /// touching, i.e. split by depth, not cut by an occluder
     pub touch_through_invalid_depth: bool,
+    /// pieces of a mask that do not touch count as cut apart (occlusion siblings) only if, between
+    /// their nearest pixels, some pixel is in front of both (by occluder_margin_eps), a run of at
+    /// least occluder_invalid_px pixels without depth lies between them (an occluder the sensor saw
+    /// no depth on), or the surface continues across the gap (depths within depth_jump_eps: a hole
+    /// in the depth; or, along the line, no step between neighbouring valid depths larger than
+    /// depth_jump_eps or depth_step_ratio of the depth: one sloping surface, e.g. a far floor that
+    /// the sensor's depth steps cut into DBSCAN stripes); otherwise they count as touching (split
+    /// by depth: a vase in front of a couch, whatever lies between them)
     pub require_occluder: bool,
+    /// how far in front of both pieces (in units of dbscan_eps) a pixel between them must be to
+    /// count as an occluder
     pub occluder_margin_eps: f32,
+    /// nearest pixels of two pieces whose depths differ by at most this (in units of dbscan_eps)
+    /// are one surface across a gap, not a depth split
     pub depth_jump_eps: f32,
+    /// a run of at least this many consecutive pixels without valid depth on the line between two
+    /// pieces' nearest pixels (counted in steps along the line's longer axis) is a possible
+    /// occluder (a black sofa between floor pieces); thinner runs are the rim depth sensors lose at
+    /// an object's edge (a Kinect's shadow band is a few to about ten pixels at 640x480), a depth
+    /// split
     pub occluder_invalid_px: u32,
+    /// along the line between two pieces' nearest pixels, a step between neighbouring valid depths
+    /// of at most max(depth_jump_eps * dbscan_eps, this x depth) keeps the surface continuous (a
+    /// Kinect's depth steps are about 1% of the depth at 4 m and 2% at 7 m); a larger step is a
+    /// depth split
     pub depth_step_ratio: f32,
 }
 
@@ -45,49 +72,6 @@ impl Default for BackProjectorParams {
 }
 
 impl Params for BackProjectorParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[
-        (
-            "voxel_size",
-            "voxel edge (m) for downsampling each mask's points before DBSCAN; 0 keeps every pixel",
-        ),
-        (
-            "dbscan_eps",
-            "DBSCAN neighbourhood radius (m); ConceptGraphs' value",
-        ),
-        (
-            "dbscan_min_points",
-            "DBSCAN core-point threshold, the point itself included",
-        ),
-        (
-            "min_segment_points",
-            "segments with fewer (downsampled) points are dropped",
-        ),
-        (
-            "touch_through_invalid_depth",
-            "pieces of a mask joined by a run of its invalid-depth pixels (object edges) count as touching, i.e. split by depth, not cut by an occluder",
-        ),
-        (
-            "require_occluder",
-            "pieces of a mask that do not touch count as cut apart (occlusion siblings) only if, between their nearest pixels, some pixel is in front of both (by occluder_margin_eps), a run of at least occluder_invalid_px pixels without depth lies between them (an occluder the sensor saw no depth on), or the surface continues across the gap (depths within depth_jump_eps: a hole in the depth; or, along the line, no step between neighbouring valid depths larger than depth_jump_eps or depth_step_ratio of the depth: one sloping surface, e.g. a far floor that the sensor's depth steps cut into DBSCAN stripes); otherwise they count as touching (split by depth: a vase in front of a couch, whatever lies between them)",
-        ),
-        (
-            "occluder_margin_eps",
-            "how far in front of both pieces (in units of dbscan_eps) a pixel between them must be to count as an occluder",
-        ),
-        (
-            "depth_jump_eps",
-            "nearest pixels of two pieces whose depths differ by at most this (in units of dbscan_eps) are one surface across a gap, not a depth split",
-        ),
-        (
-            "depth_step_ratio",
-            "along the line between two pieces' nearest pixels, a step between neighbouring valid depths of at most max(depth_jump_eps * dbscan_eps, this x depth) keeps the surface continuous (a Kinect's depth steps are about 1% of the depth at 4 m and 2% at 7 m); a larger step is a depth split",
-        ),
-        (
-            "occluder_invalid_px",
-            "a run of at least this many consecutive pixels without valid depth on the line between two pieces' nearest pixels (counted in steps along the line's longer axis) is a possible occluder (a black sofa between floor pieces); thinner runs are the rim depth sensors lose at an object's edge (a Kinect's shadow band is a few to about ten pixels at 640x480), a depth split",
-        ),
-    ];
-
     fn check(&self) -> Vec<ParamProblem> {
         let mut problems = Vec::new();
         require_non_negative(&mut problems, "voxel_size", self.voxel_size as f64);
@@ -136,7 +120,12 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
     vec![OperatorDescriptor::new::<BackProjectorParams, _>(
         KIND,
         "Masks to world-space 3D segments: pinhole back-projection, voxel downsampling, DBSCAN split",
-        |params, _| Ok(NodeInstance::Operator(Box::new(BackProjector { params }))),
+        |params, context| {
+            Ok(NodeInstance::Operator(Box::new(BackProjectorNode {
+                projector: BackProjector { params },
+                segments: context.output(SEGMENTS)?,
+            })))
+        },
     )
     .input(MASKS.spec("masks without embeddings").optional())
     .input(EMBEDDED.spec("masks with embeddings").optional())
@@ -148,6 +137,12 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
 
 pub struct BackProjector {
     pub params: BackProjectorParams,
+}
+
+/// The node: the back-projector and the handle of its output.
+struct BackProjectorNode {
+    projector: BackProjector,
+    segments: Output<Segments3D>,
 }
 
 /// A mask's pixels with valid depth, lifted to the world.
@@ -580,8 +575,16 @@ impl BackProjector {
     }
 }
 
-impl Operator for BackProjector {
+impl Operator for BackProjectorNode {
     fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
+        let segments = self.projector.project(input)?;
+        self.segments.send(outputs, input.seq, segments)
+    }
+}
+
+impl BackProjector {
+    /// The 3D segments of the masks that arrived in `input`.
+    fn project(&self, input: &Input) -> Result<Segments3D, OperatorError> {
         let (mask_set, embedded) = match Received::read(input)? {
             Received::Embedded(embedded) => (embedded.mask_set.clone(), Some(embedded)),
             Received::Masks(masks) => (masks, None),
@@ -615,14 +618,10 @@ impl Operator for BackProjector {
                 segments.push(segment);
             }
         }
-        SEGMENTS.send(
-            outputs,
-            input.seq,
-            Segments3D {
-                camera: frame.camera_view(),
-                segments,
-            },
-        )
+        Ok(Segments3D {
+            camera: frame.camera_view(),
+            segments,
+        })
     }
 }
 

@@ -2,18 +2,22 @@
 
 use super::FRAMES;
 use core3d_api::{
-    F32Array, Frame, Intrinsics, NodeInstance, OperatorError, Outputs, ParamProblem, Params,
-    Source, SourceStatus,
+    BuildContext, F32Array, Frame, Intrinsics, NodeInstance, OperatorError, Output, Outputs,
+    ParamDocs, ParamProblem, Params, Source, SourceStatus,
 };
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize, Deserialize, ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 pub struct BlankParams {
+    /// number of frames
     pub count: u64,
+    /// frame width in pixels
     pub width: u32,
+    /// frame height in pixels
     pub height: u32,
+    /// depth of every pixel, metres
     pub depth_m: f32,
 }
 
@@ -29,13 +33,6 @@ impl Default for BlankParams {
 }
 
 impl Params for BlankParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[
-        ("count", "number of frames"),
-        ("width", "frame width in pixels"),
-        ("height", "frame height in pixels"),
-        ("depth_m", "depth of every pixel, metres"),
-    ];
-
     fn check(&self) -> Vec<ParamProblem> {
         if self.width == 0 || self.height == 0 {
             vec![ParamProblem::new(
@@ -52,9 +49,11 @@ struct BlankSource {
     template: Arc<Frame>,
     count: u64,
     next: u64,
+    frames: Output<Frame>,
 }
 
-pub fn build(params: BlankParams) -> NodeInstance {
+pub fn build(params: BlankParams, context: &BuildContext) -> Result<NodeInstance, OperatorError> {
+    let frames = context.output(FRAMES)?;
     let pixels = params.width as usize * params.height as usize;
     let template = Frame {
         index: 0,
@@ -74,11 +73,12 @@ pub fn build(params: BlankParams) -> NodeInstance {
         },
         source: "blank".into(),
     };
-    NodeInstance::Source(Box::new(BlankSource {
+    Ok(NodeInstance::Source(Box::new(BlankSource {
         template: Arc::new(template),
         count: params.count,
         next: 0,
-    }))
+        frames,
+    })))
 }
 
 impl Source for BlankSource {
@@ -87,7 +87,8 @@ impl Source for BlankSource {
             return Ok(SourceStatus::Exhausted);
         }
         // The pixels are shared: a blank frame costs one Arc clone, as the benchmark intends.
-        FRAMES.send(outputs, self.next, self.template.clone())?;
+        self.frames
+            .send(outputs, self.next, self.template.clone())?;
         self.next += 1;
         Ok(SourceStatus::Continue)
     }

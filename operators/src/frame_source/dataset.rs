@@ -3,8 +3,9 @@
 use super::files::{self, rigid_pose_problem};
 use super::FRAMES;
 use core3d_api::{
-    require_at_least_one, require_non_negative, require_positive, F32Array, Frame, Intrinsics,
-    NodeInstance, OperatorError, Outputs, ParamProblem, Params, Source, SourceStatus,
+    require_at_least_one, require_non_negative, require_positive, BuildContext, F32Array, Frame,
+    Intrinsics, NodeInstance, OperatorError, Output, Outputs, ParamDocs, ParamProblem, Params,
+    Source, SourceStatus,
 };
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -20,15 +21,22 @@ pub enum OnBadFrame {
 }
 
 /// Params shared by every dataset frame source.
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize, Deserialize, ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 pub struct SourceParams {
+    /// root folder of the recording (required; `core3d run --input` sets it)
     pub path: String,
+    /// use every stride-th frame
     pub stride: u32,
+    /// stop after this many frames (null: all)
     pub max_frames: Option<u64>,
+    /// raw depth units per metre (null: the layout's, e.g. 6553.5 Replica, 1000 ScanNet/3DMatch)
     pub depth_scale: Option<f64>,
+    /// depth beyond this many metres is invalid (0: no limit)
     pub depth_trunc: f64,
+    /// nominal frame rate for timestamps of layouts that store none (all but TUM)
     pub fps: f64,
+    /// `error` stops at a missing or malformed frame; `skip` warns and goes on
     pub on_bad_frame: OnBadFrame,
 }
 
@@ -47,16 +55,6 @@ impl Default for SourceParams {
 }
 
 impl Params for SourceParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[
-        ("path", "root folder of the recording (required; `core3d run --input` sets it)"),
-        ("stride", "use every stride-th frame"),
-        ("max_frames", "stop after this many frames (null: all)"),
-        ("depth_scale", "raw depth units per metre (null: the layout's, e.g. 6553.5 Replica, 1000 ScanNet/3DMatch)"),
-        ("depth_trunc", "depth beyond this many metres is invalid (0: no limit)"),
-        ("fps", "nominal frame rate for timestamps of layouts that store none (all but TUM)"),
-        ("on_bad_frame", "`error` stops at a missing or malformed frame; `skip` warns and goes on"),
-    ];
-
     fn check(&self) -> Vec<ParamProblem> {
         let mut problems = Vec::new();
         if self.path.trim().is_empty() {
@@ -112,7 +110,12 @@ pub struct Layout {
 
 pub type LayoutFn = fn(&Path) -> Result<Layout, OperatorError>;
 
-pub fn build(params: SourceParams, layout: LayoutFn) -> Result<NodeInstance, OperatorError> {
+pub fn build(
+    params: SourceParams,
+    layout: LayoutFn,
+    context: &BuildContext,
+) -> Result<NodeInstance, OperatorError> {
+    let output = context.output(FRAMES)?;
     let root = PathBuf::from(&params.path);
     if !root.is_dir() {
         return Err(OperatorError::file(&root, "recording folder not found"));
@@ -134,6 +137,7 @@ pub fn build(params: SourceParams, layout: LayoutFn) -> Result<NodeInstance, Ope
         frames,
         cursor: 0,
         seq: 0,
+        output,
     })))
 }
 
@@ -144,6 +148,7 @@ struct DatasetSource {
     depth_scale: f64,
     cursor: usize,
     seq: u64,
+    output: Output<Frame>,
 }
 
 /// A frame that could not be loaded, and whether the layout always skips such frames.
@@ -242,7 +247,7 @@ impl Source for DatasetSource {
             self.cursor += 1;
             match self.load(files) {
                 Ok(frame) => {
-                    FRAMES.send(outputs, self.seq, frame)?;
+                    self.output.send(outputs, self.seq, frame)?;
                     self.seq += 1;
                     return Ok(SourceStatus::Continue);
                 }

@@ -29,35 +29,35 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
         OperatorDescriptor::new::<SourceParams, _>(
             "frame_source/replica",
             "Replica in the NICE-SLAM layout: results/frameNNNNNN.jpg, results/depthNNNNNN.png, traj.txt, cam_params.json",
-            |params, _| dataset::build(params, replica::layout),
+            |params, context| dataset::build(params, replica::layout, context),
         )
         .output(frames_port())
         .frame_source("path"),
         OperatorDescriptor::new::<SourceParams, _>(
             "frame_source/scannet",
             "ScanNet export layout: color/N.jpg, depth/N.png (mm), pose/N.txt, intrinsic/intrinsic_depth.txt; colour resized to depth size; frames with an invalid pose are skipped",
-            |params, _| dataset::build(params, scannet::layout),
+            |params, context| dataset::build(params, scannet::layout, context),
         )
         .output(frames_port())
         .frame_source("path"),
         OperatorDescriptor::new::<SourceParams, _>(
             "frame_source/3dmatch",
             "3DMatch / 7-Scenes layout: seq-XX/frame-NNNNNN.{color.png,depth.png,pose.txt}, camera-intrinsics.txt",
-            |params, _| dataset::build(params, threedmatch::layout),
+            |params, context| dataset::build(params, threedmatch::layout, context),
         )
         .output(frames_port())
         .frame_source("path"),
         OperatorDescriptor::new::<SourceParams, _>(
             "frame_source/tum",
             "TUM RGB-D layout: rgb.txt, depth.txt (depth 1/5000 m), groundtruth.txt (quaternions), associated as TUM's associate.py does; intrinsics by freiburg1/2/3",
-            |params, _| dataset::build(params, tum::layout),
+            |params, context| dataset::build(params, tum::layout, context),
         )
         .output(frames_port())
         .frame_source("path"),
         OperatorDescriptor::new::<BlankParams, _>(
             "frame_source/blank",
             "Uniform frames of a given size (flat grey, constant depth, fixed pose), for benchmarks and smoke tests",
-            |params, _| Ok(blank::build(params)),
+            blank::build,
         )
         .output(frames_port())
         .counts_frames(),

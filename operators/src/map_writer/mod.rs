@@ -5,10 +5,11 @@
 pub mod ply;
 pub mod scene_writer;
 
+use core3d_api::palette::object_color;
 use core3d_api::InPort;
 use core3d_api::{
     codec, BuildContext, Input, MapObject, NodeInstance, ObjectMap, Operator, OperatorDescriptor,
-    OperatorError, Outputs, Params,
+    OperatorError, Outputs, ParamDocs, Params,
 };
 use serde::{Deserialize, Serialize};
 use std::io::Write;
@@ -18,18 +19,14 @@ pub const MAP_PLY: &str = "map.ply";
 pub const OBJECTS_JSON: &str = "objects.json";
 pub const MAP_FILE: &str = "map.c3d";
 
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize, ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 pub struct MapWriterParams {
+    /// folder under the run's --out folder to write into (empty: --out itself)
     pub subdir: String,
 }
 
-impl Params for MapWriterParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[(
-        "subdir",
-        "folder under the run's --out folder to write into (empty: --out itself)",
-    )];
-}
+impl Params for MapWriterParams {}
 
 const MAP: InPort<ObjectMap> = InPort::new("map");
 
@@ -49,25 +46,6 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
 
 struct MapWriter {
     dir: PathBuf,
-}
-
-/// The colour of object `id` in `map.ply`: evenly spread hues, bright and saturated.
-pub fn object_color(id: u32) -> [u8; 3] {
-    let hue = (id as f32 * 0.618_034).fract() * 6.0;
-    let sector = hue.floor() as u32 % 6;
-    let f = hue.fract();
-    let (v, p) = (230.0, 40.0);
-    let q = v - (v - p) * f;
-    let t = p + (v - p) * f;
-    let (r, g, b) = match sector {
-        0 => (v, t, p),
-        1 => (q, v, p),
-        2 => (p, v, t),
-        3 => (p, q, v),
-        4 => (t, p, v),
-        _ => (v, p, q),
-    };
-    [r as u8, g as u8, b as u8]
 }
 
 #[derive(Serialize)]

@@ -1,5 +1,10 @@
 //! PLY files: the map writer's binary point clouds, and a reader for meshes and clouds
 //! (binary little-endian or ASCII) used to compare maps with ground truth.
+//!
+//! Written here rather than with `ply-rs-bw`: the reader converts any scalar property type (the
+//! crate's vertex type needs a setter per type, and by default ignores one it lacks, leaving
+//! zero) and triangulates faces, and the writer writes the map's flat arrays as they are;
+//! `tools/handwritten-bench` measures both.
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::path::Path;

@@ -7,7 +7,7 @@ use super::{ply, write_atomically};
 use core3d_api::InPort;
 use core3d_api::{
     require_non_negative, valid_depth, BuildContext, Frame, Input, NodeInstance, Operator,
-    OperatorDescriptor, OperatorError, Outputs, ParamLink, ParamProblem, Params,
+    OperatorDescriptor, OperatorError, Outputs, ParamDocs, ParamLink, ParamProblem, Params,
 };
 use core3d_geometry::{fast_hash::IntMap, voxel};
 use serde::{Deserialize, Serialize};
@@ -15,10 +15,13 @@ use std::path::PathBuf;
 
 pub const SCENE_PLY: &str = "scene.ply";
 
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize, Deserialize, ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 pub struct SceneWriterParams {
+    /// folder under the run's --out folder to write into (empty: --out itself)
     pub subdir: String,
+    /// voxel edge (m) the scene's points are averaged over; in a graph with a back_projector it
+    /// follows that node's voxel_size (a different value is rejected); 0 keeps every pixel
     pub voxel_size: f32,
 }
 
@@ -33,17 +36,6 @@ impl Default for SceneWriterParams {
 }
 
 impl Params for SceneWriterParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[
-        (
-            "subdir",
-            "folder under the run's --out folder to write into (empty: --out itself)",
-        ),
-        (
-            "voxel_size",
-            "voxel edge (m) the scene's points are averaged over; in a graph with a back_projector it follows that node's voxel_size (a different value is rejected); 0 keeps every pixel",
-        ),
-    ];
-
     fn check(&self) -> Vec<ParamProblem> {
         let mut problems = Vec::new();
         require_non_negative(&mut problems, "voxel_size", self.voxel_size as f64);

@@ -7,6 +7,7 @@
 
 use super::amg::{binarize_in_box, box_nms, plane_stats, point_grid, postprocess_small_regions};
 use super::progressive::{check_overlap_thresholds, passes_certainty, progressive_filter};
+use core3d_api::ParamDocs;
 use core3d_api::{
     require_at_least_one, require_non_negative, require_positive, BBox2, Mask, OperatorError,
     ParamProblem,
@@ -193,16 +194,24 @@ fn nms_masks(candidates: Vec<Mask>, iou_threshold: f32) -> Vec<Mask> {
 
 /// SAM's automatic masks (`SamAutomaticMaskGenerator`, one crop), SAM's defaults. Embedded
 /// (flattened) in the params of `mask_generator/sam`, whose checker rejects unknown names.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ParamDocs)]
 #[serde(default)]
 pub struct SamAmgSettings {
+    /// prompt grid of n x n points over the frame (SAM: 32)
     pub points_per_side: u32,
+    /// prompts per decoder call (SAM: 64)
     pub points_per_batch: usize,
+    /// keep masks whose predicted IoU is above this (SAM: 0.88)
     pub pred_iou_thresh: f32,
+    /// keep masks whose stability score is at least this (SAM: 0.95; <= 0 = off)
     pub stability_score_thresh: f32,
+    /// logit offset of the stability score: IoU of the masks at threshold +- offset (SAM: 1.0)
     pub stability_score_offset: f32,
+    /// logit above which a pixel is in the mask (SAM: 0.0)
     pub mask_threshold: f32,
+    /// box IoU above which NMS drops the lower-scored mask (SAM: 0.7)
     pub box_nms_thresh: f32,
+    /// fill holes and drop islands smaller than this many pixels; 0 = off (SAM: 0)
     pub min_mask_region_area: u32,
 }
 
@@ -337,21 +346,34 @@ impl SamAmgSettings {
 
 /// The paper's progressive multi-granularity generator, embedded (flattened) in the params of
 /// `mask_generator/semantic_sam`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ParamDocs)]
 #[serde(default)]
 pub struct ProgressiveSettings {
+    /// prompt grid of n x n points over the frame (Semantic-SAM: 32)
     pub points_per_side: u32,
+    /// prompts per decoder call
     pub points_per_batch: usize,
-    /// The decoder's granularity levels to use, coarse to fine (0 = its coarsest).
+    /// granularity levels g_1..g_K of the decoder to use, coarse to fine (0 = coarsest); one
+    /// entry = single-granularity mode (the paper's ablation)
     pub levels: Vec<u8>,
-    /// tau_cer.
+    /// tau_cer: keep a level's masks whose predicted IoU is above this (Semantic-SAM's
+    /// generator: 0.88; <= 0 = off)
     pub certainty_threshold: f32,
-    /// tau_k, one per entry of `levels` (f64 so that lists print as written).
+    /// tau_k, one per level: a mask is kept only if max |m ∩ m'| / |m| over the masks kept at
+    /// earlier levels is below it; stricter (smaller) at coarse levels; no test while nothing
+    /// is kept earlier, so the first level's has no effect; only the first may be 0
+    // f64 so that lists print as written.
     pub overlap_thresholds: Vec<f64>,
+    /// keep masks whose stability score is at least this (Semantic-SAM's generator: 0.92;
+    /// <= 0 = off)
     pub stability_score_thresh: f32,
+    /// logit offset of the stability score (1.0)
     pub stability_score_offset: f32,
+    /// logit above which a pixel is in the mask (0.0)
     pub mask_threshold: f32,
+    /// box IoU above which NMS within a level drops the lower-scored mask (0.7)
     pub box_nms_thresh: f32,
+    /// fill holes and drop islands smaller than this many pixels, per level; 0 = off
     pub min_mask_region_area: u32,
 }
 

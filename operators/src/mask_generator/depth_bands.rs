@@ -4,17 +4,21 @@
 //! other implementations (the numpy one in `python/examples/depth_bands.py`) agree bit for bit.
 
 use core3d_api::{
-    require_non_negative, require_positive, valid_depth, Frame, Input, Mask, MaskSet, NodeInstance,
-    Operator, OperatorError, Outputs, ParamProblem, Params,
+    require_non_negative, require_positive, valid_depth, BuildContext, Frame, Mask, NodeInstance,
+    OperatorError, ParamDocs, ParamProblem, Params,
 };
 use serde::{Deserialize, Serialize};
 
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize, Deserialize, ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 pub struct DepthBandsParams {
+    /// depth range of one band (m)
     pub band_m: f32,
+    /// bands start at this depth (m); nearer pixels are not masked
     pub near_m: f32,
+    /// pixels at or beyond this depth (m) are not masked
     pub far_m: f32,
+    /// bands covering fewer pixels give no mask
     pub min_area: u32,
 }
 
@@ -30,16 +34,6 @@ impl Default for DepthBandsParams {
 }
 
 impl Params for DepthBandsParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[
-        ("band_m", "depth range of one band (m)"),
-        (
-            "near_m",
-            "bands start at this depth (m); nearer pixels are not masked",
-        ),
-        ("far_m", "pixels at or beyond this depth (m) are not masked"),
-        ("min_area", "bands covering fewer pixels give no mask"),
-    ];
-
     fn check(&self) -> Vec<ParamProblem> {
         let mut problems = Vec::new();
         require_positive(&mut problems, "band_m", self.band_m as f64);
@@ -52,8 +46,11 @@ impl Params for DepthBandsParams {
     }
 }
 
-pub fn build(params: DepthBandsParams) -> NodeInstance {
-    NodeInstance::Operator(Box::new(DepthBands { params }))
+pub fn build(
+    params: DepthBandsParams,
+    context: &BuildContext,
+) -> Result<NodeInstance, OperatorError> {
+    super::frame_masks_node(DepthBands { params }, context)
 }
 
 struct DepthBands {
@@ -84,12 +81,9 @@ impl DepthBands {
     }
 }
 
-impl Operator for DepthBands {
-    fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
-        let frame = super::FRAMES.get(input)?;
-        frame.check_sizes().map_err(OperatorError::invalid)?;
-        let masks = self.masks(&frame);
-        super::MASKS.send(outputs, input.seq, MaskSet { frame, masks })
+impl super::FrameMasks for DepthBands {
+    fn masks(&self, frame: &Frame) -> Vec<Mask> {
+        DepthBands::masks(self, frame)
     }
 }
 

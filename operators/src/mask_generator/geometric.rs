@@ -5,22 +5,30 @@
 
 use super::felzenszwalb::{segment, Edge};
 use core3d_api::{
-    require_at_least_one, require_non_negative, require_positive, valid_depth, Frame, Input, Mask,
-    MaskSet, NodeInstance, Operator, OperatorError, Outputs, ParamProblem, Params,
+    require_at_least_one, require_non_negative, require_positive, valid_depth, BuildContext, Frame,
+    Mask, NodeInstance, OperatorError, ParamDocs, ParamProblem, Params,
 };
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize, Deserialize, ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 pub struct GeometricParams {
+    /// segment every stride-th pixel in x and y (each cell stands for a stride x stride block)
     pub stride: u32,
+    /// Felzenszwalb scale: larger values give larger segments
     pub k: f32,
+    /// weight of the RGB distance (0..1 after scaling) in an edge
     pub color_weight: f32,
+    /// weight of the normal change 1 - cos(angle) in an edge
     pub normal_weight: f32,
+    /// weight of the relative depth step, in units of depth_jump
     pub depth_weight: f32,
+    /// relative depth step |z1 - z2| / min(z1, z2) beyond which two cells are never joined
     pub depth_jump: f32,
+    /// segments of fewer cells are merged into a neighbour
     pub min_cells: usize,
+    /// masks of fewer pixels are dropped
     pub min_area: u32,
 }
 
@@ -40,17 +48,6 @@ impl Default for GeometricParams {
 }
 
 impl Params for GeometricParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[
-        ("stride", "segment every stride-th pixel in x and y (each cell stands for a stride x stride block)"),
-        ("k", "Felzenszwalb scale: larger values give larger segments"),
-        ("color_weight", "weight of the RGB distance (0..1 after scaling) in an edge"),
-        ("normal_weight", "weight of the normal change 1 - cos(angle) in an edge"),
-        ("depth_weight", "weight of the relative depth step, in units of depth_jump"),
-        ("depth_jump", "relative depth step |z1 - z2| / min(z1, z2) beyond which two cells are never joined"),
-        ("min_cells", "segments of fewer cells are merged into a neighbour"),
-        ("min_area", "masks of fewer pixels are dropped"),
-    ];
-
     fn check(&self) -> Vec<ParamProblem> {
         let mut problems = Vec::new();
         require_at_least_one(&mut problems, "stride", self.stride as u64);
@@ -67,8 +64,11 @@ impl Params for GeometricParams {
     }
 }
 
-pub fn build(params: GeometricParams) -> NodeInstance {
-    NodeInstance::Operator(Box::new(GeometricMasks { params }))
+pub fn build(
+    params: GeometricParams,
+    context: &BuildContext,
+) -> Result<NodeInstance, OperatorError> {
+    super::frame_masks_node(GeometricMasks { params }, context)
 }
 
 struct GeometricMasks {
@@ -233,12 +233,9 @@ impl GeometricMasks {
     }
 }
 
-impl Operator for GeometricMasks {
-    fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
-        let frame = super::FRAMES.get(input)?;
-        frame.check_sizes().map_err(OperatorError::invalid)?;
-        let masks = self.masks(&frame);
-        super::MASKS.send(outputs, input.seq, MaskSet { frame, masks })
+impl super::FrameMasks for GeometricMasks {
+    fn masks(&self, frame: &Frame) -> Vec<Mask> {
+        GeometricMasks::masks(self, frame)
     }
 }
 

@@ -28,7 +28,10 @@ pub(crate) fn region_masks<'a>(
         .collect()
 }
 
-use core3d_api::{Frame, InPort, MaskSet, OperatorDescriptor, OutPort};
+use core3d_api::{
+    BuildContext, Frame, InPort, Input, Mask, MaskSet, NodeInstance, Operator, OperatorDescriptor,
+    OperatorError, OutPort, Output, Outputs,
+};
 
 /// The input of the frame-reading generators.
 pub(crate) const FRAMES: InPort<Frame> = InPort::new("frames");
@@ -37,11 +40,42 @@ pub(crate) const MASKS: OutPort<MaskSet> = OutPort::new("masks");
 /// The progressive filter's input.
 pub(crate) const CANDIDATES: InPort<MaskSet> = InPort::new("candidates");
 
+/// A generator that finds masks in one frame alone (geometric, depth bands).
+trait FrameMasks: Send + 'static {
+    fn masks(&self, frame: &Frame) -> Vec<Mask>;
+}
+
+/// The node of a [`FrameMasks`] generator: frames in, one mask set per frame out.
+struct FrameMasksNode<G> {
+    generator: G,
+    masks: Output<MaskSet>,
+}
+
+fn frame_masks_node<G: FrameMasks>(
+    generator: G,
+    context: &BuildContext,
+) -> Result<NodeInstance, OperatorError> {
+    Ok(NodeInstance::Operator(Box::new(FrameMasksNode {
+        generator,
+        masks: context.output(MASKS)?,
+    })))
+}
+
+impl<G: FrameMasks> Operator for FrameMasksNode<G> {
+    fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
+        let frame = FRAMES.get(input)?;
+        frame.check_sizes().map_err(OperatorError::invalid)?;
+        let masks = self.generator.masks(&frame);
+        self.masks
+            .send(outputs, input.seq, MaskSet { frame, masks })
+    }
+}
+
 pub fn descriptors() -> Vec<OperatorDescriptor> {
     vec![OperatorDescriptor::new::<GeometricParams, _>(
         "mask_generator/geometric",
         "Learning-free masks: graph-based segmentation (Felzenszwalb-Huttenlocher) over depth discontinuities, surface normals and colour",
-        |params, _| Ok(geometric::build(params)),
+        geometric::build,
     )
     .input(FRAMES.spec("RGB-D frames"))
     .output(MASKS.spec("one mask set per frame"))
@@ -49,7 +83,7 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
     OperatorDescriptor::new::<DepthBandsParams, _>(
         "mask_generator/depth_bands",
         "Learning-free masks: one mask per depth band of band_m metres (the back-projector's DBSCAN separates objects within a band)",
-        |params, _| Ok(depth_bands::build(params)),
+        depth_bands::build,
     )
     .input(FRAMES.spec("RGB-D frames"))
     .output(MASKS.spec("one mask set per frame"))
@@ -57,7 +91,7 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
     OperatorDescriptor::new::<progressive_filter::ProgressiveFilterParams, _>(
         "mask_generator/progressive_filter",
         "The paper's progressive multi-granularity filter over candidate masks made elsewhere (level = granularity, score = certainty), e.g. by a Semantic-SAM node in Python",
-        |params, _| Ok(progressive_filter::build(params)),
+        progressive_filter::build,
     )
     .input(CANDIDATES.spec("candidate masks of every granularity level"))
     .output(MASKS.spec("the masks kept, level by level"))

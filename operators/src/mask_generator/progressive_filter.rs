@@ -5,14 +5,19 @@
 
 use super::progressive::{check_overlap_thresholds, progressive_filter};
 use core3d_api::{
-    Input, Mask, MaskSet, NodeInstance, Operator, OperatorError, Outputs, ParamProblem, Params,
+    BuildContext, Input, Mask, MaskSet, NodeInstance, Operator, OperatorError, Output, Outputs,
+    ParamDocs, ParamProblem, Params,
 };
 use serde::{Deserialize, Serialize};
 
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize, Deserialize, ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 pub struct ProgressiveFilterParams {
+    /// tau_cer: candidates whose score (certainty) is not above this are dropped (<= 0 = off)
     pub certainty_threshold: f32,
+    /// tau_k for level k = 0, 1, ...: a candidate of level k is kept only if max |m ∩ m'| / |m|
+    /// over the masks kept at earlier levels is below it (no test while nothing is kept earlier);
+    /// levels without one are dropped; only the first may be 0
     pub overlap_thresholds: Vec<f64>,
 }
 
@@ -26,11 +31,6 @@ impl Default for ProgressiveFilterParams {
 }
 
 impl Params for ProgressiveFilterParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[
-        ("certainty_threshold", "tau_cer: candidates whose score (certainty) is not above this are dropped (<= 0 = off)"),
-        ("overlap_thresholds", "tau_k for level k = 0, 1, ...: a candidate of level k is kept only if max |m ∩ m'| / |m| over the masks kept at earlier levels is below it (no test while nothing is kept earlier); levels without one are dropped; only the first may be 0"),
-    ];
-
     fn check(&self) -> Vec<ParamProblem> {
         let mut problems = Vec::new();
         if self.overlap_thresholds.is_empty() {
@@ -44,20 +44,33 @@ impl Params for ProgressiveFilterParams {
     }
 }
 
-pub fn build(params: ProgressiveFilterParams) -> NodeInstance {
-    NodeInstance::Operator(Box::new(ProgressiveFilter { params }))
+pub fn build(
+    params: ProgressiveFilterParams,
+    context: &BuildContext,
+) -> Result<NodeInstance, OperatorError> {
+    Ok(NodeInstance::Operator(Box::new(ProgressiveFilterNode {
+        filter: ProgressiveFilter { params },
+        masks: context.output(super::MASKS)?,
+    })))
 }
 
 struct ProgressiveFilter {
     params: ProgressiveFilterParams,
 }
 
-impl Operator for ProgressiveFilter {
+/// The node: the filter and the handle of its output.
+struct ProgressiveFilterNode {
+    filter: ProgressiveFilter,
+    masks: Output<MaskSet>,
+}
+
+impl Operator for ProgressiveFilterNode {
     fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
         let candidates = super::CANDIDATES.get(input)?;
         let frame = candidates.frame.clone();
-        let masks = self.filter(&candidates.masks);
-        super::MASKS.send(outputs, input.seq, MaskSet { frame, masks })
+        let masks = self.filter.filter(&candidates.masks);
+        self.masks
+            .send(outputs, input.seq, MaskSet { frame, masks })
     }
 }
 

@@ -33,30 +33,48 @@ pub use weights::{view_weight, DepthWeight};
 use accumulator::Accumulator;
 use core3d_api::{
     require_non_negative, require_positive, CameraView, Input, NodeInstance, ObjectMap, Operator,
-    OperatorDescriptor, OperatorError, Outputs, ParamProblem, Params, Segments3D,
+    OperatorDescriptor, OperatorError, Outputs, ParamDocs, ParamProblem, Params, Segments3D,
 };
-use core3d_api::{InPort, OutPort};
+use core3d_api::{InPort, OutPort, Output};
 use core3d_geometry::{fast_hash::IntMap, union_find::UnionFind, voxel};
 use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
 use std::collections::HashMap;
 use std::sync::Arc;
 
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize, Deserialize, ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 pub struct MergerParams {
+    /// voxel edge (m) of the volumes compared by IoV (the paper gives no value)
     pub voxel_size: f32,
+    /// merge only if both IoV ratios exceed gamma (paper, Sec. 3.3; value not given)
     pub gamma: f32,
+    /// merge only if the two IoV ratios differ by less than delta (paper, Sec. 3.3; value not
+    /// given)
     pub delta: f32,
+    /// merged points are averaged per voxel of this edge (m), removing duplicates across views
     pub point_voxel_size: f32,
+    /// alpha of the depth weight w_d (appendix: 0.5)
     pub depth_alpha: f32,
+    /// w_d is 1 from this mean depth (appendix: 1.5 m)
     pub depth_near: f32,
+    /// w_d is 1 up to this mean depth (appendix: 2.5 m)
     pub depth_far: f32,
+    /// objects with fewer points are dropped
     pub min_points: usize,
+    /// objects seen in fewer frames are dropped
     pub min_views: usize,
+    /// an object with at least this fraction of its voxels inside a larger object joins it (1.0
+    /// disables)
     pub absorb_ratio: f32,
+    /// objects holding pieces of one 2D mask cut apart by an occluder, in at least this fraction of
+    /// the frames seeing both, are joined (0 disables)
     pub sibling_ratio: f32,
+    /// an earlier segment that a newer one merges with and covers by at least this fraction of its
+    /// voxels is no longer compared with new segments: time and memory stop growing with the views
+    /// (0: compare with all)
     pub retire_covered: f32,
+    /// emit the map so far on `snapshots` every this many frames, for live viewers (0: never)
     pub snapshot_every: usize,
 }
 
@@ -81,22 +99,6 @@ impl Default for MergerParams {
 }
 
 impl Params for MergerParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[
-        ("voxel_size", "voxel edge (m) of the volumes compared by IoV (the paper gives no value)"),
-        ("gamma", "merge only if both IoV ratios exceed gamma (paper, Sec. 3.3; value not given)"),
-        ("delta", "merge only if the two IoV ratios differ by less than delta (paper, Sec. 3.3; value not given)"),
-        ("point_voxel_size", "merged points are averaged per voxel of this edge (m), removing duplicates across views"),
-        ("depth_alpha", "alpha of the depth weight w_d (appendix: 0.5)"),
-        ("depth_near", "w_d is 1 from this mean depth (appendix: 1.5 m)"),
-        ("depth_far", "w_d is 1 up to this mean depth (appendix: 2.5 m)"),
-        ("min_points", "objects with fewer points are dropped"),
-        ("min_views", "objects seen in fewer frames are dropped"),
-        ("absorb_ratio", "an object with at least this fraction of its voxels inside a larger object joins it (1.0 disables)"),
-        ("sibling_ratio", "objects holding pieces of one 2D mask cut apart by an occluder, in at least this fraction of the frames seeing both, are joined (0 disables)"),
-        ("retire_covered", "an earlier segment that a newer one merges with and covers by at least this fraction of its voxels is no longer compared with new segments: time and memory stop growing with the views (0: compare with all)"),
-        ("snapshot_every", "emit the map so far on `snapshots` every this many frames, for live viewers (0: never)"),
-    ];
-
     fn check(&self) -> Vec<ParamProblem> {
         let mut problems = Vec::new();
         require_positive(&mut problems, "voxel_size", self.voxel_size as f64);
@@ -135,7 +137,13 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
     vec![OperatorDescriptor::new::<MergerParams, _>(
         "merger/iov",
         "Fuses per-view 3D segments into objects (symmetric-balanced IoV, union-find, weighted embedding average); emits the map at end of stream",
-        |params, _| Ok(NodeInstance::Operator(Box::new(Merger::new(params)))),
+        |params, context| {
+            Ok(NodeInstance::Operator(Box::new(MergerNode {
+                merger: Merger::new(params),
+                map: context.output(MAP)?,
+                snapshots: context.output(SNAPSHOTS)?,
+            })))
+        },
     )
     .input(SEGMENTS.spec("3D segments per frame"))
     .output(MAP.spec("the object map, once, at end of stream"))
@@ -577,8 +585,16 @@ fn absorb_contained<'a>(
         .collect()
 }
 
-impl Operator for Merger {
+/// The node: the merger and the handles of its outputs.
+struct MergerNode {
+    merger: Merger,
+    map: Output<ObjectMap>,
+    snapshots: Output<ObjectMap>,
+}
+
+impl Operator for MergerNode {
     fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
+        let merger = &mut self.merger;
         let frame = SEGMENTS.get(input)?;
         for segment in &frame.segments {
             if segment.points.len() % 3 != 0 {
@@ -587,23 +603,24 @@ impl Operator for Merger {
                 ));
             }
         }
-        self.add(frame);
-        let every = self.params.snapshot_every;
-        if every > 0 && self.cameras.len().is_multiple_of(every) {
-            let snapshot = self.map();
-            SNAPSHOTS.send(outputs, input.seq, snapshot)?;
+        merger.add(frame);
+        let every = merger.params.snapshot_every;
+        if every > 0 && merger.cameras.len().is_multiple_of(every) {
+            let snapshot = merger.map();
+            self.snapshots.send(outputs, input.seq, snapshot)?;
         }
         Ok(())
     }
 
     fn finish(&mut self, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
-        let map = self.map();
+        let merger = &mut self.merger;
+        let map = merger.map();
         tracing::info!(
-            segments = self.records.len(),
+            segments = merger.records.len(),
             objects = map.objects.len(),
             "merged"
         );
-        MAP.send(outputs, self.cameras.len() as u64, map)
+        self.map.send(outputs, merger.cameras.len() as u64, map)
     }
 }
 

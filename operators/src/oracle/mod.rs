@@ -4,9 +4,9 @@
 use crate::ground_truth::{instance_label_path, read_ground_truth, recording_root, GroundTruth};
 use core3d_api::{
     Frame, Input, MaskSet, NodeInstance, ObjectMap, Operator, OperatorDescriptor, OperatorError,
-    Outputs, Params,
+    Outputs, ParamDocs, Params,
 };
-use core3d_api::{InPort, OutPort};
+use core3d_api::{InPort, OutPort, Output};
 use core3d_geometry::kdtree::KdTree;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -22,7 +22,12 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
         OperatorDescriptor::new::<OracleMaskParams, _>(
             "mask_generator/oracle",
             "Masks from ground-truth instance images (labels/instanceNNNNNN.png beside results/), one per instance",
-            |params, _| Ok(NodeInstance::Operator(Box::new(OracleMasks { params }))),
+            |params, context| {
+                Ok(NodeInstance::Operator(Box::new(OracleMasks {
+                    params,
+                    masks: context.output(MASKS)?,
+                })))
+            },
         )
         .input(FRAMES.spec("RGB-D frames of a recording with instance labels"))
         .output(MASKS.spec("one mask per visible instance"))
@@ -30,17 +35,25 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
         OperatorDescriptor::new::<OracleLabelParams, _>(
             "labeler/oracle",
             "Labels each object with the majority ground-truth class of its points (nearest ground-truth point)",
-            |params, _| Ok(NodeInstance::Operator(Box::new(OracleLabeler { params, cache: None }))),
+            |params, context| {
+                Ok(NodeInstance::Operator(Box::new(OracleLabeler {
+                    params,
+                    cache: None,
+                    map: context.output(MAP_OUT)?,
+                })))
+            },
         )
         .input(MAP_IN.spec("an unlabelled object map"))
         .output(MAP_OUT.spec("the same map with labels and scores")),
     ]
 }
 
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize, Deserialize, ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 pub struct OracleMaskParams {
+    /// recording folder holding labels/ (empty: the folder the frames were read from)
     pub labels: String,
+    /// instances covering fewer pixels are skipped
     pub min_area: u32,
 }
 
@@ -53,18 +66,11 @@ impl Default for OracleMaskParams {
     }
 }
 
-impl Params for OracleMaskParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[
-        (
-            "labels",
-            "recording folder holding labels/ (empty: the folder the frames were read from)",
-        ),
-        ("min_area", "instances covering fewer pixels are skipped"),
-    ];
-}
+impl Params for OracleMaskParams {}
 
 struct OracleMasks {
     params: OracleMaskParams,
+    masks: Output<MaskSet>,
 }
 
 fn root_for(configured: &str, frame_source: &str) -> Result<PathBuf, OperatorError> {
@@ -109,27 +115,27 @@ impl Operator for OracleMasks {
             }
         }
         let masks = crate::mask_generator::region_masks(pixels.values(), self.params.min_area);
-        MASKS.send(outputs, input.seq, MaskSet { frame, masks })
+        self.masks
+            .send(outputs, input.seq, MaskSet { frame, masks })
     }
 }
 
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize, ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 pub struct OracleLabelParams {
+    /// ground-truth folder (see `core3d eval semseg --gt`); empty: the recording the map's frames
+    /// came from
     pub gt: String,
+    /// class table overriding the ground truth's own (optional)
     pub classes: String,
 }
 
-impl Params for OracleLabelParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[
-        ("gt", "ground-truth folder (see `core3d eval semseg --gt`); empty: the recording the map's frames came from"),
-        ("classes", "class table overriding the ground truth's own (optional)"),
-    ];
-}
+impl Params for OracleLabelParams {}
 
 struct OracleLabeler {
     params: OracleLabelParams,
     cache: Option<(PathBuf, GroundTruth, KdTree)>,
+    map: Output<ObjectMap>,
 }
 
 /// Labels every object of `map` with the majority class of its points' nearest ground-truth
@@ -182,6 +188,6 @@ impl Operator for OracleLabeler {
         if let Some((_, gt, tree)) = &self.cache {
             label_by_majority(&mut map, gt, tree);
         }
-        MAP_OUT.send(outputs, input.seq, map)
+        self.map.send(outputs, input.seq, map)
     }
 }

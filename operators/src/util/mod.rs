@@ -2,7 +2,7 @@
 
 use core3d_api::{
     Frame, InPort, Input, NodeInstance, Operator, OperatorDescriptor, OperatorError, OutPort,
-    Outputs, ParamProblem, Params,
+    Output, Outputs, ParamDocs, ParamProblem, Params,
 };
 
 const FRAMES_IN: InPort<Frame> = InPort::new("frames");
@@ -10,30 +10,24 @@ const FRAMES_OUT: OutPort<Frame> = OutPort::new("frames");
 use serde::{Deserialize, Serialize};
 use std::time::Duration;
 
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize, ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 pub struct NoParams {}
 
-impl Params for NoParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[];
-}
+impl Params for NoParams {}
 
 /// The most a discarding sink may sleep per frame (a minute): a deliberately slow consumer,
 /// not a hang.
 pub const MAX_DISCARD_DELAY_MS: u64 = 60_000;
 
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize, ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 pub struct DiscardParams {
+    /// milliseconds to sleep per frame (a deliberately slow consumer; default 0)
     pub delay_ms: u64,
 }
 
 impl Params for DiscardParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[(
-        "delay_ms",
-        "milliseconds to sleep per frame (a deliberately slow consumer; default 0)",
-    )];
-
     fn check(&self) -> Vec<ParamProblem> {
         if self.delay_ms > MAX_DISCARD_DELAY_MS {
             vec![ParamProblem::new(
@@ -51,7 +45,11 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
         OperatorDescriptor::new::<NoParams, _>(
             "util/relay_frames",
             "Passes frames through unchanged (by reference)",
-            |_, _| Ok(NodeInstance::Operator(Box::new(Relay))),
+            |_, context| {
+                Ok(NodeInstance::Operator(Box::new(Relay {
+                    frames: context.output(FRAMES_OUT)?,
+                })))
+            },
         )
         .input(FRAMES_IN.spec("frames in"))
         .output(FRAMES_OUT.spec("the same frames out"))
@@ -70,11 +68,13 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
     ]
 }
 
-struct Relay;
+struct Relay {
+    frames: Output<Frame>,
+}
 
 impl Operator for Relay {
     fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
-        FRAMES_OUT.send(outputs, input.seq, FRAMES_IN.get(input)?)
+        self.frames.send(outputs, input.seq, FRAMES_IN.get(input)?)
     }
 }
 

@@ -4,7 +4,9 @@
 //! like any built-in kind's; it is placed on a machine of its own, and every edge to or from it
 //! is a remote stream (`docs/distributed.md`).
 
-use core3d_api::{MessageTypes, OperatorDescriptor, OperatorError, ParamProblem, Params, PortSpec};
+use core3d_api::{
+    MessageTypes, OperatorDescriptor, OperatorError, ParamDocs, ParamProblem, Params, PortSpec,
+};
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 use std::collections::{BTreeMap, BTreeSet};
@@ -12,30 +14,18 @@ use std::sync::{Mutex, OnceLock};
 
 pub const KIND: &str = "external/process";
 
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize, ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 pub struct ExternalParams {
+    /// input ports and their message types, e.g. {frames: core3d.Frame}
     pub inputs: BTreeMap<String, String>,
+    /// output ports and their message types, e.g. {masks: core3d.MaskSet}
     pub outputs: BTreeMap<String, String>,
+    /// free-form settings handed to the external operator (core3d does not read them)
     pub config: Map<String, Value>,
 }
 
-impl Params for ExternalParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[
-        (
-            "inputs",
-            "input ports and their message types, e.g. {frames: core3d.Frame}",
-        ),
-        (
-            "outputs",
-            "output ports and their message types, e.g. {masks: core3d.MaskSet}",
-        ),
-        (
-            "config",
-            "free-form settings handed to the external operator (core3d does not read them)",
-        ),
-    ];
-}
+impl Params for ExternalParams {}
 
 /// The kind as listed by `core3d operators`; each node gets its own ports from [`configure`].
 pub fn descriptor() -> OperatorDescriptor {

@@ -357,12 +357,12 @@ impl StandIns for Streams<'_> {
     ) -> Result<OperatorDescriptor, DistributedError> {
         let node = &self.graph.nodes[spread.node];
         let descriptor = &node.descriptor;
-        let context = BuildContext {
-            node_id: node.id.clone(),
-            out_dir: self.options.out_dir.clone(),
-            replica: slot as u32,
-            replicas: spread.slots.len() as u32,
-        };
+        let context = BuildContext::new(
+            node.id.clone(),
+            self.options.out_dir.clone(),
+            slot as u32,
+            spread.slots.len() as u32,
+        );
         let build_error = |message: String| RunError::Build {
             node: node.id.clone(),
             kind: descriptor.kind.clone(),

@@ -5,8 +5,8 @@
 
 use super::lanes::{sent, InLane, Item, OutLane};
 use core3d_api::{
-    Input, NodeInstance, Operator, OperatorDescriptor, OperatorError, Outputs, Params, PortSpec,
-    Source, SourceStatus,
+    Input, NodeInstance, Operator, OperatorDescriptor, OperatorError, Outputs, ParamDocs, Params,
+    PortSpec, Source, SourceStatus,
 };
 use core3d_transport::{Received, RemoteReceiver, RemoteSender};
 use serde::{Deserialize, Serialize};
@@ -17,13 +17,11 @@ pub const KIND_PREFIX: &str = "remote/";
 pub const RECEIVER_KIND: &str = "remote/receiver";
 pub const SENDER_KIND: &str = "remote/sender";
 
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize, ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 struct NoParams {}
 
-impl Params for NoParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[];
-}
+impl Params for NoParams {}
 
 /// A descriptor whose single instance is `node`, built once.
 fn once<T: Send + 'static>(

@@ -196,12 +196,12 @@ fn build_nodes(graph: &Graph, options: &RunOptions) -> Result<Vec<NodeRun>, RunE
             let descriptor = &node.descriptor;
             let instances = (0..node.replicas)
                 .map(|replica| {
-                    let context = BuildContext {
-                        node_id: node.id.clone(),
-                        out_dir: options.out_dir.clone(),
+                    let context = BuildContext::new(
+                        node.id.clone(),
+                        options.out_dir.clone(),
                         replica,
-                        replicas: node.replicas,
-                    };
+                        node.replicas,
+                    );
                     descriptor
                         .build(&node.params, &context)
                         .map_err(|error| RunError::Build {

@@ -6,7 +6,7 @@
 use super::crops::{check_mask, scale_box, Zeroing};
 use super::encoders::{l2_normalise, ClipImageEncoder};
 use crate::error::ModelError;
-use core3d_api::{BBox2, Mask};
+use core3d_api::{require_non_negative, BBox2, Mask, ParamDocs, ParamProblem};
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -50,15 +50,24 @@ impl CropKind {
 /// Crop scales and combination weights. Defaults: the paper's scales (2.5, 4, 3); weights
 /// with the tight box as the unit term, as in the appendix's form `E_s + a_h E_h + a_l E_l -
 /// a_o E_hide + a_m E_mask` (see docs/models.md for why these values).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, ParamDocs)]
+#[serde(default)]
 pub struct ContextParams {
+    /// scale of the large-context box about the mask box's centre (paper: 2.5)
     pub scale_large: f64,
+    /// scale of the huge-context box (paper: 4)
     pub scale_huge: f64,
+    /// scale of the surroundings box, mask blacked out (paper: 3)
     pub scale_sur: f64,
+    /// weight of the mask-only crop
     pub w_mask: f32,
+    /// weight of the tight-box crop (the unit term of the paper's appendix)
     pub w_bbox: f32,
+    /// weight of the large-context crop
     pub w_large: f32,
+    /// weight of the huge-context crop
     pub w_huge: f32,
+    /// weight of the surroundings crop, subtracted
     pub w_sur: f32,
 }
 
@@ -78,6 +87,37 @@ impl Default for ContextParams {
 }
 
 impl ContextParams {
+    /// Scales of at least 1, weights of at least 0, and one positive weight to add.
+    pub fn check(&self, problems: &mut Vec<ParamProblem>) {
+        for (name, scale) in [
+            ("scale_large", self.scale_large),
+            ("scale_huge", self.scale_huge),
+            ("scale_sur", self.scale_sur),
+        ] {
+            if !scale.is_finite() || scale < 1.0 {
+                problems.push(ParamProblem::new(
+                    name,
+                    format!("{name} must be at least 1 (a box scaled about its centre)"),
+                ));
+            }
+        }
+        for (name, weight) in [
+            ("w_mask", self.w_mask),
+            ("w_bbox", self.w_bbox),
+            ("w_large", self.w_large),
+            ("w_huge", self.w_huge),
+            ("w_sur", self.w_sur),
+        ] {
+            require_non_negative(problems, name, weight as f64);
+        }
+        if self.w_mask + self.w_bbox + self.w_large + self.w_huge <= 0.0 {
+            problems.push(ParamProblem::new(
+                "w_bbox",
+                "at least one of w_mask, w_bbox, w_large, w_huge must be positive",
+            ));
+        }
+    }
+
     /// The weight of each crop, by [`CropKind::ALL`] order (`sur` positive: it is subtracted).
     pub fn weights(&self) -> [f32; 5] {
         [
@@ -228,6 +268,37 @@ fn check_rgb_len(rgb: &[u8], width: u32, height: u32) -> Result<(), ModelError> 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn problems(params: ContextParams) -> Vec<String> {
+        let mut problems = Vec::new();
+        params.check(&mut problems);
+        problems.into_iter().filter_map(|p| p.param).collect()
+    }
+
+    #[test]
+    fn crop_settings_need_scales_of_at_least_one_and_weights_of_at_least_zero() {
+        assert!(problems(ContextParams::default()).is_empty());
+        let shrunk = ContextParams {
+            scale_large: 0.5,
+            scale_sur: f64::NAN,
+            ..ContextParams::default()
+        };
+        assert_eq!(problems(shrunk), ["scale_large", "scale_sur"]);
+        let negative = ContextParams {
+            w_huge: -0.1,
+            ..ContextParams::default()
+        };
+        assert_eq!(problems(negative), ["w_huge"]);
+        // Only the subtracted crop left: nothing to add, named at the unit term.
+        let nothing_added = ContextParams {
+            w_mask: 0.0,
+            w_bbox: 0.0,
+            w_large: 0.0,
+            w_huge: 0.0,
+            ..ContextParams::default()
+        };
+        assert_eq!(problems(nothing_added), ["w_bbox"]);
+    }
 
     #[test]
     fn image_sizes_are_checked_without_overflow() {

@@ -1,5 +1,9 @@
 //! CLIP's byte-level BPE tokenizer: text clean-up, lower-casing, the pre-tokenising pattern,
 //! byte-to-unicode mapping, BPE merges, start/end tokens, fixed context with truncation.
+//!
+//! Written here rather than with `tokenizers`: that crate's CLIP normaliser lacks open_clip's
+//! ftfy and HTML clean-up, so it is exact only behind this module's `clean`, and slower;
+//! `tools/handwritten-bench` measures both.
 
 use crate::error::ModelError;
 use std::collections::HashMap;

@@ -2,195 +2,77 @@
 //! semantic weight w_s per 3D segment, from the segment's own pixel mask (the refined masks
 //! after the DBSCAN split, as the paper orders it).
 
-use super::{check_batch, load_model, session_config, ClassTexts};
+use super::{check_batch, load_model, ClassTexts};
+use crate::classes::ClassPrompts;
 use crate::clip::context::{ContextEmbedder, ContextParams, CropSet};
 use crate::clip::{ClipImageEncoder, ClipTextEncoder};
 use crate::manifest::Task;
-use crate::session::ExecutionProvider;
+use crate::session::SessionParams;
 use core3d_api::FramedSegments;
 use core3d_api::{
-    require_non_negative, BuildContext, F32Array, Input, NodeInstance, Operator,
-    OperatorDescriptor, OperatorError, Outputs, ParamProblem, Params, Segments3D,
+    BuildContext, F32Array, Input, NodeInstance, Operator, OperatorDescriptor, OperatorError,
+    Outputs, ParamDocs, ParamProblem, Params, Segments3D,
 };
-use core3d_api::{InPort, OutPort};
+use core3d_api::{InPort, OutPort, Output};
 use serde::{Deserialize, Serialize};
 
-#[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
+/// Params of `crop_embedder/context_clip`.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, ParamDocs)]
+#[serde(default)]
 pub struct ContextClipParams {
-    pub model: String,
-    pub batch_size: usize,
-    pub intra_op_threads: usize,
-    pub execution_provider: ExecutionProvider,
-    pub scale_large: f64,
-    pub scale_huge: f64,
-    pub scale_sur: f64,
-    pub w_mask: f32,
-    pub w_bbox: f32,
-    pub w_large: f32,
-    pub w_huge: f32,
-    pub w_sur: f32,
-    pub classes: String,
-    pub template: String,
+    #[serde(flatten)]
+    pub session: SessionParams,
+    #[serde(flatten)]
+    pub batch: CropBatch,
+    #[serde(flatten)]
+    pub crops: ContextParams,
+    #[serde(flatten)]
+    pub prompts: ClassPrompts,
 }
 
-impl Default for ContextClipParams {
+/// How many crops go through the image encoder at once, shared by both embedder kinds.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, ParamDocs)]
+#[serde(default)]
+pub struct CropBatch {
+    /// crops per onnxruntime run (all crops of a frame go through in batches)
+    pub batch_size: usize,
+}
+
+impl Default for CropBatch {
     fn default() -> Self {
-        let context = ContextParams::default();
         Self {
-            model: String::new(),
-            batch_size: 32,
-            intra_op_threads: 1,
-            execution_provider: ExecutionProvider::Cpu,
-            scale_large: context.scale_large,
-            scale_huge: context.scale_huge,
-            scale_sur: context.scale_sur,
-            w_mask: context.w_mask,
-            w_bbox: context.w_bbox,
-            w_large: context.w_large,
-            w_huge: context.w_huge,
-            w_sur: context.w_sur,
-            classes: String::new(),
-            template: DEFAULT_TEMPLATE.to_string(),
+            batch_size: super::DEFAULT_BATCH,
         }
     }
 }
 
-pub const DEFAULT_TEMPLATE: &str = "a photo of a {}";
-
-const MODEL_DOC: &str = "model folder with clip_image and clip_text networks (a path, or a name under CORE3D_MODELS; empty: the one CLIP folder under CORE3D_MODELS)";
-const BATCH_DOC: &str = "crops per onnxruntime run (all crops of a frame go through in batches)";
-const THREADS_DOC: &str = "onnxruntime intra-op threads per replica (0: onnxruntime's default)";
-const PROVIDER_DOC: &str = "cpu, or cuda with an onnxruntime library built for it";
-const CLASSES_DOC: &str =
-    "class list file for w_s, one name per line (empty: the shipped ScanNet200 list)";
-const TEMPLATE_DOC: &str = "prompt template for the class texts";
-
 impl Params for ContextClipParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[
-        ("model", MODEL_DOC),
-        ("batch_size", BATCH_DOC),
-        ("intra_op_threads", THREADS_DOC),
-        ("execution_provider", PROVIDER_DOC),
-        (
-            "scale_large",
-            "scale of the large-context box about the mask box's centre (paper: 2.5)",
-        ),
-        ("scale_huge", "scale of the huge-context box (paper: 4)"),
-        (
-            "scale_sur",
-            "scale of the surroundings box, mask blacked out (paper: 3)",
-        ),
-        ("w_mask", "weight of the mask-only crop"),
-        (
-            "w_bbox",
-            "weight of the tight-box crop (the unit term of the paper's appendix)",
-        ),
-        ("w_large", "weight of the large-context crop"),
-        ("w_huge", "weight of the huge-context crop"),
-        ("w_sur", "weight of the surroundings crop, subtracted"),
-        ("classes", CLASSES_DOC),
-        ("template", TEMPLATE_DOC),
-    ];
-
     fn check(&self) -> Vec<ParamProblem> {
         let mut problems = Vec::new();
-        check_batch(&mut problems, self.batch_size);
-        for (name, scale) in [
-            ("scale_large", self.scale_large),
-            ("scale_huge", self.scale_huge),
-            ("scale_sur", self.scale_sur),
-        ] {
-            if !scale.is_finite() || scale < 1.0 {
-                problems.push(ParamProblem::new(
-                    name,
-                    format!("{name} must be at least 1 (a box scaled about its centre)"),
-                ));
-            }
-        }
-        for (name, weight) in [
-            ("w_mask", self.w_mask),
-            ("w_bbox", self.w_bbox),
-            ("w_large", self.w_large),
-            ("w_huge", self.w_huge),
-            ("w_sur", self.w_sur),
-        ] {
-            require_non_negative(&mut problems, name, weight as f64);
-        }
-        if self.w_mask + self.w_bbox + self.w_large + self.w_huge <= 0.0 {
-            problems.push(ParamProblem::new(
-                "w_bbox",
-                "at least one of w_mask, w_bbox, w_large, w_huge must be positive",
-            ));
-        }
-        if !self.template.contains("{}") {
-            problems.push(ParamProblem::new(
-                "template",
-                "the template needs a {} for the class name",
-            ));
-        }
+        check_batch(&mut problems, self.batch.batch_size);
+        self.crops.check(&mut problems);
+        self.prompts.check(&mut problems);
         problems
     }
 }
 
-impl ContextClipParams {
-    pub fn context(&self) -> ContextParams {
-        ContextParams {
-            scale_large: self.scale_large,
-            scale_huge: self.scale_huge,
-            scale_sur: self.scale_sur,
-            w_mask: self.w_mask,
-            w_bbox: self.w_bbox,
-            w_large: self.w_large,
-            w_huge: self.w_huge,
-            w_sur: self.w_sur,
-        }
-    }
-}
-
-#[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
+/// Params of `crop_embedder/mask_clip`.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, ParamDocs)]
+#[serde(default)]
 pub struct MaskClipParams {
-    pub model: String,
-    pub batch_size: usize,
-    pub intra_op_threads: usize,
-    pub execution_provider: ExecutionProvider,
-    pub classes: String,
-    pub template: String,
-}
-
-impl Default for MaskClipParams {
-    fn default() -> Self {
-        Self {
-            model: String::new(),
-            batch_size: 32,
-            intra_op_threads: 1,
-            execution_provider: ExecutionProvider::Cpu,
-            classes: String::new(),
-            template: DEFAULT_TEMPLATE.to_string(),
-        }
-    }
+    #[serde(flatten)]
+    pub session: SessionParams,
+    #[serde(flatten)]
+    pub batch: CropBatch,
+    #[serde(flatten)]
+    pub prompts: ClassPrompts,
 }
 
 impl Params for MaskClipParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[
-        ("model", MODEL_DOC),
-        ("batch_size", BATCH_DOC),
-        ("intra_op_threads", THREADS_DOC),
-        ("execution_provider", PROVIDER_DOC),
-        ("classes", CLASSES_DOC),
-        ("template", TEMPLATE_DOC),
-    ];
-
     fn check(&self) -> Vec<ParamProblem> {
         let mut problems = Vec::new();
-        check_batch(&mut problems, self.batch_size);
-        if !self.template.contains("{}") {
-            problems.push(ParamProblem::new(
-                "template",
-                "the template needs a {} for the class name",
-            ));
-        }
+        check_batch(&mut problems, self.batch.batch_size);
+        self.prompts.check(&mut problems);
         problems
     }
 }
@@ -208,30 +90,24 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
     vec![
         ports(OperatorDescriptor::new::<ContextClipParams, _>(
             "crop_embedder/context_clip",
-            "Context-aware CLIP embedding of each segment's mask: five crops (mask, bbox, large, huge, sur), weighted sum, sur subtracted; w_s from a class list",
+            "Context-aware CLIP embedding of each segment's mask: five crops (mask, bbox, large, huge, sur), weighted sum, sur subtracted; w_s from a class list; needs a model folder with clip_image and clip_text networks",
             |params, context| {
                 let settings = EmbedderSettings {
-                    model: params.model.clone(),
-                    batch_size: params.batch_size,
-                    intra_op_threads: params.intra_op_threads,
-                    execution_provider: params.execution_provider,
-                    classes: params.classes.clone(),
-                    template: params.template.clone(),
+                    session: params.session,
+                    batch_size: params.batch.batch_size,
+                    prompts: params.prompts,
                 };
-                build(settings, CropSet::Context(params.context()), context)
+                build(settings, CropSet::Context(params.crops), context)
             },
         )),
         ports(OperatorDescriptor::new::<MaskClipParams, _>(
             "crop_embedder/mask_clip",
-            "OvSeg-style ablation: CLIP embedding of each segment's masked tight crop alone; w_s from a class list",
+            "OvSeg-style ablation: CLIP embedding of each segment's masked tight crop alone; w_s from a class list; needs a model folder with clip_image and clip_text networks",
             |params, context| {
                 let settings = EmbedderSettings {
-                    model: params.model,
-                    batch_size: params.batch_size,
-                    intra_op_threads: params.intra_op_threads,
-                    execution_provider: params.execution_provider,
-                    classes: params.classes,
-                    template: params.template,
+                    session: params.session,
+                    batch_size: params.batch.batch_size,
+                    prompts: params.prompts,
                 };
                 build(settings, CropSet::MaskOnly, context)
             },
@@ -241,22 +117,21 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
 
 /// What both embedder kinds share.
 pub struct EmbedderSettings {
-    pub model: String,
+    pub session: SessionParams,
     pub batch_size: usize,
-    pub intra_op_threads: usize,
-    pub execution_provider: ExecutionProvider,
-    pub classes: String,
-    pub template: String,
+    pub prompts: ClassPrompts,
 }
 
 fn build(
     settings: EmbedderSettings,
     crop_set: CropSet,
-    _context: &BuildContext,
+    context: &BuildContext,
 ) -> Result<NodeInstance, OperatorError> {
-    Ok(NodeInstance::Operator(Box::new(SegmentEmbedder::open(
-        settings, crop_set,
-    )?)))
+    let segments = context.output(SEGMENTS)?;
+    Ok(NodeInstance::Operator(Box::new(SegmentEmbedderNode {
+        embedder: SegmentEmbedder::open(settings, crop_set)?,
+        segments,
+    })))
 }
 
 /// The embedder behind both kinds: its sessions are opened once, when the node is built.
@@ -267,11 +142,11 @@ pub struct SegmentEmbedder {
 
 impl SegmentEmbedder {
     pub fn open(settings: EmbedderSettings, crop_set: CropSet) -> Result<Self, crate::ModelError> {
-        let manifest = load_model(&settings.model, &[Task::ClipImage, Task::ClipText])?;
-        let config = session_config(settings.intra_op_threads, settings.execution_provider);
+        let manifest = load_model(&settings.session.model, &[Task::ClipImage, Task::ClipText])?;
+        let config = settings.session.config();
         let encoder = ClipImageEncoder::open(&manifest, &config, settings.batch_size)?;
         let mut text = ClipTextEncoder::open(&manifest, &config, settings.batch_size)?;
-        let classes = ClassTexts::embed(&mut text, &settings.classes, &settings.template)?;
+        let classes = ClassTexts::embed(&mut text, &settings.prompts)?;
         Ok(Self {
             embedder: ContextEmbedder { encoder, crop_set },
             classes,
@@ -299,15 +174,21 @@ impl SegmentEmbedder {
     }
 }
 
-impl Operator for SegmentEmbedder {
+/// The node: the embedder and the handle of its output.
+struct SegmentEmbedderNode {
+    embedder: SegmentEmbedder,
+    segments: Output<Segments3D>,
+}
+
+impl Operator for SegmentEmbedderNode {
     fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
         let framed = FRAMED.get(input)?;
-        let segments = self.embed(&framed).map_err(|error| {
+        let segments = self.embedder.embed(&framed).map_err(|error| {
             OperatorError::invalid(format!(
                 "frame {} ({}): {error}",
                 framed.frame.index, framed.frame.source
             ))
         })?;
-        SEGMENTS.send(outputs, input.seq, segments)
+        self.segments.send(outputs, input.seq, segments)
     }
 }

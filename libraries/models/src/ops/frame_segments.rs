@@ -3,22 +3,21 @@
 //! two-input replica would get a frame without its segments.
 
 use core3d_api::FramedSegments;
+use core3d_api::ParamDocs;
 use core3d_api::{
     Frame, Input, NodeInstance, Operator, OperatorDescriptor, OperatorError, Outputs, Params,
     Segments3D,
 };
-use core3d_api::{InPort, OutPort};
+use core3d_api::{InPort, OutPort, Output};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize, ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 pub struct PairParams {}
 
-impl Params for PairParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[];
-}
+impl Params for PairParams {}
 
 const FRAMES: InPort<Frame> = InPort::new("frames");
 const SEGMENTS: InPort<Segments3D> = InPort::new("segments");
@@ -36,17 +35,23 @@ pub fn descriptor() -> OperatorDescriptor {
     OperatorDescriptor::new::<PairParams, _>(
         "pair/frame_segments",
         "Joins each frame with the segments cut from it (by stream position), for the crop embedders",
-        |_, _| Ok(NodeInstance::Operator(Box::new(FramePairer::default()))),
+        |_, context| {
+            Ok(NodeInstance::Operator(Box::new(FramePairer {
+                frames: BTreeMap::new(),
+                segments: BTreeMap::new(),
+                framed: context.output(FRAMED)?,
+            })))
+        },
     )
     .input(FRAMES.spec("the RGB-D frames"))
     .input(SEGMENTS.spec("the back-projector's segments of those frames"))
     .output(FRAMED.spec("each frame's segments with the frame"))
 }
 
-#[derive(Default)]
 struct FramePairer {
     frames: BTreeMap<u64, Arc<Frame>>,
     segments: BTreeMap<u64, Arc<Segments3D>>,
+    framed: Output<FramedSegments>,
 }
 
 impl Operator for FramePairer {
@@ -74,7 +79,8 @@ impl Operator for FramePairer {
             }
             // Frames the mask generator skipped never get segments; drop those older.
             self.frames.retain(|&kept, _| kept > seq);
-            FRAMED.send(outputs, seq, FramedSegments { frame, segments })?;
+            self.framed
+                .send(outputs, seq, FramedSegments { frame, segments })?;
         }
         Ok(())
     }

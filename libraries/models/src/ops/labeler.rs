@@ -2,65 +2,49 @@
 //! embedding is most similar (cosine) to the object's embedding; its score is that
 //! similarity, with the top-k kept.
 
-use super::{check_batch, load_model, session_config, ClassTexts};
+use super::{check_batch, load_model, ClassTexts};
+use crate::classes::ClassPrompts;
 use crate::clip::ClipTextEncoder;
 use crate::manifest::Task;
-use crate::ops::embedder::DEFAULT_TEMPLATE;
-use crate::session::ExecutionProvider;
+use crate::session::SessionParams;
 use core3d_api::{
     require_at_least_one, Input, NodeInstance, ObjectMap, Operator, OperatorDescriptor,
-    OperatorError, Outputs, ParamProblem, Params,
+    OperatorError, Outputs, ParamDocs, ParamProblem, Params,
 };
-use core3d_api::{InPort, OutPort};
+use core3d_api::{InPort, OutPort, Output};
 use serde::{Deserialize, Serialize};
 
-#[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
+/// Params of `labeler/clip`.
+#[derive(Clone, Debug, Serialize, Deserialize, ParamDocs)]
+#[serde(default)]
 pub struct ClipLabelerParams {
-    pub model: String,
-    pub classes: String,
-    pub template: String,
+    #[serde(flatten)]
+    pub session: SessionParams,
+    #[serde(flatten)]
+    pub prompts: ClassPrompts,
+    /// labels kept per object, best first
     pub top_k: usize,
+    /// prompts per onnxruntime run
     pub batch_size: usize,
-    pub intra_op_threads: usize,
-    pub execution_provider: ExecutionProvider,
 }
 
 impl Default for ClipLabelerParams {
     fn default() -> Self {
         Self {
-            model: String::new(),
-            classes: String::new(),
-            template: DEFAULT_TEMPLATE.to_string(),
+            session: SessionParams::default(),
+            prompts: ClassPrompts::default(),
             top_k: 5,
-            batch_size: 32,
-            intra_op_threads: 1,
-            execution_provider: ExecutionProvider::Cpu,
+            batch_size: super::DEFAULT_BATCH,
         }
     }
 }
 
 impl Params for ClipLabelerParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[
-        ("model", "model folder with a clip_text network (a path, or a name under CORE3D_MODELS; empty: the one CLIP folder under CORE3D_MODELS)"),
-        ("classes", "class list file, one name per line (empty: the shipped ScanNet200 list); a per-scene list goes here"),
-        ("template", "prompt template for each class"),
-        ("top_k", "labels kept per object, best first"),
-        ("batch_size", "prompts per onnxruntime run"),
-        ("intra_op_threads", "onnxruntime intra-op threads (0: onnxruntime's default)"),
-        ("execution_provider", "cpu, or cuda with an onnxruntime library built for it"),
-    ];
-
     fn check(&self) -> Vec<ParamProblem> {
         let mut problems = Vec::new();
         check_batch(&mut problems, self.batch_size);
         require_at_least_one(&mut problems, "top_k", self.top_k as u64);
-        if !self.template.contains("{}") {
-            problems.push(ParamProblem::new(
-                "template",
-                "the template needs a {} for the class name",
-            ));
-        }
+        self.prompts.check(&mut problems);
         problems
     }
 }
@@ -68,10 +52,11 @@ impl Params for ClipLabelerParams {
 pub fn descriptor() -> OperatorDescriptor {
     OperatorDescriptor::new::<ClipLabelerParams, _>(
         "labeler/clip",
-        "Zero-shot labels: each object's label is the class whose CLIP text embedding is closest (cosine) to its embedding, with score and top-k",
-        |params, _| {
+        "Zero-shot labels: each object's label is the class whose CLIP text embedding is closest (cosine) to its embedding, with score and top-k; needs a model folder with a clip_text network",
+        |params, context| {
+            let map = context.output(MAP_OUT)?;
             let labeler = ClipLabeler::open(&params)?;
-            Ok(NodeInstance::Operator(Box::new(labeler)))
+            Ok(NodeInstance::Operator(Box::new(ClipLabelerNode { labeler, map })))
         },
     )
     .input(MAP_IN.spec("an object map with embeddings"))
@@ -89,10 +74,10 @@ pub struct ClipLabeler {
 
 impl ClipLabeler {
     pub fn open(params: &ClipLabelerParams) -> Result<Self, crate::ModelError> {
-        let manifest = load_model(&params.model, &[Task::ClipText])?;
-        let config = session_config(params.intra_op_threads, params.execution_provider);
-        let mut text = ClipTextEncoder::open(&manifest, &config, params.batch_size)?;
-        let classes = ClassTexts::embed(&mut text, &params.classes, &params.template)?;
+        let manifest = load_model(&params.session.model, &[Task::ClipText])?;
+        let mut text =
+            ClipTextEncoder::open(&manifest, &params.session.config(), params.batch_size)?;
+        let classes = ClassTexts::embed(&mut text, &params.prompts)?;
         Ok(Self {
             classes,
             top_k: params.top_k,
@@ -132,14 +117,20 @@ impl ClipLabeler {
     }
 }
 
-impl Operator for ClipLabeler {
+/// The node: the labeler and the handle of its output.
+struct ClipLabelerNode {
+    labeler: ClipLabeler,
+    map: Output<ObjectMap>,
+}
+
+impl Operator for ClipLabelerNode {
     fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
         let mut map = (*MAP_IN.get(input)?).clone();
-        let unembedded = self.label(&mut map)?;
+        let unembedded = self.labeler.label(&mut map)?;
         if unembedded > 0 {
             tracing::warn!("{unembedded} objects have no embedding and stay unlabelled: put a crop embedder before the merger");
         }
-        MAP_OUT.send(outputs, input.seq, map)
+        self.map.send(outputs, input.seq, map)
     }
 }
 

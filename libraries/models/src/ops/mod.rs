@@ -4,12 +4,11 @@ pub mod embedder;
 pub mod frame_segments;
 pub mod labeler;
 
-use crate::classes::{load_classes, prompt};
+use crate::classes::{load_classes, prompt, ClassPrompts};
 use crate::clip::{cosine, ClipTextEncoder};
 use crate::error::ModelError;
 use crate::folder::resolve_model_folder;
 use crate::manifest::{Manifest, Task};
-use crate::session::{ExecutionProvider, SessionConfig};
 use core3d_api::{require_at_least_one, OperatorDescriptor, ParamProblem};
 
 pub fn descriptors() -> Vec<OperatorDescriptor> {
@@ -19,20 +18,13 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
     all
 }
 
+/// Inputs per onnxruntime run of the CLIP kinds unless a node sets its own.
+pub(crate) const DEFAULT_BATCH: usize = 32;
+
 /// Loads the manifest of the folder a node's `model` param names (or `CORE3D_MODELS` finds).
 pub(crate) fn load_model(model: &str, tasks: &[Task]) -> Result<Manifest, ModelError> {
     let folder = resolve_model_folder("model", model, tasks)?;
     Manifest::load(&folder)
-}
-
-pub(crate) fn session_config(
-    intra_op_threads: usize,
-    execution_provider: ExecutionProvider,
-) -> SessionConfig {
-    SessionConfig {
-        intra_op_threads,
-        execution_provider,
-    }
 }
 
 pub(crate) fn check_batch(problems: &mut Vec<ParamProblem>, batch_size: usize) {
@@ -48,12 +40,14 @@ pub struct ClassTexts {
 impl ClassTexts {
     pub fn embed(
         encoder: &mut ClipTextEncoder,
-        classes_file: &str,
-        template: &str,
+        prompts: &ClassPrompts,
     ) -> Result<Self, ModelError> {
-        let names = load_classes(classes_file)?;
-        let prompts: Vec<String> = names.iter().map(|name| prompt(template, name)).collect();
-        let embeddings = encoder.embed(&prompts)?;
+        let names = load_classes(&prompts.classes)?;
+        let texts: Vec<String> = names
+            .iter()
+            .map(|name| prompt(&prompts.template, name))
+            .collect();
+        let embeddings = encoder.embed(&texts)?;
         Ok(Self { names, embeddings })
     }
 

@@ -8,6 +8,7 @@ use core3d_api::{
     NodeInstance, OperatorDescriptor, OutputSink, Outputs,
 };
 use core3d_models::sam::{open_granularity, open_sam, SamParams, SemanticSamParams};
+use core3d_models::SessionParams;
 use core3d_operators::mask_generator::automatic::{ProgressiveSettings, SamAmgSettings};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -71,13 +72,15 @@ fn grey_frame(width: u32, height: u32) -> Frame {
 #[test]
 fn sam_masks_are_the_hand_computed_set() {
     let params = SamParams {
-        model: folder("sam-analytic"),
+        session: SessionParams {
+            model: folder("sam-analytic"),
+            ..SamParams::default().session
+        },
         generator: SamAmgSettings {
             points_per_side: 4,
             points_per_batch: 6,
             ..SamAmgSettings::default()
         },
-        ..SamParams::default()
     };
     let mut pair = open_sam(&params).expect("open the analytic SAM pair");
     let frame = grey_frame(32, 32);
@@ -112,14 +115,16 @@ fn sam_masks_are_the_hand_computed_set() {
 
 fn progressive(model: &str, certainty: f32, taus: [f64; 3]) -> Vec<[u32; 5]> {
     let params = SemanticSamParams {
-        model: folder(model),
+        session: SessionParams {
+            model: folder(model),
+            ..SemanticSamParams::default().session
+        },
         generator: ProgressiveSettings {
             points_per_side: 4,
             certainty_threshold: certainty,
             overlap_thresholds: taus.to_vec(),
             ..ProgressiveSettings::default()
         },
-        ..SemanticSamParams::default()
     };
     let mut pair = open_granularity(&params).expect("open the analytic pair");
     let levels = pair.level_channels().to_vec();
@@ -188,12 +193,7 @@ fn descriptor(kind: &str) -> OperatorDescriptor {
 fn run_node(kind: &str, params: serde_json::Value, frame: Frame) -> Result<MaskSet, String> {
     let descriptor = descriptor(kind);
     let params = params.as_object().cloned().unwrap_or_default();
-    let context = BuildContext {
-        node_id: "masks".into(),
-        out_dir: std::env::temp_dir(),
-        replica: 0,
-        replicas: 1,
-    };
+    let context = BuildContext::new("masks", std::env::temp_dir(), 0, 1);
     let instance = descriptor
         .build(&params, &context)
         .map_err(|e| e.to_string())?;

@@ -138,7 +138,7 @@ fn advertisement(channels: &[&Channel]) -> String {
                 "topic": c.topic,
                 "encoding": "protobuf",
                 "schemaName": c.schema.name,
-                "schema": engine.encode(c.schema.descriptor_set),
+                "schema": engine.encode(c.schema.descriptor_set()),
                 "schemaEncoding": "protobuf",
             })
         })

@@ -124,7 +124,7 @@ fn a_foxglove_viewer_is_advertised_the_channels_and_gets_what_it_subscribes_to()
     let schema = base64::engine::general_purpose::STANDARD
         .decode(channel["schema"].as_str().unwrap())
         .unwrap();
-    assert_eq!(schema, POINT_CLOUD.descriptor_set);
+    assert_eq!(schema, &POINT_CLOUD.descriptor_set()[..]);
 
     // A channel planned later is advertised on its own.
     server.plan("/objects", SCENE_UPDATE);

@@ -2,6 +2,10 @@
 //! is 0x01 for little-endian, 0x00 for big-endian), then fields each aligned to its own size,
 //! counted from the end of the header. Strings are a u32 length including the NUL, then bytes;
 //! sequences a u32 count, then elements.
+//!
+//! Written here rather than with the `cdr` crate: it checks every declared length against the
+//! message before allocating (the crate allocates first), borrows from the message, and needs
+//! no serde struct per message type; `tools/handwritten-bench` measures both.
 
 pub struct CdrReader<'a> {
     body: &'a [u8],

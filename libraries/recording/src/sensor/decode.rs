@@ -4,7 +4,7 @@
 //! (protobuf), into the few plain types the frame assembler needs.
 
 use super::cdr::{CdrError, CdrReader};
-use crate::protobuf::{read_fields, ProtoValue};
+use prost::Message as _;
 
 /// An image as recorded: still encoded (raw pixels in `encoding`, or a compressed file).
 #[derive(Clone, Debug, PartialEq)]
@@ -105,7 +105,8 @@ pub fn decode(schema: &str, encoding: &str, data: &[u8]) -> Result<Option<Sensor
         ("foxglove.CompressedImage", "protobuf") => proto(foxglove_compressed_image(data)),
         ("foxglove.CameraCalibration", "protobuf") => proto(foxglove_calibration(data)),
         ("foxglove.FrameTransform", "protobuf") => {
-            proto(foxglove_transform(data).map(|t| SensorMessage::Transforms(vec![t])))
+            let transform = foxglove::messages::FrameTransform::decode(data).ok();
+            proto(transform.map(|t| SensorMessage::Transforms(vec![foxglove_transform(t)])))
         }
         ("foxglove.FrameTransforms", "protobuf") => proto(foxglove_transforms(data)),
         _ => Ok(None),
@@ -206,137 +207,210 @@ fn ros_pose_stamped(data: &[u8]) -> Result<SensorMessage, CdrError> {
     }]))
 }
 
-fn proto_time(value: &ProtoValue<'_>) -> u64 {
-    let mut ns = 0u64;
-    for (field, v) in read_fields(value.as_bytes()).unwrap_or_default() {
-        match field {
-            1 => ns += v.as_u64().saturating_mul(1_000_000_000),
-            2 => ns += v.as_u64(),
-            _ => {}
-        }
-    }
-    ns
-}
-
-fn proto_string(value: &ProtoValue<'_>) -> String {
-    String::from_utf8_lossy(value.as_bytes()).into_owned()
+fn stamp_ns(timestamp: Option<foxglove::messages::Timestamp>) -> u64 {
+    timestamp.map_or(0, |t| {
+        u64::from(t.sec()) * 1_000_000_000 + u64::from(t.nsec())
+    })
 }
 
 fn foxglove_raw_image(data: &[u8]) -> Option<SensorMessage> {
-    let (mut stamp_ns, mut frame_id) = (0, String::new());
-    let (mut width, mut height, mut step) = (0, 0, 0);
-    let (mut encoding, mut pixels) = (String::new(), Vec::new());
-    for (field, value) in read_fields(data)? {
-        match field {
-            1 => stamp_ns = proto_time(&value),
-            2 => width = value.as_u64() as u32,
-            3 => height = value.as_u64() as u32,
-            4 => encoding = proto_string(&value),
-            5 => step = value.as_u64() as u32,
-            6 => pixels = value.as_bytes().to_vec(),
-            7 => frame_id = proto_string(&value),
-            _ => {}
-        }
-    }
+    let image = foxglove::messages::RawImage::decode(data).ok()?;
     Some(SensorMessage::Image(ImageMessage {
-        stamp_ns,
-        frame_id,
+        stamp_ns: stamp_ns(image.timestamp),
+        frame_id: image.frame_id,
         pixels: ImagePixels::Raw {
-            width,
-            height,
-            encoding,
-            step,
+            width: image.width,
+            height: image.height,
+            encoding: image.encoding,
+            step: image.step,
             big_endian: false,
-            data: pixels,
+            data: image.data.to_vec(),
         },
     }))
 }
 
 fn foxglove_compressed_image(data: &[u8]) -> Option<SensorMessage> {
-    let (mut stamp_ns, mut frame_id, mut format, mut bytes) =
-        (0, String::new(), String::new(), Vec::new());
-    for (field, value) in read_fields(data)? {
-        match field {
-            1 => stamp_ns = proto_time(&value),
-            2 => bytes = value.as_bytes().to_vec(),
-            3 => format = proto_string(&value),
-            4 => frame_id = proto_string(&value),
-            _ => {}
-        }
-    }
+    let image = foxglove::messages::CompressedImage::decode(data).ok()?;
     Some(SensorMessage::Image(ImageMessage {
-        stamp_ns,
-        frame_id,
+        stamp_ns: stamp_ns(image.timestamp),
+        frame_id: image.frame_id,
         pixels: ImagePixels::Compressed {
-            format,
-            data: bytes,
+            format: image.format,
+            data: image.data.to_vec(),
         },
     }))
 }
 
 fn foxglove_calibration(data: &[u8]) -> Option<SensorMessage> {
-    let (mut width, mut height, mut k) = (0, 0, [0.0; 9]);
-    for (field, value) in read_fields(data)? {
-        match field {
-            2 => width = value.as_u64() as u32,
-            3 => height = value.as_u64() as u32,
-            6 => {
-                let values = value.as_doubles();
-                if values.len() != 9 {
-                    return None;
-                }
-                k.copy_from_slice(&values);
-            }
-            _ => {}
-        }
-    }
+    let calibration = foxglove::messages::CameraCalibration::decode(data).ok()?;
+    // No K at all is all zeros, which the frame assembler refuses by name; a K of another
+    // length than 9 is not a camera matrix.
+    let k: [f64; 9] = match calibration.k.len() {
+        0 => [0.0; 9],
+        _ => calibration.k.try_into().ok()?,
+    };
     Some(SensorMessage::CameraInfo(CameraInfoMessage {
-        width,
-        height,
+        width: calibration.width,
+        height: calibration.height,
         k,
     }))
 }
 
-fn proto_doubles<const N: usize>(value: &ProtoValue<'_>) -> [f64; N] {
-    let mut out = [0.0; N];
-    for (field, v) in read_fields(value.as_bytes()).unwrap_or_default() {
-        if let Some(slot) = (field as usize).checked_sub(1).and_then(|i| out.get_mut(i)) {
-            *slot = v.as_f64();
-        }
+fn foxglove_transform(transform: foxglove::messages::FrameTransform) -> TransformMessage {
+    let translation = transform.translation.unwrap_or_default();
+    // An absent rotation message is the identity; a present one lists its own fields.
+    let rotation = transform
+        .rotation
+        .map_or([0.0, 0.0, 0.0, 1.0], |q| [q.x, q.y, q.z, q.w]);
+    TransformMessage {
+        stamp_ns: stamp_ns(transform.timestamp),
+        parent: transform.parent_frame_id,
+        child: transform.child_frame_id,
+        translation: [translation.x, translation.y, translation.z],
+        rotation,
     }
-    out
-}
-
-fn foxglove_transform(data: &[u8]) -> Option<TransformMessage> {
-    let mut transform = TransformMessage {
-        stamp_ns: 0,
-        parent: String::new(),
-        child: String::new(),
-        translation: [0.0; 3],
-        // An absent rotation message is the identity; a present one lists its own fields.
-        rotation: [0.0, 0.0, 0.0, 1.0],
-    };
-    for (field, value) in read_fields(data)? {
-        match field {
-            1 => transform.stamp_ns = proto_time(&value),
-            2 => transform.parent = proto_string(&value),
-            3 => transform.child = proto_string(&value),
-            4 => transform.translation = proto_doubles::<3>(&value),
-            5 => transform.rotation = proto_doubles::<4>(&value),
-            _ => {}
-        }
-    }
-    Some(transform)
 }
 
 fn foxglove_transforms(data: &[u8]) -> Option<SensorMessage> {
-    let mut transforms = Vec::new();
-    for (field, value) in read_fields(data)? {
-        if field == 1 {
-            transforms.push(foxglove_transform(value.as_bytes())?);
+    let transforms = foxglove::messages::FrameTransforms::decode(data).ok()?;
+    Some(SensorMessage::Transforms(
+        transforms
+            .transforms
+            .into_iter()
+            .map(foxglove_transform)
+            .collect(),
+    ))
+}
+
+#[cfg(test)]
+mod foxglove_tests {
+    use super::*;
+    use foxglove::messages::{
+        CameraCalibration, FrameTransform, FrameTransforms, Quaternion, RawImage, Timestamp,
+        Vector3,
+    };
+    use prost::Message;
+
+    fn transform(parent: &str, rotation: Option<Quaternion>) -> FrameTransform {
+        FrameTransform {
+            timestamp: Some(Timestamp::new(2, 5)),
+            parent_frame_id: parent.into(),
+            child_frame_id: "camera".into(),
+            translation: Some(Vector3 {
+                x: 1.0,
+                y: 2.0,
+                z: 3.0,
+            }),
+            rotation,
         }
     }
-    Some(SensorMessage::Transforms(transforms))
+
+    #[test]
+    fn a_raw_image_keeps_its_time_frame_and_pixels() {
+        let image = RawImage {
+            timestamp: Some(Timestamp::new(1, 500)),
+            frame_id: "cam".into(),
+            width: 2,
+            height: 1,
+            encoding: "rgb8".into(),
+            step: 6,
+            data: vec![1, 2, 3, 4, 5, 6].into(),
+        };
+        let decoded = decode("foxglove.RawImage", "protobuf", &image.encode_to_vec()).unwrap();
+        let Some(SensorMessage::Image(message)) = decoded else {
+            panic!("{decoded:?}")
+        };
+        assert_eq!(
+            (message.stamp_ns, message.frame_id.as_str()),
+            (1_000_000_500, "cam")
+        );
+        assert!(matches!(
+            message.pixels,
+            ImagePixels::Raw { width: 2, height: 1, step: 6, ref data, .. } if data == &[1, 2, 3, 4, 5, 6]
+        ));
+    }
+
+    #[test]
+    fn a_missing_rotation_is_the_identity_and_a_missing_translation_is_zero() {
+        let mut bare = transform("world", None);
+        bare.translation = None;
+        let decoded = decode("foxglove.FrameTransform", "protobuf", &bare.encode_to_vec());
+        let Ok(Some(SensorMessage::Transforms(transforms))) = decoded else {
+            panic!("{decoded:?}")
+        };
+        assert_eq!(transforms[0].rotation, [0.0, 0.0, 0.0, 1.0]);
+        assert_eq!(transforms[0].translation, [0.0; 3]);
+        assert_eq!(transforms[0].stamp_ns, 2_000_000_005);
+    }
+
+    #[test]
+    fn several_transforms_come_out_in_order() {
+        let quarter = Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: std::f64::consts::FRAC_1_SQRT_2,
+            w: std::f64::consts::FRAC_1_SQRT_2,
+        };
+        let message = FrameTransforms {
+            transforms: vec![transform("world", Some(quarter)), transform("odom", None)],
+        };
+        let decoded = decode(
+            "foxglove.FrameTransforms",
+            "protobuf",
+            &message.encode_to_vec(),
+        );
+        let Ok(Some(SensorMessage::Transforms(transforms))) = decoded else {
+            panic!("{decoded:?}")
+        };
+        let parents: Vec<&str> = transforms.iter().map(|t| t.parent.as_str()).collect();
+        assert_eq!(parents, ["world", "odom"]);
+        assert_eq!(transforms[0].rotation[2], std::f64::consts::FRAC_1_SQRT_2);
+        assert_eq!(transforms[0].translation, [1.0, 2.0, 3.0]);
+    }
+
+    #[test]
+    fn a_calibration_needs_nine_values_of_k_or_none() {
+        let calibration = |k: Vec<f64>| CameraCalibration {
+            width: 640,
+            height: 480,
+            k,
+            ..CameraCalibration::default()
+        };
+        let nine = calibration(vec![500.0, 0.0, 320.0, 0.0, 500.0, 240.0, 0.0, 0.0, 1.0]);
+        let decoded = decode(
+            "foxglove.CameraCalibration",
+            "protobuf",
+            &nine.encode_to_vec(),
+        );
+        assert!(matches!(
+            decoded,
+            Ok(Some(SensorMessage::CameraInfo(CameraInfoMessage { width: 640, k, .. }))) if k[2] == 320.0
+        ));
+        let eight = calibration(vec![1.0; 8]).encode_to_vec();
+        let error = decode("foxglove.CameraCalibration", "protobuf", &eight).unwrap_err();
+        assert!(error.contains("malformed protobuf"), "{error}");
+        // No K: zeros, refused later by the frame assembler with a message naming the topic.
+        let none = calibration(Vec::new()).encode_to_vec();
+        let decoded = decode("foxglove.CameraCalibration", "protobuf", &none);
+        assert!(matches!(
+            decoded,
+            Ok(Some(SensorMessage::CameraInfo(CameraInfoMessage { k, .. }))) if k == [0.0; 9]
+        ));
+    }
+
+    #[test]
+    fn bytes_that_are_not_the_message_are_an_error() {
+        for schema in [
+            "foxglove.RawImage",
+            "foxglove.CompressedImage",
+            "foxglove.CameraCalibration",
+            "foxglove.FrameTransform",
+            "foxglove.FrameTransforms",
+        ] {
+            let error = decode(schema, "protobuf", &[0xFF, 0xFF, 0xFF]).unwrap_err();
+            assert!(error.contains("malformed protobuf"), "{schema}: {error}");
+        }
+    }
 }
 
 #[cfg(test)]

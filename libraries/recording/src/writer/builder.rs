@@ -177,8 +177,25 @@ impl ChunkBuilder {
         if let Some(&id) = self.channels.get(topic) {
             return Ok(id);
         }
-        let schema = self.schema(schema.name, "protobuf", schema.descriptor_set)?;
+        let schema = self.schema(schema.name, "protobuf", &schema.descriptor_set())?;
         self.channel(topic, schema, "protobuf", &[])
+    }
+
+    /// A channel exactly as another recording declared it: `schema` is (name, encoding, data).
+    /// The writer benchmark copies recordings with it.
+    pub fn copied_channel(
+        &mut self,
+        topic: &str,
+        schema: (&str, &str, &[u8]),
+        message_encoding: &str,
+        metadata: &[(&str, &str)],
+    ) -> Result<u16, TooMany> {
+        if let Some(&id) = self.channels.get(topic) {
+            return Ok(id);
+        }
+        let (name, encoding, data) = schema;
+        let schema = self.schema(name, encoding, data)?;
+        self.channel(topic, schema, message_encoding, metadata)
     }
 
     /// Appends a message whose data `write_data` appends to the chunk's records (an envelope

@@ -8,12 +8,13 @@
 //! writes the summary (schemas, channels, chunk indexes, statistics). A file cut short by a
 //! crash holds every chunk written before (`core3d mcap info` and the replay read those).
 //!
-//! The records are laid out by [`crate::mcap_records`]. The mcap crate's writer is not used:
-//! it takes each message as a finished byte slice and streams it into zstd's multi-threaded
-//! compressor, which copies every byte again; on a machine whose cores the graph keeps busy,
-//! those copies were a fifth of the recorder's CPU time (`core3d bench record`, profiled).
+//! The records are laid out by [`crate::mcap_records`]. [`compare`] writes the same messages
+//! with this writer and with the mcap crate's `Writer` for `core3d bench writers`; what that
+//! measurement says about keeping this writer is in ARCHITECTURE.md ("Written here rather than
+//! taken from a crate").
 
 mod builder;
+pub mod compare;
 mod file;
 
 pub use builder::{ChunkBuilder, FullChunk, TooMany};

@@ -3,18 +3,16 @@
 use super::*;
 use crate::graph::{parse_graph, validate};
 use crate::registry::Registry;
-use core3d_api::{Frame, MaskSet, OperatorError, Params, PortSpec, Segments3D};
+use core3d_api::{Frame, MaskSet, OperatorError, ParamDocs, Params, PortSpec, Segments3D};
 use serde::{Deserialize, Serialize};
 use std::convert::Infallible;
 use std::path::Path;
 
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize, ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 struct NoParams {}
 
-impl Params for NoParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[];
-}
+impl Params for NoParams {}
 
 fn kind(name: &str) -> OperatorDescriptor {
     OperatorDescriptor::new::<NoParams, _>(name, "a test kind", |_, _| {

@@ -2,21 +2,22 @@
 
 use super::*;
 use crate::graph::parse_graph;
-use core3d_api::{Frame, MaskSet, ObjectMap, OperatorError, Params, PortSpec, Segments3D};
+use core3d_api::{
+    Frame, MaskSet, ObjectMap, OperatorError, ParamDocs, Params, PortSpec, Segments3D,
+};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize, ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 pub(crate) struct NoParams {}
 
-impl Params for NoParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[];
-}
+impl Params for NoParams {}
 
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize, Deserialize, ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 pub(crate) struct CameraParams {
+    /// frames per second
     fps: u32,
 }
 
@@ -26,9 +27,7 @@ impl Default for CameraParams {
     }
 }
 
-impl Params for CameraParams {
-    const DOCS: &'static [(&'static str, &'static str)] = &[("fps", "frames per second")];
-}
+impl Params for CameraParams {}
 
 fn not_built<P: Params>(
     _: P,
