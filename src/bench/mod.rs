@@ -5,10 +5,7 @@
 //!   each frame at every hop (what hand-off by reference avoids).
 //! - `merger`: the merger on a synthetic scene with 1x and 10x as many objects; near-linear
 //!   cost means a ratio near 10.
-//! - `record`: the geometric graph with and without `--record` of every edge (`record.rs`),
-//!   and the writer comparison.
-//! - `writers` (`record.rs`, part of `record`): one recording's messages written again by
-//!   core3d's MCAP writer and by the mcap crate's.
+//! - `record`: the geometric graph with and without `--record` of every edge (`record.rs`).
 //! - `embed` (its own module, not part of `all`): the CLIP crop embedder on a ViT-B/32-shaped
 //!   encoder.
 //! - `backproject`: see `backproject.rs`.
@@ -50,7 +47,6 @@ pub fn run_named(which: &str, frames: u64) -> Result<String> {
         #[cfg(feature = "recording")]
         "record" => report.push_str(&record::record_overhead()?),
         #[cfg(feature = "recording")]
-        "writers" => report.push_str(&record::writers()?),
         #[cfg(feature = "models")]
         "embed" => report.push_str(&embed::embed()?),
         "backproject" => report.push_str(&backproject::run()?),
@@ -68,11 +64,11 @@ pub fn run_named(which: &str, frames: u64) -> Result<String> {
                 report.push_str(&record::record_overhead()?);
             }
         }
-        name if ["record", "writers", "embed", "masks", "zenoh"].contains(&name) => bail!(
+        name if ["record", "embed", "masks", "zenoh"].contains(&name) => bail!(
             "benchmark `{which}` needs a feature this core3d was built without (see `cargo build --features`)"
         ),
         other => bail!(
-            "unknown benchmark `{other}`; choose pipeline, merger, backproject, record, writers, embed, masks, zenoh or all"
+            "unknown benchmark `{other}`; choose pipeline, merger, backproject, record, embed, masks, zenoh or all"
         ),
     }
     Ok(report)

@@ -10,17 +10,13 @@
 //! Replica's 1200x680, where they weigh as in a real recording (core3d channels alone, with
 //! Foxglove, and with Foxglove and the map snapshots every 5 frames instead of the default 30).
 //! The recorded runs have the merger's snapshots on, as `--record` has, and each writes a new
-//! file. Between the two, the writer comparison: the bundled run's recording written again by
-//! core3d's writer and by the mcap crate's `Writer`, the reason the MCAP writer is core3d's own
-//! (ARCHITECTURE.md).
+//! file.
 
 use crate::cli::record::{enable_snapshots, Recording, DEFAULT_SNAPSHOT_EVERY};
 use crate::graph::{apply_input_path, parse_graph_file, validate, Graph, GraphSpec};
 use crate::runtime::{run, RunOptions};
 use crate::synth::{self, SynthOptions};
 use anyhow::{anyhow, Context, Result};
-use core3d_recording::writer::compare::{compare_writers, HeldMessages, WriterUnderTest};
-use core3d_recording::writer::ZSTD_LEVEL;
 use core3d_recording::{ChunkCompression, RecorderPriority, RecordingSummary};
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
@@ -204,17 +200,6 @@ pub fn record_overhead() -> Result<String> {
     result
 }
 
-/// The writer comparison alone (`core3d bench writers`).
-pub fn writers() -> Result<String> {
-    let spec = parse_graph_file(Path::new(GRAPH))
-        .with_context(|| format!("run the writer benchmark from the repository root ({GRAPH})"))?;
-    let scratch: PathBuf =
-        std::env::temp_dir().join(format!("core3d-bench-writers-{}", std::process::id()));
-    let result = writer_comparison(&spec, &scratch);
-    let _ = std::fs::remove_dir_all(&scratch);
-    result
-}
-
 fn measure_both(spec: &GraphSpec, scratch: &Path) -> Result<String> {
     let mut text = measure(
         &format!("{GRAPH} on its bundled frames"),
@@ -230,7 +215,6 @@ fn measure_both(spec: &GraphSpec, scratch: &Path) -> Result<String> {
         height: super::HEIGHT,
         ..Default::default()
     };
-    text.push_str(&writer_comparison(spec, &scratch.join("writers"))?);
     synth::generate(&synth, &options, |_, _| {})?;
     let mut long = spec.clone();
     let path = synth.to_string_lossy().into_owned();
@@ -246,69 +230,6 @@ fn measure_both(spec: &GraphSpec, scratch: &Path) -> Result<String> {
         LONG_REPEATS,
         &LONG_VARIANTS,
     )?);
-    Ok(text)
-}
-
-/// Repeats of each writer in the writer comparison.
-const WRITER_REPEATS: usize = 5;
-
-/// The writers compared on the same messages: core3d's, then the mcap crate's.
-/// The crate at core3d's zstd level first (the like-for-like rows), then at level 1.
-const WRITERS: [WriterUnderTest; 6] = [
-    WriterUnderTest::Core3d(ChunkCompression::Zstd),
-    WriterUnderTest::McapCrateZstd {
-        level: ZSTD_LEVEL,
-        threads: 0,
-    },
-    WriterUnderTest::McapCrateZstd {
-        level: ZSTD_LEVEL,
-        threads: 2,
-    },
-    WriterUnderTest::Core3d(ChunkCompression::Lz4),
-    WriterUnderTest::McapCrateLz4,
-    WriterUnderTest::McapCrateZstd {
-        level: 1,
-        threads: 2,
-    },
-];
-
-/// Records the bundled run once (all edges with Foxglove), then writes its messages again with
-/// core3d's writer and with the mcap crate's, alternately: the same messages, chunk size and
-/// machine, so the ratios are the writers' alone.
-fn writer_comparison(spec: &GraphSpec, scratch: &Path) -> Result<String> {
-    std::fs::create_dir_all(scratch)?;
-    let mut graph = validate(spec, &crate::builtin::registry())?;
-    enable_snapshots(&mut graph, None, DEFAULT_SNAPSHOT_EVERY);
-    let source = scratch.join("source.mcap");
-    timed_run(
-        &graph,
-        &scratch.join("out"),
-        Some((&source, &VARIANTS_TARGET[1])),
-    )?;
-    let held = HeldMessages::read(&source)?;
-    let _ = std::fs::remove_file(&source);
-    let timings = compare_writers(&held, &WRITERS, scratch, WRITER_REPEATS, process_cpu_time)?;
-    let mut text = String::new();
-    let _ = writeln!(
-        text,
-        "writers: the bundled run's recording ({} messages, {:.1} MB of message data) written again by each writer, median of {WRITER_REPEATS} alternating writes, {}",
-        held.len(),
-        held.data_bytes as f64 / 1e6,
-        super::machine()
-    );
-    let core3d = timings[0];
-    for (writer, timing) in WRITERS.iter().zip(&timings) {
-        let _ = writeln!(
-            text,
-            "  {:<40} {:>8.1} ms  x{:.2}   CPU {:>7.1} ms  x{:.2}   {:.1} MB",
-            writer.label(),
-            timing.wall.as_secs_f64() * 1e3,
-            timing.wall.as_secs_f64() / core3d.wall.as_secs_f64(),
-            timing.cpu.as_secs_f64() * 1e3,
-            timing.cpu.as_secs_f64() / core3d.cpu.as_secs_f64().max(1e-9),
-            timing.file_bytes as f64 / 1e6
-        );
-    }
     Ok(text)
 }
 

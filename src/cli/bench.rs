@@ -5,10 +5,8 @@ use std::process::ExitCode;
 
 #[derive(clap::Args, Clone, Debug)]
 pub struct BenchArgs {
-    /// Which benchmark: pipeline, merger, backproject, record (it includes writers), writers
-    /// (core3d's MCAP writer against the mcap crate's on the same messages), embed (CLIP crop
-    /// embedder)
-    /// or masks (SAM; embed and masks need models, see docs/models.md, and are not in all),
+    /// Which benchmark: pipeline, merger, backproject, record (what `--record` costs), embed
+    /// (CLIP crop embedder) or masks (SAM; embed and masks need models, see docs/models.md, and are not in all),
     /// zenoh (two processes over Zenoh; not in all), or all.
     #[arg(default_value = "all")]
     pub which: String,

@@ -11,7 +11,6 @@ pub mod foxglove;
 pub mod frame_source;
 pub mod info;
 pub mod live;
-pub mod mcap_records;
 pub mod reader;
 pub mod recorder;
 pub mod replay;

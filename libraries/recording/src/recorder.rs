@@ -1,13 +1,13 @@
 //! A recording session: edges hand their messages (as `Arc`s) to an encoder thread, which encodes
-//! them with the codec straight into the open chunk and builds the Foxglove channels, and that
-//! hands full chunks to a writer thread, which compresses and writes the MCAP file. The pipeline's
-//! own threads pay only for a queue push; the two recorder threads share the rest, in the order the
-//! messages came, [`RECORDER_NICENESS`] steps below the graph's priority (so they use the graph's
-//! idle time).
+//! each with the codec (into a buffer the writer thread handed back) and builds the Foxglove
+//! channels, and that hands the encoded messages to a writer thread, which compresses and writes
+//! the MCAP file. The pipeline's own threads pay only for a queue push; the two recorder threads
+//! share the rest, in the order the messages came, [`RECORDER_NICENESS`] steps below the graph's
+//! priority (so they use the graph's idle time).
 
 use crate::error::RecordingError;
 use crate::foxglove;
-use crate::writer::{ChunkBuilder, ChunkCompression, McapFile, ToFile, TooMany};
+use crate::writer::{ChannelSpec, ChunkCompression, McapFile};
 use core3d_api::{AnyMessage, Frame, MaskSet, MessageType};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -18,9 +18,9 @@ use std::time::{Duration, Instant};
 
 /// Messages waiting for the recorder thread; beyond this the producing edge waits.
 const QUEUE: usize = 64;
-/// Full chunks (and definitions) waiting for the writer thread: each chunk is megabytes, so
-/// few; beyond this the encoder waits.
-const CHUNK_QUEUE: usize = 4;
+/// Encoded messages (and channel declarations) waiting for the writer thread: a frame's
+/// envelope is megabytes, so few; beyond this the encoder waits.
+const FILE_QUEUE: usize = 8;
 
 /// Receives what the recorder writes besides the file (the live view).
 pub trait Observer: Send {
@@ -90,7 +90,7 @@ pub struct RecorderTimes {
     pub encode: Duration,
     /// Building the Foxglove messages (the file's and the live view's).
     pub foxglove: Duration,
-    /// Writing full chunks: compression, CRCs, the file writes.
+    /// Writing the messages: compression, CRCs, the file writes.
     pub write: Duration,
     /// The last chunk and the summary section.
     pub finish: Duration,
@@ -169,8 +169,8 @@ impl RecordingSession {
             .transpose()?;
         let spawn_error = |e| RecordingError::io(path.unwrap_or(Path::new("recording")), e);
         let (sender, receiver) = sync_channel(QUEUE);
-        let (encoded_sender, encoded_receiver) = sync_channel(CHUNK_QUEUE);
-        // bounded by its buffers: only the chunk buffers already in flight come back.
+        let (encoded_sender, encoded_receiver) = sync_channel(FILE_QUEUE);
+        // bounded by its buffers: only the message buffers already in flight come back.
         let (recycle, recycled) = channel();
         let writer = recorder
             .map(|recorder| {
@@ -295,12 +295,64 @@ pub fn seconds_to_ns(seconds: f64) -> u64 {
     }
 }
 
+/// What the encoder thread hands the writer thread, in the order the file must hold it.
+enum ToFile {
+    /// A new channel: the next number, from 0.
+    Channel(ChannelSpec),
+    Message {
+        channel: usize,
+        time: u64,
+        data: Vec<u8>,
+        /// Whether `data` goes back to the encoder afterwards: the envelopes' buffers do, one
+        /// for each one the encoder takes, so the returns never outnumber the takes.
+        reuse: bool,
+    },
+}
+
+/// The encoder's side of the file: the channels it has declared, the queue to the writer and
+/// the buffers coming back from it.
+struct FileSide {
+    path: PathBuf,
+    channels: HashMap<String, usize>,
+    sender: SyncSender<ToFile>,
+    spare: Receiver<Vec<u8>>,
+    /// The writer has stopped (on an error that `finish` reports).
+    stopped: bool,
+}
+
+impl FileSide {
+    fn send(&mut self, item: ToFile) {
+        if self.sender.send(item).is_err() {
+            self.stopped = true;
+        }
+    }
+
+    /// The number of the channel `topic`, declared with `spec` the first time.
+    fn channel(&mut self, topic: &str, spec: impl FnOnce() -> ChannelSpec) -> usize {
+        if let Some(&channel) = self.channels.get(topic) {
+            return channel;
+        }
+        let channel = self.channels.len();
+        self.send(ToFile::Channel(spec()));
+        self.channels.insert(topic.to_string(), channel);
+        channel
+    }
+
+    /// An empty buffer, one the writer has written from where there is one (fresh memory
+    /// costs a page fault and a cleared page every 4 KB of a frame's envelope).
+    fn buffer(&mut self) -> Vec<u8> {
+        let mut buffer = self.spare.try_recv().unwrap_or_default();
+        buffer.clear();
+        buffer
+    }
+}
+
 /// What the encoder thread keeps from message to message.
 struct Encoder {
     edges: Arc<Mutex<Vec<Edge>>>,
     clock: Clock,
-    /// With a file: its chunks, and its path for errors.
-    chunks: Option<(ChunkBuilder, PathBuf)>,
+    /// With a file: the queue to its writer.
+    file: Option<FileSide>,
     foxglove: bool,
     observer: Option<Box<dyn Observer>>,
     times: EncoderTimes,
@@ -315,7 +367,7 @@ impl Encoder {
             .cloned()
     }
 
-    /// Encodes one job into the open chunk (and the live view).
+    /// Encodes one job for the file (and the live view).
     fn encode(&mut self, job: Job) -> Result<(), RecordingError> {
         let (edge, seq, data) = match job {
             Job::Edge(edge) => {
@@ -333,34 +385,41 @@ impl Encoder {
             return Ok(());
         };
         let time = self.clock.time_of(seq, &data);
-        let too_many =
-            |path: &Path, error: TooMany| RecordingError::content(path, error.to_string());
         let started = Instant::now();
-        if let Some((builder, path)) = self.chunks.as_mut() {
+        if let Some(file) = self.file.as_mut() {
             let message_type = spec.message_type;
-            let channel = builder
-                .core3d_channel(&spec.topic, message_type.name, message_type.version)
-                .map_err(|e| too_many(path, e))?;
-            builder
-                .message(channel, time, |out| {
-                    message_type.encode_into(&data, out).map(drop)
-                })
-                .map_err(|e| RecordingError::content(&*path, format!("{}: {e}", spec.topic)))?;
+            let channel = file.channel(&spec.topic, || {
+                ChannelSpec::core3d(&spec.topic, message_type.name, message_type.version)
+            });
+            let mut envelope = file.buffer();
+            message_type
+                .encode_into(&data, &mut envelope)
+                .map_err(|e| RecordingError::content(&file.path, format!("{}: {e}", spec.topic)))?;
+            file.send(ToFile::Message {
+                channel,
+                time,
+                data: envelope,
+                reuse: true,
+            });
         }
         self.times.encode += started.elapsed();
         let started = Instant::now();
-        let file_viz = self.foxglove && self.chunks.is_some();
+        let file_viz = self.foxglove && self.file.is_some();
         if file_viz || self.observer.is_some() {
             for message in foxglove::viz_messages(&data, time) {
                 let topic = format!("{}/{}", spec.viz_topic, message.suffix);
                 if let Some(observer) = self.observer.as_mut() {
                     observer.foxglove(&topic, message.schema, time, &message.data);
                 }
-                if let (true, Some((builder, path))) = (file_viz, self.chunks.as_mut()) {
-                    let channel = builder
-                        .foxglove_channel(&topic, message.schema)
-                        .map_err(|e| too_many(path, e))?;
-                    builder.message_bytes(channel, time, &message.data);
+                if let (true, Some(file)) = (file_viz, self.file.as_mut()) {
+                    let channel =
+                        file.channel(&topic, || ChannelSpec::foxglove(&topic, message.schema));
+                    file.send(ToFile::Message {
+                        channel,
+                        time,
+                        data: message.data,
+                        reuse: false,
+                    });
                 }
             }
         }
@@ -369,10 +428,10 @@ impl Encoder {
     }
 }
 
-/// Encodes on its own thread (the envelopes straight into the open chunk, the Foxglove
-/// messages, the live view) and hands full chunks to the writer thread, which only compresses
-/// and writes: two cores share the recorder's work, in order. Where a message fails to encode
-/// (or its encoding panics), what was recorded before it still reaches the file.
+/// Encodes on its own thread (the envelopes, the Foxglove messages, the live view) and hands
+/// the encoded messages to the writer thread, which only compresses and writes: two cores share
+/// the recorder's work, in order. Where a message fails to encode (or its encoding panics),
+/// what was recorded before it still reaches the file.
 fn encode_loop(
     receiver: Receiver<Job>,
     sender: SyncSender<ToFile>,
@@ -388,20 +447,25 @@ fn encode_loop(
             by_seq: HashMap::new(),
             latest: 0,
         },
-        chunks: file.map(|path| (ChunkBuilder::new(), path)),
+        file: file.map(|path| FileSide {
+            path,
+            channels: HashMap::new(),
+            sender,
+            spare: recycled,
+            stopped: false,
+        }),
         foxglove,
         observer,
         times: EncoderTimes::default(),
     };
-    let mut failure = None;
     for job in receiver {
         let encoded =
             std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| encoder.encode(job)))
                 .unwrap_or_else(|payload| {
                     let path = encoder
-                        .chunks
+                        .file
                         .as_ref()
-                        .map_or(Path::new("recording"), |c| &c.1);
+                        .map_or(Path::new("recording"), |file| &file.path);
                     let what = payload
                         .downcast_ref::<&str>()
                         .map(|text| text.to_string())
@@ -412,37 +476,16 @@ fn encode_loop(
                         format!("the recorder's encoder panicked: {what}"),
                     ))
                 });
-        if let Err(error) = encoded {
-            failure = Some(error);
+        // Dropping the queue to the writer (with the encoder) lets it finish the file with
+        // what it has.
+        encoded?;
+        if encoder.file.as_ref().is_some_and(|file| file.stopped) {
+            // The writer stopped on an error, which `finish` reports.
             break;
         }
-        if let Some((builder, _)) = encoder.chunks.as_mut() {
-            for records in recycled.try_iter() {
-                builder.reuse(records);
-            }
-            if send_output(builder, &sender).is_err() {
-                // The writer stopped on an error, which `finish` reports.
-                break;
-            }
-        }
-    }
-    if let Some((builder, _)) = encoder.chunks.as_mut() {
-        builder.close_chunk();
-        // A stopped writer has reported its error.
-        let _ = send_output(builder, &sender);
-    }
-    if let Some(error) = failure {
-        return Err(error);
     }
     encoder.times.cpu = thread_cpu_time();
     Ok(encoder.times)
-}
-
-/// Hands what the builder has queued to the writer thread; an error once that has stopped.
-fn send_output(builder: &mut ChunkBuilder, sender: &SyncSender<ToFile>) -> Result<(), ()> {
-    builder
-        .take_output()
-        .try_for_each(|item| sender.send(item).map_err(drop))
 }
 
 fn write_loop(
@@ -453,9 +496,22 @@ fn write_loop(
     let mut summary = RecordingSummary::default();
     for item in receiver {
         let started = Instant::now();
-        if let Some(records) = file.write(item)? {
-            // The encoder may have stopped: then the buffer is simply freed.
-            let _ = recycle.send(records);
+        match item {
+            ToFile::Channel(spec) => {
+                file.declare(&spec)?;
+            }
+            ToFile::Message {
+                channel,
+                time,
+                data,
+                reuse,
+            } => {
+                file.write(channel, time, &data)?;
+                if reuse {
+                    // The encoder may have stopped: then the buffer is simply freed.
+                    let _ = recycle.send(data);
+                }
+            }
         }
         summary.times.write += started.elapsed();
     }

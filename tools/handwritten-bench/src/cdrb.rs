@@ -238,14 +238,15 @@ pub fn run(runs: usize) {
 
     for (w, h) in [(640u32, 480u32), (1200, 680)] {
         let bytes = image_bytes(true, w, h);
+        let core3d_decode = || {
+            black_box(decode("sensor_msgs/msg/Image", "cdr", black_box(&bytes)).unwrap());
+        };
         report(
             &format!("Image {w}x{h}x3 ({} B), data as serde_bytes", bytes.len()),
             "cdr",
             pair(
                 runs,
-                || {
-                    black_box(decode("sensor_msgs/msg/Image", "cdr", black_box(&bytes)).unwrap());
-                },
+                &core3d_decode,
                 || {
                     black_box(cdr::deserialize::<Image>(black_box(&bytes)).unwrap());
                 },
@@ -256,9 +257,7 @@ pub fn run(runs: usize) {
             "cdr",
             pair(
                 runs,
-                || {
-                    black_box(decode("sensor_msgs/msg/Image", "cdr", black_box(&bytes)).unwrap());
-                },
+                &core3d_decode,
                 || {
                     black_box(cdr::deserialize::<ImagePlainVec>(black_box(&bytes)).unwrap());
                 },

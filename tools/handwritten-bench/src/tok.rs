@@ -211,16 +211,17 @@ pub fn run(runs: usize, out_dir: &Path) {
         ),
     );
     for (label, texts) in [("ScanNet200 prompts (200)", &prompts), ("10k short sentences", &sents)] {
+        let core3d_encode = || {
+            for t in texts.iter() {
+                black_box(ours.encode_padded(t, 77));
+            }
+        };
         report(
             &format!("{label}, encode_fast, warm BPE cache"),
             "tokenizers",
             pair(
                 runs,
-                || {
-                    for t in texts.iter() {
-                        black_box(ours.encode_padded(t, 77));
-                    }
-                },
+                &core3d_encode,
                 || {
                     for t in texts.iter() {
                         black_box(theirs.encode_fast(t.as_str(), true).unwrap());
@@ -233,11 +234,7 @@ pub fn run(runs: usize, out_dir: &Path) {
             "tokenizers",
             pair(
                 runs,
-                || {
-                    for t in texts.iter() {
-                        black_box(ours.encode_padded(t, 77));
-                    }
-                },
+                &core3d_encode,
                 || {
                     clear(&theirs);
                     for t in texts.iter() {
@@ -251,11 +248,7 @@ pub fn run(runs: usize, out_dir: &Path) {
             "tokenizers",
             pair(
                 runs,
-                || {
-                    for t in texts.iter() {
-                        black_box(ours.encode_padded(t, 77));
-                    }
-                },
+                &core3d_encode,
                 || {
                     for t in texts.iter() {
                         black_box(theirs.encode(t.as_str(), true).unwrap());
