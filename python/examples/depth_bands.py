@@ -1,7 +1,7 @@
 """A depth-band mask generator in numpy: one mask per `band_m`-metre band of valid depth in
 [near_m, far_m), nearest first, bands under `min_area` pixels dropped; the same arithmetic (f32)
 as core3d's built-in `mask_generator/depth_bands`, so the maps agree byte for byte
-(tests/distributed_python.rs).
+(tests/it/distributed_python.rs).
 
     python python/examples/depth_bands.py --graph tests/graphs/python-masks.yaml --node masks \
         --connect tcp/127.0.0.1:7447

@@ -2,7 +2,7 @@
 # Python operators (issue 10): the `core3d_operator` package in python/ (editable install) and
 # what it needs, pinned: `eclipse-zenoh` at the Zenoh version of core3d's Cargo.lock (same
 # protocol), `msgpack` (the codec), `numpy`, `pyyaml` (it reads the graph file). The test
-# tests/distributed_python.rs runs python/examples/depth_bands.py with this venv.
+# tests/it/distributed_python.rs runs python/examples/depth_bands.py with this venv.
 set -euo pipefail
 root="${CORE3D_ROOT:?run through scripts/setup}"
 py="${CORE3D_VENV:?run through scripts/setup}/bin/python"

@@ -1,6 +1,6 @@
 # A Python operator in the geometric pipeline: the depth-band masks come from
 # python/examples/depth_bands.py on machine `python`; everything else runs in core3d on `host`.
-# tests/distributed_python.rs checks the map against tests/graphs/builtin-masks.yaml (the same
+# tests/it/distributed_python.rs checks the map against tests/graphs/builtin-masks.yaml (the same
 # graph with core3d's built-in mask_generator/depth_bands, in one process).
 name: python-masks
 channel_capacity: 4

@@ -1,4 +1,4 @@
-"""User-space link impairment for tests/distributed_netns.rs when the kernel has no sch_netem.
+"""User-space link impairment for tests/it/distributed_netns.rs when the kernel has no sch_netem.
 
 Relay mode (run in the root namespace):
 

@@ -1,4 +1,4 @@
-"""Counts the samples of every core3d data key a Zenoh peer can see, for tests/distributed.rs.
+"""Counts the samples of every core3d data key a Zenoh peer can see, for tests/it/distributed.rs.
 
 Usage: spy.py GRAPH ENDPOINT...  Connects to each endpoint (retrying until it is up),
 subscribes to core3d/GRAPH/data/**, prints READY, and when its stdin closes prints one JSON

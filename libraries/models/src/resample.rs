@@ -4,7 +4,7 @@
 //! fixed point rounded away from zero, each pass accumulated from one half in fixed point and
 //! shifted down with 0..255 clamping, the horizontal pass first and rounded to 8 bits before
 //! the vertical one. CLIP's crops (bicubic, zero-padded to a centred square) and SAM's
-//! `ResizeLongestSide` (bilinear) both go through it (tests/pillow_resize.rs). A crop placed on
+//! `ResizeLongestSide` (bilinear) both go through it (libraries/models/tests/it/pillow_resize.rs). A crop placed on
 //! a zero canvas is never materialised: taps that fall on the canvas contribute zero.
 
 /// Pillow's resampling filters used by the model preprocessing.

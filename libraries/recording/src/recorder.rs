@@ -11,7 +11,7 @@ use crate::writer::{ChannelSpec, ChunkCompression, McapFile};
 use core3d_api::{AnyMessage, Frame, MaskSet, MessageType};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::sync::mpsc::{channel, sync_channel, Receiver, Sender, SyncSender};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -21,6 +21,10 @@ const QUEUE: usize = 64;
 /// Encoded messages (and channel declarations) waiting for the writer thread: a frame's
 /// envelope is megabytes, so few; beyond this the encoder waits.
 const FILE_QUEUE: usize = 8;
+/// Written envelope buffers kept for the next envelopes: reused memory saves a page fault and
+/// a cleared page every 4 KB of a frame's envelope, and each kept buffer holds the capacity of
+/// the largest envelope it carried, so few.
+const SPARE_BUFFERS: usize = 2;
 
 /// Receives what the recorder writes besides the file (the live view).
 pub trait Observer: Send {
@@ -170,8 +174,7 @@ impl RecordingSession {
         let spawn_error = |e| RecordingError::io(path.unwrap_or(Path::new("recording")), e);
         let (sender, receiver) = sync_channel(QUEUE);
         let (encoded_sender, encoded_receiver) = sync_channel(FILE_QUEUE);
-        // bounded by its buffers: only the message buffers already in flight come back.
-        let (recycle, recycled) = channel();
+        let (recycle, recycled) = sync_channel(SPARE_BUFFERS);
         let writer = recorder
             .map(|recorder| {
                 std::thread::Builder::new()
@@ -303,8 +306,8 @@ enum ToFile {
         channel: usize,
         time: u64,
         data: Vec<u8>,
-        /// Whether `data` goes back to the encoder afterwards: the envelopes' buffers do, one
-        /// for each one the encoder takes, so the returns never outnumber the takes.
+        /// Whether `data` may go back to the encoder as a spare: the envelopes' buffers (the
+        /// Foxglove messages are built in their own).
         reuse: bool,
     },
 }
@@ -338,8 +341,7 @@ impl FileSide {
         channel
     }
 
-    /// An empty buffer, one the writer has written from where there is one (fresh memory
-    /// costs a page fault and a cleared page every 4 KB of a frame's envelope).
+    /// An empty buffer: one the writer has written from, where it kept one.
     fn buffer(&mut self) -> Vec<u8> {
         let mut buffer = self.spare.try_recv().unwrap_or_default();
         buffer.clear();
@@ -491,7 +493,7 @@ fn encode_loop(
 fn write_loop(
     mut file: McapFile,
     receiver: Receiver<ToFile>,
-    recycle: Sender<Vec<u8>>,
+    recycle: SyncSender<Vec<u8>>,
 ) -> Result<RecordingSummary, RecordingError> {
     let mut summary = RecordingSummary::default();
     for item in receiver {
@@ -508,8 +510,8 @@ fn write_loop(
             } => {
                 file.write(channel, time, &data)?;
                 if reuse {
-                    // The encoder may have stopped: then the buffer is simply freed.
-                    let _ = recycle.send(data);
+                    // Where the spares are full, or the encoder has stopped, it is freed.
+                    let _ = recycle.try_send(data);
                 }
             }
         }

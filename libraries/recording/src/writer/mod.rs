@@ -4,8 +4,8 @@
 //! indexed, with its summary. A file cut short by a crash holds every chunk written before
 //! (`core3d mcap info` and the replay read those).
 //!
-//! This was core3d's own writer until `core3d bench record` measured the crate's at the same
-//! cost (ARCHITECTURE.md, "Written here rather than taken from a crate", has the numbers).
+//! Until this release the writer was core3d's own; measured beside it in `core3d bench
+//! record`, the crate's cost the same (docs/benchmarks.md, "Writers").
 
 use crate::error::RecordingError;
 use crate::foxglove::FoxgloveSchema;
@@ -177,7 +177,7 @@ impl McapFile {
     fn closed(&self) -> RecordingError {
         let message = match &self.failure {
             Some(cause) => format!(
-                "an earlier write failed ({cause}); the file ends after its last whole chunk"
+                "an earlier write failed ({cause}); readers see the chunks written before it"
             ),
             None => "recording already finished".to_string(),
         };
@@ -286,8 +286,9 @@ impl McapFile {
 
 impl Drop for McapFile {
     fn drop(&mut self) {
-        // A failed write has been reported by the call that met it.
-        if self.failure.is_none() {
+        // A failed write has been reported by the call that met it; while a panic unwinds,
+        // a second one in the crate's `finish` would abort the process.
+        if self.failure.is_none() && !std::thread::panicking() {
             if let Err(error) = self.finish() {
                 tracing::warn!("{error}");
             }
