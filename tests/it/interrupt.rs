@@ -2,6 +2,7 @@
 //! unprocessed, and what the merger had is still written as a readable map.
 
 use crate::common::{root, run_core3d};
+use core3d_test_support::{finish, free_port, interrupt};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -36,11 +37,7 @@ fn ctrl_c_writes_the_map_within_a_second_or_so() {
         .unwrap();
     std::thread::sleep(Duration::from_millis(3000));
     let interrupted = Instant::now();
-    let status = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(status.success());
+    interrupt(&child);
     let output = child.wait_with_output().unwrap();
     let took = interrupted.elapsed();
     let stderr = String::from_utf8_lossy(&output.stderr);
@@ -102,11 +99,7 @@ fn ctrl_c_on_the_producer_ends_a_distributed_run_cleanly() {
         "name: endless-interrupt\nmachines: [a, b]\nnodes:\n  - id: frames\n    operator: frame_source/blank\n    machine: a\n    params: {count: 100000000, width: 64, height: 48}\n  - id: drop\n    operator: util/discard_frames\n    machine: b\n    inputs: {frames: frames/frames}\n",
     )
     .unwrap();
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
+    let port = free_port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let start = |machine: &str, flag: &str| {
         Command::new(env!("CARGO_BIN_EXE_core3d"))
@@ -122,29 +115,11 @@ fn ctrl_c_on_the_producer_ends_a_distributed_run_cleanly() {
     let producer = start("a", "--listen");
     let consumer = start("b", "--connect");
     std::thread::sleep(Duration::from_secs(3));
-    let status = Command::new("kill")
-        .args(["-INT", &producer.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(status.success());
-    let wait = |child: std::process::Child, limit: Duration| {
-        let id = child.id();
-        // bounded by its one message: the child's output.
-        let (sender, receiver) = std::sync::mpsc::channel();
-        std::thread::spawn(move || {
-            let _ = sender.send(child.wait_with_output());
-        });
-        receiver.recv_timeout(limit).unwrap_or_else(|_| {
-            let _ = Command::new("kill").args(["-9", &id.to_string()]).status();
-            panic!("process {id} still running after {limit:?}")
-        })
-    };
-    let produced = wait(producer, Duration::from_secs(10)).unwrap();
-    let consumed = wait(consumer, Duration::from_secs(10)).unwrap();
-    let producer_err = String::from_utf8_lossy(&produced.stderr);
-    let consumer_err = String::from_utf8_lossy(&consumed.stderr);
-    assert_eq!(produced.status.code(), Some(130), "{producer_err}");
+    interrupt(&producer);
+    let (producer_code, producer_err, _) = finish(producer, Duration::from_secs(10));
+    let (consumer_code, consumer_err, _) = finish(consumer, Duration::from_secs(10));
+    assert_eq!(producer_code, Some(130), "{producer_err}");
     assert!(producer_err.contains("interrupted after"), "{producer_err}");
-    assert_eq!(consumed.status.code(), Some(0), "{consumer_err}");
+    assert_eq!(consumer_code, Some(0), "{consumer_err}");
     assert!(consumer_err.contains("done: "), "{consumer_err}");
 }

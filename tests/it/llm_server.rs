@@ -12,6 +12,7 @@
 //! and every query gets an answer, from the LLM's parse or from the deterministic fallback.
 
 use crate::common::root;
+use core3d_test_support::free_port;
 use std::io::{Read, Write};
 use std::net::{TcpListener, TcpStream};
 use std::path::PathBuf;
@@ -113,13 +114,6 @@ fn env_path(name: &str) -> PathBuf {
     PathBuf::from(std::env::var_os(name).unwrap_or_else(|| {
         panic!("{name} is not set: see docs/llm-server.md for the server's setup")
     }))
-}
-
-fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0")
-        .and_then(|listener| listener.local_addr())
-        .map(|address| address.port())
-        .expect("a free port on 127.0.0.1")
 }
 
 /// True once `GET /v1/models` answers with HTTP 200.
