@@ -216,32 +216,23 @@ pub fn run(runs: usize, out_dir: &Path) {
                 black_box(ours.encode_padded(t, 77));
             }
         };
+        let crate_encode_fast = || {
+            for t in texts.iter() {
+                black_box(theirs.encode_fast(t.as_str(), true).unwrap());
+            }
+        };
         report(
             &format!("{label}, encode_fast, warm BPE cache"),
             "tokenizers",
-            pair(
-                runs,
-                &core3d_encode,
-                || {
-                    for t in texts.iter() {
-                        black_box(theirs.encode_fast(t.as_str(), true).unwrap());
-                    }
-                },
-            ),
+            pair(runs, &core3d_encode, &crate_encode_fast),
         );
         report(
             &format!("{label}, encode_fast, cache cleared per run"),
             "tokenizers",
-            pair(
-                runs,
-                &core3d_encode,
-                || {
-                    clear(&theirs);
-                    for t in texts.iter() {
-                        black_box(theirs.encode_fast(t.as_str(), true).unwrap());
-                    }
-                },
-            ),
+            pair(runs, &core3d_encode, || {
+                clear(&theirs);
+                crate_encode_fast();
+            }),
         );
         report(
             &format!("{label}, encode (with offsets), warm"),

@@ -16,42 +16,51 @@ use core3d_api::{
 use core3d_api::{InPort, OutPort, Output};
 use serde::{Deserialize, Serialize};
 
+/// What both embedder kinds share, flattened into each one's params: the model session, the
+/// crop batch and the class prompts of w_s. `crop_embedder/mask_clip` has nothing else.
+#[derive(Clone, Debug, Serialize, Deserialize, ParamDocs)]
+#[serde(default)]
+pub struct EmbedderSettings {
+    #[serde(flatten)]
+    pub session: SessionParams,
+    /// crops per onnxruntime run (all crops of a frame go through in batches)
+    pub batch_size: usize,
+    #[serde(flatten)]
+    pub prompts: ClassPrompts,
+}
+
+impl Default for EmbedderSettings {
+    fn default() -> Self {
+        Self {
+            session: SessionParams::default(),
+            batch_size: super::DEFAULT_BATCH,
+            prompts: ClassPrompts::default(),
+        }
+    }
+}
+
+impl EmbedderSettings {
+    fn check(&self, problems: &mut Vec<ParamProblem>) {
+        check_batch(problems, self.batch_size);
+        self.prompts.check(problems);
+    }
+}
+
 /// Params of `crop_embedder/context_clip`.
 #[derive(Clone, Debug, Default, Serialize, Deserialize, ParamDocs)]
 #[serde(default)]
 pub struct ContextClipParams {
     #[serde(flatten)]
-    pub session: SessionParams,
-    #[serde(flatten)]
-    pub batch: CropBatch,
+    pub embedder: EmbedderSettings,
     #[serde(flatten)]
     pub crops: ContextParams,
-    #[serde(flatten)]
-    pub prompts: ClassPrompts,
-}
-
-/// How many crops go through the image encoder at once, shared by both embedder kinds.
-#[derive(Clone, Copy, Debug, Serialize, Deserialize, ParamDocs)]
-#[serde(default)]
-pub struct CropBatch {
-    /// crops per onnxruntime run (all crops of a frame go through in batches)
-    pub batch_size: usize,
-}
-
-impl Default for CropBatch {
-    fn default() -> Self {
-        Self {
-            batch_size: super::DEFAULT_BATCH,
-        }
-    }
 }
 
 impl Params for ContextClipParams {
     fn check(&self) -> Vec<ParamProblem> {
         let mut problems = Vec::new();
-        check_batch(&mut problems, self.batch.batch_size);
+        self.embedder.check(&mut problems);
         self.crops.check(&mut problems);
-        self.prompts.check(&mut problems);
         problems
     }
 }
@@ -61,18 +70,13 @@ impl Params for ContextClipParams {
 #[serde(default)]
 pub struct MaskClipParams {
     #[serde(flatten)]
-    pub session: SessionParams,
-    #[serde(flatten)]
-    pub batch: CropBatch,
-    #[serde(flatten)]
-    pub prompts: ClassPrompts,
+    pub embedder: EmbedderSettings,
 }
 
 impl Params for MaskClipParams {
     fn check(&self) -> Vec<ParamProblem> {
         let mut problems = Vec::new();
-        check_batch(&mut problems, self.batch.batch_size);
-        self.prompts.check(&mut problems);
+        self.embedder.check(&mut problems);
         problems
     }
 }
@@ -92,34 +96,15 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
             "crop_embedder/context_clip",
             "Context-aware CLIP embedding of each segment's mask: five crops (mask, bbox, large, huge, sur), weighted sum, sur subtracted; w_s from a class list; needs a model folder with clip_image and clip_text networks",
             |params, context| {
-                let settings = EmbedderSettings {
-                    session: params.session,
-                    batch_size: params.batch.batch_size,
-                    prompts: params.prompts,
-                };
-                build(settings, CropSet::Context(params.crops), context)
+                build(params.embedder, CropSet::Context(params.crops), context)
             },
         )),
         ports(OperatorDescriptor::new::<MaskClipParams, _>(
             "crop_embedder/mask_clip",
             "OvSeg-style ablation: CLIP embedding of each segment's masked tight crop alone; w_s from a class list; needs a model folder with clip_image and clip_text networks",
-            |params, context| {
-                let settings = EmbedderSettings {
-                    session: params.session,
-                    batch_size: params.batch.batch_size,
-                    prompts: params.prompts,
-                };
-                build(settings, CropSet::MaskOnly, context)
-            },
+            |params, context| build(params.embedder, CropSet::MaskOnly, context),
         )),
     ]
-}
-
-/// What both embedder kinds share.
-pub struct EmbedderSettings {
-    pub session: SessionParams,
-    pub batch_size: usize,
-    pub prompts: ClassPrompts,
 }
 
 fn build(

@@ -164,10 +164,6 @@ impl McapFile {
         })
     }
 
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-
     /// Messages written so far and the bytes of their data.
     pub fn written(&self) -> (u64, u64) {
         (self.messages, self.data_bytes)
