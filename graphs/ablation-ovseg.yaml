@@ -15,9 +15,10 @@ nodes:
     operator: mask_generator/semantic_sam
     params:
       model: ""
-      levels: [0, 1, 2]
+      levels_from: semantic_sam
+      levels: [1, 2, 3, 4, 5, 6]
       certainty_threshold: 0.88
-      overlap_thresholds: [0.3, 0.5, 0.7]
+      overlap_thresholds: [0.3, 0.3, 0.4, 0.5, 0.6, 0.7]
     inputs:
       frames: frames/frames
 

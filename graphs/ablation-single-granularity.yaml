@@ -1,7 +1,10 @@
 # Ablation (the paper's table "Granularity-based mask generation impact", rows "Semantic-SAM
-# (Granularity Level = k)"): one granularity level instead of the progressive refinement.
-# Differs from graphs/core3d.yaml only in the `masks` node's params; pick the level with
-#   --set masks.levels=[2] --set masks.overlap_thresholds=[1.0]
+# (Granularity Level = k)"): one of Semantic-SAM's six granularity levels instead of the
+# progressive refinement. Differs from graphs/core3d.yaml only in the `masks` node's params.
+# Level 4 by default; the paper's three rows:
+#   core3d run graphs/ablation-single-granularity.yaml --set 'masks.levels=[2]' --out out-l2/
+#   core3d run graphs/ablation-single-granularity.yaml --set 'masks.levels=[4]' --out out-l4/
+#   core3d run graphs/ablation-single-granularity.yaml --set 'masks.levels=[6]' --out out-l6/
 name: ablation-single-granularity
 description: the paper's pipeline with a single granularity level (ablation)
 channel_capacity: 4
@@ -15,7 +18,8 @@ nodes:
     operator: mask_generator/semantic_sam
     params:
       model: ""
-      levels: [1]
+      levels_from: semantic_sam
+      levels: [4]
       certainty_threshold: 0.88
       overlap_thresholds: [1.0]
     inputs:

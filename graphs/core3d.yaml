@@ -1,16 +1,20 @@
 # The paper's pipeline (CORE-3D): progressive multi-granularity masks, DBSCAN split,
 # five-crop context-aware CLIP on the refined masks, IoV merging, CLIP zero-shot labels.
-#   frames -> progressive masks (tau_cer, tau_k over granularity levels coarse to fine)
+#   frames -> progressive masks (Semantic-SAM's six granularity levels, 1 = coarsest; tau_cer,
+#   and tau_k per level: the paper gives no values, these are core3d's, docs/ablations.md)
 #   -> back-projection + DBSCAN split -> frame + segments paired -> context-aware CLIP of each
 #   refined mask (and w_s) -> IoV merging -> CLIP labels -> map files
 # Models come from model folders (docs/models.md). With the model params empty, the mask
-# generator takes the folder under $CORE3D_MODELS with a semantic_sam decoder (K levels), else
-# the one with a SAM decoder (SAM's 3 multimask outputs as 3 levels); the CLIP nodes take the
-# CLIP folder.
+# generator takes the folder under $CORE3D_MODELS with Semantic-SAM's networks
+# (tools/export_semantic_sam.py; semantic_sam_encoder + semantic_sam); the CLIP nodes take the
+# CLIP folder. SAM's three multimask outputs can stand in for levels 1-3 only when asked for:
+#   --set masks.levels_from=sam_multimask --set 'masks.levels=[1, 2, 3]' \
+#   --set 'masks.overlap_thresholds=[0.3, 0.5, 0.7]'
 #   CORE3D_MODELS=tests/models core3d run graphs/core3d.yaml --out out/   (test models)
 #   CORE3D_MODELS=~/models core3d run graphs/core3d.yaml --out out/       (your exports)
 # Ablations (each differs from this file only in the node it swaps):
-#   graphs/ablation-sam.yaml, graphs/ablation-ovseg.yaml, graphs/ablation-single-granularity.yaml
+#   graphs/ablation-sam.yaml, graphs/ablation-ovseg.yaml, graphs/ablation-single-granularity.yaml,
+#   graphs/ablation-neighbor-coverage.yaml
 name: core3d
 description: Replica frames to a labelled 3D object map, the paper's full pipeline
 channel_capacity: 4
@@ -24,9 +28,10 @@ nodes:
     operator: mask_generator/semantic_sam
     params:
       model: ""
-      levels: [0, 1, 2]
+      levels_from: semantic_sam
+      levels: [1, 2, 3, 4, 5, 6]
       certainty_threshold: 0.88
-      overlap_thresholds: [0.3, 0.5, 0.7]
+      overlap_thresholds: [0.3, 0.3, 0.4, 0.5, 0.6, 0.7]
     inputs:
       frames: frames/frames
 

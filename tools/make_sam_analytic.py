@@ -23,9 +23,28 @@ With s = (1/4, 1/4, 1/2), r = (2.5, 4.5, 8.5) / 32, a = (0.95, 0.99, 0.97) and
 b = (0, 0.2, 0.2), on a 32 x 32 frame channel 0 is a 5x5 square on the point (sub-part),
 channel 1 a 9x9 square on the point (part) and channel 2 a 17x17 square on a 16-pixel lattice
 (whole): SAM's own multimask order, finest first. `sam-analytic/` holds this pair as a SAM
-model (level_channels [2, 1, 0]: SAM's three outputs as three levels, coarse to fine);
-`semantic-sam-analytic/` holds the same geometry with the channels stored coarse to fine as a
-K = 3 granularity decoder (task semantic_sam, level_channels [0, 1, 2]).
+model (level_channels [2, 1, 0]: SAM's three outputs as three levels, coarse to fine).
+
+`semantic-sam-analytic/` has Semantic-SAM's contract (tools/export_semantic_sam.py):
+encoder (task semantic_sam_encoder): images [1,3,32,64] (the short side resized to 32, padded
+to 32 x 64) -> mask_features [1,3,8,16] (4x4 block means) and pooled [1,3,1,1] (the image
+mean; two feature maps, as Semantic-SAM's several). Decoder (task semantic_sam): the two
+feature maps and points [B,4] = (x, y, w, h) normalised to the padded input, w = 0.005 x the
+resized width / 64 (Semantic-SAM's point box) -> masks [B,6,32,64] (low-resolution logits at
+the padded size, so the upscale is the identity) and iou_predictions [B,6]. The decoder reads
+the resized image's size (W', H') back from the box (W' = w * 64 / 0.005), the point in
+resized pixels (x * 64, y * 32), L = max(W', H'), and computes six levels with the formulas
+above over the padded grid, coarse to fine (fractions of L = 32 in pixels):
+
+    level 1: 17x17 on the 16-pixel lattice (as SAM's whole)  iou 0.97 - 0.2 x / W'
+    level 2: 9x9 on the 8-lattice (the point)                iou 0.99 - 0.2 x / W'
+    level 3: 5x5 on the 8-lattice                            iou 0.95
+    level 4: 3x3 on the 8-lattice                            iou 0.93
+    level 5: 1x1 on the 8-lattice                            iou 0.92
+    level 6: 1x1 on the 4-lattice (2 px right and down)      iou 0.91
+
+stored in the decoder's outputs in Semantic-SAM's query order: level_channels
+[3, 2, 0, 4, 1, 5] (level 1 is output 3, ...), so a wrong level mapping shows.
 
 Needs only the Python `onnx` package and numpy:
     .venv/bin/python tools/make_sam_analytic.py             # writes tests/models/sam-analytic*/
@@ -168,6 +187,180 @@ def decoder(order):
     return helper.make_graph(n, "sam_analytic_decoder", inputs, outputs, init)
 
 
+# Semantic-SAM-contract analytic model: levels 1..6, coarse to fine.
+SEM_SHORT = 32
+SEM_H, SEM_W = 32, 64  # padded encoder input
+SEM_CELL = [0.5, 0.25, 0.25, 0.25, 0.25, 0.125]
+SEM_HALF = [8.5 / 32, 4.5 / 32, 2.5 / 32, 1.5 / 32, 0.5 / 32, 0.5 / 32]
+SEM_IOU_BASE = [0.97, 0.99, 0.95, 0.93, 0.92, 0.91]
+SEM_IOU_SLOPE = [0.2, 0.2, 0.0, 0.0, 0.0, 0.0]
+SEM_LEVEL_CHANNELS = [3, 2, 0, 4, 1, 5]  # Semantic-SAM's prompt_switch order
+SEM_POINT_BOX = 0.005
+SEM_MEAN = [123.675, 116.28, 103.53]
+SEM_STD = [58.395, 57.12, 57.375]
+
+
+def semantic_encoder():
+    nodes = [
+        helper.make_node("AveragePool", ["images"], ["mask_features"], kernel_shape=[4, 4], strides=[4, 4]),
+        helper.make_node("GlobalAveragePool", ["images"], ["pooled"]),
+    ]
+    return helper.make_graph(
+        nodes,
+        "semantic_sam_analytic_encoder",
+        [helper.make_tensor_value_info("images", TensorProto.FLOAT, [1, 3, SEM_H, SEM_W])],
+        [
+            helper.make_tensor_value_info("mask_features", TensorProto.FLOAT, [1, 3, SEM_H // 4, SEM_W // 4]),
+            helper.make_tensor_value_info("pooled", TensorProto.FLOAT, [1, 3, 1, 1]),
+        ],
+    )
+
+
+def semantic_decoder():
+    init = [
+        const("idx0", 0, np.int64),
+        const("idx1", 1, np.int64),
+        const("idx2", 2, np.int64),
+        const("idx3", 3, np.int64),
+        const("pad_w", float(SEM_W)),
+        const("pad_h", float(SEM_H)),
+        const("box", SEM_POINT_BOX),
+        const("half", 0.5),
+        const("zero", 0.0),
+        const("one", 1.0),
+        const("stable_rows", STABLE_ROWS),
+        const("gain_stable", STABLE_GAIN),
+        const("gain_unstable", UNSTABLE_GAIN),
+        const("axes1", [1], np.int64),
+        const("axes2", [2], np.int64),
+    ]
+    n = []
+    # The point in resized-image pixels and the resized size read back from the box: [B].
+    for index, name, scale in [("idx0", "px", "pad_w"), ("idx1", "py", "pad_h"), ("idx2", "bw", "pad_w"), ("idx3", "bh", "pad_h")]:
+        n.append(helper.make_node("Gather", ["points", index], [f"{name}_in"], axis=1))
+        n.append(helper.make_node("Mul", [f"{name}_in", scale], [name]))
+    n.append(helper.make_node("Div", ["bw", "box"], ["w"]))
+    n.append(helper.make_node("Div", ["bh", "box"], ["h"]))
+    n.append(helper.make_node("Max", ["w", "h"], ["long"]))  # [B]
+    n.append(helper.make_node("Unsqueeze", ["long", "axes1"], ["long_b1"]))  # [B,1]
+    n.append(helper.make_node("Range", ["zero", "pad_w", "one"], ["xs"]))
+    n.append(helper.make_node("Range", ["zero", "pad_h", "one"], ["ys"]))
+    n.append(helper.make_node("Mul", ["h", "stable_rows"], ["stable_limit"]))
+    n.append(helper.make_node("Less", ["py", "stable_limit"], ["is_stable"]))
+    n.append(helper.make_node("Where", ["is_stable", "gain_stable", "gain_unstable"], ["gain"]))
+    n.append(helper.make_node("Unsqueeze", ["gain", "axes1"], ["gain_b1"]))
+    n.append(helper.make_node("Unsqueeze", ["gain_b1", "axes2"], ["gain_b11"]))  # [B,1,1]
+    n.append(helper.make_node("Div", ["px", "w"], ["px_rel"]))
+    by_channel = {}
+    for level in range(6):
+        k = f"l{level + 1}"
+        init += [
+            const(f"{k}_cell_frac", SEM_CELL[level]),
+            const(f"{k}_half_frac", SEM_HALF[level]),
+            const(f"{k}_iou_base", SEM_IOU_BASE[level]),
+            const(f"{k}_iou_slope", SEM_IOU_SLOPE[level]),
+        ]
+        n.append(helper.make_node("Mul", [f"{k}_cell_frac", "long"], [f"{k}_cell"]))  # [B]
+        n.append(helper.make_node("Mul", [f"{k}_half_frac", "long_b1"], [f"{k}_radius"]))  # [B,1]
+        n.append(helper.make_node("Unsqueeze", [f"{k}_radius", "axes2"], [f"{k}_radius_b11"]))
+        dists = []
+        for axis, point, grid in [("x", "px", "xs"), ("y", "py", "ys")]:
+            p = f"{k}{axis}"
+            n.append(helper.make_node("Div", [point, f"{k}_cell"], [f"{p}_cells"]))
+            n.append(helper.make_node("Floor", [f"{p}_cells"], [f"{p}_cell"]))
+            n.append(helper.make_node("Add", [f"{p}_cell", "half"], [f"{p}_mid"]))
+            n.append(helper.make_node("Mul", [f"{p}_mid", f"{k}_cell"], [f"{p}_centre"]))
+            n.append(helper.make_node("Unsqueeze", [f"{p}_centre", "axes1"], [f"{p}_centre_b1"]))
+            n.append(helper.make_node("Sub", [grid, f"{p}_centre_b1"], [f"{p}_offset"]))
+            n.append(helper.make_node("Abs", [f"{p}_offset"], [f"{p}_dist"]))
+            dists.append(f"{p}_dist")
+        n.append(helper.make_node("Unsqueeze", [dists[0], "axes1"], [f"{k}_dx"]))  # [B,1,W]
+        n.append(helper.make_node("Unsqueeze", [dists[1], "axes2"], [f"{k}_dy"]))  # [B,H,1]
+        n.append(helper.make_node("Max", [f"{k}_dx", f"{k}_dy"], [f"{k}_chebyshev"]))
+        n.append(helper.make_node("Sub", [f"{k}_radius_b11", f"{k}_chebyshev"], [f"{k}_margin"]))
+        n.append(helper.make_node("Mul", ["gain_b11", f"{k}_margin"], [f"{k}_logits"]))
+        n.append(helper.make_node("Unsqueeze", [f"{k}_logits", "axes1"], [f"{k}_mask"]))
+        n.append(helper.make_node("Mul", ["px_rel", f"{k}_iou_slope"], [f"{k}_iou_drop"]))
+        n.append(helper.make_node("Sub", [f"{k}_iou_base", f"{k}_iou_drop"], [f"{k}_iou"]))
+        n.append(helper.make_node("Unsqueeze", [f"{k}_iou", "axes1"], [f"{k}_iou_b1"]))
+        by_channel[SEM_LEVEL_CHANNELS[level]] = (f"{k}_mask", f"{k}_iou_b1")
+    n.append(helper.make_node("Concat", [by_channel[c][0] for c in range(6)], ["masks"], axis=1))
+    n.append(helper.make_node("Concat", [by_channel[c][1] for c in range(6)], ["iou_predictions"], axis=1))
+    inputs = [
+        helper.make_tensor_value_info("mask_features", TensorProto.FLOAT, [1, 3, SEM_H // 4, SEM_W // 4]),
+        helper.make_tensor_value_info("pooled", TensorProto.FLOAT, [1, 3, 1, 1]),
+        helper.make_tensor_value_info("points", TensorProto.FLOAT, ["B", 4]),
+    ]
+    outputs = [
+        helper.make_tensor_value_info("masks", TensorProto.FLOAT, ["B", 6, SEM_H, SEM_W]),
+        helper.make_tensor_value_info("iou_predictions", TensorProto.FLOAT, ["B", 6]),
+    ]
+    return helper.make_graph(n, "semantic_sam_analytic_decoder", inputs, outputs, init)
+
+
+SEMANTIC_SPEC = """  - task: semantic_sam_encoder
+    file: encoder.onnx
+    inputs:
+      - {{name: images, dtype: float32, shape: [1, 3, {h}, {w}]}}
+    outputs:
+      - {{name: mask_features, dtype: float32, shape: [1, 3, {h4}, {w4}]}}
+      - {{name: pooled, dtype: float32, shape: [1, 3, 1, 1]}}
+    resolution: [{h}, {w}]
+    extra:
+      preprocess: {{resize: short_side, short_side: {short}, interpolation: bicubic, size_divisibility: 32, pixel_mean: [{mean}], pixel_std: [{std}]}}
+  - task: semantic_sam
+    file: decoder.onnx
+    inputs:
+      - {{name: mask_features, dtype: float32, shape: [1, 3, {h4}, {w4}]}}
+      - {{name: pooled, dtype: float32, shape: [1, 3, 1, 1]}}
+      - {{name: points, dtype: float32, shape: [B, 4]}}
+    outputs:
+      - {{name: masks, dtype: float32, shape: [B, 6, {h}, {w}]}}
+      - {{name: iou_predictions, dtype: float32, shape: [B, 6]}}
+    extra:
+      # Output channel of each granularity level, level 1 (coarsest) first.
+      level_channels: [{levels}]
+      upscale: {{mode: bilinear, align_corners: false, to: [{h}, {w}]}}
+"""
+
+
+def write_semantic_folder(folder):
+    os.makedirs(folder, exist_ok=True)
+    enc = save(semantic_encoder(), os.path.join(folder, "encoder.onnx"))
+    dec = save(semantic_decoder(), os.path.join(folder, "decoder.onnx"))
+    fmt = lambda values: ", ".join(repr(v) for v in values)
+    text = (
+        "# Analytic Semantic-SAM-contract test models, written by tools/make_sam_analytic.py (do not edit by hand).\n"
+        "format: 1\nname: semantic-sam-analytic\n"
+        "description: analytic six-level granularity decoder with Semantic-SAM's contract and closed-form masks, for tests only\n"
+        f"files:\n  - path: encoder.onnx\n    sha256: {enc}\n  - path: decoder.onnx\n    sha256: {dec}\n"
+        "networks:\n"
+        + SEMANTIC_SPEC.format(
+            h=SEM_H, w=SEM_W, h4=SEM_H // 4, w4=SEM_W // 4, short=SEM_SHORT,
+            mean=fmt(SEM_MEAN), std=fmt(SEM_STD), levels=fmt(SEM_LEVEL_CHANNELS),
+        )
+    )
+    with open(os.path.join(folder, "model.yaml"), "w") as f:
+        f.write(text)
+
+
+def check_semantic(folder):
+    """Runs the Semantic-SAM-contract pair at one point of a 32 x 32 frame."""
+    import onnxruntime as ort
+
+    enc = ort.InferenceSession(os.path.join(folder, "encoder.onnx"))
+    dec = ort.InferenceSession(os.path.join(folder, "decoder.onnx"))
+    features, pooled = enc.run(None, {"images": np.ones((1, 3, SEM_H, SEM_W), np.float32)})
+    box = [SEM_POINT_BOX * 32 / SEM_W, SEM_POINT_BOX * 32 / SEM_H]
+    points = np.array([[12 / SEM_W, 4 / SEM_H, *box]], np.float32)
+    masks, iou = dec.run(None, {"mask_features": features, "pooled": pooled, "points": points})
+    assert masks.shape == (1, 6, SEM_H, SEM_W), masks.shape
+    areas = [int((masks[0, c, :, :32] > 0).sum()) for c in SEM_LEVEL_CHANNELS]
+    print(f"{folder}: areas of levels 1..6 at (12, 4) = {areas}, iou = {iou[0].tolist()}")
+    # 17x17 on (8, 8) clipped to rows/columns 0..16; 9x9 on (12, 4) clipped to rows 0..8.
+    assert areas == [289, 81, 25, 9, 1, 1], areas
+
+
 def save(graph, path):
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)], producer_name="core3d")
     model.ir_version = 8
@@ -267,17 +460,10 @@ def main():
         order=[0, 1, 2],
         levels=[2, 1, 0],
     )
-    write_folder(
-        semantic,
-        "semantic-sam-analytic",
-        "analytic K = 3 granularity decoder (coarse to fine outputs) with closed-form masks, for tests only",
-        "semantic_sam",
-        order=[2, 1, 0],
-        levels=[0, 1, 2],
-    )
+    write_semantic_folder(semantic)
     if args.check:
         check(sam)
-        check(semantic)
+        check_semantic(semantic)
 
 
 if __name__ == "__main__":

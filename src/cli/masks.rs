@@ -3,8 +3,12 @@
 //! mask tinted over the image) and `masks.json` (`{"params": {...}, "masks": [{"file", "bbox",
 //! "area", "score", "level", "stability"}]}` in that key order, masks in the order the
 //! generator kept them, `bbox` as `[x0, y0, x1, y1]` with x1, y1 exclusive, `score` the
-//! generator's confidence (the predicted IoU for the SAM-based generators), levels from 0 =
-//! coarsest, `stability` SAM's stability score, present only where the generator has one).
+//! generator's confidence (the predicted IoU for the SAM-based generators), `level` the
+//! granularity level as the paper numbers them (1 = coarsest; 0 for generators without
+//! levels), `stability` SAM's stability score, present only where the generator has one).
+//! For the SAM-family generators a `model` entry after the params names the model folder
+//! (`name`, `folder`) and, for `mask_generator/semantic_sam`, where its levels came from
+//! (`levels_from`: `semantic_sam`, or `sam_multimask` for SAM's three outputs standing in).
 
 use crate::graph::Graph;
 use anyhow::{bail, Context, Result};
@@ -222,7 +226,9 @@ pub fn run(graph: &Graph, request: &MaskRequest<'_>) -> Result<MaskSummary> {
         .0
         .and_then(|message| message.downcast::<MaskSet>().ok())
         .with_context(|| format!("node `{}` sent no mask set", node.id))?;
-    write_outputs(&set, &effective_params(node), request.out)?;
+    let params = effective_params(node);
+    let model = model_entry(&descriptor.kind, &params)?;
+    write_outputs(&set, &params, model, request.out)?;
     Ok(MaskSummary {
         masks: set.masks.len(),
         out: request.out.to_path_buf(),
@@ -275,14 +281,35 @@ fn mask_entry<'a>(file: &'a str, mask: &Mask) -> MaskEntry<'a> {
     }
 }
 
-/// masks.json: the node's effective params, then the masks.
+/// masks.json: the node's effective params, the model folder, then the masks.
 #[derive(serde::Serialize)]
 struct Report<'a> {
     params: &'a Map<String, Value>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    model: Option<Value>,
     masks: Vec<MaskEntry<'a>>,
 }
 
-fn write_outputs(set: &MaskSet, params: &Map<String, Value>, out: &Path) -> Result<()> {
+/// The model folder of a SAM-family node, as masks.json records it.
+#[cfg(feature = "models")]
+fn model_entry(kind: &str, params: &Map<String, Value>) -> Result<Option<Value>> {
+    match core3d_models::sam::model_source(kind, params) {
+        None => Ok(None),
+        Some(source) => Ok(Some(serde_json::to_value(source?)?)),
+    }
+}
+
+#[cfg(not(feature = "models"))]
+fn model_entry(_kind: &str, _params: &Map<String, Value>) -> Result<Option<Value>> {
+    Ok(None)
+}
+
+fn write_outputs(
+    set: &MaskSet,
+    params: &Map<String, Value>,
+    model: Option<Value>,
+    out: &Path,
+) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let frame = &set.frame;
     let (width, height) = (frame.width, frame.height);
@@ -313,6 +340,7 @@ fn write_outputs(set: &MaskSet, params: &Map<String, Value>, out: &Path) -> Resu
     )?;
     let report = Report {
         params,
+        model,
         masks: entries,
     };
     let path = out.join("masks.json");

@@ -11,10 +11,11 @@ const PAPER: &str = "graphs/core3d.yaml";
 /// The progressive generator in the learning-free pipeline (no CLIP nodes).
 const MASKS_ONLY: &str = "tests/graphs/progressive-masks.yaml";
 /// Each ablation and the node ids it swaps.
-const ABLATIONS: [(&str, &[&str]); 3] = [
+const ABLATIONS: [(&str, &[&str]); 4] = [
     ("graphs/ablation-sam.yaml", &["masks"]),
     ("graphs/ablation-ovseg.yaml", &["embed"]),
     ("graphs/ablation-single-granularity.yaml", &["masks"]),
+    ("graphs/ablation-neighbor-coverage.yaml", &["embed"]),
 ];
 
 /// `core3d ARGS` with the analytic and tiny test models as CORE3D_MODELS.
@@ -179,13 +180,37 @@ fn each_ablation_differs_from_the_paper_graph_only_in_its_swapped_nodes() {
         kinds("graphs/ablation-single-granularity.yaml", "masks").as_deref(),
         Some("mask_generator/semantic_sam")
     );
+    // The extension ablation swaps how the crops are sized, nothing else of the embedder.
+    let embed = |file: &str| {
+        spec(file)
+            .nodes
+            .into_iter()
+            .find(|n| n.id == "embed")
+            .expect("an embed node")
+    };
+    let (paper_embed, coverage) = (
+        embed(PAPER),
+        embed("graphs/ablation-neighbor-coverage.yaml"),
+    );
+    assert_eq!(coverage.operator, paper_embed.operator);
+    let extension = coverage.params.get("extension").map(|p| p.value.clone());
+    assert_eq!(extension, Some(serde_json::json!("neighbor_coverage")));
+    assert!(!paper_embed.params.contains_key("extension"));
 }
 
-/// masks.json of `core3d masks FILE masks` on Replica frame 0 with a 6 x 6 grid.
-fn replica_masks_json(dir: &Path, file: &str) -> serde_json::Value {
+/// masks.json of `core3d masks FILE masks` on Replica frame 0 with a 6 x 6 grid (plus `sets`).
+/// The analytic levels 4..6 are squares of a few resized pixels (the frame's short side goes
+/// to 32) that upscale 21-fold with soft edges: their stability scores lie near 0.6-0.86, so
+/// the stability filter is set to 0.5 here.
+fn replica_masks_json(dir: &Path, file: &str, sets: &[&str]) -> serde_json::Value {
+    replica_masks(dir, file, sets).0
+}
+
+/// masks.json and the log of `replica_masks_json`'s run.
+fn replica_masks(dir: &Path, file: &str, sets: &[&str]) -> (serde_json::Value, String) {
     let out = dir.join("masks");
     let out_arg = out.display().to_string();
-    let (code, stdout, stderr) = core3d(&[
+    let mut args = vec![
         "masks",
         file,
         "masks",
@@ -195,10 +220,18 @@ fn replica_masks_json(dir: &Path, file: &str) -> serde_json::Value {
         &out_arg,
         "--set",
         "masks.points_per_side=6",
-    ]);
+        "--set",
+        "masks.stability_score_thresh=0.5",
+    ];
+    for set in sets {
+        args.extend(["--set", set]);
+    }
+    let (code, stdout, stderr) = core3d(&args);
     assert_eq!(code, 0, "{file}: {stdout}{stderr}");
-    serde_json::from_str(&std::fs::read_to_string(out.join("masks.json")).expect("json"))
-        .expect("masks.json is JSON")
+    let report =
+        serde_json::from_str(&std::fs::read_to_string(out.join("masks.json")).expect("json"))
+            .expect("masks.json is JSON");
+    (report, stderr)
 }
 
 fn levels_of(report: &serde_json::Value) -> Vec<u64> {
@@ -214,27 +247,54 @@ fn levels_of(report: &serde_json::Value) -> Vec<u64> {
 }
 
 #[test]
-fn the_single_granularity_ablation_produces_exactly_one_level() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let single = replica_masks_json(dir.path(), "graphs/ablation-single-granularity.yaml");
-    let params = &single["params"];
-    let levels = params["levels"].as_array().expect("levels");
-    assert_eq!(levels.len(), 1, "{params}");
-    assert_eq!(
-        params["overlap_thresholds"].as_array().map(Vec::len),
-        Some(1)
-    );
-    assert!(!single["masks"].as_array().expect("masks").is_empty());
-    // Every mask is of the one level asked for (the decoder's level number).
-    assert_eq!(
-        levels_of(&single),
-        vec![levels[0].as_u64().expect("a level")]
-    );
+fn the_single_granularity_ablation_gives_the_papers_rows_one_set_each() {
+    const FILE: &str = "graphs/ablation-single-granularity.yaml";
+    // The paper's rows "Granularity Level = 2 / 4 / 6", each by one --set.
+    for level in [2u64, 4, 6] {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let set = format!("masks.levels=[{level}]");
+        let single = replica_masks_json(dir.path(), FILE, &[&set]);
+        let params = &single["params"];
+        assert_eq!(params["levels"], serde_json::json!([level]), "{params}");
+        assert_eq!(
+            params["overlap_thresholds"].as_array().map(Vec::len),
+            Some(1)
+        );
+        assert!(
+            !single["masks"].as_array().expect("masks").is_empty(),
+            "level {level}"
+        );
+        // Every mask is of the one level asked for, numbered as the paper numbers them.
+        assert_eq!(levels_of(&single), vec![level]);
+        assert_eq!(single["model"]["name"], "semantic-sam-analytic");
+    }
     // The paper's graph on the same frame and grid gives masks of several levels: the check
     // above can tell the two apart.
     let dir = tempfile::tempdir().expect("temp dir");
-    let paper = replica_masks_json(dir.path(), PAPER);
+    let paper = replica_masks_json(dir.path(), PAPER, &[]);
     assert!(levels_of(&paper).len() > 1, "{:?}", levels_of(&paper));
+    assert!(levels_of(&paper).iter().all(|l| (1..=6).contains(l)));
+}
+
+#[test]
+fn sams_multimask_outputs_stand_in_only_when_asked_and_say_so() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let (report, stderr) = replica_masks(
+        dir.path(),
+        PAPER,
+        &[
+            "masks.levels_from=sam_multimask",
+            "masks.levels=[1, 2, 3]",
+            "masks.overlap_thresholds=[0.3, 0.5, 0.7]",
+        ],
+    );
+    assert!(
+        stderr.contains("sam_multimask") && stderr.contains("not Semantic-SAM"),
+        "the log says what stands in: {stderr}"
+    );
+    assert_eq!(report["model"]["levels_from"], "sam_multimask");
+    assert_eq!(report["model"]["name"], "sam-analytic");
+    assert!(levels_of(&report).iter().all(|l| (1..=3).contains(l)));
 }
 
 #[test]
@@ -271,7 +331,9 @@ fn the_paper_graph_and_every_ablation_run_on_the_replica_frames() {
     for file in std::iter::once(PAPER).chain(ABLATIONS.iter().map(|(f, _)| *f)) {
         let out = tempfile::tempdir().expect("temp dir");
         let out_dir = out.path().display().to_string();
-        // A 6 x 6 prompt grid keeps the test short; the graph's own grid is 32 x 32.
+        // A 6 x 6 prompt grid keeps the test short; the graph's own grid is 32 x 32. The
+        // stability filter at 0.5 lets the analytic models' small levels through (see
+        // `replica_masks_json`).
         let (code, stdout, stderr) = core3d(&[
             "run",
             file,
@@ -280,6 +342,8 @@ fn the_paper_graph_and_every_ablation_run_on_the_replica_frames() {
             "-q",
             "--set",
             "masks.points_per_side=6",
+            "--set",
+            "masks.stability_score_thresh=0.5",
         ]);
         assert_eq!(code, 0, "{file}: {stdout}{stderr}");
         assert!(stderr.contains("done: 4 frames"), "{file}: {stderr}");
@@ -320,7 +384,8 @@ fn square(x: i64, y: i64, half: i64) -> [i64; 4] {
 }
 
 /// Runs `core3d masks` on the progressive test graph over the 32 x 32 test image with a 4 x 4
-/// grid and tau_k = [1.0, 0.5, 0.8] (plus `extra` settings); returns masks.json and its folder.
+/// grid, levels 1..3 and tau_k = [1.0, 0.5, 0.8] (plus `extra` settings); returns masks.json
+/// and its folder.
 fn progressive_masks_json(dir: &Path, extra: &[&str]) -> (serde_json::Value, PathBuf) {
     let image = dir.join("image.png");
     write_test_image(&image, 32, 32);
@@ -338,6 +403,8 @@ fn progressive_masks_json(dir: &Path, extra: &[&str]) -> (serde_json::Value, Pat
         "--set",
         "masks.points_per_side=4",
         "--set",
+        "masks.levels=[1, 2, 3]",
+        "--set",
         "masks.overlap_thresholds=[1.0, 0.5, 0.8]",
     ];
     args.extend_from_slice(extra);
@@ -349,13 +416,13 @@ fn progressive_masks_json(dir: &Path, extra: &[&str]) -> (serde_json::Value, Pat
     (report, out)
 }
 
-/// Level 0: the 17x17 squares of cells (8, 8) and (8, 24); level 1: all inside them;
-/// level 2: the 5x5 squares at x = 20 and 28 (those at x = 4, 12 lie inside level 0).
+/// Level 1: the 17x17 squares of cells (8, 8) and (8, 24); level 2: all inside them;
+/// level 3: the 5x5 squares at x = 20 and 28 (those at x = 4, 12 lie inside level 1).
 fn expected_progressive_masks() -> Vec<([i64; 4], i64)> {
-    let mut expected = vec![(square(8, 8, 8), 0), (square(8, 24, 8), 0)];
+    let mut expected = vec![(square(8, 8, 8), 1), (square(8, 24, 8), 1)];
     for y in [4, 12, 20] {
         for x in [20, 28] {
-            expected.push((square(x, y, 2), 2));
+            expected.push((square(x, y, 2), 3));
         }
     }
     expected
@@ -368,7 +435,14 @@ fn masks_command_writes_the_hand_computed_progressive_masks() {
     // The effective params: what was set and every default.
     let params = &report["params"];
     assert_eq!(params["points_per_side"], 4);
-    assert_eq!(params["levels"], serde_json::json!([0, 1, 2]));
+    assert_eq!(params["levels"], serde_json::json!([1, 2, 3]));
+    assert_eq!(params["levels_from"], "semantic_sam");
+    // The model folder the levels came from.
+    assert_eq!(report["model"]["name"], "semantic-sam-analytic");
+    assert_eq!(report["model"]["levels_from"], "semantic_sam");
+    assert!(report["model"]["folder"]
+        .as_str()
+        .is_some_and(|f| f.ends_with("semantic-sam-analytic")));
     assert_eq!(
         params["box_nms_thresh"]
             .as_f64()

@@ -6,7 +6,8 @@
 //! files:                      # every file of the folder, with its sha256
 //!   - {path: image.onnx, sha256: 5f3c...}
 //! networks:
-//!   - task: clip_image        # clip_image | clip_text | sam_encoder | sam_decoder | semantic_sam
+//!   - task: clip_image        # clip_image | clip_text | sam_encoder | sam_decoder |
+//!                             # semantic_sam_encoder | semantic_sam
 //!     file: image.onnx
 //!     inputs:  [{name: pixel_values, dtype: float32, shape: [N, 3, 224, 224]}]
 //!     outputs: [{name: image_embeds, dtype: float32, shape: [N, 512]}]
@@ -36,6 +37,7 @@ pub enum Task {
     ClipText,
     SamEncoder,
     SamDecoder,
+    SemanticSamEncoder,
     SemanticSam,
 }
 
@@ -46,6 +48,7 @@ impl Task {
             Task::ClipText => "clip_text",
             Task::SamEncoder => "sam_encoder",
             Task::SamDecoder => "sam_decoder",
+            Task::SemanticSamEncoder => "semantic_sam_encoder",
             Task::SemanticSam => "semantic_sam",
         }
     }
@@ -460,7 +463,7 @@ impl Manifest {
                 }
                 self.check_embedding_output(index, network)
             }
-            Task::SamEncoder | Task::SamDecoder | Task::SemanticSam => {
+            Task::SamEncoder | Task::SamDecoder | Task::SemanticSamEncoder | Task::SemanticSam => {
                 if first_output.shape.is_empty() {
                     return Err(err("outputs[0].shape", "must not be empty".into()));
                 }

@@ -7,6 +7,7 @@
 
 use super::amg::{binarize_in_box, box_nms, plane_stats, point_grid, postprocess_small_regions};
 use super::progressive::{check_overlap_thresholds, passes_certainty, progressive_filter};
+use super::upscale::{Upscale, UpscaleScratch};
 use core3d_api::ParamDocs;
 use core3d_api::{
     require_at_least_one, require_non_negative, require_positive, BBox2, Mask, OperatorError,
@@ -37,28 +38,51 @@ impl DecodedBatch {
             height: self.height,
             logits: &self.logits,
             predicted_iou: &self.predicted_iou,
+            upscale: None,
         }
     }
 }
 
 /// A decoder's answer for a batch of point prompts: for each prompt and each of its `channels`
-/// outputs, a full-resolution plane of mask logits and a predicted IoU, borrowed from wherever
-/// the decoder holds them (onnxruntime's output buffer: no full-resolution copy).
+/// outputs, a plane of mask logits and a predicted IoU, borrowed from wherever the decoder
+/// holds them (onnxruntime's output buffer: no copy). The planes are at the frame's size, or at
+/// the decoder's low resolution with the [`Upscale`] that takes them to the frame: then only
+/// the candidates that pass the predicted-IoU filter are upscaled.
 #[derive(Clone, Copy, Debug)]
 pub struct DecodedView<'a> {
     pub prompts: usize,
     pub channels: usize,
+    /// The frame's size, which the masks are for.
     pub width: u32,
     pub height: u32,
-    /// `[prompts][channels][height][width]`, row-major.
+    /// `[prompts][channels][plane height][plane width]`, row-major.
     pub logits: &'a [f32],
     /// `[prompts][channels]`.
     pub predicted_iou: &'a [f32],
+    /// `None`: the planes are at the frame's size.
+    pub upscale: Option<&'a Upscale>,
 }
 
 impl DecodedView<'_> {
+    /// Values in one plane of `logits`.
+    fn plane(&self) -> usize {
+        match self.upscale {
+            Some(upscale) => upscale.sizes().low.0 * upscale.sizes().low.1,
+            None => self.width as usize * self.height as usize,
+        }
+    }
+
     fn check(&self, prompts: usize, width: u32, height: u32) -> Result<(), OperatorError> {
-        let plane = width as usize * height as usize;
+        let plane = self.plane();
+        if let Some(upscale) = self.upscale {
+            let frame = upscale.sizes().frame;
+            if frame != (width as usize, height as usize) {
+                return Err(OperatorError::invalid(format!(
+                    "the decoder's masks upscale to {}x{} for a {width}x{height} frame",
+                    frame.0, frame.1
+                )));
+            }
+        }
         if self.prompts != prompts || self.width != width || self.height != height {
             return Err(OperatorError::invalid(format!(
                 "the decoder answered {} prompts at {}x{} for {prompts} prompts on a {width}x{height} frame",
@@ -69,7 +93,7 @@ impl DecodedView<'_> {
             || self.predicted_iou.len() != prompts * self.channels
         {
             return Err(OperatorError::invalid(format!(
-                "the decoder returned {} mask values and {} IoU predictions for {prompts} prompts x {} outputs at {width}x{height}",
+                "the decoder returned {} mask values and {} IoU predictions for {prompts} prompts x {} outputs of {plane} values",
                 self.logits.len(),
                 self.predicted_iou.len(),
                 self.channels
@@ -136,18 +160,24 @@ pub fn collect_candidates(
     filter: CandidateFilter,
 ) -> Result<(Vec<Candidate>, DecodeCounts), OperatorError> {
     let points = point_grid(points_per_side, width, height);
-    let plane = width as usize * height as usize;
     let mut candidates = Vec::new();
     let mut counts = DecodeCounts::default();
+    let mut scratch = UpscaleScratch::default();
+    let mut upscaled = Vec::new();
     for batch in points.chunks(points_per_batch.max(1)) {
         decoder.decode(batch, &mut |decoded| {
             decoded.check(batch.len(), width, height)?;
+            let plane = decoded.plane();
             for output in 0..batch.len() * decoded.channels {
                 let predicted_iou = decoded.predicted_iou[output];
                 if !passes_certainty(predicted_iou, filter.predicted_iou) {
                     continue;
                 }
-                let logits = &decoded.logits[output * plane..(output + 1) * plane];
+                let mut logits = &decoded.logits[output * plane..(output + 1) * plane];
+                if let Some(upscale) = decoded.upscale {
+                    upscale.apply(logits, &mut scratch, &mut upscaled);
+                    logits = &upscaled;
+                }
                 let stats = plane_stats(
                     logits,
                     width,
@@ -353,8 +383,9 @@ pub struct ProgressiveSettings {
     pub points_per_side: u32,
     /// prompts per decoder call
     pub points_per_batch: usize,
-    /// granularity levels g_1..g_K of the decoder to use, coarse to fine (0 = coarsest); one
-    /// entry = single-granularity mode (the paper's ablation)
+    /// granularity levels of the decoder to use, coarse to fine, numbered as the paper numbers
+    /// them (1 = coarsest; Semantic-SAM has 1..6); one entry = single-granularity mode (the
+    /// paper's ablation rows "Granularity Level = k")
     pub levels: Vec<u8>,
     /// tau_cer: keep a level's masks whose predicted IoU is above this (Semantic-SAM's
     /// generator: 0.88; <= 0 = off)
@@ -377,14 +408,22 @@ pub struct ProgressiveSettings {
     pub min_mask_region_area: u32,
 }
 
+/// Semantic-SAM's six granularity levels, all of them (the paper: g_1..g_K, K not given).
+pub const DEFAULT_LEVELS: [u8; 6] = [1, 2, 3, 4, 5, 6];
+
+/// tau_k for the six levels. The paper gives no values, only "stricter thresholds at coarser
+/// levels": core3d's choice is 0.3 at level 2 rising by 0.1 a level to 0.7 at level 6; level 1's
+/// has no effect (nothing is kept before it) and is written as level 2's.
+pub const DEFAULT_OVERLAP_THRESHOLDS: [f64; 6] = [0.3, 0.3, 0.4, 0.5, 0.6, 0.7];
+
 impl Default for ProgressiveSettings {
     fn default() -> Self {
         Self {
             points_per_side: 32,
             points_per_batch: 64,
-            levels: vec![0, 1, 2],
+            levels: DEFAULT_LEVELS.to_vec(),
             certainty_threshold: 0.88,
-            overlap_thresholds: vec![0.3, 0.5, 0.7],
+            overlap_thresholds: DEFAULT_OVERLAP_THRESHOLDS.to_vec(),
             stability_score_thresh: 0.92,
             stability_score_offset: 1.0,
             mask_threshold: 0.0,
@@ -401,6 +440,12 @@ impl ProgressiveSettings {
             problems.push(ParamProblem::new(
                 "levels",
                 "levels must name at least one granularity level",
+            ));
+        }
+        if self.levels.contains(&0) {
+            problems.push(ParamProblem::new(
+                "levels",
+                "levels are numbered from 1 (the coarsest), as in the paper; 0 is not a level",
             ));
         }
         if self.levels.windows(2).any(|pair| pair[0] >= pair[1]) {
@@ -423,9 +468,9 @@ impl ProgressiveSettings {
         problems
     }
 
-    /// The progressive masks of one frame. `level_channels[g]` is the decoder output channel of
-    /// granularity level g (coarsest first). Masks come in the order they were kept; each
-    /// mask's `level` is its granularity level g.
+    /// The progressive masks of one frame. `level_channels[g - 1]` is the decoder output
+    /// channel of granularity level g (1 = coarsest). Masks come in the order they were kept;
+    /// each mask's `level` is its granularity level g.
     pub fn generate(
         &self,
         decoder: &mut dyn PromptDecoder,
@@ -435,13 +480,15 @@ impl ProgressiveSettings {
     ) -> Result<(Vec<Mask>, DecodeCounts), OperatorError> {
         let mut channels = Vec::with_capacity(self.levels.len());
         for &level in &self.levels {
-            let channel = level_channels.get(level as usize).ok_or_else(|| {
-                OperatorError::invalid(format!(
-                    "granularity level {level} asked for, but the decoder has {} levels (0..{})",
-                    level_channels.len(),
-                    level_channels.len().saturating_sub(1)
-                ))
-            })?;
+            let channel = (level as usize)
+                .checked_sub(1)
+                .and_then(|index| level_channels.get(index))
+                .ok_or_else(|| {
+                    OperatorError::invalid(format!(
+                        "granularity level {level} asked for, but the decoder has levels 1..{}",
+                        level_channels.len()
+                    ))
+                })?;
             channels.push(*channel);
         }
         let shared = self.shared();
@@ -620,11 +667,12 @@ mod tests {
     fn progressive(certainty: f32, taus: [f64; 3]) -> Vec<([u32; 5], f32)> {
         let settings = ProgressiveSettings {
             points_per_side: 4,
+            levels: vec![1, 2, 3],
             certainty_threshold: certainty,
             overlap_thresholds: taus.to_vec(),
             ..ProgressiveSettings::default()
         };
-        // SAM's multimask order: level 0 (whole) is output 2.
+        // SAM's multimask order: level 1 (whole) is output 2.
         let (masks, _) = settings
             .generate(&mut sam_order(), &[2, 1, 0], 32, 32)
             .expect("masks");
@@ -633,29 +681,29 @@ mod tests {
 
     #[test]
     fn progressive_masks_by_hand_with_three_levels() {
-        // Level 0 (17x17): A = cell (8, 8), B = cell (8, 24); A and B share row 16.
-        // Level 1 (9x9, x = 4 and 12 pass tau_cer): every one lies inside A or B -> dropped.
-        // Level 2 (5x5): those at x = 4, 12 lie inside A or B (overlap 1 >= 0.8) -> dropped;
+        // Level 1 (17x17): A = cell (8, 8), B = cell (8, 24); A and B share row 16.
+        // Level 2 (9x9, x = 4 and 12 pass tau_cer): every one lies inside A or B -> dropped.
+        // Level 3 (5x5): those at x = 4, 12 lie inside A or B (overlap 1 >= 0.8) -> dropped;
         //   those at x = 20, 28 overlap nothing -> added.
-        let a = square(8, 8, 8, 0);
-        let b = square(8, 24, 8, 0);
+        let a = square(8, 8, 8, 1);
+        let b = square(8, 24, 8, 1);
         let mut expected = vec![a, b];
         for y in [4, 12, 20] {
             for x in [20, 28] {
-                expected.push(square(x, y, 2, 2));
+                expected.push(square(x, y, 2, 3));
             }
         }
         assert_eq!(boxes(&progressive(0.88, [1.0, 0.5, 0.8])), expected);
 
         // tau_cer 0.86 lets the 9x9 squares at x = 20 in (IoU 0.865): each has one column
-        // (9 of its 81 pixels) in A or B, 1/9 = 0.111: kept at tau_1 = 0.2 and then they cover
-        // the 5x5 squares at x = 20; dropped at tau_1 = 0.1.
+        // (9 of its 81 pixels) in A or B, 1/9 = 0.111: kept at tau_2 = 0.2 and then they cover
+        // the 5x5 squares at x = 20; dropped at tau_2 = 0.1.
         let mut expected_loose = vec![a, b];
         for y in [4, 12, 20] {
-            expected_loose.push(square(20, y, 4, 1));
+            expected_loose.push(square(20, y, 4, 2));
         }
         for y in [4, 12, 20] {
-            expected_loose.push(square(28, y, 2, 2));
+            expected_loose.push(square(28, y, 2, 3));
         }
         assert_eq!(boxes(&progressive(0.86, [1.0, 0.2, 0.8])), expected_loose);
         assert_eq!(boxes(&progressive(0.86, [1.0, 0.1, 0.8])), expected);
@@ -663,13 +711,14 @@ mod tests {
 
     #[test]
     fn a_first_tau_of_zero_keeps_the_coarse_level() {
-        // Nothing is kept before level 0, so tau_0 = 0 keeps A and B as tau_0 = 1 does.
+        // Nothing is kept before level 1, so tau_1 = 0 keeps A and B as tau_1 = 1 does.
         assert_eq!(
             boxes(&progressive(0.88, [0.0, 0.5, 0.8])),
             boxes(&progressive(0.88, [1.0, 0.5, 0.8]))
         );
         assert_eq!(boxes(&progressive(0.88, [0.0, 0.5, 0.8])).len(), 8);
         let later_zero = ProgressiveSettings {
+            levels: vec![1, 2, 3],
             overlap_thresholds: vec![0.3, 0.0, 0.7],
             ..ProgressiveSettings::default()
         };
@@ -680,6 +729,7 @@ mod tests {
             .collect();
         assert_eq!(params, vec!["overlap_thresholds"]);
         let first_zero = ProgressiveSettings {
+            levels: vec![1, 2, 3],
             overlap_thresholds: vec![0.0, 0.5, 0.7],
             ..ProgressiveSettings::default()
         };
@@ -690,7 +740,7 @@ mod tests {
     fn single_granularity_mode_keeps_one_level() {
         let settings = ProgressiveSettings {
             points_per_side: 4,
-            levels: vec![1],
+            levels: vec![2],
             overlap_thresholds: vec![0.5],
             ..ProgressiveSettings::default()
         };
@@ -700,7 +750,7 @@ mod tests {
         let mut expected = Vec::new();
         for x in [4, 12] {
             for y in [4, 12, 20] {
-                expected.push(square(x, y, 4, 1));
+                expected.push(square(x, y, 4, 2));
             }
         }
         // NMS order: the x = 4 ones score higher.
@@ -710,14 +760,28 @@ mod tests {
     #[test]
     fn asking_for_a_level_the_decoder_lacks_is_an_error() {
         let settings = ProgressiveSettings {
-            levels: vec![0, 3],
+            levels: vec![1, 4],
             overlap_thresholds: vec![0.5, 0.5],
             ..ProgressiveSettings::default()
         };
         let error = settings
             .generate(&mut sam_order(), &[2, 1, 0], 32, 32)
             .unwrap_err();
-        assert!(error.to_string().contains("granularity level 3"), "{error}");
+        assert!(
+            error.to_string().contains("granularity level 4") && error.to_string().contains("1..3"),
+            "{error}"
+        );
+        // Level 0 is no level: a param problem, and an error if asked for anyway.
+        let zero = ProgressiveSettings {
+            levels: vec![0, 1],
+            overlap_thresholds: vec![0.5, 0.5],
+            ..ProgressiveSettings::default()
+        };
+        assert!(zero
+            .check()
+            .iter()
+            .any(|p| p.message.contains("numbered from 1")));
+        assert!(zero.generate(&mut sam_order(), &[2, 1, 0], 32, 32).is_err());
     }
 
     #[test]
@@ -836,6 +900,61 @@ mod tests {
         // Predicted IoU stays strict: exactly at the threshold is dropped.
         assert_eq!(kept(&mut decoder, 0.9, 0.5), 0, "SAM keeps iou > thresh");
         assert_eq!(kept(&mut decoder, 0.899_99, 0.5), 1);
+    }
+
+    /// One prompt, one 2 x 2 low-resolution plane, upscaled to a 4 x 4 frame.
+    struct LowResDecoder {
+        upscale: Upscale,
+        predicted_iou: f32,
+    }
+
+    impl PromptDecoder for LowResDecoder {
+        fn decode(
+            &mut self,
+            points: &[[f32; 2]],
+            consume: &mut Consume<'_>,
+        ) -> Result<(), OperatorError> {
+            let logits = [-1.0f32, 1.0, -1.0, 1.0].repeat(points.len());
+            let iou = vec![self.predicted_iou; points.len()];
+            consume(DecodedView {
+                prompts: points.len(),
+                channels: 1,
+                width: 4,
+                height: 4,
+                logits: &logits,
+                predicted_iou: &iou,
+                upscale: Some(&self.upscale),
+            })
+        }
+    }
+
+    #[test]
+    fn low_resolution_candidates_are_upscaled_to_the_frame() {
+        let sizes = super::super::upscale::UpscaleSizes {
+            low: (2, 2),
+            padded: (4, 4),
+            image: (4, 4),
+            frame: (4, 4),
+        };
+        let mut decoder = LowResDecoder {
+            upscale: Upscale::new(sizes).expect("sizes"),
+            predicted_iou: 0.9,
+        };
+        let filter = CandidateFilter {
+            predicted_iou: 0.5,
+            stability: 0.0,
+            stability_offset: 0.5,
+            mask_threshold: 0.0,
+        };
+        // Columns of the upscaled plane: -1, -0.5, 0.5, 1 -> the right half, 8 pixels;
+        // > 0.5: only column 3 (4 px); > -0.5: columns 2, 3 (column 1 is exactly -0.5) -> 0.5.
+        let (candidates, _) = collect_candidates(&mut decoder, 4, 4, 1, 1, filter).expect("decode");
+        let mask = &candidates[0].mask;
+        assert_eq!((mask.bbox.x0, mask.bbox.x1, mask.area), (2, 4, 8));
+        assert_eq!(mask.stability, Some(0.5));
+        // The frame size must be the one the upscale goes to.
+        let error = collect_candidates(&mut decoder, 8, 4, 1, 1, filter).unwrap_err();
+        assert!(error.to_string().contains("upscale to 4x4"), "{error}");
     }
 
     #[test]

@@ -11,6 +11,7 @@ mod felzenszwalb;
 mod geometric;
 pub mod progressive;
 mod progressive_filter;
+pub mod upscale;
 
 pub use depth_bands::DepthBandsParams;
 pub use geometric::GeometricParams;

@@ -1,8 +1,10 @@
 //! `mask_generator/progressive_filter`: the paper's progressive multi-granularity filter as a
 //! node of its own, for candidate masks made elsewhere (e.g. a Semantic-SAM node in Python,
-//! `python/examples/semantic_sam.py`): each mask's `level` is its granularity (0 = coarsest)
-//! and its `score` its certainty; see [`super::progressive::progressive_filter`].
+//! `python/examples/semantic_sam.py`): each mask's `level` is its granularity level as the
+//! paper numbers them (1 = coarsest) and its `score` its certainty; see
+//! [`super::progressive::progressive_filter`].
 
+use super::automatic::{DEFAULT_LEVELS, DEFAULT_OVERLAP_THRESHOLDS};
 use super::progressive::{check_overlap_thresholds, progressive_filter};
 use core3d_api::{
     BuildContext, Input, Mask, MaskSet, NodeInstance, Operator, OperatorError, Output, Outputs,
@@ -13,19 +15,23 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Debug, Serialize, Deserialize, ParamDocs)]
 #[serde(default, deny_unknown_fields)]
 pub struct ProgressiveFilterParams {
+    /// the granularity levels to keep, coarse to fine (1 = coarsest, as the paper numbers
+    /// them); candidates of other levels are dropped
+    pub levels: Vec<u8>,
     /// tau_cer: candidates whose score (certainty) is not above this are dropped (<= 0 = off)
     pub certainty_threshold: f32,
-    /// tau_k for level k = 0, 1, ...: a candidate of level k is kept only if max |m ∩ m'| / |m|
-    /// over the masks kept at earlier levels is below it (no test while nothing is kept earlier);
-    /// levels without one are dropped; only the first may be 0
+    /// tau_k, one per entry of `levels`: a candidate of that level is kept only if
+    /// max |m ∩ m'| / |m| over the masks kept at earlier levels is below it (no test while
+    /// nothing is kept earlier); only the first may be 0
     pub overlap_thresholds: Vec<f64>,
 }
 
 impl Default for ProgressiveFilterParams {
     fn default() -> Self {
         Self {
+            levels: DEFAULT_LEVELS.to_vec(),
             certainty_threshold: 0.88,
-            overlap_thresholds: vec![0.3, 0.5, 0.7],
+            overlap_thresholds: DEFAULT_OVERLAP_THRESHOLDS.to_vec(),
         }
     }
 }
@@ -33,10 +39,26 @@ impl Default for ProgressiveFilterParams {
 impl Params for ProgressiveFilterParams {
     fn check(&self) -> Vec<ParamProblem> {
         let mut problems = Vec::new();
-        if self.overlap_thresholds.is_empty() {
+        if self.levels.is_empty() || self.levels.contains(&0) {
+            problems.push(ParamProblem::new(
+                "levels",
+                "name at least one granularity level, numbered from 1 (the coarsest)",
+            ));
+        }
+        if self.levels.windows(2).any(|pair| pair[0] >= pair[1]) {
+            problems.push(ParamProblem::new(
+                "levels",
+                "levels must go from coarse to fine: strictly increasing level numbers",
+            ));
+        }
+        if self.overlap_thresholds.len() != self.levels.len() {
             problems.push(ParamProblem::new(
                 "overlap_thresholds",
-                "give at least one tau_k",
+                format!(
+                    "overlap_thresholds has {} entries but levels has {}: give one tau_k per level",
+                    self.overlap_thresholds.len(),
+                    self.levels.len()
+                ),
             ));
         }
         problems.extend(check_overlap_thresholds(&self.overlap_thresholds));
@@ -82,10 +104,10 @@ impl ProgressiveFilter {
             .iter()
             .map(|&t| t as f32)
             .collect();
-        let mut levels = vec![Vec::new(); thresholds.len()];
+        let mut levels = vec![Vec::new(); self.params.levels.len()];
         for mask in candidates {
-            if let Some(level) = levels.get_mut(mask.level as usize) {
-                level.push(mask.clone());
+            if let Some(index) = self.params.levels.iter().position(|&l| l == mask.level) {
+                levels[index].push(mask.clone());
             }
         }
         progressive_filter(levels, self.params.certainty_threshold, &thresholds)
@@ -105,35 +127,53 @@ mod tests {
     fn candidates_are_filtered_level_by_level() {
         let filter = ProgressiveFilter {
             params: ProgressiveFilterParams {
+                levels: vec![1, 3],
                 certainty_threshold: 0.5,
                 overlap_thresholds: vec![1.0, 0.5],
             },
         };
-        // Level 1 listed first: grouping by level must still filter it after level 0.
-        // Level 0: x 0..10 (kept) and an uncertain one (dropped). Level 1: x 0..4 lies wholly
-        // inside the level-0 mask (overlap 1 >= 0.5, dropped); x 8..20 overlaps 2/12 (kept);
-        // a level-2 mask has no tau and is dropped.
+        // Level 3 listed first: grouping by level must still filter it after level 1.
+        // Level 1: x 0..10 (kept) and an uncertain one (dropped). Level 3: x 0..4 lies wholly
+        // inside the level-1 mask (overlap 1 >= 0.5, dropped); x 8..20 overlaps 2/12 (kept);
+        // level-2 and level-0 masks are not in `levels` and are dropped.
         let kept = filter.filter(&[
-            rect(0, 4, 0.9, 1),
-            rect(8, 20, 0.9, 1),
-            rect(0, 10, 0.9, 0),
-            rect(30, 40, 0.4, 0),
+            rect(0, 4, 0.9, 3),
+            rect(8, 20, 0.9, 3),
+            rect(0, 10, 0.9, 1),
+            rect(30, 40, 0.4, 1),
             rect(50, 60, 0.9, 2),
+            rect(70, 80, 0.9, 0),
         ]);
         let boxes: Vec<(u32, u32, u8)> = kept
             .iter()
             .map(|m| (m.bbox.x0, m.bbox.x1, m.level))
             .collect();
-        assert_eq!(boxes, [(0, 10, 0), (8, 20, 1)]);
+        assert_eq!(boxes, [(0, 10, 1), (8, 20, 3)]);
     }
 
     #[test]
-    fn thresholds_must_be_fractions() {
+    fn bad_params_name_the_param() {
         let bad = ProgressiveFilterParams {
+            levels: vec![1, 2],
             certainty_threshold: 0.5,
             overlap_thresholds: vec![0.3, 1.5],
         };
         assert_eq!(bad.check().len(), 1);
         assert!(ProgressiveFilterParams::default().check().is_empty());
+        let params = |p: ProgressiveFilterParams| -> Vec<String> {
+            p.check().into_iter().filter_map(|p| p.param).collect()
+        };
+        let zero = ProgressiveFilterParams {
+            levels: vec![0, 1],
+            certainty_threshold: 0.5,
+            overlap_thresholds: vec![0.3, 0.5],
+        };
+        assert_eq!(params(zero), vec!["levels"]);
+        let short = ProgressiveFilterParams {
+            levels: vec![1, 2, 3],
+            certainty_threshold: 0.5,
+            overlap_thresholds: vec![0.3, 0.5],
+        };
+        assert_eq!(params(short), vec!["overlap_thresholds"]);
     }
 }

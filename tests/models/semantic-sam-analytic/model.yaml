@@ -1,34 +1,33 @@
-# Analytic SAM-contract test models, written by tools/make_sam_analytic.py (do not edit by hand).
+# Analytic Semantic-SAM-contract test models, written by tools/make_sam_analytic.py (do not edit by hand).
 format: 1
 name: semantic-sam-analytic
-description: analytic K = 3 granularity decoder (coarse to fine outputs) with closed-form masks, for tests only
+description: analytic six-level granularity decoder with Semantic-SAM's contract and closed-form masks, for tests only
 files:
   - path: encoder.onnx
-    sha256: d97c1c0fd3f21927586f8a191caa4d1d2560e6537e703e103e6656b8acf02a4f
+    sha256: 36535663751c360a5b5dac366dfcbefdcbc30452a777d1355279928b8f5f2bc8
   - path: decoder.onnx
-    sha256: b99666a28d1ce30e9b471ada6613671ab2e7c11c6808779dcd75ae496f9945bf
+    sha256: 3c58a59b45f057d9ca2f52148aed4d29a06579fc75516af21c6777aec3f9b32b
 networks:
-  - task: sam_encoder
+  - task: semantic_sam_encoder
     file: encoder.onnx
     inputs:
-      - {name: images, dtype: float32, shape: [1, 3, 64, 64]}
+      - {name: images, dtype: float32, shape: [1, 3, 32, 64]}
     outputs:
-      - {name: image_embeddings, dtype: float32, shape: [1, 3, 16, 16]}
-    resolution: [64, 64]
-    mean: [0.485, 0.456, 0.406]
-    std: [0.229, 0.224, 0.225]
+      - {name: mask_features, dtype: float32, shape: [1, 3, 8, 16]}
+      - {name: pooled, dtype: float32, shape: [1, 3, 1, 1]}
+    resolution: [32, 64]
+    extra:
+      preprocess: {resize: short_side, short_side: 32, interpolation: bicubic, size_divisibility: 32, pixel_mean: [123.675, 116.28, 103.53], pixel_std: [58.395, 57.12, 57.375]}
   - task: semantic_sam
     file: decoder.onnx
     inputs:
-      - {name: image_embeddings, dtype: float32, shape: [1, 3, 16, 16]}
-      - {name: point_coords, dtype: float32, shape: [B, N, 2]}
-      - {name: point_labels, dtype: float32, shape: [B, N]}
-      - {name: mask_input, dtype: float32, shape: [1, 1, 64, 64]}
-      - {name: has_mask_input, dtype: float32, shape: [1]}
-      - {name: orig_im_size, dtype: float32, shape: [2]}
+      - {name: mask_features, dtype: float32, shape: [1, 3, 8, 16]}
+      - {name: pooled, dtype: float32, shape: [1, 3, 1, 1]}
+      - {name: points, dtype: float32, shape: [B, 4]}
     outputs:
-      - {name: masks, dtype: float32, shape: [B, 3, H, W]}
-      - {name: iou_predictions, dtype: float32, shape: [B, 3]}
+      - {name: masks, dtype: float32, shape: [B, 6, 32, 64]}
+      - {name: iou_predictions, dtype: float32, shape: [B, 6]}
     extra:
-      # Output channel of each granularity level, coarsest first.
-      level_channels: [0, 1, 2]
+      # Output channel of each granularity level, level 1 (coarsest) first.
+      level_channels: [3, 2, 0, 4, 1, 5]
+      upscale: {mode: bilinear, align_corners: false, to: [32, 64]}

@@ -5,6 +5,7 @@
 
 use super::crops::{check_mask, scale_box, Zeroing};
 use super::encoders::{l2_normalise, ClipImageEncoder};
+use super::neighbors::{covering_ratio, neighbour_sets, second_ring};
 use crate::error::ModelError;
 use core3d_api::{require_non_negative, BBox2, Mask, ParamDocs, ParamProblem};
 use serde::{Deserialize, Serialize};
@@ -47,6 +48,19 @@ impl CropKind {
     }
 }
 
+/// How the large and huge context crops are sized (the paper's table "Extension mechanism
+/// impact").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Extension {
+    /// The mask's box scaled by `scale_large` and `scale_huge`.
+    #[default]
+    MaskSize,
+    /// The smallest scaling of the mask's box that covers its neighbouring masks (large) and
+    /// also their neighbours (huge); a mask without neighbours falls back to the scales.
+    NeighborCoverage,
+}
+
 /// Crop scales and combination weights. Defaults: the paper's scales (2.5, 4, 3); weights
 /// with the tight box as the unit term, as in the appendix's form `E_s + a_h E_h + a_l E_l -
 /// a_o E_hide + a_m E_mask` (see docs/models.md for why these values).
@@ -69,6 +83,13 @@ pub struct ContextParams {
     pub w_huge: f32,
     /// weight of the surroundings crop, subtracted
     pub w_sur: f32,
+    /// how the large and huge crops are sized: `mask_size` (the mask's box times scale_large and
+    /// scale_huge) or `neighbor_coverage` (the smallest scaling that covers the neighbouring
+    /// masks of the frame, and for huge also their neighbours; the scales where a mask has none)
+    pub extension: Extension,
+    /// neighbor_coverage: masks are neighbours when their pixels come within this many pixels
+    /// of each other (Chebyshev distance; masks sharing an edge need at least 1)
+    pub neighbor_dilation: u32,
 }
 
 impl Default for ContextParams {
@@ -82,6 +103,8 @@ impl Default for ContextParams {
             w_large: 0.75,
             w_huge: 0.5,
             w_sur: 0.25,
+            extension: Extension::MaskSize,
+            neighbor_dilation: 2,
         }
     }
 }
@@ -129,15 +152,56 @@ impl ContextParams {
         ]
     }
 
-    /// The five crop boxes of a mask in a `width` x `height` frame.
-    pub fn boxes(&self, mask_box: BBox2, width: u32, height: u32) -> [BBox2; 5] {
+    /// The five crop boxes of a mask in a `width` x `height` frame, the large and huge ones
+    /// scaled by `large` and `huge`.
+    fn boxes_scaled(
+        &self,
+        mask_box: BBox2,
+        (large, huge): (f64, f64),
+        width: u32,
+        height: u32,
+    ) -> [BBox2; 5] {
         [
             mask_box,
             mask_box,
-            scale_box(mask_box, self.scale_large, width, height),
-            scale_box(mask_box, self.scale_huge, width, height),
+            scale_box(mask_box, large, width, height),
+            scale_box(mask_box, huge, width, height),
             scale_box(mask_box, self.scale_sur, width, height),
         ]
+    }
+
+    /// The five crop boxes of a mask by its own size (`extension: mask_size`).
+    pub fn boxes(&self, mask_box: BBox2, width: u32, height: u32) -> [BBox2; 5] {
+        self.boxes_scaled(mask_box, (self.scale_large, self.scale_huge), width, height)
+    }
+
+    /// The five crop boxes of every mask of a frame, by `extension`.
+    pub fn frame_boxes(&self, masks: &[&Mask], width: u32, height: u32) -> Vec<[BBox2; 5]> {
+        match self.extension {
+            Extension::MaskSize => masks
+                .iter()
+                .map(|m| self.boxes(m.bbox, width, height))
+                .collect(),
+            Extension::NeighborCoverage => {
+                let sets = neighbour_sets(masks, self.neighbor_dilation);
+                masks
+                    .iter()
+                    .enumerate()
+                    .map(|(index, mask)| {
+                        let boxes_of = |indices: &[usize]| -> Vec<BBox2> {
+                            indices.iter().map(|&i| masks[i].bbox).collect()
+                        };
+                        let large = covering_ratio(mask.bbox, boxes_of(&sets[index]));
+                        let huge = covering_ratio(mask.bbox, boxes_of(&second_ring(&sets, index)));
+                        let scales = match (large, huge) {
+                            (Some(large), Some(huge)) => (large, huge),
+                            _ => (self.scale_large, self.scale_huge),
+                        };
+                        self.boxes_scaled(mask.bbox, scales, width, height)
+                    })
+                    .collect()
+            }
+        }
     }
 }
 
@@ -187,13 +251,18 @@ pub struct ContextEmbedder {
 }
 
 impl ContextEmbedder {
-    fn crops_of(&self, mask: &Mask, width: u32, height: u32) -> Vec<(CropKind, BBox2)> {
+    /// The crops of each mask of a frame.
+    fn crops_of(&self, masks: &[&Mask], width: u32, height: u32) -> Vec<Vec<(CropKind, BBox2)>> {
         match self.crop_set {
-            CropSet::Context(params) => CropKind::ALL
+            CropSet::Context(params) => params
+                .frame_boxes(masks, width, height)
                 .into_iter()
-                .zip(params.boxes(mask.bbox, width, height))
+                .map(|boxes| CropKind::ALL.into_iter().zip(boxes).collect())
                 .collect(),
-            CropSet::MaskOnly => vec![(CropKind::Mask, mask.bbox)],
+            CropSet::MaskOnly => masks
+                .iter()
+                .map(|mask| vec![(CropKind::Mask, mask.bbox)])
+                .collect(),
         }
     }
 
@@ -208,12 +277,13 @@ impl ContextEmbedder {
     ) -> Result<Vec<MaskEmbedding>, ModelError> {
         check_rgb_len(rgb, width, height)?;
         let crop_len = self.encoder.crop_len();
-        let mut boxes = Vec::with_capacity(masks.len());
-        let mut pixels = Vec::new();
         for mask in masks {
             check_mask(mask, width, height)?;
-            let crops = self.crops_of(mask, width, height);
-            for (kind, bbox) in &crops {
+        }
+        let boxes = self.crops_of(masks, width, height);
+        let mut pixels = Vec::new();
+        for (mask, crops) in masks.iter().zip(&boxes) {
+            for (kind, bbox) in crops {
                 let start = pixels.len();
                 pixels.resize(start + crop_len, 0.0);
                 self.encoder.preprocess_region(
@@ -225,7 +295,6 @@ impl ContextEmbedder {
                     &mut pixels[start..],
                 );
             }
-            boxes.push(crops);
         }
         let count = pixels.len() / crop_len.max(1);
         let mut embeddings = self.encoder.embed_preprocessed(&pixels, count)?.into_iter();
@@ -324,6 +393,60 @@ mod tests {
         for (value, expected) in combined.iter().zip(expected) {
             assert!((value - expected).abs() < 1e-6, "{combined:?}");
         }
+    }
+
+    fn rect(x0: u32, y0: u32, x1: u32, y1: u32) -> Mask {
+        let pixels: Vec<(u32, u32)> = (y0..y1)
+            .flat_map(|y| (x0..x1).map(move |x| (x, y)))
+            .collect();
+        Mask::from_pixels(&pixels, 1.0, 1).expect("non-empty")
+    }
+
+    fn bbox(x0: u32, y0: u32, x1: u32, y1: u32) -> BBox2 {
+        BBox2 { x0, y0, x1, y1 }
+    }
+
+    #[test]
+    fn neighbor_coverage_boxes_by_hand() {
+        // A 100 x 80 frame. A = [40, 50) x [30, 36); B to its right shares A's edge; C shares
+        // B's right edge (rows 38..40 meet); D is alone in the corner.
+        let a = rect(40, 30, 50, 36);
+        let b = rect(50, 30, 60, 40);
+        let c = rect(60, 38, 70, 44);
+        let d = rect(0, 0, 5, 5);
+        let params = ContextParams {
+            extension: Extension::NeighborCoverage,
+            neighbor_dilation: 1,
+            ..ContextParams::default()
+        };
+        let boxes = params.frame_boxes(&[&a, &b, &c, &d], 100, 80);
+        // A: centre (45, 33), half sizes 5 x 3. Large covers B (x to 60: 15 / 5 = 3; y to
+        // 40: 7 / 3 = 2.33): ratio 3 -> half sizes 15 x 9 -> [30, 60) x [24, 42).
+        assert_eq!(boxes[0][2], bbox(30, 24, 60, 42));
+        // Huge also covers B's neighbour C (x to 70: 25 / 5 = 5; y to 44: 11 / 3 = 3.67):
+        // ratio 5 -> half sizes 25 x 15 -> [20, 70) x [18, 48).
+        assert_eq!(boxes[0][3], bbox(20, 18, 70, 48));
+        // The tight crops and the surroundings crop do not change.
+        assert_eq!(boxes[0][0], a.bbox);
+        assert_eq!(boxes[0][4], params.boxes(a.bbox, 100, 80)[4]);
+        // B: centre (55, 35), half 5 x 5; neighbours A and C: A's x0 40 -> 15 / 5 = 3, C's
+        // y1 44 -> 9 / 5 = 1.8, C's x1 70 -> 3: ratio 3 -> [40, 70) x [20, 50); its second
+        // ring is the same masks: huge = large.
+        assert_eq!(boxes[1][2], bbox(40, 20, 70, 50));
+        assert_eq!(boxes[1][3], bbox(40, 20, 70, 50));
+        // D has no neighbour: the mask-size scales 2.5 and 4 (clipped at the frame's corner).
+        assert_eq!(boxes[3], params.boxes(d.bbox, 100, 80));
+        assert_eq!(boxes[3][2], bbox(0, 0, 9, 9));
+        // At dilation 0 masks that share an edge do not touch: every mask falls back.
+        let apart = ContextParams {
+            neighbor_dilation: 0,
+            ..params
+        };
+        let boxes = apart.frame_boxes(&[&a, &b, &c, &d], 100, 80);
+        assert_eq!(boxes[0], params.boxes(a.bbox, 100, 80));
+        // mask_size ignores the neighbours.
+        let own = ContextParams::default().frame_boxes(&[&a, &b], 100, 80);
+        assert_eq!(own[0], ContextParams::default().boxes(a.bbox, 100, 80));
     }
 
     #[test]

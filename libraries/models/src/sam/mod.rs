@@ -1,11 +1,13 @@
 //! The SAM-family mask generators on ONNX Runtime: `mask_generator/sam` (SAM's automatic mask
 //! generation) and `mask_generator/semantic_sam` (the paper's progressive multi-granularity
-//! masks, from a K-level granularity decoder or from SAM's three multimask outputs taken as
-//! three levels). The networks live in [`networks`]; what is done with their answers is model-free
-//! and lives in `core3d_operators::mask_generator` (`automatic`, `amg`, `progressive`).
+//! masks, from Semantic-SAM's six granularity levels, or, only when asked for by name, from
+//! SAM's three multimask outputs taken as three levels). The networks live in [`networks`]
+//! (SAM) and [`semantic`] (Semantic-SAM); what is done with their answers is model-free and
+//! lives in `core3d_operators::mask_generator` (`automatic`, `amg`, `progressive`, `upscale`).
 
 pub mod networks;
 pub mod preprocess;
+pub mod semantic;
 
 use crate::error::ModelError;
 use crate::folder::resolve_model_folder;
@@ -16,8 +18,11 @@ use core3d_api::{
     ParamDocs, ParamProblem, Params,
 };
 use core3d_api::{InPort, OutPort, Output};
-use core3d_operators::mask_generator::automatic::{ProgressiveSettings, SamAmgSettings};
+use core3d_operators::mask_generator::automatic::{
+    ProgressiveSettings, PromptDecoder, SamAmgSettings,
+};
 use networks::SamPair;
+use semantic::SemanticSamPair;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -52,13 +57,46 @@ impl Params for SamParams {
     }
 }
 
-/// Params of `mask_generator/semantic_sam`: the model folder, the session, and the
-/// progressive generator's settings (the paper, section "Mask Generation").
+/// Where `mask_generator/semantic_sam` takes its granularity levels from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LevelsFrom {
+    /// A Semantic-SAM model folder (`semantic_sam_encoder` + `semantic_sam`): its six levels.
+    #[default]
+    SemanticSam,
+    /// A SAM model folder's three multimask outputs, numbered 1-3 coarse to fine: a stand-in
+    /// that is not Semantic-SAM (logged, and written in masks.json).
+    SamMultimask,
+}
+
+impl LevelsFrom {
+    pub fn name(self) -> &'static str {
+        match self {
+            LevelsFrom::SemanticSam => "semantic_sam",
+            LevelsFrom::SamMultimask => "sam_multimask",
+        }
+    }
+
+    /// The networks a folder needs for this source.
+    pub fn tasks(self) -> [Task; 2] {
+        match self {
+            LevelsFrom::SemanticSam => [Task::SemanticSamEncoder, Task::SemanticSam],
+            LevelsFrom::SamMultimask => [Task::SamEncoder, Task::SamDecoder],
+        }
+    }
+}
+
+/// Params of `mask_generator/semantic_sam`: the model folder, the session, where the levels
+/// come from, and the progressive generator's settings (the paper, section "Mask Generation").
 #[derive(Clone, Debug, Serialize, Deserialize, ParamDocs)]
 #[serde(default)]
 pub struct SemanticSamParams {
     #[serde(flatten)]
     pub session: SessionParams,
+    /// where the granularity levels come from: `semantic_sam` (a Semantic-SAM model folder, six
+    /// levels) or `sam_multimask` (a SAM folder's three multimask outputs as levels 1-3: a
+    /// stand-in, said so in the log and in masks.json)
+    pub levels_from: LevelsFrom,
     #[serde(flatten)]
     pub generator: ProgressiveSettings,
 }
@@ -67,6 +105,7 @@ impl Default for SemanticSamParams {
     fn default() -> Self {
         Self {
             session: sam_session(),
+            levels_from: LevelsFrom::default(),
             generator: ProgressiveSettings::default(),
         }
     }
@@ -89,68 +128,168 @@ pub fn open_sam(params: &SamParams) -> Result<SamPair, ModelError> {
     SamPair::open(&manifest, Task::SamDecoder, &params.session.config())
 }
 
-/// The folder of a granularity decoder: a `semantic_sam` one when there is one, else a SAM one.
-fn granularity_folder(given: &str) -> Result<PathBuf, ModelError> {
-    if !given.is_empty() {
-        return resolve_model_folder("model", given, &[]);
-    }
-    match resolve_model_folder("model", "", &[Task::SamEncoder, Task::SemanticSam]) {
-        Err(ModelError::NoModelForTask { .. }) => {
-            resolve_model_folder("model", "", &[Task::SamEncoder, Task::SamDecoder])
+/// The networks behind `mask_generator/semantic_sam`.
+pub enum GranularityPair {
+    SemanticSam(SemanticSamPair),
+    SamMultimask(SamPair),
+}
+
+impl GranularityPair {
+    /// The output channel of each level, level 1 first.
+    pub fn level_channels(&self) -> &[usize] {
+        match self {
+            GranularityPair::SemanticSam(pair) => pair.level_channels(),
+            GranularityPair::SamMultimask(pair) => pair.level_channels(),
         }
-        found => found,
+    }
+
+    pub fn model_name(&self) -> &str {
+        match self {
+            GranularityPair::SemanticSam(pair) => pair.model_name(),
+            GranularityPair::SamMultimask(pair) => pair.model_name(),
+        }
+    }
+
+    pub fn run_time(&self) -> std::time::Duration {
+        match self {
+            GranularityPair::SemanticSam(pair) => pair.run_time(),
+            GranularityPair::SamMultimask(pair) => pair.run_time(),
+        }
+    }
+
+    /// Encodes one frame and hands `decode` the decoder bound to it.
+    pub fn with_frame<R>(
+        &mut self,
+        rgb: &[u8],
+        width: u32,
+        height: u32,
+        decode: impl FnOnce(&mut dyn PromptDecoder) -> Result<R, OperatorError>,
+    ) -> Result<R, OperatorError> {
+        match self {
+            GranularityPair::SemanticSam(pair) => decode(&mut pair.encode(rgb, width, height)?),
+            GranularityPair::SamMultimask(pair) => decode(&mut pair.encode(rgb, width, height)?),
+        }
     }
 }
 
-/// Opens the pair of `mask_generator/semantic_sam`: the folder's `semantic_sam` decoder, or its
-/// `sam_decoder` (three levels) when it has no `semantic_sam` one.
-pub fn open_granularity(params: &SemanticSamParams) -> Result<SamPair, ModelError> {
-    let folder = granularity_folder(&params.session.model)?;
+/// The folder `mask_generator/semantic_sam` uses: its `model` param, else the one folder under
+/// `$CORE3D_MODELS` with the networks `levels_from` needs.
+pub fn granularity_folder(params: &SemanticSamParams) -> Result<PathBuf, ModelError> {
+    resolve_model_folder("model", &params.session.model, &params.levels_from.tasks())
+}
+
+/// Which model folder a SAM-family mask generator node uses, as masks.json records it.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ModelSource {
+    /// The manifest's `name`.
+    pub name: String,
+    pub folder: PathBuf,
+    /// `mask_generator/semantic_sam` only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub levels_from: Option<&'static str>,
+}
+
+/// The model folder of a node of `kind` with `params` (its effective params), for the SAM-family
+/// mask generators; `None` for other kinds.
+pub fn model_source(
+    kind: &str,
+    params: &serde_json::Map<String, serde_json::Value>,
+) -> Option<Result<ModelSource, ModelError>> {
+    let object = serde_json::Value::Object(params.clone());
+    let invalid = |e: serde_json::Error| ModelError::Input(format!("{kind} params: {e}"));
+    let (folder, levels_from) = match kind {
+        "mask_generator/sam" => {
+            let params: SamParams = match serde_json::from_value(object) {
+                Ok(params) => params,
+                Err(e) => return Some(Err(invalid(e))),
+            };
+            (
+                resolve_model_folder(
+                    "model",
+                    &params.session.model,
+                    &[Task::SamEncoder, Task::SamDecoder],
+                ),
+                None,
+            )
+        }
+        "mask_generator/semantic_sam" => {
+            let params: SemanticSamParams = match serde_json::from_value(object) {
+                Ok(params) => params,
+                Err(e) => return Some(Err(invalid(e))),
+            };
+            (granularity_folder(&params), Some(params.levels_from.name()))
+        }
+        _ => return None,
+    };
+    Some(folder.and_then(|folder| {
+        let manifest = Manifest::load(&folder)?;
+        Ok(ModelSource {
+            name: manifest.name,
+            folder,
+            levels_from,
+        })
+    }))
+}
+
+/// Opens the pair of `mask_generator/semantic_sam` and checks that it has the levels asked for.
+pub fn open_granularity(params: &SemanticSamParams) -> Result<GranularityPair, ModelError> {
+    let folder = granularity_folder(params)?;
     let manifest = Manifest::load(&folder)?;
+    let config = params.session.config();
     let tasks = manifest.tasks();
-    let decoder = if tasks.contains(&Task::SemanticSam) {
-        Task::SemanticSam
-    } else if tasks.contains(&Task::SamDecoder) {
-        Task::SamDecoder
-    } else {
+    let needed = params.levels_from.tasks();
+    if let Some(missing) = needed.iter().find(|t| !tasks.contains(t)) {
         let present: Vec<&str> = tasks.iter().map(|t| t.name()).collect();
+        let hint = match params.levels_from {
+            LevelsFrom::SemanticSam if tasks.contains(&Task::SamDecoder) => {
+                " (a SAM folder: export Semantic-SAM with tools/export_semantic_sam.py, or set levels_from: sam_multimask to use SAM's three outputs as a stand-in)"
+            }
+            _ => "",
+        };
         return Err(ModelError::field(
             &manifest.file,
             "networks",
             format!(
-                "mask_generator/semantic_sam needs a semantic_sam or sam_decoder network (this folder has: {})",
+                "levels_from: {} needs a `{missing}` network (this folder has: {}){hint}",
+                params.levels_from.name(),
                 present.join(", ")
             ),
         ));
+    }
+    let pair = match params.levels_from {
+        LevelsFrom::SemanticSam => {
+            GranularityPair::SemanticSam(SemanticSamPair::open(&manifest, &config)?)
+        }
+        LevelsFrom::SamMultimask => {
+            tracing::warn!(
+                "mask_generator/semantic_sam: levels_from: sam_multimask: the granularity levels are SAM's three multimask outputs of `{}`, not Semantic-SAM",
+                manifest.name
+            );
+            GranularityPair::SamMultimask(SamPair::open(&manifest, Task::SamDecoder, &config)?)
+        }
     };
-    let pair = SamPair::open(&manifest, decoder, &params.session.config())?;
+    let count = pair.level_channels().len();
     if let Some(&level) = params
         .generator
         .levels
         .iter()
-        .find(|&&level| level as usize >= pair.level_channels().len())
+        .find(|&&level| level == 0 || level as usize > count)
     {
         return Err(ModelError::field(
             &manifest.file,
-            format!("networks[{decoder}].extra.level_channels"),
+            "networks.extra.level_channels",
             format!(
-                "the node asks for granularity level {level} but this decoder has {} levels (0..{}); change the node's `levels`",
-                pair.level_channels().len(),
-                pair.level_channels().len() - 1
+                "the node asks for granularity level {level} but this decoder has levels 1..{count} (levels_from: {}); change the node's `levels`",
+                params.levels_from.name()
             ),
         ));
     }
     Ok(pair)
 }
 
-enum Procedure {
-    Sam(SamAmgSettings),
-    Progressive(ProgressiveSettings),
-}
-
 struct SamMaskGenerator {
     pair: SamPair,
-    procedure: Procedure,
+    settings: SamAmgSettings,
     masks: Output<MaskSet>,
 }
 
@@ -161,14 +300,28 @@ impl Operator for SamMaskGenerator {
     fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
         let frame = FRAMES.get(input)?;
         let (width, height) = (frame.width, frame.height);
-        let level_channels = self.pair.level_channels().to_vec();
         let mut decoder = self.pair.encode(&frame.rgb, width, height)?;
-        let (masks, _) = match &self.procedure {
-            Procedure::Sam(settings) => settings.generate(&mut decoder, width, height)?,
-            Procedure::Progressive(settings) => {
-                settings.generate(&mut decoder, &level_channels, width, height)?
-            }
-        };
+        let (masks, _) = self.settings.generate(&mut decoder, width, height)?;
+        self.masks
+            .send(outputs, input.seq, MaskSet { frame, masks })
+    }
+}
+
+struct GranularityMaskGenerator {
+    pair: GranularityPair,
+    settings: ProgressiveSettings,
+    masks: Output<MaskSet>,
+}
+
+impl Operator for GranularityMaskGenerator {
+    fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
+        let frame = FRAMES.get(input)?;
+        let (width, height) = (frame.width, frame.height);
+        let level_channels = self.pair.level_channels().to_vec();
+        let settings = &self.settings;
+        let (masks, _) = self.pair.with_frame(&frame.rgb, width, height, |decoder| {
+            settings.generate(decoder, &level_channels, width, height)
+        })?;
         self.masks
             .send(outputs, input.seq, MaskSet { frame, masks })
     }
@@ -184,7 +337,7 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
                 let pair = open_sam(&params)?;
                 Ok(NodeInstance::Operator(Box::new(SamMaskGenerator {
                     pair,
-                    procedure: Procedure::Sam(params.generator),
+                    settings: params.generator,
                     masks,
                 })))
             },
@@ -194,13 +347,13 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
         .replicable(),
         OperatorDescriptor::new::<SemanticSamParams, _>(
             "mask_generator/semantic_sam",
-            "The paper's progressive multi-granularity masks: granularity levels coarse to fine, certainty threshold tau_cer, a mask kept only if its overlap with earlier levels' masks is below tau_k; needs a model folder with a sam_encoder and a granularity decoder: semantic_sam (K levels, preferred) or sam_decoder (SAM's 3 multimask outputs as 3 levels, an approximation)",
+            "The paper's progressive multi-granularity masks: Semantic-SAM's granularity levels 1..6 coarse to fine, certainty threshold tau_cer, a mask kept only if its overlap with earlier levels' masks is below tau_k; needs a Semantic-SAM model folder (semantic_sam_encoder and semantic_sam networks, tools/export_semantic_sam.py), or with levels_from: sam_multimask a SAM folder whose 3 multimask outputs stand in as levels 1-3",
             |params, context| {
                 let masks = context.output(MASKS)?;
                 let pair = open_granularity(&params)?;
-                Ok(NodeInstance::Operator(Box::new(SamMaskGenerator {
+                Ok(NodeInstance::Operator(Box::new(GranularityMaskGenerator {
                     pair,
-                    procedure: Procedure::Progressive(params.generator),
+                    settings: params.generator,
                     masks,
                 })))
             },

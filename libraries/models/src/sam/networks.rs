@@ -44,7 +44,7 @@ fn field_error(manifest: &Manifest, field: String, message: String) -> ModelErro
     ModelError::field(&manifest.file, field, message)
 }
 
-fn fixed_shape(
+pub(crate) fn fixed_shape(
     manifest: &Manifest,
     network: &NetworkSpec,
     tensor: &TensorSpec,
@@ -159,7 +159,9 @@ impl SamPair {
                 ))
             }
         };
-        let level_channels = Self::read_level_channels(manifest, decoder_spec, channels)?;
+        let default =
+            (decoder_task == Task::SamDecoder && channels == 3).then_some(&SAM_LEVEL_CHANNELS[..]);
+        let level_channels = read_level_channels(manifest, decoder_spec, channels, default)?;
         let encoder = ModelSession::open(manifest, Task::SamEncoder, config)?;
         let decoder = ModelSession::open(manifest, decoder_task, config)?;
         Ok(Self {
@@ -225,41 +227,6 @@ impl SamPair {
             ));
         };
         Ok((height, mean, std))
-    }
-
-    /// `extra.level_channels` of the decoder, else SAM's order for a 3-output SAM decoder.
-    fn read_level_channels(
-        manifest: &Manifest,
-        spec: &NetworkSpec,
-        channels: usize,
-    ) -> Result<Vec<usize>, ModelError> {
-        let field = format!("networks[{}].extra.level_channels", spec.task);
-        let Some(value) = spec.extra.get("level_channels") else {
-            return if spec.task == Task::SamDecoder && channels == 3 {
-                Ok(SAM_LEVEL_CHANNELS.to_vec())
-            } else {
-                Err(field_error(
-                    manifest,
-                    field,
-                    format!("a {}-output granularity decoder must list the output channel of each level, coarsest first", channels),
-                ))
-            };
-        };
-        let levels: Vec<usize> = serde_json::from_value(value.clone()).map_err(|e| {
-            field_error(
-                manifest,
-                field.clone(),
-                format!("expected a list of channel numbers: {e}"),
-            )
-        })?;
-        if levels.is_empty() || levels.iter().any(|&c| c >= channels) {
-            return Err(field_error(
-                manifest,
-                field,
-                format!("{levels:?} must name channels of the decoder's {channels} outputs (0..{channels})"),
-            ));
-        }
-        Ok(levels)
     }
 
     pub fn level_channels(&self) -> &[usize] {
@@ -416,6 +383,7 @@ fn answer_view<'a>(
         height,
         logits: masks.f32()?,
         predicted_iou: iou.f32()?,
+        upscale: None,
     })
 }
 
@@ -427,4 +395,41 @@ impl PromptDecoder for FrameDecoder<'_> {
     ) -> Result<(), OperatorError> {
         self.decode_batch(points, consume)
     }
+}
+
+/// `extra.level_channels`: the output channel of each granularity level, level 1 (coarsest)
+/// first; `default` when the manifest has none.
+pub(crate) fn read_level_channels(
+    manifest: &Manifest,
+    spec: &NetworkSpec,
+    channels: usize,
+    default: Option<&[usize]>,
+) -> Result<Vec<usize>, ModelError> {
+    let field = format!("networks[{}].extra.level_channels", spec.task);
+    let Some(value) = spec.extra.get("level_channels") else {
+        return default.map(<[usize]>::to_vec).ok_or_else(|| {
+            field_error(
+                manifest,
+                field.clone(),
+                format!("a {channels}-output granularity decoder must list the output channel of each level, level 1 (coarsest) first"),
+            )
+        });
+    };
+    let levels: Vec<usize> = serde_json::from_value(value.clone()).map_err(|e| {
+        field_error(
+            manifest,
+            field.clone(),
+            format!("expected a list of channel numbers: {e}"),
+        )
+    })?;
+    if levels.is_empty() || levels.iter().any(|&c| c >= channels) {
+        return Err(field_error(
+            manifest,
+            field,
+            format!(
+                "{levels:?} must name channels of the decoder's {channels} outputs (0..{channels})"
+            ),
+        ));
+    }
+    Ok(levels)
 }

@@ -7,7 +7,7 @@ use core3d_api::{
     AnyMessage, BuildContext, Disconnected, F32Array, Frame, Input, Intrinsics, Mask, MaskSet,
     NodeInstance, OperatorDescriptor, OutputSink, Outputs,
 };
-use core3d_models::sam::{open_granularity, open_sam, SamParams, SemanticSamParams};
+use core3d_models::sam::{open_granularity, open_sam, LevelsFrom, SamParams, SemanticSamParams};
 use core3d_models::SessionParams;
 use core3d_operators::mask_generator::automatic::{ProgressiveSettings, SamAmgSettings};
 use std::path::PathBuf;
@@ -113,42 +113,60 @@ fn sam_masks_are_the_hand_computed_set() {
     }
 }
 
-fn progressive(model: &str, certainty: f32, taus: [f64; 3]) -> Vec<[u32; 5]> {
+/// The progressive masks of the grey 32 x 32 frame on a 4 x 4 grid.
+fn progressive_masks(model: &str, generator: ProgressiveSettings) -> Vec<[u32; 5]> {
+    let levels_from = if model == "sam-analytic" {
+        LevelsFrom::SamMultimask
+    } else {
+        LevelsFrom::SemanticSam
+    };
     let params = SemanticSamParams {
         session: SessionParams {
             model: folder(model),
             ..SemanticSamParams::default().session
         },
+        levels_from,
         generator: ProgressiveSettings {
             points_per_side: 4,
-            certainty_threshold: certainty,
-            overlap_thresholds: taus.to_vec(),
-            ..ProgressiveSettings::default()
+            ..generator
         },
     };
     let mut pair = open_granularity(&params).expect("open the analytic pair");
     let levels = pair.level_channels().to_vec();
     let frame = grey_frame(32, 32);
-    let mut decoder = pair.encode(&frame.rgb, 32, 32).expect("encode");
-    let (masks, _) = params
-        .generator
-        .generate(&mut decoder, &levels, 32, 32)
+    let (masks, _) = pair
+        .with_frame(&frame.rgb, 32, 32, |decoder| {
+            params.generator.generate(decoder, &levels, 32, 32)
+        })
         .expect("masks");
     boxes(&masks)
 }
 
+fn progressive(model: &str, certainty: f32, taus: [f64; 3]) -> Vec<[u32; 5]> {
+    progressive_masks(
+        model,
+        ProgressiveSettings {
+            levels: vec![1, 2, 3],
+            certainty_threshold: certainty,
+            overlap_thresholds: taus.to_vec(),
+            ..ProgressiveSettings::default()
+        },
+    )
+}
+
 #[test]
 fn progressive_masks_with_three_levels_are_the_hand_computed_set() {
-    // Level 0 (17x17): A = cell (8, 8), B = cell (8, 24). Level 1 (9x9 at x = 4, 12): each
-    // inside A or B, overlap 1 >= tau_1 = 0.5: suppressed. Level 2 (5x5): inside A or B at
-    // x = 4, 12 (suppressed at tau_2 = 0.8); at x = 20, 28 they overlap nothing: added.
-    let (a, b) = (square(8, 8, 8, 0), square(8, 24, 8, 0));
+    // Level 1 (17x17): A = cell (8, 8), B = cell (8, 24). Level 2 (9x9 at x = 4, 12): each
+    // inside A or B, overlap 1 >= tau_2 = 0.5: suppressed. Level 3 (5x5): inside A or B at
+    // x = 4, 12 (suppressed at tau_3 = 0.8); at x = 20, 28 they overlap nothing: added.
+    let (a, b) = (square(8, 8, 8, 1), square(8, 24, 8, 1));
     let mut fine_added = vec![a, b];
     for y in [4, 12, 20] {
-        fine_added.extend([20, 28].map(|x| square(x, y, 2, 2)));
+        fine_added.extend([20, 28].map(|x| square(x, y, 2, 3)));
     }
-    // The same through both level sources: (a) a K = 3 granularity decoder (outputs coarse to
-    // fine) and (b) SAM's three multimask outputs taken as three levels.
+    // The same through both level sources: (a) Semantic-SAM's contract (levels 1..3 of six,
+    // stored in Semantic-SAM's query order) and (b) SAM's three multimask outputs taken as
+    // three levels (levels_from: sam_multimask).
     for model in ["semantic-sam-analytic", "sam-analytic"] {
         assert_eq!(
             progressive(model, 0.88, [1.0, 0.5, 0.8]),
@@ -156,11 +174,11 @@ fn progressive_masks_with_three_levels_are_the_hand_computed_set() {
             "{model}"
         );
         // tau_cer 0.86 admits the 9x9 squares at x = 20 (IoU 0.865): 9 of their 81 pixels lie
-        // in A or B (1/9 = 0.111): kept at tau_1 = 0.2, where they then cover the 5x5 ones at
-        // x = 20; suppressed at tau_1 = 0.1.
+        // in A or B (1/9 = 0.111): kept at tau_2 = 0.2, where they then cover the 5x5 ones at
+        // x = 20; suppressed at tau_2 = 0.1.
         let mut parts_added = vec![a, b];
-        parts_added.extend([4, 12, 20].map(|y| square(20, y, 4, 1)));
-        parts_added.extend([4, 12, 20].map(|y| square(28, y, 2, 2)));
+        parts_added.extend([4, 12, 20].map(|y| square(20, y, 4, 2)));
+        parts_added.extend([4, 12, 20].map(|y| square(28, y, 2, 3)));
         assert_eq!(
             progressive(model, 0.86, [1.0, 0.2, 0.8]),
             parts_added,
@@ -172,6 +190,49 @@ fn progressive_masks_with_three_levels_are_the_hand_computed_set() {
             "{model}"
         );
     }
+}
+
+#[test]
+fn six_levels_by_hand_on_the_semantic_sam_contract() {
+    // The defaults: six levels, tau = [0.3, 0.3, 0.4, 0.5, 0.6, 0.7], tau_cer 0.88. Stable
+    // rows y = 4, 12, 20 (row 28 fails stability). Levels 1..3 as above: A, B, then the 5x5
+    // at x = 20, 28. Level 4 (3x3 on the point): at x = 4, 12 inside A or B (1 >= 0.5);
+    // at x = 20, 28 inside the level-3 5x5 squares: dropped. Level 5 (1x1 on the point):
+    // inside those too. Level 6 (1x1 two pixels right of and below the point, on the
+    // 4-lattice): at x = 4, 12 inside A or B; at x + 2 = 22 and 30 inside the 5x5 squares
+    // (columns 18..=22 and 26..=30, rows y - 2..=y + 2): all covered.
+    let six = progressive_masks("semantic-sam-analytic", ProgressiveSettings::default());
+    let mut expected = vec![square(8, 8, 8, 1), square(8, 24, 8, 1)];
+    for y in [4, 12, 20] {
+        expected.extend([20, 28].map(|x| square(x, y, 2, 3)));
+    }
+    assert_eq!(six, expected);
+    // One level alone (the ablation rows): level 4 is twelve 3x3 squares, level 6 twelve
+    // single pixels at (x + 2, y + 2).
+    let single = |level: u8| {
+        progressive_masks(
+            "semantic-sam-analytic",
+            ProgressiveSettings {
+                levels: vec![level],
+                overlap_thresholds: vec![1.0],
+                ..ProgressiveSettings::default()
+            },
+        )
+    };
+    let mut three = Vec::new();
+    let mut dots = Vec::new();
+    for y in [4, 12, 20] {
+        three.extend([4, 12, 20, 28].map(|x| square(x, y, 1, 4)));
+        dots.extend([4, 12, 20, 28].map(|x| square(x + 2, y + 2, 0, 6)));
+    }
+    assert_eq!(single(4), three);
+    assert_eq!(single(6), dots);
+    // Level 2 alone: the 9x9 squares that pass tau_cer (x = 4, 12), higher IoU first.
+    let mut parts = Vec::new();
+    for x in [4, 12] {
+        parts.extend([4, 12, 20].map(|y| square(x, y, 4, 2)));
+    }
+    assert_eq!(single(2), parts);
 }
 
 struct Collect(Vec<AnyMessage>);
@@ -262,12 +323,30 @@ fn bad_models_are_clear_errors() {
         message.contains("no `sam_encoder` network") && message.contains("model.yaml"),
         "{message}"
     );
-    // A level the decoder does not have.
+    // A level the decoder does not have: SAM's stand-in has levels 1..3 only.
     let message = error(
         "mask_generator/semantic_sam",
-        serde_json::json!({"model": folder("sam-analytic"), "levels": [0, 3], "overlap_thresholds": [0.5, 0.5]}),
+        serde_json::json!({"model": folder("sam-analytic"), "levels_from": "sam_multimask", "levels": [1, 4], "overlap_thresholds": [0.5, 0.5]}),
     );
-    assert!(message.contains("granularity level 3"), "{message}");
+    assert!(
+        message.contains("granularity level 4") && message.contains("levels 1..3"),
+        "{message}"
+    );
+    // A SAM folder where Semantic-SAM is asked for: never silently SAM's three outputs.
+    let message = error(
+        "mask_generator/semantic_sam",
+        serde_json::json!({"model": folder("sam-analytic")}),
+    );
+    assert!(
+        message.contains("semantic_sam_encoder") && message.contains("levels_from: sam_multimask"),
+        "{message}"
+    );
+    // The six default levels do not exist in the stand-in.
+    let message = error(
+        "mask_generator/semantic_sam",
+        serde_json::json!({"model": folder("sam-analytic"), "levels_from": "sam_multimask"}),
+    );
+    assert!(message.contains("granularity level 4"), "{message}");
     // Missing folder.
     let message = error(
         "mask_generator/sam",
@@ -331,6 +410,38 @@ fn mismatched_pairs_and_wrong_encoder_sizes_are_clear_errors() {
     });
     let message = run(&dir);
     assert!(message.contains("square"), "{message}");
+}
+
+#[test]
+fn a_folder_of_the_earlier_semantic_sam_contract_asks_for_a_re_export() {
+    // Until this release a semantic_sam decoder had SAM's inputs.
+    let dir = edited_copy("sam-analytic", |t| {
+        t.replace("task: sam_encoder", "task: semantic_sam_encoder")
+            .replace("task: sam_decoder", "task: semantic_sam")
+    });
+    let message = run_node(
+        "mask_generator/semantic_sam",
+        serde_json::json!({"model": dir.path().display().to_string(), "points_per_side": 2}),
+        grey_frame(32, 32),
+    )
+    .expect_err("must fail");
+    assert!(
+        message.contains("re-export") && message.contains("tools/export_semantic_sam.py"),
+        "{message}"
+    );
+    // A Semantic-SAM encoder without its preprocessing described.
+    let dir = edited_copy("semantic-sam-analytic", |t| {
+        let start = t.find("      preprocess:").expect("preprocess line");
+        let end = start + t[start..].find('\n').expect("line end") + 1;
+        format!("{}{}", &t[..start], &t[end..]).replace("    extra:\n  - task", "  - task")
+    });
+    let message = run_node(
+        "mask_generator/semantic_sam",
+        serde_json::json!({"model": dir.path().display().to_string(), "points_per_side": 2}),
+        grey_frame(32, 32),
+    )
+    .expect_err("must fail");
+    assert!(message.contains("extra.preprocess"), "{message}");
 }
 
 #[test]
