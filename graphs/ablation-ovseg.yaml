@@ -1,9 +1,14 @@
-# Ablation (the paper's table "Context-aware CLIP embedding impact", row OvSeg): one masked
-# crop per mask (OvSeg-style) instead of the five-crop context-aware CLIP embedding. Differs
-# from graphs/core3d.yaml only in the `embed` node. For OvSeg's own mask-adapted CLIP, point
-# its `model` at an OvSeg export (docs/models.md).
+# Ablation (the paper's table "Context-aware CLIP embedding impact", row OvSeg): OvSeg's
+# mask-adapted CLIP on one crop per mask, with the mask as the encoder's second input (mask
+# prompt tuning) and OvSeg's own crop preprocessing, instead of the five-crop context-aware
+# CLIP embedding. Differs from graphs/core3d.yaml in the `embed` node and in the `label` node's
+# model: OvSeg's image embeddings live in OvSeg's text space, so the labels (and w_s) use the
+# text tower of the same folder. Export it as $CORE3D_MODELS/ovseg:
+#   python tools/export_ovseg.py --checkpoint ovseg_swinbase_vitL14_ft_mpt.pth --out ~/models/ovseg
+#   CORE3D_MODELS=~/models core3d run graphs/ablation-ovseg.yaml --out out-ovseg/
+# (tests/models/ovseg is a tiny stand-in with the same contract, for the tests.)
 name: ablation-ovseg
-description: the paper's pipeline with the OvSeg-style masked-crop embedder (ablation)
+description: the paper's pipeline with OvSeg's mask-adapted CLIP embedder (ablation)
 channel_capacity: 4
 nodes:
   - id: frames
@@ -36,7 +41,8 @@ nodes:
   - id: embed
     operator: crop_embedder/mask_clip
     params:
-      model: ""
+      model: ovseg
+      encoder: ovseg
     inputs:
       framed: pair/framed
 
@@ -48,7 +54,7 @@ nodes:
   - id: label
     operator: labeler/clip
     params:
-      model: ""
+      model: ovseg
     inputs:
       map: merge/map
 

@@ -1,4 +1,5 @@
-# ablation of clip-geometric: the OvSeg-style single masked crop instead of the five context crops.
+# ablation of clip-geometric: one zero-filled masked crop through a plain CLIP (crop_embedder/mask_clip,
+# encoder: clip) instead of the five context crops; OvSeg's own encoder is graphs/ablation-ovseg.yaml.
 #   frames -> geometric masks -> back-projection + DBSCAN split -> frame + segments paired
 #   -> CLIP embedding of each refined mask (and w_s) -> IoV merging -> CLIP labels -> map files
 # Models come from model folders (see docs/models.md); with the model params empty, the one

@@ -4,8 +4,7 @@
 
 use core3d_api::OperatorError;
 use core3d_models::clip::ClipTextEncoder;
-use core3d_models::folder::resolve_model_folder;
-use core3d_models::manifest::{Manifest, Task};
+use core3d_models::manifest::Manifest;
 use core3d_models::{ModelError, SessionConfig};
 use core3d_query::map_view::TextEmbedder;
 use core3d_query::operator::TextEmbedderOpener;
@@ -20,7 +19,7 @@ impl ClipTextEmbedder {
     /// Opens the `clip_text` network of `model` (a path, a name under CORE3D_MODELS, or empty
     /// for the one CLIP folder there).
     pub fn open(model: &str, config: &SessionConfig) -> Result<Self, ModelError> {
-        let folder = resolve_model_folder("--model", model, &[Task::ClipText])?;
+        let folder = core3d_models::ops::resolve_text_folder("--model", model)?;
         let manifest = Manifest::load(&folder)?;
         let encoder = ClipTextEncoder::open(&manifest, config, 1)?;
         Ok(Self {

@@ -2,9 +2,13 @@
 """Writes the tiny test models core3d's model tests run: real ONNX graphs with the real CLIP
 contract (image [N,3,H,W] float32 -> [N,D], text [N,77] int64 -> [N,D]) and small fixed-seed
 weights, so their outputs are genuine computations that onnxruntime-python can reproduce.
+`ovseg/` has OvSeg's contract (tools/export_ovseg.py): the image network (task
+clip_masked_image) also takes the crop's mask [N,1,H,W] and, like OvSeg's mask prompts,
+replaces the pixels outside it by a learned colour before the same tiny network; its text
+network is the same tiny text network with weights of its own.
 
 Needs only the Python `onnx` package and numpy (scripts/setup puts both in .venv):
-    .venv/bin/python tools/make_test_models.py            # writes tests/models/clip-tiny/
+    .venv/bin/python tools/make_test_models.py            # writes tests/models/clip-tiny/ and ovseg/
     .venv/bin/python tools/make_test_models.py --out DIR  # elsewhere
 
 The output is byte-for-byte deterministic: regenerate and `git diff` shows nothing.
@@ -48,6 +52,30 @@ def image_encoder(rng):
         [numpy_helper.from_array(w1, "w1"), numpy_helper.from_array(b1, "b1"), numpy_helper.from_array(w2, "w2")],
     )
     return graph
+
+
+def masked_image_encoder(rng):
+    """pixel_values [N,3,32,32], mask [N,1,32,32] -> pixels outside the mask replaced by a
+    prompt colour -> clip-tiny's image network (fresh weights)."""
+    prompt = (rng.standard_normal((1, 3, 1, 1)) * 0.5).astype(np.float32)
+    inner = image_encoder(rng)
+    nodes = [
+        helper.make_node("Mul", ["pixel_values_in", "mask"], ["kept"]),
+        helper.make_node("Sub", ["one", "mask"], ["outside"]),
+        helper.make_node("Mul", ["outside", "prompt"], ["prompted"]),
+        helper.make_node("Add", ["kept", "prompted"], ["pixel_values"]),
+    ] + list(inner.node)
+    return helper.make_graph(
+        nodes,
+        "ovseg_tiny_image",
+        [
+            helper.make_tensor_value_info("pixel_values_in", TensorProto.FLOAT, ["N", 3, RESOLUTION, RESOLUTION]),
+            helper.make_tensor_value_info("mask", TensorProto.FLOAT, ["N", 1, RESOLUTION, RESOLUTION]),
+        ],
+        list(inner.output),
+        [numpy_helper.from_array(prompt, "prompt"), numpy_helper.from_array(np.array(1.0, np.float32), "one")]
+        + list(inner.initializer),
+    )
 
 
 def text_encoder(rng):
@@ -141,13 +169,63 @@ networks:
         out.write(manifest)
 
 
+# OvSeg's fill: float32(255 * CLIP mean), the product in float64 (tools/export_ovseg.py).
+OVSEG_FILL = [float(np.float32(255.0 * m)) for m in CLIP_MEAN]
+
+
+def write_ovseg_tiny(folder):
+    os.makedirs(folder, exist_ok=True)
+    rng = np.random.default_rng(20261222)
+    image_sha = save(masked_image_encoder(rng), os.path.join(folder, "image.onnx"))
+    text_sha = save(text_encoder(np.random.default_rng(20261214 + 1)), os.path.join(folder, "text.onnx"))
+    manifest = f"""# Tiny OvSeg-contract test models, written by tools/make_test_models.py (do not edit by hand).
+format: 1
+name: ovseg-tiny
+description: fixed-seed random weights with OvSeg's mask-adapted CLIP contract, for tests only
+files:
+  - path: image.onnx
+    sha256: {image_sha}
+  - path: text.onnx
+    sha256: {text_sha}
+networks:
+  - task: clip_masked_image
+    file: image.onnx
+    inputs:
+      - {{name: pixel_values_in, dtype: float32, shape: [N, 3, {RESOLUTION}, {RESOLUTION}]}}
+      - {{name: mask, dtype: float32, shape: [N, 1, {RESOLUTION}, {RESOLUTION}]}}
+    outputs:
+      - {{name: image_embeds, dtype: float32, shape: [N, {EMBED_DIM}]}}
+    resolution: [{RESOLUTION}, {RESOLUTION}]
+    mean: {floats(CLIP_MEAN)}
+    std: {floats(CLIP_STD)}
+    embedding_dim: {EMBED_DIM}
+    extra:
+      mask_fill: {floats(OVSEG_FILL)}
+      crop_expand_ratio: 1.0
+      resize: {{mode: bicubic, cubic_a: -0.75, align_corners: false, antialias: false}}
+  - task: clip_text
+    file: text.onnx
+    inputs:
+      - {{name: input_ids, dtype: int64, shape: [N, {CONTEXT}]}}
+    outputs:
+      - {{name: text_embeds, dtype: float32, shape: [N, {EMBED_DIM}]}}
+    embedding_dim: {EMBED_DIM}
+    tokenizer:
+      kind: clip_bpe
+      context_length: {CONTEXT}
+"""
+    with open(os.path.join(folder, "model.yaml"), "w") as out:
+        out.write(manifest)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    parser.add_argument("--out", default=os.path.join(root, "tests", "models"), help="folder that receives clip-tiny/")
+    parser.add_argument("--out", default=os.path.join(root, "tests", "models"), help="folder that receives clip-tiny/ and ovseg/")
     args = parser.parse_args()
-    write_clip_tiny(os.path.join(args.out, "clip-tiny"))
-    print(f"wrote {os.path.join(args.out, 'clip-tiny')}")
+    for name, write in [("clip-tiny", write_clip_tiny), ("ovseg", write_ovseg_tiny)]:
+        write(os.path.join(args.out, name))
+        print(f"wrote {os.path.join(args.out, name)}")
 
 
 if __name__ == "__main__":

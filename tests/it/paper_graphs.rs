@@ -13,7 +13,7 @@ const MASKS_ONLY: &str = "tests/graphs/progressive-masks.yaml";
 /// Each ablation and the node ids it swaps.
 const ABLATIONS: [(&str, &[&str]); 4] = [
     ("graphs/ablation-sam.yaml", &["masks"]),
-    ("graphs/ablation-ovseg.yaml", &["embed"]),
+    ("graphs/ablation-ovseg.yaml", &["embed", "label"]),
     ("graphs/ablation-single-granularity.yaml", &["masks"]),
     ("graphs/ablation-neighbor-coverage.yaml", &["embed"]),
 ];
@@ -196,6 +196,19 @@ fn each_ablation_differs_from_the_paper_graph_only_in_its_swapped_nodes() {
     let extension = coverage.params.get("extension").map(|p| p.value.clone());
     assert_eq!(extension, Some(serde_json::json!("neighbor_coverage")));
     assert!(!paper_embed.params.contains_key("extension"));
+    // The OvSeg row runs OvSeg's mask-adapted encoder, and labels with the same folder's text.
+    let ovseg = embed("graphs/ablation-ovseg.yaml");
+    let encoder = ovseg.params.get("encoder").map(|p| p.value.clone());
+    assert_eq!(encoder, Some(serde_json::json!("ovseg")));
+    let label_model = spec("graphs/ablation-ovseg.yaml")
+        .nodes
+        .into_iter()
+        .find(|n| n.id == "label")
+        .and_then(|n| n.params.get("model").map(|p| p.value.clone()));
+    assert_eq!(
+        label_model,
+        ovseg.params.get("model").map(|p| p.value.clone())
+    );
 }
 
 /// masks.json of `core3d masks FILE masks` on Replica frame 0 with a 6 x 6 grid (plus `sets`).

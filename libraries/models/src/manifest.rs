@@ -6,7 +6,7 @@
 //! files:                      # every file of the folder, with its sha256
 //!   - {path: image.onnx, sha256: 5f3c...}
 //! networks:
-//!   - task: clip_image        # clip_image | clip_text | sam_encoder | sam_decoder |
+//!   - task: clip_image        # clip_image | clip_masked_image | clip_text | sam_encoder | sam_decoder |
 //!                             # semantic_sam_encoder | semantic_sam
 //!     file: image.onnx
 //!     inputs:  [{name: pixel_values, dtype: float32, shape: [N, 3, 224, 224]}]
@@ -34,6 +34,8 @@ pub const MANIFEST_FORMAT: u32 = 1;
 #[serde(rename_all = "snake_case")]
 pub enum Task {
     ClipImage,
+    /// OvSeg's mask-adapted CLIP image encoder: the crop and its mask in.
+    ClipMaskedImage,
     ClipText,
     SamEncoder,
     SamDecoder,
@@ -45,6 +47,7 @@ impl Task {
     pub fn name(self) -> &'static str {
         match self {
             Task::ClipImage => "clip_image",
+            Task::ClipMaskedImage => "clip_masked_image",
             Task::ClipText => "clip_text",
             Task::SamEncoder => "sam_encoder",
             Task::SamDecoder => "sam_decoder",
@@ -378,15 +381,42 @@ impl Manifest {
         let first_input = &network.inputs[0];
         let first_output = &network.outputs[0];
         match network.task {
-            Task::ClipImage => {
-                if network.inputs.len() != 1
+            Task::ClipImage | Task::ClipMaskedImage => {
+                let masked = network.task == Task::ClipMaskedImage;
+                let inputs = if masked { 2 } else { 1 };
+                if network.inputs.len() != inputs
                     || first_input.dtype != DType::Float32
                     || first_input.shape.len() != 4
                 {
-                    return Err(err("inputs", format!(
-                        "a clip_image network takes one float32 input of shape [N, 3, H, W], not {} {}",
-                        first_input.dtype, first_input.shape_text()
-                    )));
+                    let what = if masked {
+                        "two float32 inputs, the crop [N, 3, H, W] and its mask [N, 1, H, W]"
+                    } else {
+                        "one float32 input of shape [N, 3, H, W]"
+                    };
+                    return Err(err(
+                        "inputs",
+                        format!(
+                            "a {} network takes {what}, not {} {}",
+                            network.task,
+                            first_input.dtype,
+                            first_input.shape_text()
+                        ),
+                    ));
+                }
+                if let Some(mask) = network.inputs.get(1) {
+                    if mask.dtype != DType::Float32
+                        || mask.shape.len() != 4
+                        || mask.fixed_dim(1).is_some_and(|c| c != 1)
+                    {
+                        return Err(err(
+                            "inputs[1]",
+                            format!(
+                                "the mask input is float32 [N, 1, H, W], not {} {}",
+                                mask.dtype,
+                                mask.shape_text()
+                            ),
+                        ));
+                    }
                 }
                 if first_input.fixed_dim(1).is_some_and(|c| c != 3) {
                     return Err(err(
@@ -397,7 +427,7 @@ impl Manifest {
                 let Some([height, width]) = network.resolution else {
                     return Err(err(
                         "resolution",
-                        "a clip_image network needs its input [height, width]".into(),
+                        format!("a {} network needs its input [height, width]", network.task),
                     ));
                 };
                 for (axis, size, name) in [(2, height, "height"), (3, width, "width")] {
@@ -417,13 +447,13 @@ impl Manifest {
                 if network.mean.is_none() {
                     return Err(err(
                         "mean",
-                        "a clip_image network needs the per-channel mean".into(),
+                        format!("a {} network needs the per-channel mean", network.task),
                     ));
                 }
                 if network.std.is_none() {
                     return Err(err(
                         "std",
-                        "a clip_image network needs the per-channel std".into(),
+                        format!("a {} network needs the per-channel std", network.task),
                     ));
                 }
                 self.check_embedding_output(index, network)

@@ -381,7 +381,8 @@ impl SamAmgSettings {
 pub struct ProgressiveSettings {
     /// prompt grid of n x n points over the frame (Semantic-SAM: 32)
     pub points_per_side: u32,
-    /// prompts per decoder call
+    /// prompts per decoder call (Semantic-SAM: 200; its decoder's prompts attend to each other
+    /// within a call, so the batching is part of the result)
     pub points_per_batch: usize,
     /// granularity levels of the decoder to use, coarse to fine, numbered as the paper numbers
     /// them (1 = coarsest; Semantic-SAM has 1..6); one entry = single-granularity mode (the
@@ -420,7 +421,7 @@ impl Default for ProgressiveSettings {
     fn default() -> Self {
         Self {
             points_per_side: 32,
-            points_per_batch: 64,
+            points_per_batch: 200,
             levels: DEFAULT_LEVELS.to_vec(),
             certainty_threshold: 0.88,
             overlap_thresholds: DEFAULT_OVERLAP_THRESHOLDS.to_vec(),

@@ -5,6 +5,7 @@ pub mod context;
 pub mod crops;
 pub mod encoders;
 pub mod neighbors;
+pub mod ovseg;
 pub mod tokenizer;
 
 pub use context::{ContextEmbedder, ContextParams, CropKind, MaskEmbedding};

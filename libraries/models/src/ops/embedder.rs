@@ -5,6 +5,7 @@
 use super::{check_batch, load_model, ClassTexts};
 use crate::classes::ClassPrompts;
 use crate::clip::context::{ContextEmbedder, ContextParams, CropSet};
+use crate::clip::ovseg::OvsegImageEncoder;
 use crate::clip::{ClipImageEncoder, ClipTextEncoder};
 use crate::manifest::Task;
 use crate::session::SessionParams;
@@ -65,12 +66,28 @@ impl Params for ContextClipParams {
     }
 }
 
+/// Which image encoder `crop_embedder/mask_clip` feeds the masked crop to.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MaskEncoder {
+    /// A plain CLIP image encoder (`clip_image`): the zero-filled tight crop, padded square.
+    #[default]
+    Clip,
+    /// OvSeg's mask-adapted CLIP (`clip_masked_image`, tools/export_ovseg.py): the crop filled
+    /// with the CLIP mean and stretched, and the mask as a second input, as OvSeg does.
+    Ovseg,
+}
+
 /// Params of `crop_embedder/mask_clip`.
 #[derive(Clone, Debug, Default, Serialize, Deserialize, ParamDocs)]
 #[serde(default)]
 pub struct MaskClipParams {
     #[serde(flatten)]
     pub embedder: EmbedderSettings,
+    /// the image encoder: `clip` (a clip_image network: the masked tight crop, zero-filled) or
+    /// `ovseg` (OvSeg's mask-adapted CLIP, a clip_masked_image network: OvSeg's crop and the
+    /// mask as a second input; the paper's OvSeg row)
+    pub encoder: MaskEncoder,
 }
 
 impl Params for MaskClipParams {
@@ -101,8 +118,17 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
         )),
         ports(OperatorDescriptor::new::<MaskClipParams, _>(
             "crop_embedder/mask_clip",
-            "OvSeg-style ablation: CLIP embedding of each segment's masked tight crop alone; w_s from a class list; needs a model folder with clip_image and clip_text networks",
-            |params, context| build(params.embedder, CropSet::MaskOnly, context),
+            "One embedding of each segment's masked tight crop alone (the paper's OvSeg ablation): encoder: ovseg runs OvSeg's mask-adapted CLIP (clip_masked_image + clip_text networks) with OvSeg's preprocessing; encoder: clip a plain CLIP (clip_image + clip_text) on the zero-filled crop; w_s from a class list",
+            |params, context| match params.encoder {
+                MaskEncoder::Clip => build(params.embedder, CropSet::MaskOnly, context),
+                MaskEncoder::Ovseg => {
+                    let segments = context.output(SEGMENTS)?;
+                    Ok(NodeInstance::Operator(Box::new(SegmentEmbedderNode {
+                        embedder: SegmentEmbedder::open_ovseg(params.embedder)?,
+                        segments,
+                    })))
+                }
+            },
         )),
     ]
 }
@@ -119,9 +145,15 @@ fn build(
     })))
 }
 
+/// The image side of an embedder.
+enum RegionEmbedder {
+    Crops(ContextEmbedder),
+    Ovseg(OvsegImageEncoder),
+}
+
 /// The embedder behind both kinds: its sessions are opened once, when the node is built.
 pub struct SegmentEmbedder {
-    embedder: ContextEmbedder,
+    embedder: RegionEmbedder,
     classes: ClassTexts,
 }
 
@@ -133,13 +165,25 @@ impl SegmentEmbedder {
         let mut text = ClipTextEncoder::open(&manifest, &config, settings.batch_size)?;
         let classes = ClassTexts::embed(&mut text, &settings.prompts)?;
         Ok(Self {
-            embedder: ContextEmbedder { encoder, crop_set },
+            embedder: RegionEmbedder::Crops(ContextEmbedder { encoder, crop_set }),
             classes,
         })
     }
 
-    pub fn image_encoder(&self) -> &ClipImageEncoder {
-        &self.embedder.encoder
+    /// OvSeg's mask-adapted CLIP and its text tower, from one folder.
+    pub fn open_ovseg(settings: EmbedderSettings) -> Result<Self, crate::ModelError> {
+        let manifest = load_model(
+            &settings.session.model,
+            &[Task::ClipMaskedImage, Task::ClipText],
+        )?;
+        let config = settings.session.config();
+        let encoder = OvsegImageEncoder::open(&manifest, &config, settings.batch_size)?;
+        let mut text = ClipTextEncoder::open(&manifest, &config, settings.batch_size)?;
+        let classes = ClassTexts::embed(&mut text, &settings.prompts)?;
+        Ok(Self {
+            embedder: RegionEmbedder::Ovseg(encoder),
+            classes,
+        })
     }
 
     /// The segments of `framed` with their embeddings and semantic weights.
@@ -148,12 +192,19 @@ impl SegmentEmbedder {
         let mut segments = (*framed.segments).clone();
         let masks: Vec<&core3d_api::Mask> =
             framed.segments.segments.iter().map(|s| &s.mask).collect();
-        let embedded = self
-            .embedder
-            .embed(&frame.rgb, frame.width, frame.height, &masks)?;
-        for (segment, result) in segments.segments.iter_mut().zip(embedded) {
-            segment.semantic_weight = self.classes.semantic_weight(&result.embedding);
-            segment.embedding = Some(F32Array(result.embedding));
+        let embeddings: Vec<Vec<f32>> = match &mut self.embedder {
+            RegionEmbedder::Crops(embedder) => embedder
+                .embed(&frame.rgb, frame.width, frame.height, &masks)?
+                .into_iter()
+                .map(|result| result.embedding)
+                .collect(),
+            RegionEmbedder::Ovseg(encoder) => {
+                encoder.embed(&frame.rgb, frame.width, frame.height, &masks)?
+            }
+        };
+        for (segment, embedding) in segments.segments.iter_mut().zip(embeddings) {
+            segment.semantic_weight = self.classes.semantic_weight(&embedding);
+            segment.embedding = Some(F32Array(embedding));
         }
         Ok(segments)
     }

@@ -2,11 +2,11 @@
 //! embedding is most similar (cosine) to the object's embedding; its score is that
 //! similarity, with the top-k kept.
 
-use super::{check_batch, load_model, ClassTexts};
+use super::{check_batch, ClassTexts};
 use crate::classes::ClassPrompts;
 use crate::clip::ClipTextEncoder;
-use crate::manifest::Task;
 use crate::session::SessionParams;
+use crate::Manifest;
 use core3d_api::{
     require_at_least_one, Input, NodeInstance, ObjectMap, Operator, OperatorDescriptor,
     OperatorError, Outputs, ParamDocs, ParamProblem, Params,
@@ -74,7 +74,8 @@ pub struct ClipLabeler {
 
 impl ClipLabeler {
     pub fn open(params: &ClipLabelerParams) -> Result<Self, crate::ModelError> {
-        let manifest = load_model(&params.session.model, &[Task::ClipText])?;
+        let manifest =
+            Manifest::load(&super::resolve_text_folder("model", &params.session.model)?)?;
         let mut text =
             ClipTextEncoder::open(&manifest, &params.session.config(), params.batch_size)?;
         let classes = ClassTexts::embed(&mut text, &params.prompts)?;

@@ -27,6 +27,19 @@ pub(crate) fn load_model(model: &str, tasks: &[Task]) -> Result<Manifest, ModelE
     Manifest::load(&folder)
 }
 
+/// The folder of a text-only node (`param` in errors): with `model` empty, the one CLIP folder
+/// (`clip_text` with `clip_image`) under `$CORE3D_MODELS` first, so an OvSeg or other text-only
+/// folder beside it does not make the choice ambiguous; else the one with `clip_text`.
+pub fn resolve_text_folder(param: &str, model: &str) -> Result<std::path::PathBuf, ModelError> {
+    if model.is_empty() {
+        match resolve_model_folder(param, model, &[Task::ClipText, Task::ClipImage]) {
+            Err(ModelError::NoModelForTask { .. }) => {}
+            found => return found,
+        }
+    }
+    resolve_model_folder(param, model, &[Task::ClipText])
+}
+
 pub(crate) fn check_batch(problems: &mut Vec<ParamProblem>, batch_size: usize) {
     require_at_least_one(problems, "batch_size", batch_size as u64);
 }

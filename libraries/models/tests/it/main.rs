@@ -5,5 +5,6 @@ mod support;
 
 mod fixed_batch;
 mod model_layer;
+mod ovseg;
 mod pillow_resize;
 mod sam_analytic;

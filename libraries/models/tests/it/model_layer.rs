@@ -253,7 +253,8 @@ fn wrong_output_name_names_field_and_files() {
     );
 }
 
-/// The committed clip-tiny models are what `tools/make_test_models.py` writes, byte for byte.
+/// The committed clip-tiny and ovseg (tiny) models are what `tools/make_test_models.py` writes,
+/// byte for byte.
 #[test]
 fn committed_clip_tiny_matches_its_generator() {
     let out = tempfile::tempdir().expect("temp dir");
@@ -267,12 +268,15 @@ fn committed_clip_tiny_matches_its_generator() {
         status.success(),
         "tools/make_test_models.py failed; run scripts/setup"
     );
-    for file in ["image.onnx", "text.onnx", "model.yaml"] {
-        let made = std::fs::read(out.path().join("clip-tiny").join(file)).expect("generated");
-        let committed = std::fs::read(clip_tiny().join(file)).expect("committed");
-        assert!(
-            made == committed,
-            "clip-tiny/{file} differs from tools/make_test_models.py's output"
-        );
+    for folder in ["clip-tiny", "ovseg"] {
+        for file in ["image.onnx", "text.onnx", "model.yaml"] {
+            let made = std::fs::read(out.path().join(folder).join(file)).expect("generated");
+            let committed =
+                std::fs::read(clip_tiny().join("..").join(folder).join(file)).expect("committed");
+            assert!(
+                made == committed,
+                "{folder}/{file} differs from tools/make_test_models.py's output"
+            );
+        }
     }
 }
