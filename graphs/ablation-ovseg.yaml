@@ -3,7 +3,8 @@
 # prompt tuning) and OvSeg's own crop preprocessing, instead of the five-crop context-aware
 # CLIP embedding. Differs from graphs/core3d.yaml in the `embed` node and in the `label` node's
 # model: OvSeg's image embeddings live in OvSeg's text space, so the labels (and w_s) use the
-# text tower of the same folder. Export it as $CORE3D_MODELS/ovseg:
+# text tower of the same folder, with OvSeg's ensemble of 14 prompt templates. Export it as
+# $CORE3D_MODELS/ovseg:
 #   python tools/export_ovseg.py --checkpoint ovseg_swinbase_vitL14_ft_mpt.pth --out ~/models/ovseg
 #   CORE3D_MODELS=~/models core3d run graphs/ablation-ovseg.yaml --out out-ovseg/
 # (tests/models/ovseg is a tiny stand-in with the same contract, for the tests.)
@@ -43,6 +44,22 @@ nodes:
     params:
       model: ovseg
       encoder: ovseg
+      # OvSeg's 14 ViLD prompt templates (open_vocab_seg/modeling/clip_adapter/text_template.py)
+      templates:
+        - "a photo of a {}."
+        - "This is a photo of a {}"
+        - "There is a {} in the scene"
+        - "There is the {} in the scene"
+        - "a photo of a {} in the scene"
+        - "a photo of a small {}."
+        - "a photo of a medium {}."
+        - "a photo of a large {}."
+        - "This is a photo of a small {}."
+        - "This is a photo of a medium {}."
+        - "This is a photo of a large {}."
+        - "There is a small {} in the scene."
+        - "There is a medium {} in the scene."
+        - "There is a large {} in the scene."
     inputs:
       framed: pair/framed
 
@@ -55,6 +72,21 @@ nodes:
     operator: labeler/clip
     params:
       model: ovseg
+      templates:
+        - "a photo of a {}."
+        - "This is a photo of a {}"
+        - "There is a {} in the scene"
+        - "There is the {} in the scene"
+        - "a photo of a {} in the scene"
+        - "a photo of a small {}."
+        - "a photo of a medium {}."
+        - "a photo of a large {}."
+        - "This is a photo of a small {}."
+        - "This is a photo of a medium {}."
+        - "This is a photo of a large {}."
+        - "There is a small {} in the scene."
+        - "There is a medium {} in the scene."
+        - "There is a large {} in the scene."
     inputs:
       map: merge/map
 

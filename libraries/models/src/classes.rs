@@ -18,6 +18,10 @@ pub struct ClassPrompts {
     pub classes: String,
     /// prompt template for each class, `{}` standing for the class name
     pub template: String,
+    /// a prompt ensemble instead of `template` (e.g. OvSeg's 14 ViLD templates): each class's
+    /// text embedding is the L2-normalised mean of its unit embeddings under every template;
+    /// empty: `template` alone
+    pub templates: Vec<String>,
 }
 
 impl Default for ClassPrompts {
@@ -25,6 +29,7 @@ impl Default for ClassPrompts {
         Self {
             classes: String::new(),
             template: DEFAULT_TEMPLATE.to_string(),
+            templates: Vec::new(),
         }
     }
 }
@@ -36,6 +41,21 @@ impl ClassPrompts {
                 "template",
                 "the template needs a {} for the class name",
             ));
+        }
+        if let Some(bad) = self.templates.iter().find(|t| !t.contains("{}")) {
+            problems.push(ParamProblem::new(
+                "templates",
+                format!("template `{bad}` needs a {{}} for the class name"),
+            ));
+        }
+    }
+
+    /// The templates in use: `templates`, else `template` alone.
+    pub fn in_use(&self) -> Vec<&str> {
+        if self.templates.is_empty() {
+            vec![self.template.as_str()]
+        } else {
+            self.templates.iter().map(String::as_str).collect()
         }
     }
 }
@@ -93,6 +113,15 @@ mod tests {
         assert_eq!(problems.len(), 1);
         assert_eq!(problems[0].param.as_deref(), Some("template"));
         assert_eq!(prompt("a photo of a {}.", "chair"), "a photo of a chair.");
+        let ensemble = ClassPrompts {
+            templates: vec!["a {} here".into(), "no slot".into()],
+            ..ClassPrompts::default()
+        };
+        let mut problems = Vec::new();
+        ensemble.check(&mut problems);
+        assert_eq!(problems[0].param.as_deref(), Some("templates"));
+        assert_eq!(ensemble.in_use(), vec!["a {} here", "no slot"]);
+        assert_eq!(ClassPrompts::default().in_use(), vec![DEFAULT_TEMPLATE]);
     }
 
     #[test]

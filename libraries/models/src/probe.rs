@@ -106,6 +106,7 @@ pub fn embed_mask(
             let prompts = ClassPrompts {
                 classes: file_text.to_string(),
                 template: DEFAULT_TEMPLATE.to_string(),
+                templates: Vec::new(),
             };
             let classes = ClassTexts::embed(&mut text, &prompts)?;
             Some(

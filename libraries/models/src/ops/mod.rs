@@ -44,7 +44,25 @@ pub(crate) fn check_batch(problems: &mut Vec<ParamProblem>, batch_size: usize) {
     require_at_least_one(problems, "batch_size", batch_size as u64);
 }
 
-/// Text embeddings of a class list under a prompt template.
+/// The L2-normalised mean of unit vectors (one template: that vector).
+fn ensemble(vectors: &[Vec<f32>]) -> Vec<f32> {
+    if let [only] = vectors {
+        return only.clone();
+    }
+    let mut mean = vec![0.0f32; vectors.first().map_or(0, Vec::len)];
+    for vector in vectors {
+        for (sum, value) in mean.iter_mut().zip(vector) {
+            *sum += value;
+        }
+    }
+    for value in &mut mean {
+        *value /= vectors.len() as f32;
+    }
+    crate::clip::l2_normalise(&mut mean);
+    mean
+}
+
+/// Text embeddings of a class list under a prompt template or an ensemble of them.
 pub struct ClassTexts {
     pub names: Vec<String>,
     pub embeddings: Vec<Vec<f32>>,
@@ -56,11 +74,13 @@ impl ClassTexts {
         prompts: &ClassPrompts,
     ) -> Result<Self, ModelError> {
         let names = load_classes(&prompts.classes)?;
+        let templates = prompts.in_use();
         let texts: Vec<String> = names
             .iter()
-            .map(|name| prompt(&prompts.template, name))
+            .flat_map(|name| templates.iter().map(move |t| prompt(t, name)))
             .collect();
-        let embeddings = encoder.embed(&texts)?;
+        let per_template = encoder.embed(&texts)?;
+        let embeddings = per_template.chunks(templates.len()).map(ensemble).collect();
         Ok(Self { names, embeddings })
     }
 
@@ -94,6 +114,16 @@ pub const MIN_SEMANTIC_WEIGHT: f32 = 1e-3;
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_ensemble_is_the_normalised_mean_of_its_unit_vectors() {
+        // (1, 0) and (0, 1): mean (0.5, 0.5), normalised (1/sqrt 2, 1/sqrt 2).
+        let mean = ensemble(&[vec![1.0, 0.0], vec![0.0, 1.0]]);
+        let half = std::f32::consts::FRAC_1_SQRT_2;
+        assert!((mean[0] - half).abs() < 1e-7 && (mean[1] - half).abs() < 1e-7);
+        // One template: the vector as it is.
+        assert_eq!(ensemble(&[vec![0.6, 0.8]]), vec![0.6, 0.8]);
+    }
 
     fn classes(embeddings: Vec<Vec<f32>>) -> ClassTexts {
         let names = (0..embeddings.len()).map(|i| format!("c{i}")).collect();
