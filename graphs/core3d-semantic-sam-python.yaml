@@ -6,7 +6,8 @@
 #   core3d run graphs/core3d-semantic-sam-python.yaml --machine mapper --listen tcp/127.0.0.1:7447 --out out/
 #   python python/examples/semantic_sam.py --graph graphs/core3d-semantic-sam-python.yaml \
 #       --node candidates --connect tcp/127.0.0.1:7447
-# Needs Semantic-SAM installed from its repository (python/README.md) and CLIP for core3d.
+# Needs Semantic-SAM and its detectron2 fork installed from their repositories (docs/models.md,
+# "Exporting Semantic-SAM"; python/README.md has a recorded run) and CLIP for core3d.
 name: core3d-semantic-sam-python
 description: the paper's pipeline with Semantic-SAM's own PyTorch generator as a Python node
 channel_capacity: 4
@@ -26,7 +27,14 @@ nodes:
     params:
       inputs: {frames: core3d.Frame}
       outputs: {candidates: core3d.MaskSet}
-      config: {checkpoint: "", model_type: T, levels: [1, 2, 3, 4, 5, 6], points_per_side: 32}
+      config:
+        checkpoint: ""              # your Semantic-SAM .pth; empty = random weights (seed 0)
+        model_type: T
+        levels: [1, 2, 3, 4, 5, 6]
+        points_per_side: 32
+        pred_iou_thresh: 0.88
+        stability_score_thresh: 0.92
+        semantic_sam_root: ""       # your Semantic-SAM checkout (or $CORE3D_SEMANTIC_SAM_ROOT)
 
   - id: masks
     operator: mask_generator/progressive_filter

@@ -46,8 +46,25 @@ fn model_folder() -> Result<PathBuf> {
     Ok(dir.to_path_buf())
 }
 
-/// The benchmark report.
+/// The benchmark report: SAM's section and Semantic-SAM's (`semantic_masks.rs`); a section
+/// whose model or Python is missing says why, and the benchmark fails when neither ran.
 pub fn run() -> Result<String> {
+    let mut report = String::new();
+    let sam = sam_section(&mut report);
+    if let Err(error) = &sam {
+        writeln!(report, "masks: SAM not run: {error:#}")?;
+    }
+    let semantic = super::semantic_masks::run(&mut report);
+    if let Err(error) = &semantic {
+        writeln!(report, "masks: Semantic-SAM not run: {error:#}")?;
+    }
+    if sam.is_err() && semantic.is_err() {
+        bail!("{report}neither section could run");
+    }
+    Ok(report)
+}
+
+fn sam_section(report: &mut String) -> Result<()> {
     let folder = model_folder()?;
     let manifest = Manifest::load(&folder)?;
     let image = image::open(FRAME)
@@ -60,7 +77,6 @@ pub fn run() -> Result<String> {
         intra_op_threads: threads,
         ..SessionConfig::default()
     };
-    let mut report = String::new();
     writeln!(
         report,
         "masks: SAM automatic masks, {} ({}), one {width}x{height} Replica frame, {threads} onnxruntime threads, {}",
@@ -109,5 +125,5 @@ pub fn run() -> Result<String> {
             )?;
         }
     }
-    Ok(report)
+    Ok(())
 }

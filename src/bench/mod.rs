@@ -12,7 +12,9 @@
 //! - `zenoh` (`zenoh.rs`, not part of `all`): frames between two processes over Zenoh
 //!   against one process and raw Zenoh; peak memory with a stalled consumer.
 //! - `masks` (`masks.rs`): SAM automatic masks with a random-weight SAM vit_b: decoder calls/s,
-//!   masks per frame, the share of time outside onnxruntime. Not part of `all` (needs a model).
+//!   masks per frame, the share of time outside onnxruntime; and (`semantic_masks.rs`) core3d's
+//!   Semantic-SAM against Semantic-SAM's own PyTorch generator on the same image and weights.
+//!   Not part of `all` (needs the models and a torch venv).
 
 mod backproject;
 #[cfg(feature = "models")]
@@ -21,6 +23,8 @@ mod embed;
 mod masks;
 #[cfg(feature = "recording")]
 mod record;
+#[cfg(feature = "models")]
+mod semantic_masks;
 #[cfg(feature = "distributed")]
 mod zenoh;
 

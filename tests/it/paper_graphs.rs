@@ -196,6 +196,60 @@ fn each_ablation_differs_from_the_paper_graph_only_in_its_swapped_nodes() {
     let extension = coverage.params.get("extension").map(|p| p.value.clone());
     assert_eq!(extension, Some(serde_json::json!("neighbor_coverage")));
     assert!(!paper_embed.params.contains_key("extension"));
+    let values = |node: &NodeSpec, skip: &[&str]| -> Vec<(String, serde_json::Value)> {
+        node.params
+            .iter()
+            .filter(|(name, _)| !skip.contains(&name.as_str()))
+            .map(|(name, p)| (name.clone(), p.value.clone()))
+            .collect()
+    };
+    let extension_params = ["extension", "neighbor_dilation"];
+    assert_eq!(
+        values(&coverage, &extension_params),
+        values(&paper_embed, &extension_params)
+    );
+    // The single-granularity rows change the levels and their tau_k, nothing else.
+    let masks = |file: &str| {
+        spec(file)
+            .nodes
+            .into_iter()
+            .find(|n| n.id == "masks")
+            .expect("a masks node")
+    };
+    let level_params = ["levels", "overlap_thresholds"];
+    assert_eq!(
+        values(
+            &masks("graphs/ablation-single-granularity.yaml"),
+            &level_params
+        ),
+        values(&masks(PAPER), &level_params)
+    );
+    // The Python-node graph filters Semantic-SAM's candidates as the paper's graph does.
+    let python = spec("graphs/core3d-semantic-sam-python.yaml");
+    let filter = python
+        .nodes
+        .iter()
+        .find(|n| n.id == "masks")
+        .expect("the filter node");
+    assert_eq!(filter.operator, "mask_generator/progressive_filter");
+    let paper_masks = masks(PAPER);
+    for name in ["levels", "certainty_threshold", "overlap_thresholds"] {
+        assert_eq!(
+            filter.params.get(name).map(|p| &p.value),
+            paper_masks.params.get(name).map(|p| &p.value),
+            "{name}"
+        );
+    }
+    let candidates = python
+        .nodes
+        .iter()
+        .find(|n| n.id == "candidates")
+        .expect("the Python node");
+    let config = &candidates.params.get("config").expect("config").value;
+    assert_eq!(
+        Some(&config["levels"]),
+        paper_masks.params.get("levels").map(|p| &p.value)
+    );
     // The OvSeg row runs OvSeg's mask-adapted encoder, and labels with the same folder's text.
     let ovseg = embed("graphs/ablation-ovseg.yaml");
     let encoder = ovseg.params.get("encoder").map(|p| p.value.clone());
@@ -287,6 +341,38 @@ fn the_single_granularity_ablation_gives_the_papers_rows_one_set_each() {
     let paper = replica_masks_json(dir.path(), PAPER, &[]);
     assert!(levels_of(&paper).len() > 1, "{:?}", levels_of(&paper));
     assert!(levels_of(&paper).iter().all(|l| (1..=6).contains(l)));
+}
+
+#[test]
+fn without_a_semantic_sam_folder_the_error_names_both_ways_out() {
+    // $CORE3D_MODELS holds a SAM folder only: the paper's graph does not fall back to it.
+    let models = tempfile::tempdir().expect("temp dir");
+    let sam = models.path().join("sam");
+    std::fs::create_dir(&sam).expect("mkdir");
+    for entry in std::fs::read_dir(root().join("tests/models/sam-analytic"))
+        .expect("sam-analytic")
+        .flatten()
+    {
+        std::fs::copy(entry.path(), sam.join(entry.file_name())).expect("copy");
+    }
+    let out = models.path().join("out").display().to_string();
+    let mut command = core3d_test_support::core3d(&[
+        "masks",
+        PAPER,
+        "masks",
+        "--image",
+        "examples/data/replica-office0-4f/results/frame000000.jpg",
+        "--out",
+        &out,
+    ]);
+    command.env("CORE3D_MODELS", models.path());
+    let (code, stdout, stderr) = core3d_test_support::run_to_end(&mut command);
+    assert_ne!(code, 0, "{stdout}{stderr}");
+    assert!(
+        stderr.contains("tools/export_semantic_sam.py")
+            && stderr.contains("levels_from: sam_multimask"),
+        "{stderr}"
+    );
 }
 
 #[test]

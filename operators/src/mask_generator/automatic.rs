@@ -128,6 +128,23 @@ pub struct CandidateFilter {
     pub mask_threshold: f32,
 }
 
+/// Which of a decoder's output channels become candidates: all (SAM), or the channels of the
+/// levels asked for (the progressive generator: the others are not upscaled or binarised).
+#[derive(Clone, Copy, Debug)]
+pub enum Channels<'a> {
+    All,
+    Only(&'a [usize]),
+}
+
+impl Channels<'_> {
+    fn wanted(&self, channel: usize) -> bool {
+        match self {
+            Channels::All => true,
+            Channels::Only(channels) => channels.contains(&channel),
+        }
+    }
+}
+
 /// One candidate: its binary mask (score = predicted IoU, with its stability score) and the
 /// output channel it came from.
 #[derive(Clone, Debug, PartialEq)]
@@ -158,6 +175,7 @@ pub fn collect_candidates(
     points_per_side: u32,
     points_per_batch: usize,
     filter: CandidateFilter,
+    channels: Channels<'_>,
 ) -> Result<(Vec<Candidate>, DecodeCounts), OperatorError> {
     let points = point_grid(points_per_side, width, height);
     let mut candidates = Vec::new();
@@ -169,6 +187,9 @@ pub fn collect_candidates(
             decoded.check(batch.len(), width, height)?;
             let plane = decoded.plane();
             for output in 0..batch.len() * decoded.channels {
+                if !channels.wanted(output % decoded.channels) {
+                    continue;
+                }
                 let predicted_iou = decoded.predicted_iou[output];
                 if !passes_certainty(predicted_iou, filter.predicted_iou) {
                     continue;
@@ -324,6 +345,7 @@ impl Shared {
         width: u32,
         height: u32,
         predicted_iou: f32,
+        channels: Channels<'_>,
     ) -> Result<(Vec<Candidate>, DecodeCounts), OperatorError> {
         let filter = CandidateFilter {
             predicted_iou,
@@ -338,6 +360,7 @@ impl Shared {
             self.points_per_side,
             self.points_per_batch,
             filter,
+            channels,
         )
     }
 
@@ -368,7 +391,7 @@ impl SamAmgSettings {
     ) -> Result<(Vec<Mask>, DecodeCounts), OperatorError> {
         let shared = self.shared();
         let (candidates, counts) =
-            shared.candidates(decoder, width, height, self.pred_iou_thresh)?;
+            shared.candidates(decoder, width, height, self.pred_iou_thresh, Channels::All)?;
         let masks = candidates.into_iter().map(|c| c.mask).collect();
         Ok((shared.select(masks, width, height), counts))
     }
@@ -382,7 +405,8 @@ pub struct ProgressiveSettings {
     /// prompt grid of n x n points over the frame (Semantic-SAM: 32)
     pub points_per_side: u32,
     /// prompts per decoder call (Semantic-SAM: 200; its decoder's prompts attend to each other
-    /// within a call, so the batching is part of the result)
+    /// within a call, so the batching is part of the result; with levels_from: sam_multimask,
+    /// whose decoder returns full-frame logits, 64 as SAM uses needs a third of the memory)
     pub points_per_batch: usize,
     /// granularity levels of the decoder to use, coarse to fine, numbered as the paper numbers
     /// them (1 = coarsest; Semantic-SAM has 1..6); one entry = single-granularity mode (the
@@ -493,8 +517,13 @@ impl ProgressiveSettings {
             channels.push(*channel);
         }
         let shared = self.shared();
-        let (candidates, counts) =
-            shared.candidates(decoder, width, height, self.certainty_threshold)?;
+        let (candidates, counts) = shared.candidates(
+            decoder,
+            width,
+            height,
+            self.certainty_threshold,
+            Channels::Only(&channels),
+        )?;
         let mut per_level: Vec<Vec<Mask>> = vec![Vec::new(); self.levels.len()];
         for candidate in candidates {
             for (index, &channel) in channels.iter().enumerate() {
@@ -867,7 +896,8 @@ mod tests {
             stability_offset: 1.0,
             mask_threshold: 0.0,
         };
-        let (candidates, _) = collect_candidates(decoder, 3, 2, 1, 1, filter).expect("decode");
+        let (candidates, _) =
+            collect_candidates(decoder, 3, 2, 1, 1, filter, Channels::All).expect("decode");
         candidates.len()
     }
 
@@ -888,7 +918,8 @@ mod tests {
             stability_offset: 1.0,
             mask_threshold: 0.0,
         };
-        let (candidates, _) = collect_candidates(&mut decoder, 3, 2, 1, 1, filter).expect("decode");
+        let (candidates, _) =
+            collect_candidates(&mut decoder, 3, 2, 1, 1, filter, Channels::All).expect("decode");
         assert_eq!(candidates[0].mask.stability, Some(0.5));
         assert_eq!(candidates[0].mask.score, 0.9);
         // With offset 2.5: > 2.5 only 3.0; > -2.5 all but -3.0 (5) -> 1 / 5.
@@ -896,7 +927,8 @@ mod tests {
             stability_offset: 2.5,
             ..filter
         };
-        let (candidates, _) = collect_candidates(&mut decoder, 3, 2, 1, 1, wide).expect("decode");
+        let (candidates, _) =
+            collect_candidates(&mut decoder, 3, 2, 1, 1, wide, Channels::All).expect("decode");
         assert_eq!(candidates[0].mask.stability, Some(0.2));
         // Predicted IoU stays strict: exactly at the threshold is dropped.
         assert_eq!(kept(&mut decoder, 0.9, 0.5), 0, "SAM keeps iou > thresh");
@@ -949,12 +981,18 @@ mod tests {
         };
         // Columns of the upscaled plane: -1, -0.5, 0.5, 1 -> the right half, 8 pixels;
         // > 0.5: only column 3 (4 px); > -0.5: columns 2, 3 (column 1 is exactly -0.5) -> 0.5.
-        let (candidates, _) = collect_candidates(&mut decoder, 4, 4, 1, 1, filter).expect("decode");
+        let (candidates, _) =
+            collect_candidates(&mut decoder, 4, 4, 1, 1, filter, Channels::All).expect("decode");
         let mask = &candidates[0].mask;
         assert_eq!((mask.bbox.x0, mask.bbox.x1, mask.area), (2, 4, 8));
         assert_eq!(mask.stability, Some(0.5));
         // The frame size must be the one the upscale goes to.
-        let error = collect_candidates(&mut decoder, 8, 4, 1, 1, filter).unwrap_err();
+        let error =
+            collect_candidates(&mut decoder, 8, 4, 1, 1, filter, Channels::All).unwrap_err();
+        // Channels not asked for are skipped (not upscaled, not candidates).
+        let (none, _) = collect_candidates(&mut decoder, 4, 4, 1, 1, filter, Channels::Only(&[1]))
+            .expect("decode");
+        assert!(none.is_empty());
         assert!(error.to_string().contains("upscale to 4x4"), "{error}");
     }
 

@@ -4,7 +4,9 @@
 //! |m ∩ m'| / |m| < tau_k`. Masks of the same level never suppress each other here (the
 //! within-level de-duplication is SAM's box NMS, applied before). While no mask has been kept
 //! at an earlier level the maximum is over nothing and the overlap test does not apply, so
-//! tau_0 (or a tau_k after empty levels) of 0 does not empty a level.
+//! the first level's tau (or a tau_k after empty levels) of 0 does not empty a level. Here a
+//! level is its position in the list given (0 = the first, coarsest); the generators number
+//! them as the paper does (1..6) and keep that number in each mask.
 
 use super::amg::intersection_area;
 use core3d_api::{Mask, ParamProblem};
@@ -25,13 +27,13 @@ pub fn check_overlap_thresholds(taus: &[f64]) -> Vec<ParamProblem> {
             "every tau_k must lie in [0, 1]",
         ));
     }
-    if let Some(level) = taus.iter().skip(1).position(|&tau| tau == 0.0) {
+    if let Some(later) = taus.iter().skip(1).position(|&tau| tau == 0.0) {
         problems.push(ParamProblem::new(
             "overlap_thresholds",
             format!(
-                "tau_k of level {} is 0: no mask overlaps less than nothing, so that level would \
-                 always be empty; leave the level out instead",
-                level + 1
+                "overlap_thresholds[{}] is 0: no mask overlaps less than nothing, so that level \
+                 would always be empty; leave the level out instead",
+                later + 1
             ),
         ));
     }
@@ -208,7 +210,11 @@ mod tests {
         assert!(check_overlap_thresholds(&[0.0, 0.5, 0.7]).is_empty());
         let problems = check_overlap_thresholds(&[0.3, 0.5, 0.0]);
         assert_eq!(problems.len(), 1);
-        assert!(problems[0].message.contains("level 2"), "{:?}", problems[0]);
+        assert!(
+            problems[0].message.contains("overlap_thresholds[2]"),
+            "{:?}",
+            problems[0]
+        );
         assert_eq!(check_overlap_thresholds(&[0.3, 1.5]).len(), 1);
     }
 

@@ -1,7 +1,8 @@
 //! The paper's context-aware embedding of a mask (section "Context-Aware CLIP Embedding"):
 //! five crops through the image encoder, combined as
 //! `e = w_mask e_mask + w_bbox e_bbox + w_large e_large + w_huge e_huge - w_sur e_sur`,
-//! L2-normalised. The OvSeg-style ablation uses the mask crop alone.
+//! L2-normalised. `crop_embedder/mask_clip` with a plain CLIP uses the mask crop alone (OvSeg's
+//! own encoder is `ovseg.rs`).
 
 use super::crops::{check_mask, scale_box, Zeroing};
 use super::encoders::{l2_normalise, ClipImageEncoder};
@@ -47,6 +48,9 @@ impl CropKind {
         }
     }
 }
+
+/// The largest `neighbor_dilation`: "touching within a small dilation".
+pub const MAX_NEIGHBOR_DILATION: u32 = 64;
 
 /// How the large and huge context crops are sized (the paper's table "Extension mechanism
 /// impact").
@@ -132,6 +136,15 @@ impl ContextParams {
             ("w_sur", self.w_sur),
         ] {
             require_non_negative(problems, name, weight as f64);
+        }
+        if self.neighbor_dilation > MAX_NEIGHBOR_DILATION {
+            problems.push(ParamProblem::new(
+                "neighbor_dilation",
+                format!(
+                    "{} pixels is not a small dilation; at most {MAX_NEIGHBOR_DILATION}",
+                    self.neighbor_dilation
+                ),
+            ));
         }
         if self.w_mask + self.w_bbox + self.w_large + self.w_huge <= 0.0 {
             problems.push(ParamProblem::new(
@@ -230,7 +243,7 @@ pub fn combine(crop_embeddings: &[Vec<f32>], weights: [f32; 5]) -> Vec<f32> {
 pub enum CropSet {
     /// The paper's five crops.
     Context(ContextParams),
-    /// OvSeg-style: the masked tight box alone.
+    /// The masked tight box alone (`crop_embedder/mask_clip` with `encoder: clip`).
     MaskOnly,
 }
 
@@ -319,7 +332,7 @@ impl ContextEmbedder {
 }
 
 /// `rgb` holds exactly `width` x `height` RGB pixels (sizes come from input: no overflow).
-fn check_rgb_len(rgb: &[u8], width: u32, height: u32) -> Result<(), ModelError> {
+pub(crate) fn check_rgb_len(rgb: &[u8], width: u32, height: u32) -> Result<(), ModelError> {
     let expected = (width as usize)
         .checked_mul(height as usize)
         .and_then(|n| n.checked_mul(3));
@@ -347,6 +360,11 @@ mod tests {
     #[test]
     fn crop_settings_need_scales_of_at_least_one_and_weights_of_at_least_zero() {
         assert!(problems(ContextParams::default()).is_empty());
+        let huge_dilation = ContextParams {
+            neighbor_dilation: MAX_NEIGHBOR_DILATION + 1,
+            ..ContextParams::default()
+        };
+        assert_eq!(problems(huge_dilation), ["neighbor_dilation"]);
         let shrunk = ContextParams {
             scale_large: 0.5,
             scale_sur: f64::NAN,

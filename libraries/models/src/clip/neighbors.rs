@@ -20,15 +20,16 @@ impl Dilated {
     fn new(mask: &Mask, dilation: u32) -> Self {
         let x0 = mask.bbox.x0.saturating_sub(dilation);
         let y0 = mask.bbox.y0.saturating_sub(dilation);
-        let width = mask.bbox.x1 + dilation - x0;
-        let height = mask.bbox.y1 + dilation - y0;
-        let index = |x: u32, y: u32| (y * width + x) as usize;
+        // `dilation` is bounded by the params check; saturate anyway so no input overflows.
+        let width = mask.bbox.x1.saturating_add(dilation) - x0;
+        let height = mask.bbox.y1.saturating_add(dilation) - y0;
+        let index = |x: u32, y: u32| y as usize * width as usize + x as usize;
         // Rows first (each set pixel spreads `dilation` left and right), then columns.
-        let mut rows = vec![false; (width * height) as usize];
+        let mut rows = vec![false; width as usize * height as usize];
         for (x, y) in mask.pixels() {
             let (x, y) = (x - x0, y - y0);
             let from = x.saturating_sub(dilation);
-            let to = (x + dilation).min(width - 1);
+            let to = x.saturating_add(dilation).min(width - 1);
             for spread in from..=to {
                 rows[index(spread, y)] = true;
             }
@@ -38,7 +39,7 @@ impl Dilated {
             for x in 0..width {
                 if rows[index(x, y)] {
                     let from = y.saturating_sub(dilation);
-                    let to = (y + dilation).min(height - 1);
+                    let to = y.saturating_add(dilation).min(height - 1);
                     for spread in from..=to {
                         bits[index(x, spread)] = true;
                     }
@@ -55,7 +56,10 @@ impl Dilated {
     }
 
     fn meets(&self, other: &Mask) -> bool {
-        let (x1, y1) = (self.x0 + self.width, self.y0 + self.height);
+        let (x1, y1) = (
+            self.x0.saturating_add(self.width),
+            self.y0.saturating_add(self.height),
+        );
         let b = other.bbox;
         if b.x1 <= self.x0 || b.x0 >= x1 || b.y1 <= self.y0 || b.y0 >= y1 {
             return false;
@@ -65,7 +69,7 @@ impl Dilated {
                 && y >= self.y0
                 && x < x1
                 && y < y1
-                && self.bits[((y - self.y0) * self.width + (x - self.x0)) as usize]
+                && self.bits[(y - self.y0) as usize * self.width as usize + (x - self.x0) as usize]
         })
     }
 }

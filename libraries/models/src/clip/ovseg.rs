@@ -262,12 +262,7 @@ impl OvsegImageEncoder {
         height: u32,
         masks: &[&Mask],
     ) -> Result<Vec<Vec<f32>>, ModelError> {
-        if rgb.len() as u64 != width as u64 * height as u64 * 3 {
-            return Err(ModelError::Input(format!(
-                "the image has {} bytes, expected {width}x{height} RGB",
-                rgb.len()
-            )));
-        }
+        super::context::check_rgb_len(rgb, width, height)?;
         for mask in masks {
             super::crops::check_mask(mask, width, height)?;
         }

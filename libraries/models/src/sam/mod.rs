@@ -233,7 +233,16 @@ pub fn model_source(
 
 /// Opens the pair of `mask_generator/semantic_sam` and checks that it has the levels asked for.
 pub fn open_granularity(params: &SemanticSamParams) -> Result<GranularityPair, ModelError> {
-    let folder = granularity_folder(params)?;
+    let folder = match granularity_folder(params) {
+        Err(error @ ModelError::NoModelForTask { .. })
+            if params.levels_from == LevelsFrom::SemanticSam =>
+        {
+            return Err(ModelError::Input(format!(
+                "{error}: mask_generator/semantic_sam needs a Semantic-SAM model folder (export one with tools/export_semantic_sam.py, docs/models.md); to let a SAM folder's three multimask outputs stand in for levels 1-3, set levels_from: sam_multimask and levels within 1..3"
+            )))
+        }
+        other => other?,
+    };
     let manifest = Manifest::load(&folder)?;
     let config = params.session.config();
     let tasks = manifest.tasks();

@@ -200,25 +200,7 @@ impl SamPair {
                 ),
             ));
         }
-        let input = match spec.inputs.as_slice() {
-            [only] => fixed_shape(manifest, spec, only)?,
-            _ => {
-                return Err(field_error(
-                    manifest,
-                    field("inputs"),
-                    "the SAM encoder must have exactly one input, the image".into(),
-                ))
-            }
-        };
-        if input != [1, 3, height as usize, width as usize] {
-            return Err(field_error(
-                manifest,
-                field("inputs"),
-                format!(
-                    "the encoder input has shape {input:?} but resolution [{height}, {width}] needs [1, 3, {height}, {width}]"
-                ),
-            ));
-        }
+        check_image_input(manifest, spec, [height, width], "the SAM encoder")?;
         let (Some(mean), Some(std)) = (spec.mean, spec.std) else {
             return Err(field_error(
                 manifest,
@@ -432,4 +414,34 @@ pub(crate) fn read_level_channels(
         ));
     }
     Ok(levels)
+}
+
+/// An image encoder's one input is `[1, 3, height, width]`, the manifest's `resolution`.
+pub(crate) fn check_image_input(
+    manifest: &Manifest,
+    spec: &NetworkSpec,
+    [height, width]: [u32; 2],
+    encoder: &str,
+) -> Result<(), ModelError> {
+    let field = format!("networks[{}].inputs", spec.task);
+    let input = match spec.inputs.as_slice() {
+        [only] => fixed_shape(manifest, spec, only)?,
+        _ => {
+            return Err(field_error(
+                manifest,
+                field,
+                format!("{encoder} must have exactly one input, the image"),
+            ))
+        }
+    };
+    if input != [1, 3, height as usize, width as usize] {
+        return Err(field_error(
+            manifest,
+            field,
+            format!(
+                "the encoder input has shape {input:?} but resolution [{height}, {width}] needs [1, 3, {height}, {width}]"
+            ),
+        ));
+    }
+    Ok(())
 }

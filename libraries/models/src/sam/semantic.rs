@@ -7,7 +7,9 @@
 //! low-resolution logits of all six granularity queries upscaled only for the candidates that
 //! pass the predicted-IoU filter.
 
-use super::networks::{fixed_shape, read_level_channels, DECODER_INPUTS, IOU_OUTPUT, MASKS_OUTPUT};
+use super::networks::{
+    check_image_input, fixed_shape, read_level_channels, DECODER_INPUTS, IOU_OUTPUT, MASKS_OUTPUT,
+};
 use crate::error::ModelError;
 use crate::manifest::{Dim, Manifest, NetworkSpec, Task};
 use crate::resample::{resize_rgb, Filter};
@@ -308,25 +310,7 @@ fn check_encoder_input(manifest: &Manifest, spec: &NetworkSpec) -> Result<(u32, 
             "the Semantic-SAM encoder needs its fixed input size [height, width]".into(),
         ));
     };
-    let input = match spec.inputs.as_slice() {
-        [only] => fixed_shape(manifest, spec, only)?,
-        _ => {
-            return Err(field_error(
-                manifest,
-                field("inputs"),
-                "the Semantic-SAM encoder must have exactly one input, the image".into(),
-            ))
-        }
-    };
-    if input != [1, 3, height as usize, width as usize] {
-        return Err(field_error(
-            manifest,
-            field("inputs"),
-            format!(
-                "the encoder input has shape {input:?} but resolution [{height}, {width}] needs [1, 3, {height}, {width}]"
-            ),
-        ));
-    }
+    check_image_input(manifest, spec, [height, width], "the Semantic-SAM encoder")?;
     if spec.outputs.is_empty() {
         return Err(field_error(
             manifest,

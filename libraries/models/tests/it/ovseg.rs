@@ -74,6 +74,16 @@ fn the_crop_and_the_embedding_match_ovsegs_own() {
     preprocess.inputs(&frame, width, height, &mask, &mut values, &mut mask_input);
     let ovseg_values = f32s(&npy(&reference.join("ovseg_pixel_values.npy")).0);
     let ovseg_mask = f32s(&npy(&reference.join("ovseg_mask_input.npy")).0);
+    assert_eq!(
+        ovseg_values.len(),
+        values.len(),
+        "the reference pixel_values' size"
+    );
+    assert_eq!(
+        ovseg_mask.len(),
+        mask_input.len(),
+        "the reference mask's size"
+    );
     let differing = values
         .iter()
         .zip(&ovseg_values)

@@ -10,6 +10,7 @@
 use crate::support::*;
 use core3d_models::clip::crops::preprocess_into;
 use core3d_models::sam::preprocess::{preprocess, resized_shape};
+use core3d_models::sam::semantic::{encoder_input, SemanticSamPreprocess};
 
 const MEAN: [f32; 3] = [0.481_454_66, 0.457_827_5, 0.408_210_73];
 const STD: [f32; 3] = [0.268_629_54, 0.261_302_6, 0.275_777_1];
@@ -133,5 +134,72 @@ print(json.dumps([int(diff.max()), int((diff > 0).sum())]))
         );
         // The padding right of and below the resized image stays 0.
         assert_eq!(tensor[plane - 1], 0.0);
+    }
+}
+
+/// Semantic-SAM's `prepare_image` (torchvision's `Resize(640, BICUBIC)` of a PIL image: the
+/// short side to 640, the long side truncated, Pillow's BICUBIC) against core3d's
+/// `encoder_input`, byte for byte, on the Replica frame (1200 x 680 -> 1129 x 640), a portrait
+/// crop and an enlargement.
+#[test]
+fn semantic_sam_preprocessing_matches_pillow_bicubic_byte_for_byte() {
+    let frame = replica_frame();
+    let dir = tempfile::tempdir().unwrap();
+    let portrait = image::imageops::crop_imm(&frame, 300, 0, 400, 600).to_image();
+    let small = image::imageops::crop_imm(&frame, 500, 300, 60, 40).to_image();
+    let preprocess = SemanticSamPreprocess {
+        resize: "short_side".into(),
+        short_side: 640,
+        interpolation: "bicubic".into(),
+        size_divisibility: 32,
+        // mean 0, std 1: the tensor holds the 8-bit values.
+        pixel_mean: [0.0; 3],
+        pixel_std: [1.0; 3],
+        image_size: None,
+    };
+    for (i, picture) in [&frame, &portrait, &small].into_iter().enumerate() {
+        let (width, height) = picture.dimensions();
+        let png = dir.path().join(format!("ssam{i}.png"));
+        picture.save(&png).unwrap();
+        let (tensor, (new_h, new_w)) =
+            encoder_input(picture.as_raw(), width, height, &preprocess, (1200, 1200))
+                .expect("preprocess");
+        let plane = 1200 * 1200;
+        let mut ours = Vec::with_capacity((new_w * new_h * 3) as usize);
+        for y in 0..new_h as usize {
+            for x in 0..new_w as usize {
+                for c in 0..3 {
+                    ours.push(tensor[c * plane + y * 1200 + x] as u8);
+                }
+            }
+        }
+        let raw = dir.path().join(format!("ssam{i}.u8"));
+        std::fs::write(&raw, &ours).unwrap();
+        let script = r#"
+import sys, json, numpy as np
+from PIL import Image
+png, raw = sys.argv[1], sys.argv[2]
+image = Image.open(png).convert('RGB')
+w, h = image.size
+short, long = (w, h) if w <= h else (h, w)
+new_short, new_long = 640, int(640 * long / short)
+size = (new_short, new_long) if w <= h else (new_long, new_short)
+want = np.asarray(image.resize(size, Image.BICUBIC)).astype(np.int32)
+got = np.fromfile(raw, dtype=np.uint8).reshape(want.shape).astype(np.int32)
+diff = np.abs(got - want)
+print(json.dumps([size[0], size[1], int(diff.max()), int((diff > 0).sum())]))
+"#;
+        let [w, h, max, count]: [u64; 4] =
+            run_pillow(script, &[png.to_str().unwrap(), raw.to_str().unwrap()]);
+        assert_eq!(
+            [w, h],
+            [new_w as u64, new_h as u64],
+            "torchvision's output size"
+        );
+        assert_eq!(
+            [max, count],
+            [0, 0],
+            "{width}x{height} -> {new_w}x{new_h}: max step and values off Pillow"
+        );
     }
 }
