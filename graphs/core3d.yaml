@@ -12,7 +12,8 @@
 #   --set 'masks.overlap_thresholds=[0.3, 0.5, 0.7]'
 #   CORE3D_MODELS=tests/models core3d run graphs/core3d.yaml --out out/   (test models)
 #   CORE3D_MODELS=~/models core3d run graphs/core3d.yaml --out out/       (your exports)
-# Ablations (each differs from this file only in the node it swaps):
+# Ablations (each differs from this file only in the node it swaps; ablation-ovseg also in the
+# labeler's model and templates, OvSeg's own text tower):
 #   graphs/ablation-sam.yaml, graphs/ablation-ovseg.yaml, graphs/ablation-single-granularity.yaml,
 #   graphs/ablation-neighbor-coverage.yaml
 name: core3d

@@ -6,7 +6,7 @@ computed by hand.
 Encoder (task sam_encoder): images [1,3,S,S] float32 -> image_embeddings [1,3,S/4,S/4]: the
 preprocessed image averaged over 4x4 blocks (a downsampled pass-through). S = 64.
 
-Decoder (task sam_decoder, or semantic_sam): SAM's ONNX decoder inputs (image_embeddings,
+Decoder (task sam_decoder): SAM's ONNX decoder inputs (image_embeddings,
 point_coords [B,N,2] in the encoder's resized frame, point_labels [B,N], mask_input
 [1,1,S,S], has_mask_input [1], orig_im_size [2] = (H, W)) -> masks [B,3,H,W] (logits at full
 frame resolution) and iou_predictions [B,3]. Only the first point of each prompt counts.

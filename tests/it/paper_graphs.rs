@@ -263,6 +263,25 @@ fn each_ablation_differs_from_the_paper_graph_only_in_its_swapped_nodes() {
         label_model,
         ovseg.params.get("model").map(|p| p.value.clone())
     );
+    // ... and nothing else of the labeler changes; the embedder's w_s and the labels share the
+    // template ensemble.
+    let label = |file: &str| {
+        spec(file)
+            .nodes
+            .into_iter()
+            .find(|n| n.id == "label")
+            .expect("a label node")
+    };
+    let ovseg_label = label("graphs/ablation-ovseg.yaml");
+    assert_eq!(ovseg_label.operator, label(PAPER).operator);
+    let label_params = ["model", "templates"];
+    assert_eq!(
+        values(&ovseg_label, &label_params),
+        values(&label(PAPER), &label_params)
+    );
+    let templates = |node: &NodeSpec| node.params.get("templates").map(|p| p.value.clone());
+    assert!(templates(&ovseg).is_some_and(|t| t.as_array().is_some_and(|a| a.len() == 14)));
+    assert_eq!(templates(&ovseg_label), templates(&ovseg));
 }
 
 /// masks.json of `core3d masks FILE masks` on Replica frame 0 with a 6 x 6 grid (plus `sets`).

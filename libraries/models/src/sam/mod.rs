@@ -247,6 +247,17 @@ pub fn open_granularity(params: &SemanticSamParams) -> Result<GranularityPair, M
     let config = params.session.config();
     let tasks = manifest.tasks();
     let needed = params.levels_from.tasks();
+    let earlier_contract = params.levels_from == LevelsFrom::SemanticSam
+        && tasks.contains(&Task::SemanticSam)
+        && tasks.contains(&Task::SamEncoder)
+        && !tasks.contains(&Task::SemanticSamEncoder);
+    if earlier_contract {
+        return Err(ModelError::field(
+            &manifest.file,
+            "networks",
+            "a sam_encoder with a semantic_sam decoder is core3d's earlier semantic_sam contract (SAM's decoder inputs); re-export the folder with tools/export_semantic_sam.py".to_string(),
+        ));
+    }
     if let Some(missing) = needed.iter().find(|t| !tasks.contains(t)) {
         let present: Vec<&str> = tasks.iter().map(|t| t.name()).collect();
         let hint = match params.levels_from {

@@ -414,10 +414,10 @@ fn mismatched_pairs_and_wrong_encoder_sizes_are_clear_errors() {
 
 #[test]
 fn a_folder_of_the_earlier_semantic_sam_contract_asks_for_a_re_export() {
-    // Until this release a semantic_sam decoder had SAM's inputs.
+    // Until this release a Semantic-SAM folder was SAM's encoder with a semantic_sam decoder
+    // of SAM's inputs (the folder as tools/make_sam_analytic.py wrote it then).
     let dir = edited_copy("sam-analytic", |t| {
-        t.replace("task: sam_encoder", "task: semantic_sam_encoder")
-            .replace("task: sam_decoder", "task: semantic_sam")
+        t.replace("task: sam_decoder", "task: semantic_sam")
     });
     let message = run_node(
         "mask_generator/semantic_sam",
@@ -429,6 +429,18 @@ fn a_folder_of_the_earlier_semantic_sam_contract_asks_for_a_re_export() {
         message.contains("re-export") && message.contains("tools/export_semantic_sam.py"),
         "{message}"
     );
+    // Its decoder under a Semantic-SAM encoder task: refused at the decoder's inputs.
+    let dir = edited_copy("sam-analytic", |t| {
+        t.replace("task: sam_encoder", "task: semantic_sam_encoder")
+            .replace("task: sam_decoder", "task: semantic_sam")
+    });
+    let message = run_node(
+        "mask_generator/semantic_sam",
+        serde_json::json!({"model": dir.path().display().to_string(), "points_per_side": 2}),
+        grey_frame(32, 32),
+    )
+    .expect_err("must fail");
+    assert!(message.contains("re-export"), "{message}");
     // A Semantic-SAM encoder without its preprocessing described.
     let dir = edited_copy("semantic-sam-analytic", |t| {
         let start = t.find("      preprocess:").expect("preprocess line");
