@@ -74,7 +74,6 @@ pub struct SemanticSamPair {
     low: (usize, usize),
     channels: usize,
     level_channels: Vec<usize>,
-    model_name: String,
     warned_padding: bool,
 }
 
@@ -147,7 +146,6 @@ impl SemanticSamPair {
             low,
             channels,
             level_channels,
-            model_name: manifest.name.clone(),
             warned_padding: false,
         })
     }
@@ -157,7 +155,7 @@ impl SemanticSamPair {
     }
 
     pub fn model_name(&self) -> &str {
-        &self.model_name
+        self.encoder.model_name()
     }
 
     pub fn run_time(&self) -> Duration {
@@ -180,7 +178,7 @@ impl SemanticSamPair {
             let (padded_h, padded_w) = self.padded;
             tracing::warn!(
                 "{}: a {width}x{height} frame resizes to {image_w}x{image_h}, which Semantic-SAM pads to a multiple of {divisible}, but this export's encoder takes {padded_w}x{padded_h}: the extra padding changes the masks slightly; export for this frame size (--image-size {width}x{height}) to get Semantic-SAM's own",
-                self.model_name
+                self.encoder.model_name()
             );
         }
         let shape = [1, 3, self.padded.0 as usize, self.padded.1 as usize];
