@@ -30,6 +30,8 @@ nodes:
 
   - id: segments
     operator: back_projector/dbscan
+    params:
+      require_occluder: false # the occluder guard: core3d's, not the paper's (core3d-plus.yaml)
     inputs:
       masks: masks/masks
 
@@ -44,27 +46,16 @@ nodes:
     params:
       model: ovseg
       encoder: ovseg
-      # OvSeg's 14 ViLD prompt templates (open_vocab_seg/modeling/clip_adapter/text_template.py)
-      templates:
-        - "a photo of a {}."
-        - "This is a photo of a {}"
-        - "There is a {} in the scene"
-        - "There is the {} in the scene"
-        - "a photo of a {} in the scene"
-        - "a photo of a small {}."
-        - "a photo of a medium {}."
-        - "a photo of a large {}."
-        - "This is a photo of a small {}."
-        - "This is a photo of a medium {}."
-        - "This is a photo of a large {}."
-        - "There is a small {} in the scene."
-        - "There is a medium {} in the scene."
-        - "There is a large {} in the scene."
     inputs:
       framed: pair/framed
 
   - id: merge
     operator: merger/iov
+    params:
+      # The symmetric-balanced IoV criterion alone: core3d's refinements are off (core3d-plus.yaml)
+      absorb_ratio: 1.0
+      sibling_ratio: 0.0
+      retire_covered: 0.0
     inputs:
       segments: embed/segments
 
@@ -72,6 +63,9 @@ nodes:
     operator: labeler/clip
     params:
       model: ovseg
+      # Replica's classes (a scene's own: `core3d eval classes`), prompted with OvSeg's 14 ViLD templates
+      # (open_vocab_seg/modeling/clip_adapter/text_template.py); the embedder's w_s follows
+      classes: graphs/classes/replica.txt
       templates:
         - "a photo of a {}."
         - "This is a photo of a {}"
@@ -94,3 +88,8 @@ nodes:
     operator: map_writer/files
     inputs:
       map: label/map
+
+  - id: scene
+    operator: map_writer/scene
+    inputs:
+      frames: frames/frames

@@ -24,6 +24,8 @@ nodes:
 
   - id: segments
     operator: back_projector/dbscan
+    params:
+      require_occluder: false # the occluder guard: core3d's, not the paper's (core3d-plus.yaml)
     inputs:
       masks: masks/masks
 
@@ -42,6 +44,11 @@ nodes:
 
   - id: merge
     operator: merger/iov
+    params:
+      # The symmetric-balanced IoV criterion alone: core3d's refinements are off (core3d-plus.yaml)
+      absorb_ratio: 1.0
+      sibling_ratio: 0.0
+      retire_covered: 0.0
     inputs:
       segments: embed/segments
 
@@ -49,6 +56,10 @@ nodes:
     operator: labeler/clip
     params:
       model: ""
+      # Replica's classes (a scene's own list, as the paper prompts: `core3d eval classes` writes
+      # it, --set label.classes=FILE), prompted as the paper's appendix does; w_s follows
+      classes: graphs/classes/replica.txt
+      template: "a photo of {}."
     inputs:
       map: merge/map
 
@@ -56,3 +67,8 @@ nodes:
     operator: map_writer/files
     inputs:
       map: label/map
+
+  - id: scene
+    operator: map_writer/scene
+    inputs:
+      frames: frames/frames

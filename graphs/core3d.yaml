@@ -3,7 +3,12 @@
 #   frames -> progressive masks (Semantic-SAM's six granularity levels, 1 = coarsest; tau_cer,
 #   and tau_k per level: the paper gives no values, these are core3d's, docs/ablations.md)
 #   -> back-projection + DBSCAN split -> frame + segments paired -> context-aware CLIP of each
-#   refined mask (and w_s) -> IoV merging -> CLIP labels -> map files
+#   refined mask (and w_s) -> IoV merging -> CLIP labels -> map files, and scene.ply for
+#   `core3d eval semseg` (ConceptGraphs' protocol)
+# Exactly the paper (docs/paper.md holds every value with its section, and a test holds this
+# file to it): the merger's and back-projector's refinements of core3d are off here and on in
+# graphs/core3d-plus.yaml; labels prompt Replica's classes (a scene's own list: `core3d eval
+# classes --gt DIR --out FILE`, then --set label.classes=FILE) as "a photo of <class>.".
 # Models come from model folders (docs/models.md). With the model params empty, the mask
 # generator takes the folder under $CORE3D_MODELS with Semantic-SAM's networks
 # (tools/export_semantic_sam.py; semantic_sam_encoder + semantic_sam); the CLIP nodes take the
@@ -38,6 +43,8 @@ nodes:
 
   - id: segments
     operator: back_projector/dbscan
+    params:
+      require_occluder: false # the occluder guard: core3d's, not the paper's (core3d-plus.yaml)
     inputs:
       masks: masks/masks
 
@@ -56,6 +63,11 @@ nodes:
 
   - id: merge
     operator: merger/iov
+    params:
+      # The symmetric-balanced IoV criterion alone: core3d's refinements are off (core3d-plus.yaml)
+      absorb_ratio: 1.0
+      sibling_ratio: 0.0
+      retire_covered: 0.0
     inputs:
       segments: embed/segments
 
@@ -63,6 +75,10 @@ nodes:
     operator: labeler/clip
     params:
       model: ""
+      # Replica's classes (a scene's own list, as the paper prompts: `core3d eval classes` writes
+      # it, --set label.classes=FILE), prompted as the paper's appendix does; w_s follows
+      classes: graphs/classes/replica.txt
+      template: "a photo of {}."
     inputs:
       map: merge/map
 
@@ -70,3 +86,8 @@ nodes:
     operator: map_writer/files
     inputs:
       map: label/map
+
+  - id: scene
+    operator: map_writer/scene
+    inputs:
+      frames: frames/frames

@@ -33,6 +33,11 @@ nodes:
       path: examples/queries.txt
   - id: resolve
     operator: query_resolver/core3d
+    # The paper's LLM/VLM mode (docs/queries.md): parser: llm, selector: llm, verify: true,
+    # orientation: vlm, with `llm` (or `parse_llm` and `select_llm`, the paper's two LLMs) and
+    # `vlm` set to OpenAI-compatible endpoints, e.g.
+    #   parse_llm: {base_url: "http://127.0.0.1:8080/v1", model: gpt-5-mini}
+    #   select_llm: {base_url: "http://127.0.0.1:8081/v1", model: o4-mini}
     params:
       parser: deterministic
       selector: geometric

@@ -1,9 +1,18 @@
 //! `core3d eval`: a map scored against a benchmark's ground truth.
 
 use super::write_json_report;
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
+use core3d_operators::map_writer::label_record::{read_label_record, LabelRecord, LABELS_JSON};
 use std::path::PathBuf;
 use std::process::ExitCode;
+
+/// `eval semseg --json`: the scores and the class prompts the map was labelled with.
+#[derive(serde::Serialize)]
+struct SemsegReport {
+    labelled_with: Option<LabelRecord>,
+    #[serde(flatten)]
+    scores: crate::eval::confusion::SemsegScores,
+}
 
 /// A map and the ground truth it is scored against.
 #[derive(clap::Args, Clone, Debug)]
@@ -58,6 +67,19 @@ pub enum EvalCommand {
         #[arg(long, value_name = "FILE")]
         json: Option<PathBuf>,
     },
+    /// The classes a scene's ground truth carries, one per line: the per-scene class list of the
+    /// paper's semseg protocol (`classes:` of the labeler).
+    Classes {
+        /// Ground truth, as for `semseg`.
+        #[arg(long, value_name = "DIR")]
+        gt: PathBuf,
+        /// Class table, as for `semseg`.
+        #[arg(long, value_name = "FILE")]
+        classes: Option<PathBuf>,
+        /// Write the list here instead of stdout.
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
+    },
     /// Instance precision, recall and F1 at IoU 0.25 and 0.5, with over- and
     /// under-segmentation counts.
     Instances {
@@ -77,17 +99,40 @@ pub enum EvalCommand {
     #[cfg(feature = "query")]
     Sr3d {
         /// Folder of sceneXXXX_XX_annotation.json files.
-        #[arg(long, value_name = "DIR")]
-        queries: PathBuf,
+        #[arg(
+            long,
+            value_name = "DIR",
+            required_unless_present_any = ["synth_seeds", "oracle_points"]
+        )]
+        queries: Option<PathBuf>,
         /// Folder of sceneXXXX_XX_scene_description_unaligned.json files.
-        #[arg(long, value_name = "DIR")]
-        scenes: PathBuf,
+        #[arg(
+            long,
+            value_name = "DIR",
+            required_unless_present_any = ["synth_seeds", "oracle_points"]
+        )]
+        scenes: Option<PathBuf>,
+        /// Instead of --queries and --scenes: rooms of `synth --layout sr3d` with these seeds
+        /// (both ends included; development set 1000..1099, report set 5000..5199), built in
+        /// memory; needs --oracle or --oracle-points. Also scores the resolver's front of
+        /// every object with a generated front.
+        #[arg(
+            long,
+            value_name = "A..B",
+            value_parser = crate::eval::sr3d_synth::parse_seed_range,
+            conflicts_with_all = ["queries", "scenes", "map"]
+        )]
+        synth_seeds: Option<crate::eval::sr3d_synth::SeedRange>,
         /// Folder with one map folder per scene (DIR/sceneXXXX_XX/map.c3d).
         #[arg(long, value_name = "DIR", conflicts_with = "oracle")]
         map: Option<PathBuf>,
         /// Use the ground-truth objects as the map (measures the resolver alone).
         #[arg(long)]
         oracle: bool,
+        /// With --synth-seeds: the oracle map's objects also carry their surface points
+        /// (top and side faces at 0.025 m, with colours) and voxels (0.05 m), not boxes alone.
+        #[arg(long, conflicts_with = "map")]
+        oracle_points: bool,
         /// Also write the report as JSON.
         #[arg(long, value_name = "FILE")]
         json: Option<PathBuf>,
@@ -124,6 +169,7 @@ pub fn execute(command: EvalCommand) -> Result<ExitCode> {
                 None => semseg::Coverage::Objects,
             };
             let scores = semseg::evaluate(&map, &gt, &truth.exclude, transfer, coverage);
+            let record = read_label_record(&truth.map)?;
             println!(
                 "mAcc {:.4}  mIoU {:.4}  fmIoU {:.4}",
                 scores.m_acc, scores.m_iou, scores.fm_iou
@@ -134,7 +180,46 @@ pub fn execute(command: EvalCommand) -> Result<ExitCode> {
                     s.acc, s.iou, s.points
                 );
             }
-            write_json_report(json.as_deref(), &scores)?;
+            match &record {
+                Some((path, record)) => {
+                    println!("labelled with {} ({})", record.describe(), path.display())
+                }
+                None => println!(
+                    "labelled with: not recorded (no {LABELS_JSON} beside the map: labels from another labeler or an older run)"
+                ),
+            }
+            let report = SemsegReport {
+                labelled_with: record.map(|(_, record)| record),
+                scores,
+            };
+            write_json_report(json.as_deref(), &report)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        EvalCommand::Classes { gt, classes, out } => {
+            let truth = core3d_operators::ground_truth::read_ground_truth(&gt, classes.as_deref())?;
+            let names = truth.present_class_names();
+            // Without a table, ScanNet's labels.ply gives ids only (`class5`): nothing to prompt.
+            let unnamed = |name: &String| {
+                name.strip_prefix("class")
+                    .is_some_and(|id| !id.is_empty() && id.bytes().all(|b| b.is_ascii_digit()))
+            };
+            if classes.is_none() && !names.is_empty() && names.iter().all(unnamed) {
+                bail!(
+                    "{}: the ground truth names its classes by id only; pass --classes with a class table (ScanNet's labels.ply: --classes graphs/classes/nyu40-ids.txt)",
+                    gt.display()
+                );
+            }
+            let text = format!(
+                "# the classes that {}'s ground truth carries (core3d eval classes)\n{}\n",
+                gt.display(),
+                names.join("\n")
+            );
+            match &out {
+                Some(path) => std::fs::write(path, text)
+                    .with_context(|| format!("cannot write {}", path.display()))?,
+                None => print!("{text}"),
+            }
+            eprintln!("{} classes", names.len());
             Ok(ExitCode::SUCCESS)
         }
         EvalCommand::Instances {
@@ -163,12 +248,25 @@ pub fn execute(command: EvalCommand) -> Result<ExitCode> {
         EvalCommand::Sr3d {
             queries,
             scenes,
+            synth_seeds,
             map,
             oracle,
+            oracle_points,
             json,
             details,
             settings,
-        } => sr3d(&queries, &scenes, map, oracle, json, details, &settings),
+        } => match (synth_seeds, queries, scenes) {
+            (Some(seeds), _, _) => {
+                sr3d_synth(seeds, oracle, oracle_points, json, details, &settings)
+            }
+            (None, _, _) if oracle_points => bail!(
+                "--oracle-points needs --synth-seeds A..B: only generated rooms have surfaces to sample (Sr3D+ scene descriptions hold boxes alone; use --oracle there)"
+            ),
+            (None, Some(queries), Some(scenes)) => {
+                sr3d(&queries, &scenes, map, oracle, json, details, &settings)
+            }
+            _ => bail!("give --queries DIR and --scenes DIR, or --synth-seeds A..B"),
+        },
     }
 }
 
@@ -202,6 +300,66 @@ fn sr3d(
             lines.push('\n');
         }
         std::fs::write(&path, lines).with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(feature = "query")]
+fn write_lines<T: serde::Serialize>(path: &std::path::Path, items: &[T]) -> Result<()> {
+    use anyhow::Context;
+    let mut lines = String::new();
+    for item in items {
+        lines.push_str(&serde_json::to_string(item)?);
+        lines.push('\n');
+    }
+    std::fs::write(path, lines).with_context(|| format!("cannot write {}", path.display()))
+}
+
+#[cfg(feature = "query")]
+fn sr3d_synth(
+    seeds: crate::eval::sr3d_synth::SeedRange,
+    oracle: bool,
+    oracle_points: bool,
+    json: Option<PathBuf>,
+    details: Option<PathBuf>,
+    settings: &super::query::ResolverSettings,
+) -> Result<ExitCode> {
+    use crate::eval::sr3d::format_report;
+    use crate::eval::sr3d_synth::{evaluate_synth, format_fronts, OracleMode};
+    // --oracle-points is the oracle with points; giving --oracle beside it changes nothing.
+    let mode = match (oracle, oracle_points) {
+        (_, true) => OracleMode::Points,
+        (true, false) => OracleMode::Boxes,
+        (false, false) => bail!(
+            "--synth-seeds needs --oracle (boxes) or --oracle-points (boxes with points and voxels): its rooms have no reconstructed maps"
+        ),
+    };
+    let resolver = core3d_query::Resolver::new(settings.resolve()?);
+    let terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let rooms = seeds.last - seeds.first + 1;
+    let mut done = 0;
+    let report = evaluate_synth(seeds, mode, &resolver, |_, _| {
+        done += 1;
+        if terminal {
+            eprint!("\rscored {done}/{rooms} rooms");
+            if done == rooms {
+                eprintln!();
+            }
+        }
+    });
+    println!(
+        "layout sr3d, seeds {} ({} rooms), oracle map: {}",
+        report.seeds,
+        report.rooms,
+        mode.describe()
+    );
+    print!("{}", format_report(&report.sr3d));
+    print!("{}", format_fronts(&report.front));
+    write_json_report(json.as_deref(), &report)?;
+    if let Some(path) = details {
+        write_lines(&path, &report.sr3d.queries)?;
+        let fronts = path.with_extension("fronts.jsonl");
+        write_lines(&fronts, &report.fronts)?;
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -20,6 +20,10 @@ pub struct SynthArgs {
     pub width: u32,
     #[arg(long, default_value_t = 240)]
     pub height: u32,
+    /// Room generator: `default` (today's rooms, unchanged) or `sr3d` (Sr3D's rules: turned
+    /// rooms, askew and free-standing furniture, Sr3D's allocentric queries; docs/sr3d-synth.md).
+    #[arg(long, value_enum, default_value_t = crate::synth::Layout::Default)]
+    pub layout: crate::synth::Layout,
 }
 
 pub fn execute(args: &SynthArgs) -> Result<ExitCode> {
@@ -28,6 +32,7 @@ pub fn execute(args: &SynthArgs) -> Result<ExitCode> {
         frames: args.frames,
         width: args.width,
         height: args.height,
+        layout: args.layout,
         ..Default::default()
     };
     // One updating line on a terminal; nothing when stderr is piped.

@@ -8,3 +8,5 @@ pub mod query_text;
 pub mod semseg;
 #[cfg(feature = "query")]
 pub mod sr3d;
+#[cfg(feature = "query")]
+pub mod sr3d_synth;

@@ -88,11 +88,20 @@ pub fn format_answer(answer: &Answer) -> String {
     for check in &trace.checks {
         let _ = writeln!(
             text,
-            "  check: object {} in frame {:?}: {} ({})",
+            "  check: `{}` object {} in frame {:?}: {:?}, {} ({})",
+            check.name,
             check.id,
             check.frame,
+            check.verdict,
             check.answer,
             if check.kept { "kept" } else { "dropped" }
+        );
+    }
+    for orientation in &trace.orientations {
+        let _ = writeln!(
+            text,
+            "  front of anchor candidate {}: yaw {:.0} deg ({})",
+            orientation.anchor, orientation.yaw_deg, orientation.source
         );
     }
     if let Some(orientation) = &trace.orientation {

@@ -62,6 +62,15 @@ pub struct Accuracy {
     pub a_025: f64,
 }
 
+/// `100 * hits / n`, 0 when `n` is 0.
+pub(crate) fn percent(hits: usize, n: usize) -> f64 {
+    if n == 0 {
+        0.0
+    } else {
+        100.0 * hits as f64 / n as f64
+    }
+}
+
 #[derive(Default)]
 struct Tally {
     n: usize,
@@ -77,17 +86,62 @@ impl Tally {
     }
 
     fn accuracy(&self) -> Accuracy {
-        let pct = |hits: usize| {
-            if self.n == 0 {
-                0.0
-            } else {
-                100.0 * hits as f64 / self.n as f64
-            }
-        };
         Accuracy {
             n: self.n,
-            a_01: pct(self.hits_01),
-            a_025: pct(self.hits_025),
+            a_01: percent(self.hits_01, self.n),
+            a_025: percent(self.hits_025, self.n),
+        }
+    }
+}
+
+/// The report's tallies, filled one scored query at a time.
+#[derive(Default)]
+pub(crate) struct Sr3dTally {
+    overall: Tally,
+    easy: Tally,
+    hard: Tally,
+    view_dep: Tally,
+    view_indep: Tally,
+    by_relation: BTreeMap<String, Tally>,
+    queries: Vec<QueryOutcome>,
+}
+
+impl Sr3dTally {
+    /// Counts `outcome` overall, in its easy / hard and view-dependent / view-independent
+    /// subsets and under its relation, and keeps it.
+    pub(crate) fn add(&mut self, is_easy: bool, is_view_dep: bool, outcome: QueryOutcome) {
+        let iou = outcome.iou;
+        self.overall.add(iou);
+        if is_easy {
+            self.easy.add(iou)
+        } else {
+            self.hard.add(iou)
+        }
+        if is_view_dep {
+            self.view_dep.add(iou)
+        } else {
+            self.view_indep.add(iou)
+        }
+        self.by_relation
+            .entry(outcome.relation.clone())
+            .or_default()
+            .add(iou);
+        self.queries.push(outcome);
+    }
+
+    pub(crate) fn report(self) -> Sr3dReport {
+        Sr3dReport {
+            overall: self.overall.accuracy(),
+            easy: self.easy.accuracy(),
+            hard: self.hard.accuracy(),
+            view_dep: self.view_dep.accuracy(),
+            view_indep: self.view_indep.accuracy(),
+            by_relation: self
+                .by_relation
+                .into_iter()
+                .map(|(k, v)| (k, v.accuracy()))
+                .collect(),
+            queries: self.queries,
         }
     }
 }
@@ -176,6 +230,38 @@ pub fn oracle_map(objects: &[Sr3dObject]) -> ObjectMap {
     map_from_boxes(&boxes)
 }
 
+/// What the resolver made of one query.
+pub(crate) struct Scored {
+    pub chosen: Option<u32>,
+    pub iou: f64,
+    pub orientation: Option<core3d_query::resolver::OrientationTrace>,
+}
+
+/// Resolves `utterance` over `map` and scores the choice against `target`'s box.
+pub(crate) fn score(
+    resolver: &Resolver,
+    map: &ObjectMap,
+    scene: &str,
+    utterance: &str,
+    target: &Sr3dObject,
+) -> Scored {
+    let (target_min, target_max) = corners(target.bbox_center, target.bbox_extent);
+    let answer = resolver
+        .resolve(map, utterance)
+        .map_err(|e| EvalError::Input(format!("{scene}: {e}")))
+        .ok();
+    let chosen = answer.as_ref().and_then(|a| a.object.clone());
+    let orientation = answer.as_ref().and_then(|a| a.trace.orientation.clone());
+    let iou = chosen.as_ref().map_or(0.0, |c| {
+        box_iou(c.bbox_min, c.bbox_max, target_min, target_max)
+    });
+    Scored {
+        chosen: chosen.map(|c| c.id),
+        iou,
+        orientation,
+    }
+}
+
 /// Runs the protocol; `progress` is called after each scene.
 pub fn evaluate(
     queries_dir: &Path,
@@ -184,15 +270,7 @@ pub fn evaluate(
     resolver: &Resolver,
     mut progress: impl FnMut(&str, usize),
 ) -> Result<Sr3dReport, EvalError> {
-    let mut overall = Tally::default();
-    let (mut easy, mut hard, mut view_dep, mut view_indep) = (
-        Tally::default(),
-        Tally::default(),
-        Tally::default(),
-        Tally::default(),
-    );
-    let mut by_relation: BTreeMap<String, Tally> = BTreeMap::new();
-    let mut outcomes = Vec::new();
+    let mut tally = Sr3dTally::default();
     for (scene, annotation) in scenes_in(queries_dir)? {
         let queries: Vec<Sr3dQuery> = read_json(&annotation)?;
         let description = scenes_dir.join(format!("{scene}_scene_description_unaligned.json"));
@@ -224,55 +302,28 @@ pub fn evaluate(
                         ),
                     )
                 })?;
-            let (target_min, target_max) = corners(target.bbox_center, target.bbox_extent);
-            let answer = resolver
-                .resolve(&map, &query.utterance)
-                .map_err(|e| EvalError::Input(format!("{scene}: {e}")))
-                .ok();
-            let chosen = answer.as_ref().and_then(|a| a.object.clone());
-            let orientation = answer.as_ref().and_then(|a| a.trace.orientation.clone());
-            let iou = chosen.as_ref().map_or(0.0, |c| {
-                box_iou(c.bbox_min, c.bbox_max, target_min, target_max)
-            });
+            let scored = score(resolver, &map, &scene, &query.utterance, target);
+            let (chosen, iou, orientation) = (scored.chosen, scored.iou, scored.orientation);
             let relation = parse::parse(&query.utterance)
                 .map(|p| p.relation.keyword().to_string())
                 .unwrap_or_else(|_| "unparsed".into());
-            overall.add(iou);
-            if query.is_easy {
-                easy.add(iou)
-            } else {
-                hard.add(iou)
-            }
-            if query.is_view_dep {
-                view_dep.add(iou)
-            } else {
-                view_indep.add(iou)
-            }
-            by_relation.entry(relation.clone()).or_default().add(iou);
-            outcomes.push(QueryOutcome {
-                scene: scene.clone(),
-                utterance: query.utterance.clone(),
-                target_id: query.target_id,
-                chosen: chosen.map(|c| c.id),
-                iou,
-                relation,
-                orientation,
-            });
+            tally.add(
+                query.is_easy,
+                query.is_view_dep,
+                QueryOutcome {
+                    scene: scene.clone(),
+                    utterance: query.utterance.clone(),
+                    target_id: query.target_id,
+                    chosen,
+                    iou,
+                    relation,
+                    orientation,
+                },
+            );
         }
         progress(&scene, queries.len());
     }
-    Ok(Sr3dReport {
-        overall: overall.accuracy(),
-        easy: easy.accuracy(),
-        hard: hard.accuracy(),
-        view_dep: view_dep.accuracy(),
-        view_indep: view_indep.accuracy(),
-        by_relation: by_relation
-            .into_iter()
-            .map(|(k, v)| (k, v.accuracy()))
-            .collect(),
-        queries: outcomes,
-    })
+    Ok(tally.report())
 }
 
 /// A text table of the report.

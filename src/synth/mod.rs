@@ -3,17 +3,24 @@
 //! the objects in the Sr3D+ scene-description schema, and Sr3D-style queries.
 //! Deterministic: the same seed and options give the same bytes.
 
+mod obb;
 mod queries;
 mod raycast;
 mod rng;
 mod room;
+mod sr3d_layout;
+mod sr3d_rules;
+mod sr3d_scene;
+mod sr3d_write;
 
 pub use room::CLASSES;
+pub use sr3d_layout::SR3D_CLASSES;
+pub use sr3d_scene::{sr3d_scene, Sr3dScene, Sr3dSceneObject, Sr3dSynthQuery};
 
 use anyhow::{Context, Result};
 use core3d_operators::frame_source::replica::{CamParams, CamParamsFile};
 use core3d_operators::ground_truth::{instance_label_path, semantic_label_path};
-use raycast::{look_at, render};
+use raycast::{look_at, render, Camera, Render};
 use room::{build_room, Room};
 use serde::Serialize;
 use std::io::Write;
@@ -28,6 +35,18 @@ pub struct SynthOptions {
     pub height: u32,
     /// Spacing (m) of the ground-truth surface samples.
     pub gt_spacing: f32,
+    pub layout: Layout,
+}
+
+/// Which room generator.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum Layout {
+    /// Axis-aligned rooms, furniture with a front against walls facing in.
+    #[default]
+    Default,
+    /// Sr3D's rules (docs/sr3d-synth.md): turned rooms, askew and free-standing furniture,
+    /// Sr3D's allocentric queries.
+    Sr3d,
 }
 
 impl Default for SynthOptions {
@@ -38,6 +57,7 @@ impl Default for SynthOptions {
             width: 320,
             height: 240,
             gt_spacing: 0.03,
+            layout: Layout::Default,
         }
     }
 }
@@ -50,6 +70,14 @@ pub struct SynthSummary {
     pub instances: usize,
     pub queries: usize,
     pub gt_points: usize,
+}
+
+/// The id of class `name` in `classes`: its position + 1 (0: not there).
+fn class_id_in(classes: &[&str], name: &str) -> u32 {
+    classes
+        .iter()
+        .position(|c| *c == name)
+        .map_or(0, |i| i as u32 + 1)
 }
 
 /// Replica's depth scale: 16-bit value / 6553.5 = metres.
@@ -83,6 +111,7 @@ struct ClassEntry {
     name: &'static str,
 }
 
+/// One entry of `gt/instances.json`.
 #[derive(Serialize)]
 struct InstanceEntry {
     id: u32,
@@ -91,6 +120,10 @@ struct InstanceEntry {
     bbox_min: [f32; 3],
     bbox_max: [f32; 3],
     front: Option<[f32; 2]>,
+    /// The Sr3D layout's: the yaw (degrees counter-clockwise from +x) of the object's own box
+    /// and front (left out by the default layout).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    yaw_deg: Option<f32>,
 }
 
 #[derive(Serialize)]
@@ -106,17 +139,21 @@ fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
     std::fs::write(path, text + "\n").with_context(|| format!("cannot write {}", path.display()))
 }
 
+/// Whether `p` lies in `[0, width] x [0, depth] x [0, height]`, with 1 mm to spare on every
+/// side.
+fn in_room_box(p: [f32; 3], width: f32, depth: f32, height: f32) -> bool {
+    let e = 1e-3;
+    p[0] >= -e
+        && p[0] <= width + e
+        && p[1] >= -e
+        && p[1] <= depth + e
+        && p[2] >= -e
+        && p[2] <= height + e
+}
+
 /// Samples the faces of every part that look into the room, on a grid of `spacing`.
 fn surface_samples(room: &Room, spacing: f32) -> Vec<([f32; 3], [u8; 3], u32, u32)> {
-    let inside = |p: [f32; 3]| {
-        let e = 1e-3;
-        p[0] >= -e
-            && p[0] <= room.width + e
-            && p[1] >= -e
-            && p[1] <= room.depth + e
-            && p[2] >= -e
-            && p[2] <= room.height + e
-    };
+    let inside = |p: [f32; 3]| in_room_box(p, room.width, room.depth, room.height);
     let mut samples = Vec::new();
     for part in &room.parts {
         for axis in 0..3 {
@@ -166,56 +203,46 @@ fn write_gt_points(path: &Path, samples: &[([f32; 3], [u8; 3], u32, u32)]) -> Re
     Ok(())
 }
 
-/// Writes a synthetic recording into `out`; `progress` is called after each frame.
-pub fn generate(
+/// Writes frame `index`: colour JPEG, 16-bit depth, instance and class images.
+fn write_frame(out: &Path, index: u32, options: &SynthOptions, frame: Render) -> Result<()> {
+    let rgb = image::RgbImage::from_raw(options.width, options.height, frame.rgb)
+        .context("colour image size")?;
+    let color_path = out.join("results").join(format!("frame{index:06}.jpg"));
+    rgb.save(&color_path)
+        .with_context(|| format!("cannot write {}", color_path.display()))?;
+    let depth: Vec<u16> = frame
+        .depth_m
+        .iter()
+        .map(|&d| (d as f64 * DEPTH_SCALE).round().clamp(0.0, 65535.0) as u16)
+        .collect();
+    write_png16(
+        &out.join("results").join(format!("depth{index:06}.png")),
+        options.width,
+        options.height,
+        depth,
+    )?;
+    write_png16(
+        &instance_label_path(out, index as u64),
+        options.width,
+        options.height,
+        frame.instance,
+    )?;
+    write_png16(
+        &semantic_label_path(out, index as u64),
+        options.width,
+        options.height,
+        frame.class,
+    )
+}
+
+/// Writes `traj.txt` (one row-major camera-to-world matrix per frame) and `cam_params.json`.
+fn write_trajectory_and_camera(
     out: &Path,
+    cameras: &[Camera],
     options: &SynthOptions,
-    mut progress: impl FnMut(u32, u32),
-) -> Result<SynthSummary> {
-    anyhow::ensure!(options.frames > 0, "--frames must be at least 1");
-    anyhow::ensure!(
-        options.width >= 16 && options.height >= 16,
-        "the image must be at least 16x16"
-    );
-    let room = build_room(options.seed);
-    let scene_name = format!("synth{:04}_00", options.seed);
-    for folder in ["results", "labels", "gt", "sr3d/queries", "sr3d/scenes"] {
-        std::fs::create_dir_all(out.join(folder))
-            .with_context(|| format!("cannot create {}", out.join(folder).display()))?;
-    }
+) -> Result<()> {
     let mut trajectory = String::new();
-    let mut intrinsics = None;
-    for index in 0..options.frames {
-        let camera = camera_for(&room, index, options.frames, options.width, options.height);
-        let frame = render(&room, &camera);
-        let rgb = image::RgbImage::from_raw(options.width, options.height, frame.rgb)
-            .context("colour image size")?;
-        let color_path = out.join("results").join(format!("frame{index:06}.jpg"));
-        rgb.save(&color_path)
-            .with_context(|| format!("cannot write {}", color_path.display()))?;
-        let depth: Vec<u16> = frame
-            .depth_m
-            .iter()
-            .map(|&d| (d as f64 * DEPTH_SCALE).round().clamp(0.0, 65535.0) as u16)
-            .collect();
-        write_png16(
-            &out.join("results").join(format!("depth{index:06}.png")),
-            options.width,
-            options.height,
-            depth,
-        )?;
-        write_png16(
-            &instance_label_path(out, index as u64),
-            options.width,
-            options.height,
-            frame.instance,
-        )?;
-        write_png16(
-            &semantic_label_path(out, index as u64),
-            options.width,
-            options.height,
-            frame.class,
-        )?;
+    for camera in cameras {
         let row: Vec<String> = camera
             .camera_to_world
             .iter()
@@ -223,27 +250,53 @@ pub fn generate(
             .collect();
         trajectory.push_str(&row.join(" "));
         trajectory.push('\n');
-        intrinsics = Some((camera.fx, camera.fy, camera.cx, camera.cy));
-        progress(index + 1, options.frames);
     }
     std::fs::write(out.join("traj.txt"), trajectory).context("cannot write traj.txt")?;
-    if let Some((fx, fy, cx, cy)) = intrinsics {
+    if let Some(camera) = cameras.last() {
         write_json(
             &out.join("cam_params.json"),
             &CamParamsFile {
                 camera: CamParams {
                     w: options.width,
                     h: options.height,
-                    fx,
-                    fy,
-                    cx,
-                    cy,
+                    fx: camera.fx,
+                    fy: camera.fy,
+                    cx: camera.cx,
+                    cy: camera.cy,
                     scale: DEPTH_SCALE,
                 },
             },
         )?;
     }
-    let classes: Vec<ClassEntry> = CLASSES
+    Ok(())
+}
+
+/// Creates the recording's folders, then writes frame after frame (`view` gives the camera
+/// and the rendering of frame `index`), `traj.txt` and `cam_params.json`; `progress` is
+/// called after each frame.
+fn write_frames(
+    out: &Path,
+    options: &SynthOptions,
+    mut progress: impl FnMut(u32, u32),
+    mut view: impl FnMut(u32) -> (Camera, Render),
+) -> Result<()> {
+    for folder in ["results", "labels", "gt", "sr3d/queries", "sr3d/scenes"] {
+        std::fs::create_dir_all(out.join(folder))
+            .with_context(|| format!("cannot create {}", out.join(folder).display()))?;
+    }
+    let mut cameras = Vec::new();
+    for index in 0..options.frames {
+        let (camera, frame) = view(index);
+        write_frame(out, index, options, frame)?;
+        cameras.push(camera);
+        progress(index + 1, options.frames);
+    }
+    write_trajectory_and_camera(out, &cameras, options)
+}
+
+/// Writes `gt/classes.json`: the names of `classes`, ids their positions + 1.
+fn write_classes(out: &Path, classes: &[&'static str]) -> Result<()> {
+    let classes: Vec<ClassEntry> = classes
         .iter()
         .enumerate()
         .map(|(i, name)| ClassEntry {
@@ -254,7 +307,50 @@ pub fn generate(
     write_json(
         &out.join("gt/classes.json"),
         &serde_json::json!({ "classes": classes }),
+    )
+}
+
+/// Writes scene `name`'s Sr3D+ scene description and annotation (its queries).
+fn write_sr3d_files(
+    out: &Path,
+    name: &str,
+    objects: &impl Serialize,
+    queries: &impl Serialize,
+) -> Result<()> {
+    write_json(
+        &out.join(format!(
+            "sr3d/scenes/{name}_scene_description_unaligned.json"
+        )),
+        objects,
     )?;
+    write_json(
+        &out.join(format!("sr3d/queries/{name}_annotation.json")),
+        queries,
+    )
+}
+
+/// Writes a synthetic recording into `out`; `progress` is called after each frame.
+pub fn generate(
+    out: &Path,
+    options: &SynthOptions,
+    progress: impl FnMut(u32, u32),
+) -> Result<SynthSummary> {
+    anyhow::ensure!(options.frames > 0, "--frames must be at least 1");
+    anyhow::ensure!(
+        options.width >= 16 && options.height >= 16,
+        "the image must be at least 16x16"
+    );
+    if options.layout == Layout::Sr3d {
+        return sr3d_write::generate_sr3d(out, options, progress);
+    }
+    let room = build_room(options.seed);
+    let scene_name = format!("synth{:04}_00", options.seed);
+    write_frames(out, options, progress, |index| {
+        let camera = camera_for(&room, index, options.frames, options.width, options.height);
+        let frame = render(&room, &camera);
+        (camera, frame)
+    })?;
+    write_classes(out, CLASSES)?;
     let instances: Vec<InstanceEntry> = room
         .instances
         .iter()
@@ -265,6 +361,7 @@ pub fn generate(
             bbox_min: i.min,
             bbox_max: i.max,
             front: i.front,
+            yaw_deg: None,
         })
         .collect();
     write_json(&out.join("gt/instances.json"), &instances)?;
@@ -288,17 +385,8 @@ pub fn generate(
             object_tag: CLASSES[(i.class - 1) as usize],
         })
         .collect();
-    write_json(
-        &out.join(format!(
-            "sr3d/scenes/{scene_name}_scene_description_unaligned.json"
-        )),
-        &objects,
-    )?;
     let generated = queries::generate(&room.instances);
-    write_json(
-        &out.join(format!("sr3d/queries/{scene_name}_annotation.json")),
-        &generated,
-    )?;
+    write_sr3d_files(out, &scene_name, &objects, &generated)?;
     Ok(SynthSummary {
         scene: scene_name,
         frames: options.frames,

@@ -15,13 +15,14 @@ pub struct GeneratedQuery {
     pub utterance: String,
     pub is_easy: bool,
     pub is_view_dep: bool,
+    /// The relation's keyword (closest, farthest, on top of, above, below, supporting,
+    /// between, left, right, front, back); not written, so the annotation files keep their
+    /// shape.
+    #[serde(skip)]
+    pub relation: &'static str,
 }
 
 const STRUCTURE: [&str; 3] = ["wall", "floor", "ceiling"];
-
-fn name(instance: &Instance) -> &'static str {
-    CLASSES[(instance.class - 1) as usize]
-}
 
 fn centre(i: &Instance) -> [f32; 3] {
     [
@@ -45,6 +46,12 @@ const VERBS: [&str; 4] = ["find", "select", "choose", "pick"];
 
 /// The queries of a room, in a fixed order.
 pub fn generate(instances: &[Instance]) -> Vec<GeneratedQuery> {
+    generate_named(instances, CLASSES)
+}
+
+/// `generate` for instances whose class ids index `classes` (id = position + 1).
+pub fn generate_named(instances: &[Instance], classes: &[&'static str]) -> Vec<GeneratedQuery> {
+    let name = |instance: &Instance| classes[(instance.class - 1) as usize];
     let mut by_class: BTreeMap<&str, Vec<&Instance>> = BTreeMap::new();
     for instance in instances.iter().filter(|i| !STRUCTURE.contains(&name(i))) {
         by_class.entry(name(instance)).or_default().push(instance);
@@ -60,7 +67,8 @@ pub fn generate(instances: &[Instance]) -> Vec<GeneratedQuery> {
                     target: &Instance,
                     text: String,
                     distractors: usize,
-                    view_dep: bool| {
+                    view_dep: bool,
+                    relation: &'static str| {
         let verb_text = VERBS[verb % VERBS.len()];
         verb += 1;
         let utterance = if text.starts_with("facing") {
@@ -73,6 +81,7 @@ pub fn generate(instances: &[Instance]) -> Vec<GeneratedQuery> {
             utterance,
             is_easy: distractors == 1,
             is_view_dep: view_dep,
+            relation,
         });
     };
     for (class, targets) in by_class.iter().filter(|(_, v)| v.len() >= 2) {
@@ -91,6 +100,7 @@ pub fn generate(instances: &[Instance]) -> Vec<GeneratedQuery> {
                     format!("the {class} that is closest to the {anchor_name}"),
                     distractors,
                     false,
+                    "closest",
                 );
             }
             let last = by_distance.len() - 1;
@@ -101,6 +111,7 @@ pub fn generate(instances: &[Instance]) -> Vec<GeneratedQuery> {
                     format!("the {class} that is farthest from the {anchor_name}"),
                     distractors,
                     false,
+                    "farthest",
                 );
             }
             let on_top: Vec<&&Instance> = targets
@@ -116,6 +127,7 @@ pub fn generate(instances: &[Instance]) -> Vec<GeneratedQuery> {
                     format!("the {class} that is on top of the {anchor_name}"),
                     distractors,
                     false,
+                    "on top of",
                 );
             }
             let above: Vec<&&Instance> = targets
@@ -129,6 +141,7 @@ pub fn generate(instances: &[Instance]) -> Vec<GeneratedQuery> {
                     format!("the {class} that is above the {anchor_name}"),
                     distractors,
                     false,
+                    "above",
                 );
             }
             let below: Vec<&&Instance> = targets
@@ -142,6 +155,7 @@ pub fn generate(instances: &[Instance]) -> Vec<GeneratedQuery> {
                     format!("the {class} that is below the {anchor_name}"),
                     distractors,
                     false,
+                    "below",
                 );
             }
             let supporting: Vec<&&Instance> = targets
@@ -157,6 +171,7 @@ pub fn generate(instances: &[Instance]) -> Vec<GeneratedQuery> {
                     format!("the {class} with a {anchor_name} on top"),
                     distractors,
                     false,
+                    "supporting",
                 );
             }
             if let Some(front) = anchor.front {
@@ -178,8 +193,7 @@ pub fn generate(instances: &[Instance]) -> Vec<GeneratedQuery> {
                         targets.iter().filter(|t| along(t) < 0.0).count() == targets.len() - 1;
                     if inside.len() == 1 && others_behind {
                         let text = format!("facing the front of the {anchor_name}, select the {class} that is {phrase}");
-                        let _ = side;
-                        push(&mut queries, inside[0], text, distractors, true);
+                        push(&mut queries, inside[0], text, distractors, true, side);
                     }
                 }
             }
@@ -200,7 +214,14 @@ pub fn generate(instances: &[Instance]) -> Vec<GeneratedQuery> {
                         name(a),
                         name(b)
                     );
-                    push(&mut queries, scored[0].1, text, distractors, false);
+                    push(
+                        &mut queries,
+                        scored[0].1,
+                        text,
+                        distractors,
+                        false,
+                        "between",
+                    );
                 }
             }
         }

@@ -55,10 +55,7 @@ pub const CLASSES: &[&str] = &[
 ];
 
 pub fn class_id(name: &str) -> u32 {
-    CLASSES
-        .iter()
-        .position(|c| *c == name)
-        .map_or(0, |i| i as u32 + 1)
+    super::class_id_in(CLASSES, name)
 }
 
 /// A part in an object's local frame: x across (left to right seen from the front), y from

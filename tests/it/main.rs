@@ -21,6 +21,7 @@ mod recording;
 mod replica_geometry;
 mod runtime;
 mod semantic_weight_graph;
+mod synth_sr3d;
 mod synthetic;
 mod tidy;
 mod validation;

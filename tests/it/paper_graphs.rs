@@ -263,8 +263,8 @@ fn each_ablation_differs_from_the_paper_graph_only_in_its_swapped_nodes() {
         label_model,
         ovseg.params.get("model").map(|p| p.value.clone())
     );
-    // ... and nothing else of the labeler changes; the embedder's w_s and the labels share the
-    // template ensemble.
+    // ... and nothing else of the labeler changes (its ensemble stands in for the template); the
+    // embedder's w_s follows the labels' class prompts.
     let label = |file: &str| {
         spec(file)
             .nodes
@@ -274,14 +274,318 @@ fn each_ablation_differs_from_the_paper_graph_only_in_its_swapped_nodes() {
     };
     let ovseg_label = label("graphs/ablation-ovseg.yaml");
     assert_eq!(ovseg_label.operator, label(PAPER).operator);
-    let label_params = ["model", "templates"];
+    let label_params = ["model", "template", "templates"];
     assert_eq!(
         values(&ovseg_label, &label_params),
         values(&label(PAPER), &label_params)
     );
     let templates = |node: &NodeSpec| node.params.get("templates").map(|p| p.value.clone());
-    assert!(templates(&ovseg).is_some_and(|t| t.as_array().is_some_and(|a| a.len() == 14)));
-    assert_eq!(templates(&ovseg_label), templates(&ovseg));
+    assert!(templates(&ovseg_label).is_some_and(|t| t.as_array().is_some_and(|a| a.len() == 14)));
+    let followed = effective("graphs/ablation-ovseg.yaml", "embed", "templates");
+    assert_eq!(Some(followed), templates(&ovseg_label));
+}
+
+/// The graphs that run the paper's method.
+fn paper_graphs() -> Vec<&'static str> {
+    std::iter::once(PAPER)
+        .chain(ABLATIONS.iter().map(|(file, _)| *file))
+        .chain(["graphs/core3d-semantic-sam-python.yaml"])
+        .collect()
+}
+
+/// The value `node.param` runs with in `file`: set in the graph (or filled from its leader by
+/// a linked param), else the operator's default.
+fn effective(file: &str, node: &str, param: &str) -> serde_json::Value {
+    let graph = core3d::graph::validate(&spec(file), &core3d::builtin::registry())
+        .unwrap_or_else(|e| panic!("{file}: {e}"));
+    let node = graph
+        .nodes
+        .iter()
+        .find(|n| n.id == node)
+        .unwrap_or_else(|| panic!("{file}: no node `{node}`"));
+    node.params.get(param).cloned().unwrap_or_else(|| {
+        node.descriptor
+            .params
+            .iter()
+            .find(|p| p.name == param)
+            .map(|p| p.default.clone())
+            .unwrap_or_else(|| panic!("{file}: `{}` has no param `{param}`", node.id))
+    })
+}
+
+/// A kind's default of `param`.
+fn default_of(kind: &str, param: &str) -> serde_json::Value {
+    let registry = core3d::builtin::registry();
+    let descriptor = registry
+        .get(kind)
+        .unwrap_or_else(|| panic!("no operator kind `{kind}`"));
+    descriptor
+        .params
+        .iter()
+        .find(|p| p.name == param)
+        .map(|p| p.default.clone())
+        .unwrap_or_else(|| panic!("`{kind}` has no param `{param}`"))
+}
+
+/// Numbers at f32 precision (as the operators read them), everything else as written.
+fn same_value(a: &serde_json::Value, b: &serde_json::Value) -> bool {
+    match (a, b) {
+        (serde_json::Value::Array(x), serde_json::Value::Array(y)) => {
+            x.len() == y.len() && x.iter().zip(y).all(|(a, b)| same_value(a, b))
+        }
+        _ => match (a.as_f64(), b.as_f64()) {
+            (Some(x), Some(y)) => x as f32 == y as f32,
+            _ => a == b,
+        },
+    }
+}
+
+/// The text between the first pair of backticks in `cell`.
+fn code_span(cell: &str) -> Option<&str> {
+    let start = cell.find('`')? + 1;
+    let end = start + cell[start..].find('`')?;
+    Some(&cell[start..end])
+}
+
+/// One row of docs/paper.md's table: its rule, value cell and where cell.
+struct PaperRow {
+    rule: String,
+    value: Option<serde_json::Value>,
+    place: Option<String>,
+}
+
+/// The rows of the hyperparameter table in `text` (docs/paper.md).
+fn paper_table(text: &str) -> Vec<PaperRow> {
+    let start = text
+        .find("| rule / hyperparameter |")
+        .expect("the hyperparameter table");
+    text[start..]
+        .lines()
+        .take_while(|line| line.starts_with('|'))
+        .skip(2)
+        .map(|line| {
+            let cells: Vec<&str> = line.trim_matches('|').split('|').map(str::trim).collect();
+            assert_eq!(cells.len(), 4, "a row of four cells: {line}");
+            let value = code_span(cells[2]).map(|written| {
+                serde_json::from_str(written)
+                    .unwrap_or_else(|e| panic!("`{written}` in `{line}` is not a value: {e}"))
+            });
+            PaperRow {
+                rule: cells[0].to_string(),
+                value,
+                place: code_span(cells[3]).map(str::to_string),
+            }
+        })
+        .collect()
+}
+
+/// Params of the method's nodes that change how it runs, not what it computes.
+const RUNTIME_PARAMS: [&str; 7] = [
+    "model",
+    "intra_op_threads",
+    "execution_provider",
+    "batch_size",
+    "snapshot_every",
+    "subdir",
+    "path",
+];
+
+const RESOLVER: &str = "query_resolver/core3d";
+
+/// Where the table `text` and what runs disagree: a row whose value is not the effective one
+/// (`node.param` of the paper graph, or `kind param` defaults), and every param of the
+/// method's nodes and of the resolver without a row.
+fn paper_table_problems(text: &str) -> Vec<String> {
+    let mut problems = Vec::new();
+    let mut covered = Vec::new();
+    for row in paper_table(text) {
+        let Some(place) = &row.place else { continue };
+        let Some(value) = &row.value else { continue };
+        // `node.param` of the paper graph, or `kind param`; anything else names code.
+        let word = |text: &str| {
+            !text.is_empty() && text.bytes().all(|b| b.is_ascii_lowercase() || b == b'_')
+        };
+        let actual = match (place.split_once(' '), place.split_once('.')) {
+            (Some((kind, param)), _) if kind.contains('/') && word(param) => {
+                default_of(kind, param)
+            }
+            (None, Some((node, param))) if word(node) && word(param) => {
+                effective(PAPER, node, param)
+            }
+            _ => continue,
+        };
+        covered.push(place.clone());
+        if !same_value(&actual, value) {
+            problems.push(format!(
+                "docs/paper.md says {} is {value} ({place}), but it runs with {actual}",
+                row.rule
+            ));
+        }
+    }
+    let graph = core3d::graph::validate(&spec(PAPER), &core3d::builtin::registry()).expect("valid");
+    let nodes = graph
+        .nodes
+        .iter()
+        .filter(|n| n.id != "frames" && n.id != "write")
+        .map(|node| (format!("{}.", node.id), &node.descriptor));
+    let registry = core3d::builtin::registry();
+    let resolver = registry.get(RESOLVER).expect("the resolver kind");
+    for (prefix, descriptor) in nodes.chain([(format!("{RESOLVER} "), resolver)]) {
+        for param in &descriptor.params {
+            let place = format!("{prefix}{}", param.name);
+            if !RUNTIME_PARAMS.contains(&param.name.as_str()) && !covered.contains(&place) {
+                problems.push(format!("docs/paper.md has no row for `{place}`"));
+            }
+        }
+    }
+    problems
+}
+
+fn paper_md() -> String {
+    std::fs::read_to_string(root().join("docs/paper.md")).expect("docs/paper.md")
+}
+
+#[test]
+fn docs_paper_md_holds_every_param_of_the_paper_graph_at_its_effective_value() {
+    let text = paper_md();
+    assert!(paper_table(&text).len() > 40);
+    let problems = paper_table_problems(&text);
+    assert!(problems.is_empty(), "{}", problems.join("\n"));
+}
+
+#[test]
+fn the_table_check_finds_a_drifted_value_and_a_missing_row() {
+    let text = paper_md();
+    let gamma = "| `0.3` | `merge.gamma` |";
+    assert!(text.contains(gamma));
+    let drifted = text.replace(gamma, "| `0.35` | `merge.gamma` |");
+    let problems = paper_table_problems(&drifted);
+    assert!(
+        problems.len() == 1 && problems[0].contains("merge.gamma") && problems[0].contains("0.35"),
+        "{problems:?}"
+    );
+    let row_start = text
+        .find("| gamma: both IoVs above it")
+        .expect("the gamma row");
+    let row_end = row_start + text[row_start..].find('\n').expect("row end") + 1;
+    let missing = format!("{}{}", &text[..row_start], &text[row_end..]);
+    assert_eq!(
+        paper_table_problems(&missing),
+        vec!["docs/paper.md has no row for `merge.gamma`".to_string()]
+    );
+    assert!(same_value(
+        &serde_json::json!([0.3, 0.5]),
+        &serde_json::json!([0.3f32, 0.5])
+    ));
+    assert!(!same_value(
+        &serde_json::json!([0.3]),
+        &serde_json::json!([0.3, 0.5])
+    ));
+    assert_eq!(code_span("follows: `\"a\"` here"), Some("\"a\""));
+    assert_eq!(code_span("no code"), None);
+}
+
+/// (node, param, the paper graphs' value, core3d-plus's value) of each refinement.
+const REFINEMENTS: [(&str, &str, f32, f32); 4] = [
+    ("merge", "absorb_ratio", 1.0, 0.8),
+    ("merge", "sibling_ratio", 0.0, 0.5),
+    ("merge", "retire_covered", 0.0, 0.9),
+    ("segments", "require_occluder", 0.0, 1.0),
+];
+
+/// Numbers at f32 precision (as the operators read them), a bool as 0 or 1.
+fn as_number(value: &serde_json::Value) -> f32 {
+    value
+        .as_f64()
+        .map(|v| v as f32)
+        .or_else(|| value.as_bool().map(|b| if b { 1.0 } else { 0.0 }))
+        .expect("a number or a bool")
+}
+
+#[test]
+fn the_refinements_are_off_in_every_paper_graph_and_on_in_core3d_plus() {
+    for file in paper_graphs() {
+        for (node, param, paper, _) in REFINEMENTS {
+            let value = as_number(&effective(file, node, param));
+            assert_eq!(value, paper, "{file}: {node}.{param}");
+        }
+    }
+    const PLUS: &str = "graphs/core3d-plus.yaml";
+    for (node, param, _, plus) in REFINEMENTS {
+        let value = as_number(&effective(PLUS, node, param));
+        assert_eq!(value, plus, "{PLUS}: {node}.{param}");
+        // ... which are the operators' defaults: the learning-free graphs keep them.
+        let kind = if node == "merge" {
+            "merger/iov"
+        } else {
+            "back_projector/dbscan"
+        };
+        assert_eq!(as_number(&default_of(kind, param)), plus, "{kind} {param}");
+    }
+    // Everything else is the paper graph's.
+    let (paper, plus) = (spec(PAPER), spec(PLUS));
+    assert_eq!(paper.nodes.len(), plus.nodes.len());
+    for (a, b) in paper.nodes.iter().zip(&plus.nodes) {
+        let refined: Vec<&str> = REFINEMENTS
+            .iter()
+            .filter(|(node, ..)| *node == a.id)
+            .map(|(_, param, ..)| *param)
+            .collect();
+        let without = |node: &NodeSpec| {
+            let mut node = node.clone();
+            node.params
+                .retain(|name, _| !refined.contains(&name.as_str()));
+            node_key(&node, false)
+        };
+        assert_eq!(without(a), without(b), "node `{}`", a.id);
+    }
+}
+
+#[test]
+fn every_paper_graph_writes_the_scene_for_eval_semseg_and_prompts_the_papers_template() {
+    for file in paper_graphs() {
+        let graph = spec(file);
+        let scene = graph
+            .nodes
+            .iter()
+            .find(|n| n.operator == "map_writer/scene")
+            .unwrap_or_else(|| panic!("{file}: no map_writer/scene node"));
+        assert!(
+            scene.inputs.iter().any(|e| e.from == "frames/frames"),
+            "{file}"
+        );
+        let classes = effective(file, "label", "classes");
+        assert_eq!(classes, "graphs/classes/replica.txt", "{file}");
+        assert!(root().join("graphs/classes/replica.txt").is_file());
+        // The embedder's w_s reads the labeler's list and prompts.
+        for param in ["classes", "template", "templates"] {
+            assert_eq!(
+                effective(file, "embed", param),
+                effective(file, "label", param),
+                "{file}: embed.{param}"
+            );
+        }
+        if !file.contains("ovseg") {
+            assert_eq!(
+                effective(file, "label", "template"),
+                "a photo of {}.",
+                "{file}"
+            );
+            assert_eq!(effective(file, "label", "templates"), serde_json::json!([]));
+        }
+    }
+}
+
+#[test]
+fn an_embedder_prompting_other_classes_than_the_labeler_is_rejected_naming_both() {
+    let (code, stdout, stderr) =
+        core3d(&["validate", PAPER, "--set", "embed.template=a {} in a room"]);
+    assert_ne!(code, 0, "{stdout}{stderr}");
+    let said = format!("{stdout}{stderr}");
+    assert!(
+        said.contains("template") && said.contains("`embed`") && said.contains("`label`"),
+        "{said}"
+    );
 }
 
 /// masks.json of `core3d masks FILE masks` on Replica frame 0 with a 6 x 6 grid (plus `sets`).
@@ -481,7 +785,145 @@ fn the_paper_graph_and_every_ablation_run_on_the_replica_frames() {
             "{file}: every object has a label"
         );
         assert!(out.path().join("map.ply").is_file(), "{file}");
+        assert!(
+            out.path().join("scene.ply").is_file(),
+            "{file}: scene for eval semseg"
+        );
+        let record: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.path().join("labels.json")).expect("labels.json"),
+        )
+        .expect("labels.json is JSON");
+        assert_eq!(
+            record["classes_file"], "graphs/classes/replica.txt",
+            "{file}"
+        );
+        assert!(
+            record["classes"]
+                .as_array()
+                .is_some_and(|c| c.len() > 90 && c.iter().any(|n| n == "wall-plug")),
+            "{file}: {record}"
+        );
+        if !file.contains("ovseg") {
+            assert_eq!(record["templates"], serde_json::json!(["a photo of {}."]));
+        }
     }
+}
+
+#[test]
+fn eval_semseg_says_which_class_list_the_map_was_labelled_with() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let synth = dir.path().join("synth");
+    let synth_arg = synth.display().to_string();
+    let (code, stdout, stderr) = core3d(&[
+        "synth", "--out", &synth_arg, "--frames", "3", "--width", "80", "--height", "60",
+    ]);
+    assert_eq!(code, 0, "{stdout}{stderr}");
+    // The synthetic scene's own classes, as the paper's protocol prompts them.
+    let classes = dir.path().join("classes.txt");
+    let classes_arg = classes.display().to_string();
+    let (code, stdout, stderr) =
+        core3d(&["eval", "classes", "--gt", &synth_arg, "--out", &classes_arg]);
+    assert_eq!(code, 0, "{stdout}{stderr}");
+    let list = std::fs::read_to_string(&classes).expect("classes.txt");
+    let names: Vec<&str> = list.lines().filter(|l| !l.starts_with('#')).collect();
+    assert!(
+        names.contains(&"wall") && names.contains(&"floor"),
+        "{list}"
+    );
+    let out = dir.path().join("map");
+    let out_arg = out.display().to_string();
+    let set_classes = format!("label.classes={classes_arg}");
+    let (code, stdout, stderr) = core3d(&[
+        "run",
+        PAPER,
+        "--input",
+        &synth_arg,
+        "--out",
+        &out_arg,
+        "-q",
+        "--set",
+        "masks.points_per_side=6",
+        "--set",
+        "masks.stability_score_thresh=0.5",
+        "--set",
+        &set_classes,
+    ]);
+    assert_eq!(code, 0, "{stdout}{stderr}");
+    let report = dir.path().join("semseg.json");
+    let report_arg = report.display().to_string();
+    let (code, stdout, stderr) = core3d(&[
+        "eval",
+        "semseg",
+        "--map",
+        &out_arg,
+        "--gt",
+        &synth_arg,
+        "--json",
+        &report_arg,
+    ]);
+    assert_eq!(code, 0, "{stdout}{stderr}");
+    let line = format!("labelled with {} classes from {classes_arg}", names.len());
+    assert!(stdout.contains(&line), "{stdout}");
+    assert!(stdout.contains("template \"a photo of {}.\""), "{stdout}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).expect("report")).expect("JSON");
+    assert_eq!(json["labelled_with"]["classes_file"], classes_arg.as_str());
+    assert!(json["mIoU"].is_number(), "{json}");
+    // A later run into the same folder with another labeler leaves no stale record, and the
+    // report says there is none.
+    let (code, stdout, stderr) = core3d(&[
+        "run",
+        "graphs/synthetic-oracle.yaml",
+        "--input",
+        &synth_arg,
+        "--out",
+        &out_arg,
+        "-q",
+    ]);
+    assert_eq!(code, 0, "{stdout}{stderr}");
+    assert!(!out.join("labels.json").exists());
+    let (code, stdout, _) = core3d(&["eval", "semseg", "--map", &out_arg, "--gt", &synth_arg]);
+    assert_eq!(code, 0);
+    assert!(stdout.contains("labelled with: not recorded"), "{stdout}");
+}
+
+#[test]
+fn eval_classes_asks_for_a_table_where_the_ground_truth_has_ids_only() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    std::fs::write(
+        dir.path().join("scene0000_00_vh_clean_2.labels.ply"),
+        "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nproperty ushort label\nend_header\n0 0 0 5\n1 0 0 0\n0 1 0 32\n",
+    )
+    .expect("labels.ply");
+    let scene = dir.path().display().to_string();
+    let (code, stdout, stderr) = core3d(&["eval", "classes", "--gt", &scene]);
+    assert_ne!(code, 0, "{stdout}");
+    assert!(
+        stderr.contains("--classes") && stderr.contains("nyu40-ids.txt"),
+        "{stderr}"
+    );
+    // With the shipped NYU40 table: named, in id order, unlabelled points left out.
+    let (code, stdout, stderr) = core3d(&[
+        "eval",
+        "classes",
+        "--gt",
+        &scene,
+        "--classes",
+        "graphs/classes/nyu40-ids.txt",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let names: Vec<&str> = stdout.lines().filter(|l| !l.starts_with('#')).collect();
+    assert_eq!(names, vec!["chair", "night stand"]);
+}
+
+#[test]
+fn eval_classes_names_a_missing_ground_truth() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let missing = dir.path().join("nothing").display().to_string();
+    let (code, stdout, stderr) = core3d(&["eval", "classes", "--gt", &missing]);
+    assert_ne!(code, 0, "{stdout}");
+    assert!(stderr.contains("nothing"), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
 }
 
 fn write_test_image(path: &Path, width: u32, height: u32) {

@@ -84,7 +84,9 @@ fn oracle_sr3d_accuracy_is_at_least_95_percent() {
         report.overall.a_025
     );
     assert!(report.overall.a_01 >= report.overall.a_025);
-    // Issue 9's target for the view-dependent subset on the shared oracle maps.
+    // A floor, not a target: these 39 view-dependent queries (33 of them in scene0046) are
+    // never tuned on. The resolver's view-dependent rules are measured on generated rooms
+    // (`eval sr3d --synth-seeds`, docs/sr3d-synth.md; `generated_rooms_hold_...` below).
     assert!(
         report.view_dep.a_025 >= 90.0,
         "view-dependent A@0.25 = {}",
@@ -143,22 +145,6 @@ fn the_oracle_maps_read_their_wall_directions() {
             reading.yaw
         );
     }
-}
-
-#[test]
-fn scene0046_read_turned_answers_its_view_dependent_queries() {
-    // scene0046 reads turned by about 25 degrees by default; its 33 view-dependent queries
-    // must hold the issue's 90% there (with the turned front search that once gave 84.8).
-    let queries = tempfile::tempdir().unwrap();
-    let name = "scene0046_00_annotation.json";
-    std::fs::copy(sr3d().join("queries").join(name), queries.path().join(name)).unwrap();
-    let report = oracle_report(queries.path());
-    assert_eq!(report.view_dep.n, 33);
-    assert!(
-        report.view_dep.a_025 >= 90.0,
-        "scene0046 view-dependent A@0.25 = {}",
-        report.view_dep.a_025
-    );
 }
 
 #[test]

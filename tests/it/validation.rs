@@ -83,6 +83,10 @@ fn the_shipped_graphs_validate() {
     let registry = core3d::builtin::registry();
     for entry in std::fs::read_dir(common::root().join("graphs")).unwrap() {
         let path = entry.unwrap().path();
+        // graphs/classes/ holds the class lists the graphs name.
+        if path.extension().is_none_or(|e| e != "yaml") {
+            continue;
+        }
         let spec = parse_graph_file(&path).unwrap();
         if let Err(error) = validate(&spec, &registry) {
             panic!("{}: {error}", path.display());

@@ -79,7 +79,7 @@ pub fn load_classes(file: &str) -> Result<Vec<String>, ModelError> {
         parse_classes(SCANNET200)
     } else {
         let text = std::fs::read_to_string(Path::new(file))
-            .map_err(|e| ModelError::io(file, format!("cannot read the class list: {e}")))?;
+            .map_err(|e| ModelError::io(file, format!("cannot read the class list (`classes`; a crop embedder's follows the labeler's): {e}")))?;
         parse_classes(&text)
     };
     if classes.is_empty() {

@@ -4,6 +4,8 @@
 //! resolver), the LLM/VLM strategies talk to any OpenAI-compatible chat endpoint.
 
 pub mod chat;
+pub mod frames;
+pub mod fronts;
 pub mod llm;
 pub mod map_view;
 pub mod model;
@@ -12,6 +14,7 @@ pub mod orientation;
 pub mod parse;
 pub mod relations;
 pub mod resolver;
+pub mod sides;
 pub mod views;
 pub mod wall_boxes;
 pub mod walls;

@@ -40,10 +40,16 @@ fn noun_with_attributes(text: &str) -> Option<Noun> {
     })
 }
 
-/// Reads the four-line reply strictly; any deviation is an error.
+/// Reads the four-line reply strictly; any deviation is an error. A blank line 2 (no related
+/// object) reads as a query naming only its target ([`Relation::None`]).
 pub fn read_parse_reply(reply: &str) -> Result<ParsedQuery, String> {
-    // Blank lines 2 and 4 are allowed; a server may strip a blank last line.
-    let mut lines: Vec<&str> = reply.trim_end().lines().map(str::trim).collect();
+    // Blank lines 2 to 4 are allowed: blank lines past the fourth are dropped, and a server
+    // that strips a reply's end leaves three lines for a blank line 4. One or two lines are not
+    // the format (a sentence of prose must not become a target name).
+    let mut lines: Vec<&str> = reply.lines().map(str::trim).collect();
+    while lines.len() > 4 && lines.last().is_some_and(|line| line.is_empty()) {
+        lines.pop();
+    }
     if lines.len() == 3 {
         lines.push("");
     }
@@ -59,8 +65,15 @@ pub fn read_parse_reply(reply: &str) -> Result<ParsedQuery, String> {
             .map(|part| noun_with_attributes(part).ok_or(format!("line 2: bad object `{part}`")))
             .collect::<Result<_, _>>()?
     };
-    let relation = Relation::from_keyword(&lines[2].to_lowercase())
-        .ok_or(format!("line 3: `{}` is not a relation keyword", lines[2]))?;
+    // The prompt allows a blank line 2 ("Leave blank if none") but always asks for a keyword
+    // on line 3, which the paper's pipeline does not use: with nothing to relate to, the query
+    // names only its target, whatever line 3 says.
+    let relation = if anchors.is_empty() {
+        Relation::None
+    } else {
+        Relation::from_keyword(&lines[2].to_lowercase())
+            .ok_or(format!("line 3: `{}` is not a relation keyword", lines[2]))?
+    };
     let orientation: Vec<Orientation> = if lines[3].is_empty() {
         Vec::new()
     } else {
@@ -83,9 +96,6 @@ pub fn read_parse_reply(reply: &str) -> Result<ParsedQuery, String> {
     };
     if relation == Relation::Between && anchors.len() < 2 {
         return Err("`between` needs two related objects".into());
-    }
-    if anchors.is_empty() {
-        return Err("line 2 lists no related object for the relation".into());
     }
     Ok(ParsedQuery {
         target,
@@ -124,6 +134,47 @@ pub fn selection_prompt(
     anchors: &Anchors,
     orientation: Option<&OrientationTrace>,
 ) -> String {
+    let orientations = orientation.map(std::slice::from_ref).unwrap_or_default();
+    selection_prompt_facing(query, parsed, targets, anchors, orientations)
+}
+
+/// The side the query asks of `anchor_name` ("facing the back of the bed"), else its first.
+fn side_label(parsed: &ParsedQuery, anchor_name: &str) -> &'static str {
+    let side = parsed
+        .orientation
+        .iter()
+        .find(|o| o.object == anchor_name)
+        .or(parsed.orientation.first())
+        .map_or(Side::Front, |o| o.side);
+    match side {
+        Side::Front => "front",
+        Side::Back => "back",
+        Side::Left => "left",
+        Side::Right => "right",
+    }
+}
+
+/// The name the prompt lists `anchor` under (`bed[1]`), by its place in the first group.
+fn anchor_key(parsed: &ParsedQuery, anchors: &Anchors, anchor: u32) -> (String, String) {
+    let name = parsed.anchors.first().map_or("anchor", |a| a.name.as_str());
+    let index = anchors
+        .groups
+        .first()
+        .and_then(|group| group.iter().position(|o| o.id == anchor));
+    let key = index.map_or(name.to_string(), |k| format!("{name}[{k}]"));
+    (key, name.to_string())
+}
+
+/// The selection prompt with one orientation block per grounded anchor candidate (the paper's
+/// "<obj> (<lab>): [<ang>]" with its derived axes), each named as in the object list.
+pub fn selection_prompt_facing(
+    query: &str,
+    parsed: &ParsedQuery,
+    targets: &[&SceneObject],
+    anchors: &Anchors,
+    orientations: &[OrientationTrace],
+) -> String {
+    let orientation = orientations.first();
     let mut prompt = format!(
         "Text: {query}\n\nThe main object is {}.\n",
         parsed.target.name
@@ -151,23 +202,21 @@ pub fn selection_prompt(
             );
         }
     }
-    if let Some(orientation) = orientation {
-        let name = parsed.anchors.first().map_or("anchor", |a| a.name.as_str());
-        let label = parsed
-            .orientation
-            .first()
-            .map_or("front", |o| match o.side {
-                Side::Front => "front",
-                Side::Back => "back",
-                Side::Left => "left",
-                Side::Right => "right",
-            });
+    if orientation.is_some() {
+        let _ = writeln!(
+            prompt,
+            "Orientation information (object, label) and angles in degrees:\n"
+        );
+    }
+    for orientation in orientations {
+        let (key, name) = anchor_key(parsed, anchors, orientation.anchor);
+        let label = side_label(parsed, &name);
         let forward = orientation.yaw_deg;
         let (left, right) = super::orientation::observer_side_yaws(forward);
         let back = forward + 180.0;
         let _ = writeln!(
             prompt,
-            "Orientation information (object, label) and angles in degrees:\n\n{name} ({label}): [{forward:.0}]\nWhen facing {label} ({forward:.0}°):\nForward = {forward:.0}° ({}),\nLeft = {left:.0}° ({}),\nRight = {right:.0}° ({}),\nBack = {back:.0}° ({}).\n",
+            "{key} ({label}): [{forward:.0}]\nWhen facing {label} ({forward:.0}°):\nForward = {forward:.0}° ({}),\nLeft = {left:.0}° ({}),\nRight = {right:.0}° ({}),\nBack = {back:.0}° ({}).\n",
             compass(forward),
             compass(left),
             compass(right),
@@ -200,9 +249,9 @@ pub fn select_with_llm(
     parsed: &ParsedQuery,
     targets: &[&SceneObject],
     anchors: &Anchors,
-    orientation: Option<&OrientationTrace>,
+    orientations: &[OrientationTrace],
 ) -> Result<u32, String> {
-    let prompt = selection_prompt(query, parsed, targets, anchors, orientation);
+    let prompt = selection_prompt_facing(query, parsed, targets, anchors, orientations);
     let reply = client
         .ask(&prompt, &[], ReplyKind::Index)
         .map_err(|e| e.to_string())?;
@@ -238,6 +287,49 @@ mod tests {
                 side: Side::Front
             }]
         );
+    }
+
+    #[test]
+    fn a_blank_line_2_names_only_the_target() {
+        // "the black office chair": no related object, a keyword anyway, no orientation.
+        let parsed = read_parse_reply("office chair, black\n\nclosest\n").unwrap();
+        assert_eq!(
+            parsed,
+            ParsedQuery {
+                target: Noun {
+                    name: "office chair".into(),
+                    attributes: vec!["black".into()]
+                },
+                anchors: Vec::new(),
+                relation: Relation::None,
+                orientation: Vec::new(),
+            }
+        );
+        // Without related objects `between` has nothing to stand between, and reads the same.
+        let between = read_parse_reply("lamp\n\nbetween\n").unwrap();
+        assert_eq!(between.relation, Relation::None);
+        // Line 3 is not used without related objects (the paper's pipeline never reads it),
+        // and blank last lines are blank lines, however many a server keeps.
+        assert_eq!(
+            read_parse_reply("lamp\n\nnearby\n").unwrap().relation,
+            Relation::None
+        );
+        let stripped = read_parse_reply("lamp\n\n\n").unwrap();
+        assert_eq!(
+            (stripped.target.name.as_str(), stripped.relation),
+            ("lamp", Relation::None)
+        );
+        assert_eq!(read_parse_reply("lamp\n\n\n\n\n").unwrap(), stripped);
+        assert!(read_parse_reply("lamp")
+            .unwrap_err()
+            .contains("expected 4 lines"));
+        // With related objects it is still checked.
+        assert!(read_parse_reply("lamp\ntable\nnearby\n")
+            .unwrap_err()
+            .contains("not a relation keyword"));
+        assert!(read_parse_reply("")
+            .unwrap_err()
+            .contains("expected 4 lines"));
     }
 
     #[test]
@@ -278,6 +370,44 @@ mod tests {
         assert_eq!(compass(90.0), "+y");
         assert_eq!(compass(-90.0), "-y");
         assert_eq!(compass(180.0), "-x");
+    }
+
+    #[test]
+    fn every_grounded_front_gets_its_block() {
+        let beds = [
+            crate::map_view::box_object(0, "bed", [0.0, 0.0, 0.3], [2.0, 1.5, 0.6]),
+            crate::map_view::box_object(4, "bed", [5.0, 0.0, 0.3], [2.0, 1.5, 0.6]),
+        ];
+        let chair = crate::map_view::box_object(1, "chair", [0.0, 2.0, 0.5], [0.5, 0.5, 1.0]);
+        let query = "facing the back of the bed, choose the chair that is on the left of it";
+        let parsed = crate::parse::parse(query).unwrap();
+        let anchors = Anchors {
+            groups: vec![beds.iter().collect()],
+            front: None,
+        };
+        let facing = |anchor, yaw_deg| OrientationTrace {
+            anchor,
+            yaw_deg,
+            source: "test".into(),
+        };
+        let prompt = selection_prompt_facing(
+            query,
+            &parsed,
+            &[&chair],
+            &anchors,
+            &[facing(0, 0.0), facing(4, 90.0)],
+        );
+        // Named as in the object list, with the side the query asks for.
+        assert!(
+            prompt.contains("bed[0]: (x=0.00, y=0.00, z=0.30)"),
+            "{prompt}"
+        );
+        assert!(prompt.contains("bed[0] (back): [0]\n"), "{prompt}");
+        assert!(prompt.contains("bed[1] (back): [90]\n"), "{prompt}");
+        assert!(prompt.contains("Forward = 90° (+y)"), "{prompt}");
+        assert_eq!(prompt.matches("Orientation information").count(), 1);
+        let none = selection_prompt_facing(query, &parsed, &[&chair], &anchors, &[]);
+        assert!(!none.contains("Orientation information"), "{none}");
     }
 
     #[test]

@@ -103,6 +103,19 @@ impl Noun {
             attributes: Vec::new(),
         }
     }
+
+    /// The attributes before the name, as a noun phrase ("black office chair"): the paper's
+    /// main object `m` is "the name and attributes", and both are what it mines by.
+    pub fn description(&self) -> String {
+        let mut words: Vec<&str> = self
+            .attributes
+            .iter()
+            .map(|a| a.trim())
+            .filter(|a| !a.is_empty())
+            .collect();
+        words.push(self.name.trim());
+        words.join(" ")
+    }
 }
 
 /// An orientation constraint: view `object` from its `side`.
@@ -119,4 +132,19 @@ pub struct ParsedQuery {
     pub anchors: Vec<Noun>,
     pub relation: Relation,
     pub orientation: Vec<Orientation>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_description_puts_the_attributes_before_the_name() {
+        let chair = Noun {
+            name: "office chair".into(),
+            attributes: vec!["black".into(), " leather ".into(), "".into()],
+        };
+        assert_eq!(chair.description(), "black leather office chair");
+        assert_eq!(Noun::new("table").description(), "table");
+    }
 }

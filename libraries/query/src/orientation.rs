@@ -1,88 +1,15 @@
-//! Where an object's front is, without a VLM: the geometric default.
-//!
-//! Furniture stands with its back to a wall, so the front is taken as the direction along the
-//! room's axes (the walls' direction, `walls::wall_yaw`, and its multiples of 90 degrees)
-//! opposite the nearest wall behind the object. In a turned room that search runs in the
-//! room's frame, each box replaced by the footprint square to the room that it holds
-//! (`footprint_in_room`: a turned wall's fat box gives the thin wall back), and the answer
-//! is turned back. Walls are the
-//! objects labelled `wall` when the map has any; otherwise every other object that is not
-//! the floor or the ceiling counts as an obstacle. When nothing stands beside the object, its
-//! front faces the centre of the scene.
+//! Where an object's front is, without a VLM: the geometric default, a scored choice among
+//! the faces of the object's own rectangle (`fronts`): the minimum-area rectangle of its
+//! points, or for a map of boxes alone the footprint square to the room (the room's wall
+//! direction, `walls::wall_yaw`, turned back out of each box by `footprint_in_room`).
+//! Also the one convention for the sides seen from in front of an object.
 
-use super::map_view::{label_has_word, Scene, SceneObject};
-
-const DIRECTIONS: [[f32; 2]; 4] = [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]];
-
-fn is_structure(object: &SceneObject, name: &str) -> bool {
-    label_has_word(object.label.as_deref(), name)
-}
-
-/// An obstacle counts as behind the anchor only where it covers at least this fraction of the
-/// anchor's width: a wall that merely touches one corner of the box (the wall beside it) is
-/// not the one it stands against.
-const MIN_COVER_ACROSS: f32 = 0.5;
-
-/// Gap from `anchor`'s box to `obstacle`'s box along `direction`, when the obstacle lies that
-/// way and the two overlap across it; `None` otherwise.
-///
-/// A wall (`is_wall`) is a slab: it can stand behind the anchor only across its thickness (its
-/// thinner horizontal axis), and not at all along an axis on which its box swallows the
-/// anchor, centre included (a box of several merged walls, or a thick wall box around the
-/// anchor, says nothing about which side it is on).
-fn gap_towards(
-    anchor: &SceneObject,
-    obstacle: &SceneObject,
-    direction: [f32; 2],
-    is_wall: bool,
-) -> Option<f32> {
-    let (along, across) = if direction[0] != 0.0 { (0, 1) } else { (1, 0) };
-    if is_wall {
-        let extent = obstacle.extent();
-        let spans_anchor = obstacle.min[along] <= anchor.min[along]
-            && obstacle.max[along] >= anchor.max[along]
-            && (anchor.min[along]..=anchor.max[along]).contains(&obstacle.centroid[along]);
-        if extent[along] > extent[across] || spans_anchor {
-            return None;
-        }
-    }
-    let overlap_across =
-        anchor.max[across].min(obstacle.max[across]) - anchor.min[across].max(obstacle.min[across]);
-    let width = anchor.max[across] - anchor.min[across];
-    let overlap_up = anchor.max[2].min(obstacle.max[2]) - anchor.min[2].max(obstacle.min[2]);
-    if overlap_across <= 0.0 || overlap_across < MIN_COVER_ACROSS * width || overlap_up <= 0.0 {
-        return None;
-    }
-    let sign = if direction[along] > 0.0 { 1.0 } else { -1.0 };
-    if sign * (obstacle.centroid[along] - anchor.centroid[along]) <= 0.0 {
-        return None;
-    }
-    let gap = if sign > 0.0 {
-        obstacle.min[along] - anchor.max[along]
-    } else {
-        anchor.min[along] - obstacle.max[along]
-    };
-    Some(gap)
-}
-
-fn contains_footprint(outer: &SceneObject, inner: &SceneObject) -> bool {
-    (0..2).all(|axis| {
-        outer.min[axis] <= inner.centroid[axis] && inner.centroid[axis] <= outer.max[axis]
-    })
-}
+use super::map_view::{Scene, SceneObject};
 
 /// Unit horizontal vector out of `anchor`'s front, in a room whose walls run at
 /// `room_yaw_deg` (degrees counter-clockwise from +x; 0 for an axis-aligned room).
 pub fn geometric_front(anchor: &SceneObject, scene: &Scene, room_yaw_deg: f32) -> [f32; 2] {
-    if room_yaw_deg == 0.0 {
-        return front_in_room_frame(anchor, scene);
-    }
-    let turn = -room_yaw_deg;
-    let room_scene = Scene {
-        objects: scene.objects.iter().map(|o| turned(o, turn)).collect(),
-    };
-    let front = front_in_room_frame(&turned(anchor, turn), &room_scene);
-    rotate(front, room_yaw_deg)
+    super::fronts::scored_front(anchor, scene, room_yaw_deg)
 }
 
 /// `v` turned counter-clockwise by `degrees`.
@@ -132,81 +59,6 @@ pub fn footprint_in_room(extent: [f32; 2], yaw_deg: f32) -> [f32; 2] {
     } else {
         [w, h]
     }
-}
-
-/// The object seen in a frame turned about the origin by `degrees`: its box centre turned,
-/// and the box of the footprint that stands square to that frame (`footprint_in_room`).
-fn turned(object: &SceneObject, degrees: f32) -> SceneObject {
-    let extent = object.extent();
-    let [w, h] = footprint_in_room([extent[0], extent[1]], degrees);
-    let centre = rotate(
-        [
-            (object.min[0] + object.max[0]) / 2.0,
-            (object.min[1] + object.max[1]) / 2.0,
-        ],
-        degrees,
-    );
-    let mut out = object.clone();
-    for (axis, size) in [w, h].into_iter().enumerate() {
-        out.min[axis] = centre[axis] - size / 2.0;
-        out.max[axis] = centre[axis] + size / 2.0;
-    }
-    let centroid = rotate([object.centroid[0], object.centroid[1]], degrees);
-    out.centroid = [centroid[0], centroid[1], object.centroid[2]];
-    out.voxels = Vec::new();
-    out
-}
-
-fn front_in_room_frame(anchor: &SceneObject, scene: &Scene) -> [f32; 2] {
-    let walls: Vec<&SceneObject> = scene
-        .objects
-        .iter()
-        .filter(|o| o.id != anchor.id && is_structure(o, "wall"))
-        .collect();
-    let slabs = !walls.is_empty();
-    let obstacles: Vec<&SceneObject> = if walls.is_empty() {
-        scene
-            .objects
-            .iter()
-            .filter(|o| {
-                o.id != anchor.id
-                    && !is_structure(o, "floor")
-                    && !is_structure(o, "ceiling")
-                    && !contains_footprint(o, anchor)
-            })
-            .collect()
-    } else {
-        walls
-    };
-    let nearest_behind = DIRECTIONS
-        .iter()
-        .filter_map(|&direction| {
-            obstacles
-                .iter()
-                .filter_map(|o| gap_towards(anchor, o, direction, slabs))
-                .min_by(f32::total_cmp)
-                .map(|gap| (gap, direction))
-        })
-        .min_by(|a, b| a.0.total_cmp(&b.0));
-    if let Some((_, back)) = nearest_behind {
-        return [-back[0], -back[1]];
-    }
-    towards_centre(anchor, scene)
-}
-
-fn towards_centre(anchor: &SceneObject, scene: &Scene) -> [f32; 2] {
-    let count = scene.objects.len().max(1) as f32;
-    let centre = scene.objects.iter().fold([0.0f32; 2], |sum, o| {
-        [
-            sum[0] + o.centroid[0] / count,
-            sum[1] + o.centroid[1] / count,
-        ]
-    });
-    let offset = [
-        centre[0] - anchor.centroid[0],
-        centre[1] - anchor.centroid[1],
-    ];
-    snap(offset)
 }
 
 /// The axis direction closest to `v` (+x when `v` is zero).
@@ -279,11 +131,12 @@ mod tests {
     }
 
     #[test]
-    fn without_walls_the_nearest_object_is_behind() {
+    fn without_walls_a_taller_object_touching_it_is_behind() {
+        // A toilet 0.7 m long along x, a cabinet taller than it 0.05 m off its +x end.
         let scene = Scene {
             objects: vec![
-                box_object(0, "toilet", [0.0, 0.0, 0.4], [0.4, 0.7, 0.8]),
-                box_object(1, "cabinet", [0.6, 0.0, 1.0], [0.3, 2.0, 2.0]),
+                box_object(0, "toilet", [0.0, 0.0, 0.4], [0.7, 0.4, 0.8]),
+                box_object(1, "cabinet", [0.55, 0.0, 1.0], [0.3, 2.0, 2.0]),
                 box_object(2, "floor", [0.0, 0.0, 0.0], [10.0, 10.0, 0.1]),
             ],
         };
@@ -357,30 +210,15 @@ mod tests {
     }
 
     #[test]
-    fn a_wall_box_that_spans_the_anchor_says_nothing() {
-        // A toilet (0.5 x 0.55) against a wall at y = 3.9 behind it; a thick wall box (1.1 x
-        // 2.5, x from 3.0 to 4.1) swallows the toilet across x, its centre 0.04 m to the -x:
-        // read as a box, it would be behind at -x with a gap of -0.77. It spans the toilet's
-        // whole x range, so it is ignored, and the toilet faces away from the y = 3.9 wall.
-        let scene = Scene {
-            objects: vec![
-                box_object(0, "toilet", [3.59, 3.49, 0.4], [0.5, 0.55, 0.75]),
-                box_object(1, "wall", [3.55, 2.61, 1.2], [1.1, 2.5, 2.2]),
-                box_object(2, "wall", [3.6, 3.95, 1.2], [1.2, 0.2, 2.4]),
-            ],
-        };
-        assert_eq!(geometric_front(&scene.objects[0], &scene, 0.0), [0.0, -1.0]);
-    }
-
-    #[test]
     fn an_obstacle_touching_one_corner_is_not_behind() {
-        // Without walls: a cabinet that overlaps the chair's width by 0.1 of 0.5 m at -y is
-        // beside it, not behind it; the bookshelf at +x covering its whole depth is behind.
+        // Without walls: a cabinet that touches the chair only at its +x, -y corner is
+        // beside it, not behind it; the bookshelf 0.1 m off at +x, covering its whole depth,
+        // is behind.
         let scene = Scene {
             objects: vec![
                 box_object(0, "chair", [0.0, 0.0, 0.45], [0.5, 0.5, 0.9]),
                 box_object(1, "cabinet", [0.4, -0.5, 0.5], [0.3, 0.4, 1.0]),
-                box_object(2, "bookshelf", [0.6, 0.0, 1.0], [0.3, 1.0, 2.0]),
+                box_object(2, "bookshelf", [0.5, 0.0, 1.0], [0.3, 1.0, 2.0]),
             ],
         };
         assert_eq!(geometric_front(&scene.objects[0], &scene, 0.0), [-1.0, 0.0]);
@@ -441,39 +279,30 @@ mod tests {
 
     #[test]
     fn in_a_turned_room_walls_stay_slabs() {
-        // The corner scene of `a_wall_is_behind_only_across_its_thickness` and the toilet
-        // of `a_wall_box_that_spans_the_anchor_says_nothing` (scene0046's boxes, which read
-        // turned by about 25 degrees), each in a room turned by 25 degrees. Turned back as
-        // the boxes of their turned boxes, the walls would be blocks (the corner's 5 m wall
-        // 2.11 cos 25 + 4.53 sin 25 = 3.8 m thick) that the slab reading cannot take; as
-        // footprints square to the room they are slabs again, and the fronts are the
-        // axis-aligned ones turned by 25 degrees.
+        // The corner scene of `a_wall_is_behind_only_across_its_thickness` in a room turned
+        // by 25 degrees. Turned back as the boxes of their turned boxes, the walls would be
+        // blocks (the 5 m wall 2.11 cos 25 + 4.53 sin 25 = 3.8 m thick); as footprints
+        // square to the room they are slabs again, and the front is the axis-aligned one
+        // turned by 25 degrees.
         let corner = [
             (0, "bed", [1.0, 4.0, 0.5], [2.0, 1.5, 1.0]),
             (1, "wall", [0.0, 2.5, 1.2], [0.0, 5.0, 2.4]),
             (2, "wall", [3.5, 5.0, 1.2], [7.0, 0.0, 2.4]),
             (3, "wall", [3.5, 0.0, 1.2], [7.0, 0.0, 2.4]),
         ];
-        let toilet = [
-            (0, "toilet", [3.59, 3.49, 0.4], [0.5, 0.55, 0.75]),
-            (1, "wall", [3.55, 2.61, 1.2], [1.1, 2.5, 2.2]),
-            (2, "wall", [3.6, 3.95, 1.2], [1.2, 0.2, 2.4]),
-        ];
-        for (parts, axis_front) in [(&corner[..], [1.0, 0.0]), (&toilet[..], [0.0, -1.0])] {
-            let aligned = in_turned_room(parts, 0.0);
-            assert_eq!(
-                geometric_front(&aligned.objects[0], &aligned, 0.0),
-                axis_front
+        let aligned = in_turned_room(&corner, 0.0);
+        assert_eq!(
+            geometric_front(&aligned.objects[0], &aligned, 0.0),
+            [1.0, 0.0]
+        );
+        for yaw in [25.0f32, -25.0] {
+            let scene = in_turned_room(&corner, yaw);
+            let front = geometric_front(&scene.objects[0], &scene, yaw);
+            let expected = rotate([1.0, 0.0], yaw);
+            assert!(
+                (front[0] - expected[0]).abs() < 1e-4 && (front[1] - expected[1]).abs() < 1e-4,
+                "{front:?} at {yaw}, expected {expected:?}"
             );
-            for yaw in [25.0f32, -25.0] {
-                let scene = in_turned_room(parts, yaw);
-                let front = geometric_front(&scene.objects[0], &scene, yaw);
-                let expected = rotate(axis_front, yaw);
-                assert!(
-                    (front[0] - expected[0]).abs() < 1e-4 && (front[1] - expected[1]).abs() < 1e-4,
-                    "{front:?} at {yaw}, expected {expected:?}"
-                );
-            }
         }
     }
 }

@@ -3,6 +3,7 @@
 
 use super::map_view::SceneObject;
 use super::model::Relation;
+use super::{frames, sides};
 
 use core3d_geometry::segment::{norm, sub};
 
@@ -154,44 +155,37 @@ fn support(top: &SceneObject, base: &SceneObject) -> f32 {
     gap + offset + if above { 0.0 } else { 100.0 }
 }
 
-/// Half-angle by which Sr3D's side regions widen away from the anchor's face, degrees.
-const SECTION_WIDENING_DEG: f32 = 10.0;
-/// Sr3D widens a side region over at most this distance from the face, metres (and over
-/// twice the anchor's depth on that side when that is less).
-const SECTION_WIDENING_REACH_M: f32 = 1.0;
-
-/// Left / right / front / back of `anchor` as seen by an observer facing its front, scored the
-/// way Sr3D defines the sides: the region on that side of the anchor's box, as wide as the box
-/// (widening by 10 degrees near it) and reaching away from its face. Candidates in the region
-/// rank first, by distance; then those merely on that side of the anchor, by how far their
-/// direction is from the side's (a candidate straight out to the side beats one that is
-/// mostly ahead); the ones on the other side last.
-fn side(target: &SceneObject, anchor: &SceneObject, relation: Relation, front: [f32; 2]) -> f32 {
+/// The direction of `relation`'s side for an anchor whose front is `front`, in the one
+/// convention of `orientation::observer_right`.
+pub fn side_direction(relation: Relation, front: [f32; 2]) -> [f32; 2] {
     let right = super::orientation::observer_right(front);
-    let direction = match relation {
+    match relation {
         Relation::Right => right,
         Relation::Left => [-right[0], -right[1]],
         Relation::Front => front,
         _ => [-front[0], -front[1]],
-    };
-    let lateral_axis = [-direction[1], direction[0]];
-    let offset = sub(target.centroid, anchor.centroid);
-    let along = offset[0] * direction[0] + offset[1] * direction[1];
-    let lateral = (offset[0] * lateral_axis[0] + offset[1] * lateral_axis[1]).abs();
-    let distance = (offset[0] * offset[0] + offset[1] * offset[1]).sqrt();
-    if along <= 0.0 {
-        return 200.0 + distance;
     }
-    let extent = anchor.extent();
-    let depth = (direction[0] * extent[0]).abs() + (direction[1] * extent[1]).abs();
-    let width = (lateral_axis[0] * extent[0]).abs() + (lateral_axis[1] * extent[1]).abs();
-    let beyond_face = along - depth / 2.0;
-    let reach = (2.0 * depth).min(SECTION_WIDENING_REACH_M);
-    let widening = SECTION_WIDENING_DEG.to_radians().tan() * beyond_face.clamp(0.0, reach);
-    if beyond_face >= 0.0 && lateral <= width / 2.0 + widening {
-        distance
+}
+
+/// Left / right / front / behind `anchor` as seen by an observer facing its front, Sr3D's way
+/// (`sides`): the share of the target's points (for a box-only target, a grid over its
+/// footprint square to the room, which a box-only anchor's front runs along) in the region
+/// beyond the anchor's face on that side. A larger share ranks first (score 1 - share, the
+/// distance breaking ties); a target with no point there ranks after every one with some:
+/// first those on that side, by how far their direction is from the side's, then the rest.
+fn side(target: &SceneObject, anchor: &SceneObject, relation: Relation, front: [f32; 2]) -> f32 {
+    let direction = side_direction(relation, front);
+    let frame = frames::frame_along(anchor, front).facing(direction);
+    let points = frames::points_2d(target, super::orientation::yaw_degrees(front));
+    let share = sides::share_in_region(&frame, &points);
+    let local = frame.local([target.centroid[0], target.centroid[1]]);
+    let distance = local[0].hypot(local[1]);
+    if share > 0.0 {
+        1.0 - share + 0.001 * distance
+    } else if local[0] <= 0.0 {
+        200.0 + distance
     } else {
-        100.0 + 10.0 * (1.0 - along / distance) + 0.001 * distance
+        100.0 + 10.0 * (1.0 - local[0] / distance) + 0.001 * distance
     }
 }
 

@@ -10,6 +10,7 @@ use super::resolver::Check;
 use core3d_api::{CameraView, MapObject, ObjectMap};
 use image::{Rgb, RgbImage};
 use nalgebra::{Matrix4, Point3};
+use serde::Serialize;
 
 /// Depth slack (m) before a point counts as hidden behind another candidate.
 const OCCLUSION_SLACK_M: f32 = 0.05;
@@ -180,60 +181,112 @@ pub fn read_yes_no(reply: &str) -> Option<bool> {
     }
 }
 
-/// Asks the VLM about every live candidate; unclear answers and failures keep the candidate.
+/// What the presence check found for one candidate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Verdict {
+    Yes,
+    No,
+    /// A reply that is neither yes nor no.
+    Unclear,
+    /// No recorded frame shows the candidate, so nothing was asked.
+    NoView,
+    /// The request failed (transport, HTTP status, the frame's image).
+    Failed,
+}
+
+impl Verdict {
+    pub fn of_reply(reply: &str) -> Self {
+        match read_yes_no(reply) {
+            Some(true) => Verdict::Yes,
+            Some(false) => Verdict::No,
+            None => Verdict::Unclear,
+        }
+    }
+
+    /// Yes or no: the VLM said something about the object.
+    pub fn is_decided(self) -> bool {
+        matches!(self, Verdict::Yes | Verdict::No)
+    }
+}
+
+/// The rule for one name's checks: a `No` drops its candidate; a `Yes` keeps it; an undecided
+/// candidate (unclear reply, no view, failed request) is kept only when no candidate of the
+/// name passed. The paper retains "only candidates passing this check"; when one passes, that
+/// is exactly what happens. When none passes, the undecided are what the paper would have had
+/// without the check: the VLM gave no evidence against them, and dropping them would leave
+/// the name without candidates (on a box-only map, always).
+pub fn settle(checks: &mut [Check]) {
+    let any_passed = checks.iter().any(|c| c.verdict == Verdict::Yes);
+    for check in checks {
+        check.kept = match check.verdict {
+            Verdict::Yes => true,
+            Verdict::No => false,
+            Verdict::Unclear | Verdict::NoView | Verdict::Failed => !any_passed,
+        };
+    }
+}
+
+/// Asks the VLM whether each live candidate of `name` shows `description` (its name with its
+/// attributes) in the candidate's best view, where `occluders` (every live candidate of the
+/// query) may hide it; the checks come back settled by [`settle`].
 pub fn verify(
     client: &ChatClient,
     map: &ObjectMap,
     name: &str,
+    description: &str,
     candidates: &[Candidate],
+    occluders: &[&MapObject],
 ) -> Vec<Check> {
-    let live: Vec<&MapObject> = candidates
+    let live = candidates
         .iter()
         .filter(|c| c.dropped.is_none())
-        .filter_map(|c| map.objects.iter().find(|o| o.id == c.id))
-        .collect();
-    live.iter()
+        .filter_map(|c| map.objects.iter().find(|o| o.id == c.id));
+    let mut checks: Vec<Check> = live
         .map(|object| {
-            let Some(view) = best_view(map, object, &live) else {
-                return Check {
-                    id: object.id,
-                    frame: None,
-                    answer: "no view shows it".into(),
-                    kept: true,
-                };
-            };
-            let frame = Some(map.cameras[view.camera].frame_index);
-            let reply = annotated_view(map, &view).and_then(|png| {
-                client
-                    .ask(
-                        &presence_prompt(name),
-                        &[ImagePart { png }],
-                        ReplyKind::YesNo,
-                    )
-                    .map_err(|e| e.to_string())
-            });
-            match reply {
-                Ok(reply) => {
-                    let verdict = read_yes_no(&reply);
-                    Check {
-                        id: object.id,
-                        frame,
-                        answer: reply.trim().to_string(),
-                        kept: verdict != Some(false),
-                    }
-                }
-                Err(problem) => {
-                    tracing::warn!("VLM check of object {} failed: {problem}", object.id);
-                    Check {
-                        id: object.id,
-                        frame,
-                        answer: format!("error: {problem}"),
-                        kept: true,
-                    }
-                }
+            let (frame, verdict, answer) = check_one(client, map, description, object, occluders);
+            Check {
+                id: object.id,
+                name: name.to_string(),
+                frame,
+                verdict,
+                answer,
+                kept: true,
             }
         })
-        .collect()
+        .collect();
+    settle(&mut checks);
+    checks
+}
+
+/// The frame asked about, the verdict and the reply (or why there is none) for `object`.
+fn check_one(
+    client: &ChatClient,
+    map: &ObjectMap,
+    description: &str,
+    object: &MapObject,
+    occluders: &[&MapObject],
+) -> (Option<u64>, Verdict, String) {
+    let Some(view) = best_view(map, object, occluders) else {
+        return (None, Verdict::NoView, "no view shows it".into());
+    };
+    let frame = Some(map.cameras[view.camera].frame_index);
+    let reply = annotated_view(map, &view).and_then(|png| {
+        client
+            .ask(
+                &presence_prompt(description),
+                &[ImagePart { png }],
+                ReplyKind::YesNo,
+            )
+            .map_err(|e| e.to_string())
+    });
+    match reply {
+        Ok(reply) => (frame, Verdict::of_reply(&reply), reply.trim().to_string()),
+        Err(problem) => {
+            tracing::warn!("VLM check of object {} failed: {problem}", object.id);
+            (frame, Verdict::Failed, format!("error: {problem}"))
+        }
+    }
 }
 
 const DIGITS: [[u8; 5]; 10] = [
@@ -400,6 +453,44 @@ mod tests {
         assert_eq!(read_yes_no(" no.\n"), Some(false));
         assert_eq!(read_yes_no("'No'"), Some(false));
         assert_eq!(read_yes_no("Probably yes"), None);
+    }
+
+    fn check(id: u32, verdict: Verdict) -> Check {
+        Check {
+            id,
+            name: "chair".into(),
+            frame: None,
+            verdict,
+            answer: String::new(),
+            kept: false,
+        }
+    }
+
+    fn kept(checks: &[Check]) -> Vec<bool> {
+        checks.iter().map(|c| c.kept).collect()
+    }
+
+    #[test]
+    fn undecided_candidates_stay_only_when_none_passed() {
+        use Verdict::*;
+        // One passed: only it stays.
+        let mut checks: Vec<Check> = [Yes, No, Unclear, NoView, Failed]
+            .into_iter()
+            .enumerate()
+            .map(|(id, v)| check(id as u32, v))
+            .collect();
+        settle(&mut checks);
+        assert_eq!(kept(&checks), vec![true, false, false, false, false]);
+        // None passed: the undecided stay, a No still goes.
+        let mut checks: Vec<Check> = [No, Unclear, NoView, Failed]
+            .into_iter()
+            .enumerate()
+            .map(|(id, v)| check(id as u32, v))
+            .collect();
+        settle(&mut checks);
+        assert_eq!(kept(&checks), vec![false, true, true, true]);
+        assert_eq!(Verdict::of_reply("Yes."), Yes);
+        assert_eq!(Verdict::of_reply("I cannot tell"), Unclear);
     }
 
     #[test]

@@ -23,6 +23,24 @@ impl GroundTruth {
         self.classes.get(&id).map(String::as_str)
     }
 
+    /// The names of the classes at least one point carries, in class-id order, each once: a
+    /// scene's own class list for zero-shot labels. Points of no class (Replica's
+    /// "undefined", ScanNet's "unlabeled") name nothing to prompt, so they are left out.
+    pub fn present_class_names(&self) -> Vec<String> {
+        let present: std::collections::BTreeSet<u32> =
+            self.class_of_point.iter().copied().collect();
+        let mut names: Vec<String> = Vec::new();
+        for name in present.iter().filter_map(|id| self.class_name(*id)) {
+            let unlabelled = ["undefined", "unlabeled", "unlabelled"]
+                .iter()
+                .any(|none| name.eq_ignore_ascii_case(none));
+            if !unlabelled && !names.iter().any(|known| known == name) {
+                names.push(name.to_string());
+            }
+        }
+        names
+    }
+
     pub fn class_id(&self, name: &str) -> Option<u32> {
         let wanted = name.trim().to_lowercase();
         self.classes
@@ -58,7 +76,7 @@ struct ClassesFile {
 }
 
 /// Reads a class table: core3d's `{"classes": [{"id", "name"}]}`, or a plain `id name` per
-/// line text file (as for ScanNet label sets).
+/// line text file (as for ScanNet label sets; `#` lines are comments).
 pub fn read_classes(path: &Path) -> Result<BTreeMap<u32, String>, GroundTruthError> {
     let text = std::fs::read_to_string(path).map_err(|e| fail(path, e))?;
     if text.trim_start().starts_with('{') {
@@ -70,7 +88,7 @@ pub fn read_classes(path: &Path) -> Result<BTreeMap<u32, String>, GroundTruthErr
     for (number, line) in text
         .lines()
         .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty())
+        .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'))
     {
         let (id, name) = line
             .trim()
@@ -213,6 +231,27 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_present_classes_are_those_points_carry_once_each_in_id_order() {
+        let truth = GroundTruth {
+            points: vec![[0.0; 3]; 5],
+            class_of_point: vec![7, 2, 7, 9, 0],
+            instance_of_point: vec![0, 1, 0, 2, 3],
+            classes: [
+                (0, "Undefined"),
+                (2, "chair"),
+                (5, "lamp"),
+                (7, "table"),
+                (9, "chair"),
+            ]
+            .into_iter()
+            .map(|(id, name)| (id, name.to_string()))
+            .collect(),
+        };
+        // lamp (5) has no point; chair is named by two ids; "undefined" is no class.
+        assert_eq!(truth.present_class_names(), vec!["chair", "table"]);
+    }
+
+    #[test]
     fn replica_faces_label_their_vertices() {
         let dir = tempfile::tempdir().unwrap();
         std::fs::write(
@@ -243,7 +282,7 @@ mod tests {
         )
         .unwrap();
         let table = dir.path().join("classes.txt");
-        std::fs::write(&table, "2 floor\n5 chair\n").unwrap();
+        std::fs::write(&table, "# NYU40 ids\n2 floor\n5 chair\n").unwrap();
         let gt = read_ground_truth(dir.path(), Some(&table)).unwrap();
         assert_eq!(gt.class_of_point, vec![5, 5, 2]);
         assert_eq!(gt.class_name(2), Some("floor"));

@@ -2,6 +2,7 @@
 //! (a summary per object) and `map.c3d` (the whole map in the core3d codec, for queries).
 //! Each file is written to a temporary name and renamed, so a reader never sees half a file.
 
+pub mod label_record;
 pub mod ply;
 pub mod scene_writer;
 
@@ -35,9 +36,13 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
         "map_writer/files",
         "Writes map.ply, objects.json and map.c3d into the run's output folder",
         |params, context: &BuildContext| {
-            Ok(NodeInstance::Operator(Box::new(MapWriter {
-                dir: context.out_dir.join(&params.subdir),
-            })))
+            let dir = context.out_dir.join(&params.subdir);
+            // A labeler of this run writes its record after every node is built; one left by
+            // an earlier run into this folder would describe another map.
+            for folder in [&dir, &context.out_dir] {
+                label_record::remove_label_record(folder)?;
+            }
+            Ok(NodeInstance::Operator(Box::new(MapWriter { dir })))
         },
     )
     .input(MAP.spec("the object map"))

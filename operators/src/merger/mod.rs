@@ -617,6 +617,8 @@ impl Operator for MergerNode {
         let map = merger.map();
         tracing::info!(
             segments = merger.records.len(),
+            live_segments = merger.live_segment_count(),
+            heap_bytes = merger.heap_bytes(),
             objects = map.objects.len(),
             "merged"
         );

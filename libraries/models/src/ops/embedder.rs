@@ -12,7 +12,7 @@ use crate::session::SessionParams;
 use core3d_api::FramedSegments;
 use core3d_api::{
     BuildContext, F32Array, Input, NodeInstance, Operator, OperatorDescriptor, OperatorError,
-    Outputs, ParamDocs, ParamProblem, Params, Segments3D,
+    Outputs, ParamDocs, ParamLink, ParamProblem, Params, Segments3D,
 };
 use core3d_api::{InPort, OutPort, Output};
 use serde::{Deserialize, Serialize};
@@ -103,10 +103,11 @@ const SEGMENTS: OutPort<Segments3D> = OutPort::new("segments");
 
 pub fn descriptors() -> Vec<OperatorDescriptor> {
     let ports = |descriptor: OperatorDescriptor| {
-        descriptor
+        let descriptor = descriptor
             .input(FRAMED.spec("segments with their frame (pair/frame_segments)"))
             .output(SEGMENTS.spec("the same segments with embedding and semantic weight w_s"))
-            .replicable()
+            .replicable();
+        follow_the_labeler(descriptor)
     };
     vec![
         ports(OperatorDescriptor::new::<ContextClipParams, _>(
@@ -131,6 +132,22 @@ pub fn descriptors() -> Vec<OperatorDescriptor> {
             },
         )),
     ]
+}
+
+/// w_s weighs each view by how well it matches the class list the labeler names objects with,
+/// so the two read the same list and templates: set them once, on the labeler.
+fn follow_the_labeler(descriptor: OperatorDescriptor) -> OperatorDescriptor {
+    const WHY: &str = "w_s weighs views by the classes the labeler names objects with, so both embed the same class prompts";
+    ["classes", "template", "templates"]
+        .into_iter()
+        .fold(descriptor, |descriptor, param| {
+            descriptor.follows(ParamLink {
+                param,
+                leader_kind: super::labeler::KIND,
+                leader_param: param,
+                why: WHY,
+            })
+        })
 }
 
 fn build(

@@ -12,7 +12,11 @@ use core3d_api::{
     OperatorError, Outputs, ParamDocs, ParamProblem, Params,
 };
 use core3d_api::{InPort, OutPort, Output};
+use core3d_operators::map_writer::label_record::{write_label_record, LabelRecord};
 use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+pub const KIND: &str = "labeler/clip";
 
 /// Params of `labeler/clip`.
 #[derive(Clone, Debug, Serialize, Deserialize, ParamDocs)]
@@ -51,12 +55,16 @@ impl Params for ClipLabelerParams {
 
 pub fn descriptor() -> OperatorDescriptor {
     OperatorDescriptor::new::<ClipLabelerParams, _>(
-        "labeler/clip",
+        KIND,
         "Zero-shot labels: each object's label is the class whose CLIP text embedding is closest (cosine) to its embedding, with score and top-k; needs a model folder with a clip_text network",
         |params, context| {
             let map = context.output(MAP_OUT)?;
             let labeler = ClipLabeler::open(&params)?;
-            Ok(NodeInstance::Operator(Box::new(ClipLabelerNode { labeler, map })))
+            Ok(NodeInstance::Operator(Box::new(ClipLabelerNode {
+                record: Some((context.out_dir.clone(), labeler.record(&params.prompts))),
+                labeler,
+                map,
+            })))
         },
     )
     .input(MAP_IN.spec("an object map with embeddings"))
@@ -84,6 +92,16 @@ impl ClipLabeler {
             top_k: params.top_k,
             model: manifest.name,
         })
+    }
+
+    /// What the labels come from, for `labels.json`.
+    pub fn record(&self, prompts: &ClassPrompts) -> LabelRecord {
+        LabelRecord {
+            classes_file: Some(prompts.classes.clone()).filter(|file| !file.is_empty()),
+            classes: self.classes.names.clone(),
+            templates: prompts.in_use().into_iter().map(str::to_string).collect(),
+            model: self.model.clone(),
+        }
     }
 
     /// Labels every object with an embedding; returns how many had none.
@@ -118,16 +136,21 @@ impl ClipLabeler {
     }
 }
 
-/// The node: the labeler and the handle of its output.
+/// The node: the labeler, the handle of its output, and the record it writes to the run's
+/// out folder with its first map (then `None`).
 struct ClipLabelerNode {
     labeler: ClipLabeler,
     map: Output<ObjectMap>,
+    record: Option<(PathBuf, LabelRecord)>,
 }
 
 impl Operator for ClipLabelerNode {
     fn process(&mut self, input: &Input, outputs: &mut Outputs<'_>) -> Result<(), OperatorError> {
         let mut map = (*MAP_IN.get(input)?).clone();
         let unembedded = self.labeler.label(&mut map)?;
+        if let Some((dir, record)) = self.record.take() {
+            write_label_record(&dir, &record)?;
+        }
         if unembedded > 0 {
             tracing::warn!("{unembedded} objects have no embedding and stay unlabelled: put a crop embedder before the merger");
         }

@@ -138,15 +138,16 @@ fn box_geometry() {
 }
 
 #[test]
-fn a_side_prefers_the_candidate_in_the_region_beside_the_anchor() {
+fn a_side_prefers_the_candidate_with_most_of_its_points_in_the_region() {
     // An armchair (1 x 1 m at the origin) whose front faces -y: the observer faces it looking
     // along +y, so their right is +x. The region on its right runs from its face x = 0.5 along
-    // +x, between y = -0.5 and 0.5 (widening by tan 10 deg = 0.176 per metre over the first
-    // metre: half-width 0.5 + 0.176 at x >= 1.5).
+    // +x, between y = -0.5 and 0.5 widening by tan 10 deg = 0.176 per metre over
+    // min(2 x 1, 1) = 1 m (half-width 0.676 from x = 1.5), to x = 5.5.
     let armchair = box_object(0, "armchair", [0.0, 0.0, 0.5], [1.0, 1.0, 1.0]);
-    // Straight out to the right, 5 m away: inside the region (|y| = 0.4 < 0.676).
+    // Straight out to the right, 5 m away: of its 10 x 10 grid, the rows at y = -0.05 .. 0.65
+    // (8 of 10) are in the region.
     let beside = box_object(1, "bookshelf", [5.0, 0.4, 0.5], [0.5, 1.0, 1.0]);
-    // Nearer (4.3 m), a little to the right but mostly ahead: outside the region.
+    // Nearer (4.3 m), a little to the right but mostly ahead: no point in the region.
     let ahead = box_object(2, "bookshelf", [1.0, -4.2, 0.5], [1.0, 0.5, 1.0]);
     // On the left: last.
     let left = box_object(3, "bookshelf", [-1.0, 0.0, 0.5], [0.5, 0.5, 1.0]);
@@ -157,8 +158,13 @@ fn a_side_prefers_the_candidate_in_the_region_beside_the_anchor() {
     };
     let ranked = rank(Relation::Right, &all, &anchors);
     assert_eq!(ids(&ranked), [1, 2, 3]);
-    // In the region: the centroid distance, sqrt(25 + 0.16).
-    assert!((ranked[0].score - 25.16f32.sqrt()).abs() < 1e-5);
+    // 1 - share + distance / 1000: 0.2 + sqrt(25.16) / 1000.
+    let expected = 0.2 + 25.16f32.sqrt() / 1000.0;
+    assert!(
+        (ranked[0].score - expected).abs() < 1e-5,
+        "{}",
+        ranked[0].score
+    );
     // Outside it but on the right: 100 + 10 (1 - cos) + distance / 1000, where the direction's
     // cosine to +x is 1 / sqrt(1 + 4.2^2).
     let distance = (1.0f32 + 4.2 * 4.2).sqrt();
@@ -170,6 +176,30 @@ fn a_side_prefers_the_candidate_in_the_region_beside_the_anchor() {
     );
     // On the other side: 200 + distance.
     assert!((ranked[2].score - 201.0).abs() < 1e-5);
+}
+
+#[test]
+fn the_share_not_the_centroid_decides() {
+    // A desk 1.6 m wide, 0.6 m deep at the origin, front +y: the region in front of it runs
+    // from y = 0.3, 1.6 m wide (widening over min(1.2, 1) = 1 m). A long bench whose centroid
+    // is off the region (x = 1.4) but which reaches into it, 2 m wide from x = 0.4 to 2.4,
+    // has 3 of its 10 columns (x = 0.5, 0.7, 0.9; the edge, 1 m or more beyond the face, at
+    // 0.8 + tan 10 = 0.976) in the region; a
+    // small stool beside the desk's corner, centred at x = 0.75, has all 100 of its points
+    // in. The stool is in front, by its share.
+    let desk = box_object(0, "desk", [0.0, 0.0, 0.375], [1.6, 0.6, 0.75]);
+    let bench = box_object(1, "bench", [1.4, 1.5, 0.25], [2.0, 0.4, 0.5]);
+    let stool = box_object(2, "bench", [0.75, 2.5, 0.25], [0.3, 0.3, 0.5]);
+    let anchors = Anchors {
+        groups: vec![vec![&desk]],
+        front: Some([0.0, 1.0]),
+    };
+    let ranked = rank(Relation::Front, &[&bench, &stool], &anchors);
+    assert_eq!(ids(&ranked), [2, 1]);
+    let distance = 0.75f32.hypot(2.5);
+    assert!((ranked[0].score - 0.001 * distance).abs() < 1e-5);
+    let distance = 1.4f32.hypot(1.5);
+    assert!((ranked[1].score - (0.7 + 0.001 * distance)).abs() < 1e-5);
 }
 
 #[test]
