@@ -18,8 +18,9 @@ fn read(dir: &Path, name: &str) -> Vec<u8> {
     std::fs::read(dir.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
-/// Seed 5 of the default layout, as written before the Sr3D layout existed (the images are
-/// left out: their encoders belong to the image crate, not to the layout).
+/// Seed 5 of the default layout, as written before the Sr3D layout existed: its files byte for
+/// byte, its depth and instance images pixel for pixel (the colour JPEG is left out: its
+/// encoder belongs to the image crate).
 #[test]
 fn the_default_layout_is_unchanged() {
     let dir = tempfile::tempdir().unwrap();
@@ -40,6 +41,20 @@ fn the_default_layout_is_unchanged() {
         ("traj.txt", 0xbfd6_f23b_1016_3223),
     ] {
         assert_eq!(fnv1a(&read(dir.path(), name)), pinned, "{name} changed");
+    }
+    // The rendered depth and labels by their decoded pixels (the ray caster's output, whatever
+    // the PNG encoder does); pinned when the ray caster learned oriented boxes, after the old
+    // and new renderers were compared bit for bit on 12 rooms of each layout.
+    for (name, pinned) in [
+        ("results/depth000001.png", 0x63a1_5ca0_1baa_cab8u64),
+        ("labels/instance000001.png", 0xa9b9_744a_6bfc_725d),
+    ] {
+        let pixels = image::open(dir.path().join(name))
+            .unwrap_or_else(|e| panic!("{name}: {e}"))
+            .to_luma16()
+            .into_raw();
+        let bytes: Vec<u8> = pixels.iter().flat_map(|v| v.to_le_bytes()).collect();
+        assert_eq!(fnv1a(&bytes), pinned, "{name}: {:#x}", fnv1a(&bytes));
     }
 }
 

@@ -181,13 +181,23 @@ fn side(target: &SceneObject, anchor: &SceneObject, relation: Relation, front: [
     let local = frame.local([target.centroid[0], target.centroid[1]]);
     let distance = local[0].hypot(local[1]);
     if share > 0.0 {
-        1.0 - share + 0.001 * distance
+        1.0 - share + TIE_PER_M * distance
     } else if local[0] <= 0.0 {
-        200.0 + distance
+        OPPOSITE_SIDE + distance
     } else {
-        100.0 + 10.0 * (1.0 - local[0] / distance) + 0.001 * distance
+        ASKED_SIDE + ANGLE_SPAN * (1.0 - local[0] / distance) + TIE_PER_M * distance
     }
 }
+
+/// Score tiers of `side` (lower ranks first). A target with points in the region scores below
+/// 1 + a few metres of ties; one with none there comes after every such target, those on the
+/// asked side first (ordered by how far their direction is from the side's, over at most
+/// `ANGLE_SPAN`, which stays inside its tier), then the rest (by distance).
+const ASKED_SIDE: f32 = 100.0;
+const OPPOSITE_SIDE: f32 = 200.0;
+const ANGLE_SPAN: f32 = 10.0;
+/// Distance (m) only breaks ties between equal shares: a metre weighs a thousandth of a share.
+const TIE_PER_M: f32 = 0.001;
 
 #[cfg(test)]
 mod tests;

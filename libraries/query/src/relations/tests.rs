@@ -203,6 +203,30 @@ fn the_share_not_the_centroid_decides() {
 }
 
 #[test]
+fn a_nearer_target_straddling_the_edge_loses_to_one_wholly_inside() {
+    // The same desk, front +y. Both centroids lie inside the region in front of it: a lamp
+    // 0.4 m wide centred at (0.8, 1.0), where the region's edge is at x = 0.8 + tan 10 * 0.7 =
+    // 0.92, so about 8 of its 10 columns are in; and one at (0, 3) wholly inside. Nearest by
+    // centroid would pick the first; by share, the second.
+    let desk = box_object(0, "desk", [0.0, 0.0, 0.375], [1.6, 0.6, 0.75]);
+    let straddling = box_object(1, "lamp", [0.8, 1.0, 0.5], [0.4, 0.2, 1.0]);
+    let inside = box_object(2, "lamp", [0.0, 3.0, 0.5], [0.3, 0.3, 1.0]);
+    let anchors = Anchors {
+        groups: vec![vec![&desk]],
+        front: Some([0.0, 1.0]),
+    };
+    let ranked = rank(Relation::Front, &[&straddling, &inside], &anchors);
+    assert_eq!(ids(&ranked), [2, 1]);
+    // 1 - share (plus a thousandth per metre): the straddling lamp has between half and 19/20
+    // of its points in.
+    assert!(
+        ranked[1].score > 0.05 && ranked[1].score < 0.5,
+        "{}",
+        ranked[1].score
+    );
+}
+
+#[test]
 fn of_two_candidates_off_the_region_the_one_straight_out_wins() {
     // Front +x: the observer's left is -y. Neither candidate is in the region beside the
     // 0.4 m box; the one due -y beats a nearer one that is mostly ahead (+x).
