@@ -293,24 +293,29 @@ fn paper_graphs() -> Vec<&'static str> {
         .collect()
 }
 
+/// The paper graph or an ablation, validated as `core3d run` validates it.
+fn validated(file: &str) -> core3d::Graph {
+    core3d::graph::validate(&spec(file), &core3d::builtin::registry())
+        .unwrap_or_else(|e| panic!("{file}: {e}"))
+}
+
 /// The value `node.param` runs with in `file`: set in the graph (or filled from its leader by
 /// a linked param), else the operator's default.
 fn effective(file: &str, node: &str, param: &str) -> serde_json::Value {
-    let graph = core3d::graph::validate(&spec(file), &core3d::builtin::registry())
-        .unwrap_or_else(|e| panic!("{file}: {e}"));
+    effective_in(&validated(file), node, param)
+}
+
+fn effective_in(graph: &core3d::Graph, node: &str, param: &str) -> serde_json::Value {
+    let file = graph.file.display();
     let node = graph
         .nodes
         .iter()
         .find(|n| n.id == node)
         .unwrap_or_else(|| panic!("{file}: no node `{node}`"));
-    node.params.get(param).cloned().unwrap_or_else(|| {
-        node.descriptor
-            .params
-            .iter()
-            .find(|p| p.name == param)
-            .map(|p| p.default.clone())
-            .unwrap_or_else(|| panic!("{file}: `{}` has no param `{param}`", node.id))
-    })
+    node.params
+        .get(param)
+        .cloned()
+        .unwrap_or_else(|| default_in(&node.descriptor, param))
 }
 
 /// A kind's default of `param`.
@@ -319,12 +324,16 @@ fn default_of(kind: &str, param: &str) -> serde_json::Value {
     let descriptor = registry
         .get(kind)
         .unwrap_or_else(|| panic!("no operator kind `{kind}`"));
+    default_in(descriptor, param)
+}
+
+fn default_in(descriptor: &core3d::api::OperatorDescriptor, param: &str) -> serde_json::Value {
     descriptor
         .params
         .iter()
         .find(|p| p.name == param)
         .map(|p| p.default.clone())
-        .unwrap_or_else(|| panic!("`{kind}` has no param `{param}`"))
+        .unwrap_or_else(|| panic!("`{}` has no param `{param}`", descriptor.kind))
 }
 
 /// Numbers at f32 precision (as the operators read them), everything else as written.
@@ -398,6 +407,7 @@ const RESOLVER: &str = "query_resolver/core3d";
 fn paper_table_problems(text: &str) -> Vec<String> {
     let mut problems = Vec::new();
     let mut covered = Vec::new();
+    let graph = validated(PAPER);
     for row in paper_table(text) {
         let Some(place) = &row.place else { continue };
         let Some(value) = &row.value else { continue };
@@ -410,7 +420,7 @@ fn paper_table_problems(text: &str) -> Vec<String> {
                 default_of(kind, param)
             }
             (None, Some((node, param))) if word(node) && word(param) => {
-                effective(PAPER, node, param)
+                effective_in(&graph, node, param)
             }
             _ => continue,
         };
@@ -422,7 +432,6 @@ fn paper_table_problems(text: &str) -> Vec<String> {
             ));
         }
     }
-    let graph = core3d::graph::validate(&spec(PAPER), &core3d::builtin::registry()).expect("valid");
     let nodes = graph
         .nodes
         .iter()
