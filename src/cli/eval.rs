@@ -198,12 +198,7 @@ pub fn execute(command: EvalCommand) -> Result<ExitCode> {
         EvalCommand::Classes { gt, classes, out } => {
             let truth = core3d_operators::ground_truth::read_ground_truth(&gt, classes.as_deref())?;
             let names = truth.present_class_names();
-            // Without a table, ScanNet's labels.ply gives ids only (`class5`): nothing to prompt.
-            let unnamed = |name: &String| {
-                name.strip_prefix("class")
-                    .is_some_and(|id| !id.is_empty() && id.bytes().all(|b| b.is_ascii_digit()))
-            };
-            if classes.is_none() && !names.is_empty() && names.iter().all(unnamed) {
+            if classes.is_none() && truth.names_are_ids() {
                 bail!(
                     "{}: the ground truth names its classes by id only; pass --classes with a class table (ScanNet's labels.ply: --classes graphs/classes/nyu40-ids.txt)",
                     gt.display()

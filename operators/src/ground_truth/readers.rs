@@ -41,6 +41,12 @@ impl GroundTruth {
         names
     }
 
+    /// Whether every class is named by its id only (a ScanNet scene read without a class
+    /// table): nothing a text prompt could use.
+    pub fn names_are_ids(&self) -> bool {
+        !self.classes.is_empty() && self.classes.iter().all(|(id, name)| *name == id_name(*id))
+    }
+
     pub fn class_id(&self, name: &str) -> Option<u32> {
         let wanted = name.trim().to_lowercase();
         self.classes
@@ -48,6 +54,11 @@ impl GroundTruth {
             .find(|(_, n)| n.to_lowercase() == wanted)
             .map(|(id, _)| *id)
     }
+}
+
+/// The name of class `id` where no class table names it.
+fn id_name(id: u32) -> String {
+    format!("class{id}")
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -146,10 +157,7 @@ pub fn read_ground_truth(
         let labels = property(&data, "label", &scannet)?;
         let class_table = match classes {
             Some(path) => read_classes(path)?,
-            None => labels
-                .iter()
-                .map(|&id| (id, format!("class{id}")))
-                .collect(),
+            None => labels.iter().map(|&id| (id, id_name(id))).collect(),
         };
         // ScanNet's labels.ply has no instances; each class counts as one instance.
         return Ok(GroundTruth {
@@ -286,6 +294,11 @@ mod tests {
         let gt = read_ground_truth(dir.path(), Some(&table)).unwrap();
         assert_eq!(gt.class_of_point, vec![5, 5, 2]);
         assert_eq!(gt.class_name(2), Some("floor"));
+        assert!(!gt.names_are_ids());
+        // Without the table the ids are the only names.
+        let ids_only = read_ground_truth(dir.path(), None).unwrap();
+        assert_eq!(ids_only.class_name(5), Some("class5"));
+        assert!(ids_only.names_are_ids());
         assert!(read_ground_truth(&dir.path().join("missing"), None).is_err());
     }
 }
